@@ -1,0 +1,39 @@
+"""slung: collaborative cable-suspended payload transport by teams of quadrotors.
+
+Quick tour::
+
+    import slung
+    scenario = slung.Scenario.load("paper-sim2")
+    plan = slung.plan(scenario)               # time-optimal, collision-free (CasADi + IPOPT)
+    report = slung.verify(plan)               # independent re-simulation and exact clearances
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import Any
+
+from slung.dynamics import Model
+from slung.errors import SlungError, ValidationError
+from slung.scenario import Scenario
+from slung.system import System
+
+__version__ = "0.1.0"
+
+# heavier parts load on first use, so `import slung` stays fast
+_LAZY = {
+    "plan": "slung.planner",
+    "Plan": "slung.planner",
+    "verify": "slung.verify",
+    "Report": "slung.verify",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'slung' has no attribute {name!r}")
+
+
+__all__ = ["Model", "Plan", "Report", "Scenario", "SlungError", "System", "ValidationError",
+           "__version__", "plan", "verify"]

@@ -1,0 +1,228 @@
+"""The Euler-Lagrange model of n UAVs carrying a point-mass payload (paper Section 2).
+
+The model is written once, symbolically with CasADi SX, from the Lagrangian
+
+    T = 1/2 m_p |pdot|^2 + 1/2 sum_i m_i |xi_i dot|^2,   U = g (m_p p_z + sum_i m_i xi_i,z),
+    d/dt dL/dqdot - dL/dq = Q = sum_i J_i^T u_i,         J_i = d xi_i / d q,
+
+with ``xi_i = p + l_i eta_i`` the position of UAV i. Everything else (the planner's dynamics
+constraints, the analytic simulator, the environments, the tests) uses the functions built
+here. Masses, lengths and g enter as a parameter vector ``theta`` (see
+:meth:`slung.System.parameters`), so that one symbolic graph serves every system with the same
+number of UAVs.
+
+The coordinates are singular where a cable is vertical (``b_i = +-90 deg``: the azimuth is then
+undefined); transport configurations keep ``b`` well away from it.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from slung._sx_numpy import numpy_function
+from slung.system import System
+
+# numpy evaluation runs in chunks: large enough to amortise Python's per-instruction overhead,
+# small enough that the work registers stay in cache (measured: 4096 is fastest for n = 3)
+_CHUNK = 4096
+
+
+def _cable_unit(alpha, beta):
+    return ca.vertcat(ca.cos(alpha) * ca.cos(beta), ca.sin(alpha) * ca.cos(beta), ca.sin(beta))
+
+
+class SymbolicModel:
+    """Symbolic expressions of the model for ``n`` UAVs (CasADi SX).
+
+    Attributes (all ``casadi.Function``; column vectors, sizes with nq = 3 + 2n, nu = 3n,
+    ntheta = 2n + 2):
+        qdd:        (q, qd, u, theta) -> qdd (nq)                    generalised accelerations
+        f:          (x, u, theta) -> xdot (2 nq)                     first-order form
+        tension:    (q, qd, u, theta) -> T (n)                       cable tensions (N)
+        uav_pos:    (q, theta) -> xi (3, n)                          UAV positions (m)
+        uav_vel:    (q, qd, theta) -> xidot (3, n)                   UAV velocities (m/s)
+        energy:     (q, qd, theta) -> E (1)                          T + U (J)
+        mass_matrix, bias: (q, qd, u, theta) -> M (nq, nq), h (nq), with M qdd = h
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        nq, nu = 3 + 2 * n, 3 * n
+        q, qd = ca.SX.sym("q", nq), ca.SX.sym("qd", nq)
+        u, theta = ca.SX.sym("u", nu), ca.SX.sym("theta", 2 * n + 2)
+        m_p, m, l, g = theta[0], theta[1 : 1 + n], theta[1 + n : 1 + 2 * n], theta[1 + 2 * n]
+
+        p = q[0:3]
+        eta = [_cable_unit(q[3 + 2 * i], q[4 + 2 * i]) for i in range(n)]
+        xi = [p + l[i] * eta[i] for i in range(n)]
+        jac = [ca.jacobian(xi[i], q) for i in range(n)]
+        xid = [jac[i] @ qd for i in range(n)]
+
+        kinetic = 0.5 * m_p * ca.dot(qd[0:3], qd[0:3])
+        potential = g * m_p * p[2]
+        for i in range(n):
+            kinetic += 0.5 * m[i] * ca.dot(xid[i], xid[i])
+            potential += g * m[i] * xi[i][2]
+
+        mass = ca.jacobian(ca.gradient(kinetic, qd), qd)  # T is quadratic in qd
+        momentum = mass @ qd
+        generalised_force = sum((jac[i].T @ u[3 * i : 3 * i + 3] for i in range(n)), ca.SX.zeros(nq))
+        bias = (
+            generalised_force
+            - ca.jacobian(momentum, q) @ qd
+            + ca.gradient(kinetic, q)
+            - ca.gradient(potential, q)
+        )
+        qdd = ca.solve(mass, bias)
+
+        # tension from UAV i's Newton law: m_i xi_dd = u_i - m_i g e3 - T_i eta_i
+        xidd = [jac[i] @ qdd + ca.jacobian(xid[i], q) @ qd for i in range(n)]
+        e3 = ca.DM([0.0, 0.0, 1.0])
+        tension = ca.vertcat(
+            *[ca.dot(eta[i], u[3 * i : 3 * i + 3] - m[i] * g * e3 - m[i] * xidd[i]) for i in range(n)]
+        )
+
+        x = ca.vertcat(q, qd)
+        self.qdd = ca.Function("qdd", [q, qd, u, theta], [qdd], ["q", "qd", "u", "theta"], ["qdd"])
+        self.f = ca.Function(
+            "f", [x, u, theta], [ca.vertcat(qd, qdd)], ["x", "u", "theta"], ["xdot"]
+        )
+        self.tension = ca.Function("tension", [q, qd, u, theta], [tension])
+        self.uav_pos = ca.Function("uav_pos", [q, theta], [ca.horzcat(*xi)])
+        self.uav_vel = ca.Function("uav_vel", [q, qd, theta], [ca.horzcat(*xid)])
+        self.energy = ca.Function("energy", [q, qd, theta], [kinetic + potential])
+        self.mass_matrix = ca.Function("mass_matrix", [q, theta], [mass])
+        self.bias = ca.Function("bias", [q, qd, u, theta], [bias])
+        # numpy batch path: qdd, then tensions, in one call per chunk
+        self._batch = ca.Function("batch", [q, qd, u, theta], [qdd, tension])
+        self._batch_numpy = None
+
+    def batch_numpy(self):
+        """``(q, qd, u, theta)`` columns ``(size, B)`` -> ``[qdd (nq, B), tension (n, B)]``."""
+        if self._batch_numpy is None:
+            self._batch_numpy = numpy_function(self._batch)
+        return self._batch_numpy
+
+
+@lru_cache(maxsize=None)
+def symbolic_model(n: int) -> SymbolicModel:
+    """The (cached) symbolic model for ``n`` UAVs."""
+    return SymbolicModel(n)
+
+
+class Model:
+    """Numerical model of a :class:`~slung.System` (numpy, batched).
+
+    Every method takes arrays with any leading batch shape ``...`` and float64 values in SI
+    units and radians, and evaluates the one symbolic definition of :class:`SymbolicModel`.
+
+    Example:
+        >>> sys = System.uniform(3, 1.22, 0.41, 1.5)
+        >>> model = Model(sys)
+        >>> qdd = model.qdd(q, qd, u)      # (..., 9), (..., 9), (..., 9) -> (..., 9)
+    """
+
+    def __init__(self, system: System) -> None:
+        self.system = system
+        self.symbolic = symbolic_model(system.n)
+        self.theta = system.parameters()[:, None]
+
+    # ---- core dynamics ---------------------------------------------------------------------
+    def qdd(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Generalised accelerations (..., nq) from q (..., nq), qd (..., nq), u (..., nu)."""
+        return self._evaluate(q, qd, u)[0]
+
+    def accelerations_and_tensions(
+        self, q: np.ndarray, qd: np.ndarray, u: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(qdd (..., nq), tension (..., n))`` in one evaluation."""
+        return self._evaluate(q, qd, u)
+
+    def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """State derivative (..., nx) of x (..., nx) under thrusts u (..., nu)."""
+        q, qd = self.system.split_x(x)
+        return np.concatenate([qd, self.qdd(q, qd, u)], axis=-1)
+
+    def tension(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Cable tensions (..., n) in N; negative means the cable would have to push."""
+        return self._evaluate(q, qd, u)[1]
+
+    def rk4_step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """One classical Runge-Kutta step of length ``dt`` (s) with u held constant."""
+        k1 = self.f(x, u)
+        k2 = self.f(x + 0.5 * dt * k1, u)
+        k3 = self.f(x + 0.5 * dt * k2, u)
+        k4 = self.f(x + dt * k3, u)
+        return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    # ---- kinematics and energy ---------------------------------------------------------------
+    def uav_positions(self, q: np.ndarray) -> np.ndarray:
+        """UAV positions (..., n, 3) in m."""
+        q = np.asarray(q, dtype=float)
+        payload, alpha, beta = self.system.unpack_q(q)
+        eta = _eta_numpy(alpha, beta)
+        lengths = np.asarray(self.system.cable_length)
+        return payload[..., None, :] + lengths[:, None] * eta
+
+    def uav_velocities(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """UAV velocities (..., n, 3) in m/s."""
+        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        _, alpha, beta = self.system.unpack_q(q)
+        _, alpha_d, beta_d = self.system.unpack_q(qd)
+        ca_, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+        d_alpha = np.stack([-sa * cb, ca_ * cb, np.zeros_like(cb)], axis=-1)
+        d_beta = np.stack([-ca_ * sb, -sa * sb, cb], axis=-1)
+        eta_dot = d_alpha * alpha_d[..., None] + d_beta * beta_d[..., None]
+        lengths = np.asarray(self.system.cable_length)
+        return qd[..., None, :3] + lengths[:, None] * eta_dot
+
+    def cable_directions(self, q: np.ndarray) -> np.ndarray:
+        """Unit vectors payload -> UAV (..., n, 3)."""
+        _, alpha, beta = self.system.unpack_q(np.asarray(q, dtype=float))
+        return _eta_numpy(alpha, beta)
+
+    def energy(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Total mechanical energy T + U (...) in J."""
+        sys = self.system
+        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        xi, xid = self.uav_positions(q), self.uav_velocities(q, qd)
+        m = np.asarray(sys.uav_mass)
+        kinetic = 0.5 * sys.payload_mass * np.sum(qd[..., :3] ** 2, axis=-1)
+        kinetic += 0.5 * np.sum(m * np.sum(xid**2, axis=-1), axis=-1)
+        potential = sys.g * (sys.payload_mass * q[..., 2] + np.sum(m * xi[..., 2], axis=-1))
+        return kinetic + potential
+
+    # ---- internals ---------------------------------------------------------------------------
+    def _evaluate(self, q, qd, u) -> tuple[np.ndarray, np.ndarray]:
+        sys = self.system
+        q, qd, u = (np.asarray(a, dtype=float) for a in (q, qd, u))
+        batch = np.broadcast_shapes(q.shape[:-1], qd.shape[:-1], u.shape[:-1])
+        _check_last("q", q, sys.nq)
+        _check_last("qd", qd, sys.nq)
+        _check_last("u", u, sys.nu)
+        count = int(np.prod(batch)) if batch else 1
+        flat = [np.broadcast_to(a, (*batch, a.shape[-1])).reshape(count, -1).T for a in (q, qd, u)]
+        qdd_out = np.empty((sys.nq, count))
+        tension_out = np.empty((sys.n, count))
+        evaluate = self.symbolic.batch_numpy()
+        for start in range(0, count, _CHUNK):
+            stop = min(start + _CHUNK, count)
+            qdd_out[:, start:stop], tension_out[:, start:stop] = evaluate(
+                *(a[:, start:stop] for a in flat), self.theta
+            )
+        return qdd_out.T.reshape(*batch, sys.nq), tension_out.T.reshape(*batch, sys.n)
+
+
+def _eta_numpy(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    ca_, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+    return np.stack([ca_ * cb, sa * cb, sb], axis=-1)
+
+
+def _check_last(name: str, a: np.ndarray, size: int) -> None:
+    if a.ndim == 0 or a.shape[-1] != size:
+        from slung.errors import ValidationError
+
+        raise ValidationError(name, f"last dimension must be {size}, got shape {a.shape}")

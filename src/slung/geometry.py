@@ -1,0 +1,189 @@
+"""Obstacles, the cable bodies that wrap the system, polytope forms and exact distances.
+
+* Obstacles are vertical cylinders (paper Section 4) or boxes; for the dual (OBCA) collision
+  model each is written as a polytope ``{y : A y <= b}`` (a cylinder as the regular prism that
+  circumscribes it, so the prism is conservative).
+* The system is the union of n cable cuboids (paper eq. (18)-(19)): cuboid i has the body-frame
+  form ``{z : G z <= g}`` = ``[-w, w] x [-w, w] x [-e, l_i + e]`` (``w`` the half width, ``e`` the
+  end margin) and is posed by the rotation ``R_i`` that takes e3 onto the cable direction
+  ``eta_i`` (Rodrigues with angle pi about ``(eta_i + e3)/|eta_i + e3|``, i.e.
+  ``R = 2 a a^T - I``) and the translation ``p`` (the payload), so it spans payload to UAV.
+* Exact distances between the true shapes (boxes and round cylinders) come from MuJoCo's
+  convex collision engine (``mj_geomDistance``), so verification never trusts the prism.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from slung.errors import ValidationError
+
+
+@dataclass(frozen=True)
+class Polytope:
+    """``{y in R^3 : A y <= b}``; ``A`` (m, 3), ``b`` (m,)."""
+
+    A: np.ndarray
+    b: np.ndarray
+
+    def contains(self, y: np.ndarray, tol: float = 0.0) -> np.ndarray:
+        """Whether points y (..., 3) lie inside (within ``tol``)."""
+        return np.all(np.asarray(y) @ self.A.T <= self.b + tol, axis=-1)
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A vertical cylinder obstacle.
+
+    Args:
+        center: (x, y) of the axis (m).
+        radius: radius (m), > 0.
+        height: height (m), > 0.
+        base: z of the bottom face (m).
+    """
+
+    center: tuple[float, float]
+    radius: float
+    height: float
+    base: float = 0.0
+
+    kind = "cylinder"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", tuple(float(c) for c in self.center))
+        if len(self.center) != 2:
+            raise ValidationError("center", f"a cylinder centre is [x, y], got {self.center}")
+        for name in ("radius", "height"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value) or value <= 0:
+                raise ValidationError(name, f"must be a finite number > 0, got {value!r}")
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "base", float(self.base))
+        if not all(math.isfinite(c) for c in (*self.center, self.base)):
+            raise ValidationError("center", "must be finite")
+
+    @property
+    def top(self) -> float:
+        return self.base + self.height
+
+    def polytope(self, sides: int = 8) -> Polytope:
+        """Regular prism with ``sides`` faces circumscribing the cylinder, plus top and bottom."""
+        if sides < 3:
+            raise ValidationError("sides", f"a prism needs >= 3 sides, got {sides}")
+        angles = 2.0 * np.pi * np.arange(sides) / sides
+        normals = np.stack([np.cos(angles), np.sin(angles), np.zeros(sides)], axis=1)
+        c = np.array([*self.center, 0.0])
+        A = np.vstack([normals, [[0, 0, 1.0], [0, 0, -1.0]]])
+        b = np.concatenate([normals @ c + self.radius, [self.top, -self.base]])
+        return Polytope(A, b)
+
+    def to_dict(self) -> dict:
+        return {"type": "cylinder", "center": list(self.center), "radius": self.radius,
+                "height": self.height, "base": self.base}
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned box obstacle: ``center`` (3,) and ``half_size`` (3,) in m."""
+
+    center: tuple[float, float, float]
+    half_size: tuple[float, float, float]
+
+    kind = "box"
+
+    def __post_init__(self) -> None:
+        center = tuple(float(c) for c in self.center)
+        half = tuple(float(h) for h in self.half_size)
+        if len(center) != 3 or not all(math.isfinite(c) for c in center):
+            raise ValidationError("center", f"a box centre is [x, y, z], got {self.center}")
+        if len(half) != 3 or not all(math.isfinite(h) and h > 0 for h in half):
+            raise ValidationError("half_size", f"must be three numbers > 0, got {self.half_size}")
+        object.__setattr__(self, "center", center)
+        object.__setattr__(self, "half_size", half)
+
+    def polytope(self, sides: int = 8) -> Polytope:  # noqa: ARG002 - same signature as Cylinder
+        A = np.vstack([np.eye(3), -np.eye(3)])
+        c, h = np.array(self.center), np.array(self.half_size)
+        return Polytope(A, np.concatenate([c + h, -(c - h)]))
+
+    def to_dict(self) -> dict:
+        return {"type": "box", "center": list(self.center), "half_size": list(self.half_size)}
+
+
+Obstacle = Cylinder | Box
+
+
+def cable_box_halfspaces(length: float, half_width: float, end_margin: float) -> Polytope:
+    """Body-frame H-form ``G z <= g`` (6 rows) of the cuboid around a cable of ``length``."""
+    G = np.vstack([np.eye(3), -np.eye(3)])
+    g = np.array([half_width, half_width, length + end_margin, half_width, half_width, end_margin])
+    return Polytope(G, g)
+
+
+def cable_rotation(eta: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) taking e3 onto unit vectors ``eta`` (..., 3) (paper eq. (19),
+    angle pi about the bisector of e3 and eta). Singular only for eta = -e3 (cable pointing down)."""
+    eta = np.asarray(eta, dtype=float)
+    a = eta + np.array([0.0, 0.0, 1.0])
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    return 2.0 * a[..., :, None] * a[..., None, :] - np.eye(3)
+
+
+def cable_box_center(payload: np.ndarray, eta: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """World centre (..., n, 3) of each cable cuboid (the cable midpoint: the end margins are
+    equal); payload (..., 3), eta (..., n, 3), length (n,)."""
+    return np.asarray(payload)[..., None, :] + 0.5 * np.asarray(length, float)[:, None] * eta
+
+
+class DistanceEngine:
+    """Exact signed distances between the n cable cuboids and the obstacles (MuJoCo).
+
+    Negative values are penetration depths. Built once per (cable lengths, body size, obstacle
+    set) and reused for any number of configurations.
+    """
+
+    def __init__(self, cable_lengths, half_width: float, end_margin: float, obstacles) -> None:
+        import mujoco
+
+        self.lengths = np.asarray(cable_lengths, dtype=float)
+        self.half_width, self.end_margin = float(half_width), float(end_margin)
+        self.obstacles = tuple(obstacles)
+        geoms = []
+        for i, length in enumerate(self.lengths):
+            half_len = 0.5 * length + end_margin
+            geoms.append(f'<geom name="cable{i}" type="box" size="{half_width} {half_width} {half_len}"/>')
+        for k, obs in enumerate(self.obstacles):
+            if isinstance(obs, Cylinder):
+                pos = f"{obs.center[0]} {obs.center[1]} {obs.base + 0.5 * obs.height}"
+                geoms.append(f'<geom name="obs{k}" type="cylinder" size="{obs.radius} {0.5 * obs.height}" pos="{pos}"/>')
+            else:
+                pos = " ".join(str(c) for c in obs.center)
+                size = " ".join(str(h) for h in obs.half_size)
+                geoms.append(f'<geom name="obs{k}" type="box" size="{size}" pos="{pos}"/>')
+        xml = f"<mujoco><worldbody>{''.join(geoms)}</worldbody></mujoco>"
+        self._mujoco = mujoco
+        self._model = mujoco.MjModel.from_xml_string(xml)
+        self._data = mujoco.MjData(self._model)
+        mujoco.mj_forward(self._model, self._data)
+
+    def distances(self, payload: np.ndarray, eta: np.ndarray, distmax: float = 10.0) -> np.ndarray:
+        """Signed distances (T, n, n_obstacles) for payload positions (T, 3) and cable unit
+        vectors (T, n, 3). Distances beyond ``distmax`` (m) are reported as ``distmax``."""
+        payload, eta = np.atleast_2d(payload), np.asarray(eta, dtype=float).reshape(-1, len(self.lengths), 3)
+        n, n_obs = len(self.lengths), len(self.obstacles)
+        out = np.full((payload.shape[0], n, n_obs), float(distmax))
+        if n_obs == 0:
+            return out
+        rotations = cable_rotation(eta)
+        centres = cable_box_center(payload, eta, self.lengths)
+        geom_distance, m, d = self._mujoco.mj_geomDistance, self._model, self._data
+        for t in range(payload.shape[0]):
+            for i in range(n):
+                d.geom_xpos[i] = centres[t, i]
+                d.geom_xmat[i] = rotations[t, i].reshape(-1)
+                for k in range(n_obs):
+                    out[t, i, k] = geom_distance(m, d, i, n + k, distmax, None)
+        return out

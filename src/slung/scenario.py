@@ -1,0 +1,491 @@
+"""Transport tasks: a system, start and goal configurations, obstacles and limits.
+
+A :class:`Scenario` is loaded from / saved to TOML (``Scenario.load("paper-sim2")`` or a path).
+Angles are radians inside the code; a file may give any angle key in degrees by the ``_deg``
+suffix (``alpha_deg``), else radians. Validation is strict and every error names its field.
+
+File layout (all keys listed; unknown keys are errors)::
+
+    name = "paper-sim2"
+    source = "free text: where the numbers come from"
+    [system]      uav_mass = [..] (kg), payload_mass (kg), cable_length = [..] (m), g (m/s^2)
+    [start]       payload = [x, y, z] (m), alpha[_deg] = [..], beta[_deg] = [..]
+    [goal]        same keys as [start]
+    [ranges]      alpha[_deg], beta[_deg]: half-widths around the start angles (scalar or list)
+    [limits]      thrust_xy_max_weight, thrust_z_min_weight, thrust_z_max_weight (multiples of
+                  each UAV's weight m_i g), tilt_max[_deg], payload_velocity_max = [vx, vy, vz]
+                  (m/s), uav_separation_min (d_u, m), obstacle_clearance_min (d_s, m),
+                  tension_min (N)
+    [body]        half_width (m), end_margin (m): the cuboid around each cable
+    [[obstacles]] type = "cylinder": center = [x, y], radius, height, base
+                  type = "box": center = [x, y, z], half_size = [hx, hy, hz]
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slung.errors import SlungError, ValidationError
+from slung.geometry import Box, Cylinder, DistanceEngine, Obstacle
+from slung.system import System, cable_directions
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """Payload position (3,) in m and cable angles alpha, beta (n,) in rad."""
+
+    payload: tuple[float, float, float]
+    alpha: tuple[float, ...]
+    beta: tuple[float, ...]
+
+    def q(self) -> np.ndarray:
+        """Generalised coordinates (3 + 2n,)."""
+        angles = np.stack([self.alpha, self.beta], axis=-1).reshape(-1)
+        return np.concatenate([self.payload, angles])
+
+    def uav_positions(self, system: System) -> np.ndarray:
+        """UAV positions (n, 3) in m."""
+        eta = cable_directions(np.asarray(self.alpha), np.asarray(self.beta))
+        return np.asarray(self.payload) + np.asarray(system.cable_length)[:, None] * eta
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Actuation, state and safety limits (paper constraints (14)-(16), (24)-(25)).
+
+    Thrust bounds are multiples of each UAV's weight ``m_i g``; ``tilt_max`` (rad) bounds the
+    thrust vector's angle from vertical (the paper's attitude bound: a quadrotor's tilt equals
+    its thrust direction's); ``payload_velocity_max`` (m/s) is per axis; ``tension_min`` (N) keeps
+    every cable taut with margin (the paper leaves T >= 0 implicit).
+    """
+
+    thrust_xy_max_weight: float = 1.0
+    thrust_z_min_weight: float = 0.0
+    thrust_z_max_weight: float = 2.5
+    tilt_max: float = math.radians(45.0)
+    payload_velocity_max: tuple[float, float, float] = (0.8, 0.8, 0.8)
+    uav_separation_min: float = 1.1
+    obstacle_clearance_min: float = 0.05
+    tension_min: float = 0.2
+
+
+@dataclass(frozen=True)
+class CableBody:
+    """Size of the cuboid wrapped around each cable (paper Fig. 2): half width and end margin (m)."""
+
+    half_width: float = 0.2
+    end_margin: float = 0.1
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One transport task. Angles in rad, lengths in m, masses in kg."""
+
+    name: str
+    system: System
+    start: Configuration
+    goal: Configuration
+    alpha_range: tuple[float, ...]
+    beta_range: tuple[float, ...]
+    obstacles: tuple[Obstacle, ...] = ()
+    limits: Limits = field(default_factory=Limits)
+    body: CableBody = field(default_factory=CableBody)
+    source: str = ""
+
+    # ---- loading and saving -------------------------------------------------------------
+    @classmethod
+    def load(cls, name_or_path: str | os.PathLike, *, validate: bool = True) -> Scenario:
+        """Load by shipped name (``"paper-sim2"``) or by path to a TOML file."""
+        path = _resolve(name_or_path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise SlungError(f"{path}: cannot read scenario file ({exc})") from exc
+        return cls.from_toml(text, validate=validate, origin=str(path))
+
+    @classmethod
+    def from_toml(cls, text: str, *, validate: bool = True, origin: str = "<string>") -> Scenario:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValidationError("toml", f"{origin} is not valid TOML: {exc}") from exc
+        return cls.from_dict(data, validate=validate)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, validate: bool = True) -> Scenario:
+        scenario = _parse(data)
+        if validate:
+            scenario.validate()
+        return scenario
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form that :meth:`from_dict` reads back exactly."""
+        lim = self.limits
+        return {
+            "name": self.name,
+            "source": self.source,
+            "system": self.system.to_dict(),
+            "start": _configuration_dict(self.start),
+            "goal": _configuration_dict(self.goal),
+            "ranges": {**_angle_entry("alpha", self.alpha_range), **_angle_entry("beta", self.beta_range)},
+            "limits": {
+                "thrust_xy_max_weight": lim.thrust_xy_max_weight,
+                "thrust_z_min_weight": lim.thrust_z_min_weight,
+                "thrust_z_max_weight": lim.thrust_z_max_weight,
+                **_angle_entry("tilt_max", lim.tilt_max),
+                "payload_velocity_max": list(lim.payload_velocity_max),
+                "uav_separation_min": lim.uav_separation_min,
+                "obstacle_clearance_min": lim.obstacle_clearance_min,
+                "tension_min": lim.tension_min,
+            },
+            "body": {"half_width": self.body.half_width, "end_margin": self.body.end_margin},
+            "obstacles": [o.to_dict() for o in self.obstacles],
+        }
+
+    def to_toml(self) -> str:
+        import tomli_w
+
+        return tomli_w.dumps(self.to_dict(), multiline_strings=True)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write TOML atomically (temporary file, then rename)."""
+        path = Path(path)
+        atomic_write_text(path, self.to_toml())
+        return path
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with some fields changed (not validated: call :meth:`validate`)."""
+        return replace(self, **changes)
+
+    # ---- validation ---------------------------------------------------------------------
+    def validate(self) -> Scenario:
+        """Check the scenario; raise :class:`ValidationError` naming the field, else return self."""
+        n = self.system.n
+        for which in ("start", "goal"):
+            cfg: Configuration = getattr(self, which)
+            for key in ("alpha", "beta"):
+                if len(getattr(cfg, key)) != n:
+                    raise ValidationError(f"{which}.{key}", f"needs {n} angles (one per UAV), got {len(getattr(cfg, key))}")
+        for key in ("alpha_range", "beta_range"):
+            values = getattr(self, key)
+            if len(values) != n or not all(math.isfinite(v) and v >= 0 for v in values):
+                raise ValidationError(f"ranges.{key.split('_')[0]}", f"needs {n} finite half-widths >= 0, got {values}")
+        _validate_limits(self.limits, self.body)
+        for i, b in enumerate(self.start.beta):
+            if not 0.0 < b < math.pi / 2:
+                raise ValidationError(f"start.beta[{i}]", f"cable elevation must lie in (0, 90) deg, got {math.degrees(b):.3f} deg")
+        for i in range(n):
+            for key, rng in (("alpha", self.alpha_range), ("beta", self.beta_range)):
+                lo, hi = getattr(self.start, key)[i] - rng[i], getattr(self.start, key)[i] + rng[i]
+                value = getattr(self.goal, key)[i]
+                if not lo - 1e-12 <= value <= hi + 1e-12:
+                    raise ValidationError(
+                        f"goal.{key}[{i}]",
+                        f"{math.degrees(value):.3f} deg lies outside the range around the start, "
+                        f"[{math.degrees(lo):.3f}, {math.degrees(hi):.3f}] deg",
+                    )
+        if max(b + r for b, r in zip(self.start.beta, self.beta_range)) >= math.pi / 2:
+            raise ValidationError("ranges.beta", "start beta + range must stay below 90 deg (vertical cable is singular)")
+        for which in ("start", "goal"):
+            self._validate_configuration(which, getattr(self, which))
+        return self
+
+    def _validate_configuration(self, which: str, cfg: Configuration) -> None:
+        lim = self.limits
+        uav = cfg.uav_positions(self.system)
+        for i in range(self.system.n):
+            for j in range(i + 1, self.system.n):
+                dist = float(np.linalg.norm(uav[i] - uav[j]))
+                if dist < lim.uav_separation_min:
+                    raise ValidationError(
+                        f"{which}",
+                        f"UAVs {i} and {j} are {dist:.4f} m apart, below limits.uav_separation_min = {lim.uav_separation_min} m",
+                    )
+        if not self.obstacles:
+            return
+        engine = self.distance_engine()
+        eta = cable_directions(np.asarray(cfg.alpha), np.asarray(cfg.beta))
+        dist = engine.distances(np.asarray(cfg.payload)[None], eta[None])[0]  # (n, n_obs)
+        i, k = np.unravel_index(np.argmin(dist), dist.shape)
+        if dist[i, k] < lim.obstacle_clearance_min:
+            raise ValidationError(
+                f"{which}",
+                f"cable body {i} is {dist[i, k]:.4f} m from obstacles[{k}] "
+                f"(needs >= limits.obstacle_clearance_min = {lim.obstacle_clearance_min} m; negative = inside)",
+            )
+
+    def distance_engine(self) -> DistanceEngine:
+        """Exact distance computer for this scenario's cable bodies and obstacles."""
+        return DistanceEngine(self.system.cable_length, self.body.half_width, self.body.end_margin, self.obstacles)
+
+    # ---- derived quantities ---------------------------------------------------------------
+    def thrust_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds (nu,) on ``u`` in N."""
+        weights = np.asarray(self.system.uav_mass) * self.system.g
+        lim = self.limits
+        lo = np.stack([-lim.thrust_xy_max_weight * weights, -lim.thrust_xy_max_weight * weights,
+                       lim.thrust_z_min_weight * weights], axis=1)
+        hi = np.stack([lim.thrust_xy_max_weight * weights, lim.thrust_xy_max_weight * weights,
+                       lim.thrust_z_max_weight * weights], axis=1)
+        return lo.reshape(-1), hi.reshape(-1)
+
+    def angle_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds (2n,) on ``[a_1, b_1, ..., a_n, b_n]`` (rad)."""
+        centre = np.stack([self.start.alpha, self.start.beta], axis=1).reshape(-1)
+        half = np.stack([self.alpha_range, self.beta_range], axis=1).reshape(-1)
+        return centre - half, centre + half
+
+
+# ---- parsing -------------------------------------------------------------------------------
+_TOP_KEYS = {"name", "source", "system", "start", "goal", "ranges", "limits", "body", "obstacles"}
+_LIMIT_KEYS = {
+    "thrust_xy_max_weight", "thrust_z_min_weight", "thrust_z_max_weight", "tilt_max",
+    "payload_velocity_max", "uav_separation_min", "obstacle_clearance_min", "tension_min",
+}
+
+
+def _parse(data: dict[str, Any]) -> Scenario:
+    if not isinstance(data, dict):
+        raise ValidationError("scenario", "must be a table")
+    _check_keys("", data, _TOP_KEYS, required={"system", "start", "goal"})
+    system_data = _table("system", data["system"])
+    _check_keys("system", system_data, {"uav_mass", "payload_mass", "cable_length", "g"},
+                required={"uav_mass", "payload_mass", "cable_length"})
+    system = System(
+        uav_mass=tuple(_number_list("system.uav_mass", system_data["uav_mass"])),
+        payload_mass=_number("system.payload_mass", system_data["payload_mass"]),
+        cable_length=tuple(_number_list("system.cable_length", system_data["cable_length"])),
+        g=_number("system.g", system_data.get("g", 9.81)),
+    )
+    n = system.n
+    start, goal = _configuration("start", data["start"], n), _configuration("goal", data["goal"], n)
+    ranges = _table("ranges", data.get("ranges", {}))
+    _check_keys("ranges", ranges, {"alpha", "alpha_deg", "beta", "beta_deg"})
+    alpha_range = _broadcast("ranges.alpha", _angle("ranges", ranges, "alpha", default=math.radians(5.0)), n)
+    beta_range = _broadcast("ranges.beta", _angle("ranges", ranges, "beta", default=math.radians(5.0)), n)
+    limits_data = _table("limits", data.get("limits", {}))
+    allowed = (_LIMIT_KEYS - {"tilt_max"}) | {"tilt_max", "tilt_max_deg"}
+    _check_keys("limits", limits_data, allowed)
+    kwargs: dict[str, Any] = {}
+    for key in _LIMIT_KEYS - {"tilt_max", "payload_velocity_max"}:
+        if key in limits_data:
+            kwargs[key] = _number(f"limits.{key}", limits_data[key])
+    if "payload_velocity_max" in limits_data:
+        v = _number_list("limits.payload_velocity_max", limits_data["payload_velocity_max"])
+        if len(v) != 3:
+            raise ValidationError("limits.payload_velocity_max", f"needs [vx, vy, vz], got {len(v)} values")
+        kwargs["payload_velocity_max"] = tuple(v)
+    tilt = _angle("limits", limits_data, "tilt_max", default=None)
+    if tilt is not None:
+        kwargs["tilt_max"] = _scalar("limits.tilt_max", tilt)
+    body_data = _table("body", data.get("body", {}))
+    _check_keys("body", body_data, {"half_width", "end_margin"})
+    body = CableBody(**{k: _number(f"body.{k}", v) for k, v in body_data.items()})
+    obstacles = tuple(_obstacle(f"obstacles[{k}]", o) for k, o in enumerate(_list("obstacles", data.get("obstacles", []))))
+    name = data.get("name", "unnamed")
+    source = data.get("source", "")
+    for key, value in (("name", name), ("source", source)):
+        if not isinstance(value, str):
+            raise ValidationError(key, f"must be a string, got {type(value).__name__}")
+    return Scenario(name=name, system=system, start=start, goal=goal, alpha_range=alpha_range,
+                    beta_range=beta_range, obstacles=obstacles, limits=Limits(**kwargs), body=body,
+                    source=source)
+
+
+def _validate_limits(lim: Limits, body: CableBody) -> None:
+    positive = ("thrust_xy_max_weight", "thrust_z_max_weight", "uav_separation_min")
+    for key in positive:
+        if not getattr(lim, key) > 0:
+            raise ValidationError(f"limits.{key}", f"must be > 0, got {getattr(lim, key)}")
+    for key in ("thrust_z_min_weight", "obstacle_clearance_min", "tension_min"):
+        if not getattr(lim, key) >= 0:
+            raise ValidationError(f"limits.{key}", f"must be >= 0, got {getattr(lim, key)}")
+    if lim.thrust_z_min_weight >= lim.thrust_z_max_weight:
+        raise ValidationError("limits.thrust_z_min_weight", "must be below thrust_z_max_weight")
+    if not 0 < lim.tilt_max < math.pi / 2:
+        raise ValidationError("limits.tilt_max", f"must lie in (0, 90) deg, got {math.degrees(lim.tilt_max):.3f} deg")
+    if not all(v > 0 for v in lim.payload_velocity_max):
+        raise ValidationError("limits.payload_velocity_max", f"every component must be > 0, got {lim.payload_velocity_max}")
+    for key in ("half_width", "end_margin"):
+        value = getattr(body, key)
+        if not (math.isfinite(value) and value >= 0) or (key == "half_width" and value == 0):
+            raise ValidationError(f"body.{key}", f"must be a finite length {'> 0' if key == 'half_width' else '>= 0'}, got {value}")
+
+
+def _configuration(which: str, raw: Any, n: int) -> Configuration:
+    data = _table(which, raw)
+    _check_keys(which, data, {"payload", "alpha", "alpha_deg", "beta", "beta_deg"}, required={"payload"})
+    payload = _number_list(f"{which}.payload", data["payload"])
+    if len(payload) != 3:
+        raise ValidationError(f"{which}.payload", f"needs [x, y, z], got {len(payload)} values")
+    alpha = _angle(which, data, "alpha", default=None)
+    beta = _angle(which, data, "beta", default=None)
+    for key, value in (("alpha", alpha), ("beta", beta)):
+        if value is None:
+            raise ValidationError(f"{which}.{key}", "is required (radians, or degrees as *_deg)")
+        if not isinstance(value, list) or len(value) != n:
+            raise ValidationError(f"{which}.{key}", f"needs a list of {n} angles (one per UAV)")
+    return Configuration(tuple(payload), tuple(alpha), tuple(beta))
+
+
+def _angle(table: str, data: dict, key: str, default: Any) -> Any:
+    if key in data and f"{key}_deg" in data:
+        raise ValidationError(f"{table}.{key}", f"give {key} (rad) or {key}_deg (deg), not both")
+    if f"{key}_deg" in data:
+        raw = data[f"{key}_deg"]
+        values = _number_list(f"{table}.{key}_deg", raw) if isinstance(raw, list) else _number(f"{table}.{key}_deg", raw)
+        return [math.radians(v) for v in values] if isinstance(values, list) else math.radians(values)
+    if key in data:
+        raw = data[key]
+        return _number_list(f"{table}.{key}", raw) if isinstance(raw, list) else _number(f"{table}.{key}", raw)
+    return default
+
+
+def _obstacle(where: str, raw: Any) -> Obstacle:
+    data = _table(where, raw)
+    kind = data.get("type", "cylinder")
+    try:
+        if kind == "cylinder":
+            _check_keys(where, data, {"type", "center", "radius", "height", "base"}, required={"center", "radius", "height"})
+            return Cylinder(tuple(_number_list(f"{where}.center", data["center"])), _number(f"{where}.radius", data["radius"]),
+                            _number(f"{where}.height", data["height"]), _number(f"{where}.base", data.get("base", 0.0)))
+        if kind == "box":
+            _check_keys(where, data, {"type", "center", "half_size"}, required={"center", "half_size"})
+            return Box(tuple(_number_list(f"{where}.center", data["center"])),
+                       tuple(_number_list(f"{where}.half_size", data["half_size"])))
+    except ValidationError as exc:
+        if exc.field.startswith(where):
+            raise
+        raise ValidationError(f"{where}.{exc.field}", exc.reason) from exc
+    raise ValidationError(f"{where}.type", f"must be 'cylinder' or 'box', got {kind!r}")
+
+
+def _check_keys(where: str, data: dict, allowed: set[str], required: set[str] = frozenset()) -> None:
+    prefix = f"{where}." if where else ""
+    for key in data:
+        if key not in allowed:
+            raise ValidationError(f"{prefix}{key}", f"unknown key; allowed: {', '.join(sorted(allowed))}")
+    for key in required:
+        if key not in data:
+            raise ValidationError(f"{prefix}{key}", "is required")
+
+
+def _table(where: str, raw: Any) -> dict:
+    if not isinstance(raw, dict):
+        raise ValidationError(where, f"must be a table, got {type(raw).__name__}")
+    return raw
+
+
+def _list(where: str, raw: Any) -> list:
+    if not isinstance(raw, list):
+        raise ValidationError(where, f"must be an array of tables, got {type(raw).__name__}")
+    return raw
+
+
+def _number(where: str, raw: Any) -> float:
+    if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+        raise ValidationError(where, f"must be a number, got {type(raw).__name__} {raw!r}")
+    value = float(raw)
+    if not math.isfinite(value):
+        raise ValidationError(where, f"must be finite, got {value}")
+    return value
+
+
+def _number_list(where: str, raw: Any) -> list[float]:
+    if not isinstance(raw, list):
+        raise ValidationError(where, f"must be a list of numbers, got {type(raw).__name__}")
+    return [_number(f"{where}[{i}]", v) for i, v in enumerate(raw)]
+
+
+def _scalar(where: str, value: Any) -> float:
+    if isinstance(value, list):
+        raise ValidationError(where, "must be a single number")
+    return float(value)
+
+
+def _broadcast(where: str, value: Any, n: int) -> tuple[float, ...]:
+    values = value if isinstance(value, list) else [value] * n
+    if len(values) != n:
+        raise ValidationError(where, f"needs one value or {n} values, got {len(values)}")
+    return tuple(float(v) for v in values)
+
+
+def _angle_entry(key: str, radians: float | tuple[float, ...]) -> dict[str, Any]:
+    """Degrees where they convert back to the same radians exactly, else radians."""
+    values = list(radians) if isinstance(radians, (tuple, list)) else [radians]
+    degrees = [math.degrees(v) for v in values]
+    rounded = [round(d, 9) for d in degrees]
+    if all(math.radians(r) == v for r, v in zip(rounded, values)):
+        out: Any = rounded
+        name = f"{key}_deg"
+    elif all(math.radians(d) == v for d, v in zip(degrees, values)):
+        out, name = degrees, f"{key}_deg"
+    else:
+        out, name = values, key
+    return {name: out if isinstance(radians, (tuple, list)) else out[0]}
+
+
+def _configuration_dict(cfg: Configuration) -> dict[str, Any]:
+    return {"payload": list(cfg.payload), **_angle_entry("alpha", cfg.alpha), **_angle_entry("beta", cfg.beta)}
+
+
+def _resolve(name_or_path: str | os.PathLike) -> Path:
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.exists():
+            raise SlungError(f"scenario file {path} does not exist")
+        return path
+    name = str(name_or_path)
+    for directory in scenario_dirs():
+        candidate = directory / f"{name}.toml"
+        if candidate.exists():
+            return candidate
+    raise SlungError(f"no scenario named {name!r}; shipped: {', '.join(shipped_scenarios())}")
+
+
+def scenario_dirs() -> list[Path]:
+    """Where named scenarios live: the wheel's copy, and the source tree's ``envs/``."""
+    dirs = []
+    try:
+        shipped = Path(str(resources.files("slung") / "_scenarios"))
+        if shipped.is_dir():
+            dirs.append(shipped)
+    except (ModuleNotFoundError, TypeError):
+        pass
+    repo = Path(__file__).resolve().parents[2] / "envs"
+    if repo.is_dir():
+        dirs.append(repo)
+    return dirs
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the shipped scenario files."""
+    return sorted({p.stem for d in scenario_dirs() for p in d.glob("*.toml")})
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
