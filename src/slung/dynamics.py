@@ -17,7 +17,7 @@ undefined); transport configurations keep ``b`` well away from it.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import casadi as ca
 import numpy as np
@@ -107,7 +107,7 @@ class SymbolicModel:
         return self._batch_numpy
 
 
-@lru_cache(maxsize=None)
+@cache
 def symbolic_model(n: int) -> SymbolicModel:
     """The (cached) symbolic model for ``n`` UAVs."""
     return SymbolicModel(n)

@@ -26,6 +26,8 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -264,12 +266,13 @@ def _parse(data: dict[str, Any]) -> Scenario:
     system_data = _table("system", data["system"])
     _check_keys("system", system_data, {"uav_mass", "payload_mass", "cable_length", "g"},
                 required={"uav_mass", "payload_mass", "cable_length"})
-    system = System(
-        uav_mass=tuple(_number_list("system.uav_mass", system_data["uav_mass"])),
-        payload_mass=_number("system.payload_mass", system_data["payload_mass"]),
-        cable_length=tuple(_number_list("system.cable_length", system_data["cable_length"])),
-        g=_number("system.g", system_data.get("g", 9.81)),
-    )
+    with _within("system"):
+        system = System(
+            uav_mass=tuple(_number_list("system.uav_mass", system_data["uav_mass"])),
+            payload_mass=_number("system.payload_mass", system_data["payload_mass"]),
+            cable_length=tuple(_number_list("system.cable_length", system_data["cable_length"])),
+            g=_number("system.g", system_data.get("g", 9.81)),
+        )
     n = system.n
     start, goal = _configuration("start", data["start"], n), _configuration("goal", data["goal"], n)
     ranges = _table("ranges", data.get("ranges", {}))
@@ -357,7 +360,7 @@ def _angle(table: str, data: dict, key: str, default: Any) -> Any:
 def _obstacle(where: str, raw: Any) -> Obstacle:
     data = _table(where, raw)
     kind = data.get("type", "cylinder")
-    try:
+    with _within(where):
         if kind == "cylinder":
             _check_keys(where, data, {"type", "center", "radius", "height", "base"}, required={"center", "radius", "height"})
             return Cylinder(tuple(_number_list(f"{where}.center", data["center"])), _number(f"{where}.radius", data["radius"]),
@@ -366,11 +369,18 @@ def _obstacle(where: str, raw: Any) -> Obstacle:
             _check_keys(where, data, {"type", "center", "half_size"}, required={"center", "half_size"})
             return Box(tuple(_number_list(f"{where}.center", data["center"])),
                        tuple(_number_list(f"{where}.half_size", data["half_size"])))
-    except ValidationError as exc:
-        if exc.field.startswith(where):
-            raise
-        raise ValidationError(f"{where}.{exc.field}", exc.reason) from exc
     raise ValidationError(f"{where}.type", f"must be 'cylinder' or 'box', got {kind!r}")
+
+
+@contextmanager
+def _within(prefix: str) -> Iterator[None]:
+    """Give errors raised by a component's own validation their full path in the file."""
+    try:
+        yield
+    except ValidationError as exc:
+        if exc.field.startswith(prefix):
+            raise
+        raise ValidationError(f"{prefix}.{exc.field}", exc.reason) from exc
 
 
 def _check_keys(where: str, data: dict, allowed: set[str], required: set[str] = frozenset()) -> None:

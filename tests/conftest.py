@@ -1,0 +1,23 @@
+"""Shared test set-up: single-threaded numerics (the machine has 2 cores and tests run beside
+other work) and no files outside the test's temporary folders."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)
+
+
+@pytest.fixture(autouse=True)
+def _private_dataset_home(tmp_path_factory, monkeypatch):
+    # Minari and SB3 write to the home folder and the temp dir unless told otherwise
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path_factory.mktemp("minari")))
