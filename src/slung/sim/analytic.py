@@ -1,0 +1,220 @@
+"""Analytic backend: the rigid-cable point-mass model (paper Section 2) integrated by RK4.
+
+The equations are those of :mod:`slung.dynamics` (n point-mass UAVs on rigid massless cables
+to a point-mass payload), evaluated here in their Newton-Euler form so that many environments
+step as one array operation. With ``eta_i`` the cable directions and ``T_i`` the tensions,
+
+    m_i xi_i'' = u_i - m_i g e3 - T_i eta_i,      m_p p'' = -m_p g e3 + sum_i T_i eta_i,
+
+and the rigid-cable constraint ``|xi_i - p| = l_i`` (differentiated twice) gives the tensions
+from ``(diag(1/m) + G / m_p) T = eta_i . u_i / m_i + l_i |eta_i'|^2`` with ``G_ij = eta_i . eta_j``.
+The n x n solve is done by the Woodbury identity through one 3 x 3 matrix
+``S = m_p I + sum_i m_i eta_i eta_i^T`` (explicit adjugate), so any n vectorises without LAPACK
+calls. ``tests/test_sim_analytic.py`` checks ``qdd`` and the tensions against the symbolic
+Euler-Lagrange model (:class:`slung.dynamics.Model`) to 1e-9 on random states: it is the same
+model, written in the form that is fast in numpy (about 20x the throughput of the generic
+translation of the symbolic graph).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from slung.errors import ValidationError
+from slung.system import System
+
+
+class FastModel:
+    """Batched accelerations, tensions and kinematics of a :class:`~slung.System` (numpy).
+
+    All methods take a leading batch shape ``...``; SI units, radians.
+    """
+
+    def __init__(self, system: System) -> None:
+        self.system = system
+        self.n, self.nq, self.nx = system.n, system.nq, system.nx
+        self.m = np.asarray(system.uav_mass, dtype=float)  # (n,)
+        self.l = np.asarray(system.cable_length, dtype=float)  # (n,)
+        self.m_p = float(system.payload_mass)
+        self.g = float(system.g)
+        self.m_col, self.l_col = self.m[:, None], self.l[:, None]  # broadcast over the batch
+
+    def accelerations_and_tensions(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``qdd (..., nq)`` and tensions ``T (..., n)`` (N) for states x (..., nx), thrusts u (..., nu)."""
+        xt = np.ascontiguousarray(np.moveaxis(np.asarray(x, dtype=float), -1, 0))
+        ut = np.ascontiguousarray(np.moveaxis(np.asarray(u, dtype=float), -1, 0))
+        qdd, tension = self.columns(xt, ut)
+        return np.moveaxis(qdd, 0, -1), np.moveaxis(tension, 0, -1)
+
+    def columns(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The same on the transposed layout: x (nx, ...), u (nu, ...) -> qdd (nq, ...), T (n, ...).
+
+        Rows of one quantity are contiguous here, which is what makes the batch fast.
+        """
+        nq = self.nq
+        al, be = x[3:nq:2], x[4:nq:2]
+        ald, bed = x[nq + 3 :: 2], x[nq + 4 :: 2]
+        ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
+        m, l, m_p, g = self.m_col, self.l_col, self.m_p, self.g
+        # eta, d eta / d alpha = (ax, ay, 0), d eta / d beta = (bx, by, cb): rows (n, ...)
+        ex, ey, ez = ca * cb, sa * cb, sb
+        bx, by = -ca * sb, -sa * sb
+        edx, edy, edz = -ey * ald + bx * bed, ex * ald + by * bed, cb * bed
+        ux, uy, uz = u[0::3], u[1::3], u[2::3]
+        # Woodbury: (D^-1 + H H^T / m_p)^-1 with D = diag(m), H = eta (n x 3)
+        y = (ex * ux + ey * uy + ez * uz) + (m * l) * (edx * edx + edy * edy + edz * edz)
+        wx, wy, wz = (y * ex).sum(0), (y * ey).sum(0), (y * ez).sum(0)
+        me_x, me_y, me_z = m * ex, m * ey, m * ez
+        s00 = m_p + (me_x * ex).sum(0)
+        s11 = m_p + (me_y * ey).sum(0)
+        s22 = m_p + (me_z * ez).sum(0)
+        s01, s02, s12 = (me_x * ey).sum(0), (me_x * ez).sum(0), (me_y * ez).sum(0)
+        c00 = s11 * s22 - s12 * s12
+        c01 = s02 * s12 - s01 * s22
+        c02 = s01 * s12 - s02 * s11
+        c11 = s00 * s22 - s02 * s02
+        c12 = s01 * s02 - s00 * s12
+        c22 = s00 * s11 - s01 * s01
+        inv_det = 1.0 / (s00 * c00 + s01 * c01 + s02 * c02)
+        zx = (c00 * wx + c01 * wy + c02 * wz) * inv_det
+        zy = (c01 * wx + c11 * wy + c12 * wz) * inv_det
+        zz = (c02 * wx + c12 * wy + c22 * wz) * inv_det
+        tension = y - (me_x * zx + me_y * zy + me_z * zz)
+        tx, ty, tz = tension * ex, tension * ey, tension * ez
+        pddx, pddy, pddz = tx.sum(0) / m_p, ty.sum(0) / m_p, tz.sum(0) / m_p - g
+        # eta'' = (xi'' - p'') / l; remove its velocity-product terms and project onto the
+        # orthogonal partials of eta (|d eta/d alpha| = cos b, |d eta/d beta| = 1)
+        inv_l = 1.0 / l
+        a2, ab2, b2 = ald * ald, 2.0 * ald * bed, bed * bed
+        ab = a2 + b2
+        rx = ((ux - tx) / m - pddx) * inv_l + ex * ab - (sa * sb) * ab2
+        ry = ((uy - ty) / m - pddy) * inv_l + ey * ab + (ca * sb) * ab2
+        rz = ((uz - tz) / m - g - pddz) * inv_l + ez * b2
+        qdd = np.empty((nq, *x.shape[1:]))
+        qdd[0], qdd[1], qdd[2] = pddx, pddy, pddz
+        qdd[3::2] = (ry * ex - rx * ey) / (cb * cb)
+        qdd[4::2] = rx * bx + ry * by + rz * cb
+        return qdd, tension
+
+    def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """State derivative (..., nx)."""
+        out = np.empty_like(np.asarray(x, dtype=float))
+        out[..., : self.nq] = x[..., self.nq :]
+        out[..., self.nq :] = self.accelerations_and_tensions(x, u)[0]
+        return out
+
+    def f_columns(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """State derivative on the transposed layout, x (nx, ...) -> (nx, ...)."""
+        out = np.empty_like(x)
+        out[: self.nq] = x[self.nq :]
+        out[self.nq :] = self.columns(x, u)[0]
+        return out
+
+    def rk4_step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """One classical RK4 step of ``dt`` (s) with u held constant; x (..., nx), u (..., nu)."""
+        xt = np.ascontiguousarray(np.moveaxis(np.asarray(x, dtype=float), -1, 0))
+        ut = np.ascontiguousarray(np.moveaxis(np.asarray(u, dtype=float), -1, 0))
+        return np.moveaxis(self.rk4_columns(xt, ut, dt), 0, -1)
+
+    def rk4_columns(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """RK4 step on the transposed layout: x (nx, ...), u (nu, ...)."""
+        k1 = self.f_columns(x, u)
+        k2 = self.f_columns(x + (0.5 * dt) * k1, u)
+        k3 = self.f_columns(x + (0.5 * dt) * k2, u)
+        k4 = self.f_columns(x + dt * k3, u)
+        return x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+    def eta(self, x: np.ndarray) -> np.ndarray:
+        """Cable unit vectors payload -> UAV (..., n, 3)."""
+        al, be = x[..., 3 : self.nq : 2], x[..., 4 : self.nq : 2]
+        cb = np.cos(be)
+        return np.stack([np.cos(al) * cb, np.sin(al) * cb, np.sin(be)], axis=-1)
+
+    def uav_positions(self, x: np.ndarray) -> np.ndarray:
+        """UAV positions (..., n, 3) in m."""
+        return x[..., None, :3] + self.l[:, None] * self.eta(x)
+
+    def uav_velocities(self, x: np.ndarray) -> np.ndarray:
+        """UAV velocities (..., n, 3) in m/s."""
+        nq = self.nq
+        al, be = x[..., 3:nq:2], x[..., 4:nq:2]
+        ald, bed = x[..., nq + 3 :: 2], x[..., nq + 4 :: 2]
+        ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
+        eta_dot = np.stack([-sa * cb * ald - ca * sb * bed, ca * cb * ald - sa * sb * bed, cb * bed], axis=-1)
+        return x[..., None, nq : nq + 3] + self.l[:, None] * eta_dot
+
+
+class AnalyticSim:
+    """Batched simulator of ``num`` copies of one system: RK4 of the model at a fixed step.
+
+    The states are stored transposed, ``(nx, B)``, because the batched model is fastest on
+    contiguous rows; the accessors return the usual ``(B, ...)`` layout.
+
+    Args:
+        system: the team.
+        num: number of parallel copies (batch size B).
+        dt: integration step (s); :meth:`step` advances ``substeps`` of them.
+        substeps: RK4 steps per :meth:`step` call.
+
+    Attributes:
+        tension: cable tensions (B, n) at the start of the last step (N; negative = the rigid
+            model would need the cable to push).
+    """
+
+    backend = "analytic"
+
+    def __init__(self, system: System, num: int = 1, dt: float = 0.02, substeps: int = 1) -> None:
+        if isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 1:
+            raise ValidationError("num", f"must be an integer >= 1, got {num!r}")
+        if not dt > 0:
+            raise ValidationError("dt", f"must be > 0, got {dt!r}")
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+            raise ValidationError("substeps", f"must be an integer >= 1, got {substeps!r}")
+        self.system, self.num, self.dt, self.substeps = system, int(num), float(dt), int(substeps)
+        self.model = FastModel(system)
+        self._x = np.zeros((system.nx, self.num))
+        self.tension = np.zeros((self.num, system.n))
+        self.time = np.zeros(self.num)
+
+    @property
+    def control_dt(self) -> float:
+        """Length (s) of one :meth:`step`."""
+        return self.dt * self.substeps
+
+    @property
+    def x(self) -> np.ndarray:
+        """States (B, nx) (a view)."""
+        return self._x.T
+
+    def set_state(self, x: np.ndarray, index: np.ndarray | slice | None = None) -> None:
+        """Set states (B, nx) (or of the rows ``index``) and zero their clocks."""
+        index = slice(None) if index is None else index
+        self._x[:, index] = np.asarray(x, dtype=float).T
+        self.time[index] = 0.0
+        self.tension[index] = 0.0
+
+    def step(self, u: np.ndarray) -> None:
+        """Advance every copy by ``control_dt`` with thrusts u (B, nu) (N, world frame) held."""
+        ut = np.ascontiguousarray(np.asarray(u, dtype=float).T)
+        for _ in range(self.substeps):
+            self.tension = self.model.columns(self._x, ut)[1].T
+            self._x = self.model.rk4_columns(self._x, ut, self.dt)
+        self.time += self.control_dt
+
+    # kinematics of the current state, (B, ...) layout
+    def payload_position(self) -> np.ndarray:
+        """(B, 3) m."""
+        return self._x[:3].T
+
+    def payload_velocity(self) -> np.ndarray:
+        """(B, 3) m/s."""
+        nq = self.system.nq
+        return self._x[nq : nq + 3].T
+
+    def uav_positions(self) -> np.ndarray:
+        """(B, n, 3) m."""
+        return self.model.uav_positions(self.x)
+
+    def uav_velocities(self) -> np.ndarray:
+        """(B, n, 3) m/s."""
+        return self.model.uav_velocities(self.x)
