@@ -1,0 +1,144 @@
+"""``slung dataset solve`` and ``slung dataset demos``: argparse wiring only.
+
+The main CLI registers these with ``add_dataset_commands(subparsers)``; ``python -m
+slung.data`` runs them on their own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from slung.errors import SlungError, ValidationError
+
+
+def _option(text: str) -> tuple[str, Any]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"needs KEY=VALUE, got {text!r}")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value  # a bare word: a string option
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("suite", help="suite name (forest-2uav, forest-3uav, forest-4uav) or TOML path")
+    p.add_argument("--split", default="train", choices=["train", "val", "test"])
+    p.add_argument("--count", type=int, default=None, help="number of scenarios (default: whole split)")
+    p.add_argument("--start", type=int, default=0, help="first scenario index within the split")
+    p.add_argument("--workers", type=int, default=2, help="parallel solves (default 2)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _planner_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--collision", choices=["dual", "distance"], default=None,
+                   help="obstacle model of the planner (default: the planner's, 'dual')")
+    p.add_argument("--integrator", choices=["euler", "rk4"], default=None)
+    p.add_argument("--nodes", type=int, default=None, help="number of intervals N")
+    p.add_argument("--option", type=_option, action="append", default=[], metavar="KEY=VALUE",
+                   help="any other planner option (VALUE parsed as JSON); repeatable")
+    p.add_argument("--time-limit", type=float, default=120.0,
+                   help="per-problem solver time limit in s (default 120)")
+    p.add_argument("--expert", default=None, help=argparse.SUPPRESS)  # dotted factory, for tests
+
+
+def _options(args: argparse.Namespace) -> dict[str, Any]:
+    options: dict[str, Any] = {}
+    for key in ("collision", "integrator", "nodes"):
+        if getattr(args, key) is not None:
+            options[key] = getattr(args, key)
+    options.update(dict(args.option))
+    return options
+
+
+def add_dataset_commands(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``dataset`` with its ``solve`` and ``demos`` subcommands on ``subparsers``."""
+    dataset = subparsers.add_parser("dataset", help="expert datasets: planner solutions, Minari demos",
+                                    description="Generate expert datasets from a scenario suite.")
+    sub = dataset.add_subparsers(dest="dataset_command", required=True)
+
+    solve = sub.add_parser("solve", help="solve a suite's split into an HDF5 solutions folder (resumable)",
+                           description="Plan every scenario of a split, verify it, store it in HDF5 shards. "
+                                       "Rerun the same command to resume after an interruption.")
+    _common(solve)
+    solve.add_argument("--out", required=True, type=Path, help="dataset folder")
+    solve.add_argument("--backend", choices=["process", "ray"], default="process")
+    solve.add_argument("--address", default=None, help="Ray cluster address (--backend ray)")
+    _planner_options(solve)
+    solve.add_argument("--guard", type=float, default=None,
+                       help="kill a worker stuck this many s on one problem (default 2 x time limit + 60)")
+    solve.add_argument("--shard-size", type=int, default=25, help="records per shard (default 25)")
+    solve.add_argument("--json", type=Path, default=None, help="also write the summary as JSON here")
+    solve.set_defaults(handler=_solve)
+
+    demos = sub.add_parser("demos", help="fly expert plans in the environment into a Minari dataset",
+                           description="Record the expert (plan + tracking controller) flying each "
+                                       "scenario as a Minari dataset.")
+    _common(demos)
+    demos.add_argument("--task", choices=["track", "reach"], default="track")
+    demos.add_argument("--backend", choices=["analytic", "mujoco"], default="mujoco",
+                       help="simulation backend of the environment (default mujoco)")
+    demos.add_argument("--dataset-id", default=None,
+                       help="Minari id (default slung/<suite>-<task>-<backend>-<split>-v0)")
+    demos.add_argument("--solutions", type=Path, default=None,
+                       help="take the plans from this solutions folder instead of solving")
+    _planner_options(demos)
+    demos.add_argument("--overwrite", action="store_true", help="replace an existing Minari dataset")
+    demos.set_defaults(handler=_demos)
+    return dataset
+
+
+def _solve(args: argparse.Namespace) -> int:
+    from slung.data.expert import DEFAULT_EXPERT
+    from slung.data.generate import solve_dataset
+
+    try:
+        summary = solve_dataset(
+            args.suite, args.out, split=args.split, count=args.count, start=args.start,
+            workers=args.workers, backend=args.backend, address=args.address, options=_options(args),
+            time_limit=args.time_limit, guard_s=args.guard, expert=args.expert or DEFAULT_EXPERT,
+            shard_size=args.shard_size, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print("interrupted: finished records are stored; rerun the same command to resume",
+              file=sys.stderr)
+        return 130
+    print(summary.format())
+    if summary.produced == 0:
+        print(f"nothing to solve: all {summary.requested} requested records are in {args.out}")
+    if args.json:
+        from slung.scenario import atomic_write_text
+
+        atomic_write_text(args.json, json.dumps(summary.to_dict(), indent=1) + "\n")
+    return 0
+
+
+def _demos(args: argparse.Namespace) -> int:
+    from slung.data.demos import make_demos
+
+    summary = make_demos(
+        args.suite, split=args.split, count=args.count, start=args.start, task=args.task,
+        backend=args.backend, dataset_id=args.dataset_id, solutions=args.solutions,
+        options=_options(args), time_limit=args.time_limit, workers=args.workers,
+        overwrite=args.overwrite, progress=not args.no_progress)
+    print(summary.format())
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``python -m slung.data``."""
+    parser = argparse.ArgumentParser(prog="python -m slung.data")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_dataset_commands(sub)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] != "dataset":
+        argv = ["dataset", *argv]
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except (SlungError, ValidationError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2

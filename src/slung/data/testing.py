@@ -1,0 +1,87 @@
+"""Stand-in experts for testing the data machinery without a solver (fast, deterministic).
+
+``fake_expert(options)`` returns plans whose arrays and status are a pure function of the
+scenario, so two runs (or two backends) give the same records. Options:
+
+* ``sleep`` (s): time each solve takes;
+* ``hang`` (list of indices): these solves never return (for the worker-level guard);
+* ``crash`` (list of indices): these kill their worker process (for crash handling);
+* ``nodes`` (int): number of intervals N of the fake plans (default 10).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from slung.data.expert import Solve
+from slung.data.records import scenario_features
+from slung.scenario import Scenario
+
+_STATUSES = ("solved", "solved", "solved", "infeasible", "max_iter")
+
+
+@dataclass
+class FakePlan:
+    """The fields of :class:`slung.Plan` that records read."""
+
+    status: str
+    success: bool
+    message: str
+    t_final: float
+    times: np.ndarray
+    states: np.ndarray
+    controls: np.ndarray
+    tensions: np.ndarray
+    multipliers: dict[str, np.ndarray]
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class FakeReport:
+    ok: bool
+    rows: list[dict[str, Any]]
+
+
+def _index(scenario: Scenario) -> int:
+    return int(scenario.name.rsplit("/", 1)[-1])
+
+
+def fake_expert(options: dict[str, Any]) -> Solve:
+    """A deterministic fake planner (see the module docstring for ``options``)."""
+    sleep = float(options.get("sleep", 0.0))
+    hang = set(options.get("hang", ()))
+    crash = set(options.get("crash", ()))
+    nodes = int(options.get("nodes", 10))
+
+    def solve(scenario: Scenario, time_limit: float | None) -> tuple[FakePlan, FakeReport]:
+        index = _index(scenario)
+        if index in crash:
+            os._exit(17)  # a worker dying without a word, as a segfaulting solver would
+        if index in hang:
+            time.sleep(1e6)  # ignores time_limit on purpose: only the worker guard can stop it
+        time.sleep(sleep)
+        features = scenario_features(scenario)
+        seed = int(abs(features.sum()) * 1e6) % (2**32)
+        rng = np.random.default_rng(seed)
+        n = scenario.system.n
+        nx, nu = 2 * (3 + 2 * n), 3 * n
+        status = _STATUSES[seed % len(_STATUSES)]
+        t_final = float(3.0 + rng.uniform())
+        plan = FakePlan(
+            status=status, success=status == "solved", message=f"fake {status}", t_final=t_final,
+            times=np.linspace(0.0, t_final, nodes + 1), states=rng.normal(size=(nodes + 1, nx)),
+            controls=rng.normal(size=(nodes, nu)), tensions=rng.uniform(size=(nodes + 1, n)),
+            multipliers={"dynamics": rng.normal(size=(nodes, nx))},
+            stats={"iterations": int(rng.integers(10, 100)), "solve_time_s": sleep,
+                   "build_time_s": 0.0, "objective": t_final, "constraint_violation": 1e-9},
+        )
+        report = FakeReport(ok=status == "solved",
+                            rows=[{"name": "min clearance", "value": float(rng.uniform()), "ok": True}])
+        return plan, report
+
+    return solve
