@@ -1,0 +1,199 @@
+"""Problem (26) of the paper transcribed once per problem shape, solved many times.
+
+:class:`Planner` builds the NLP for one :class:`ProblemShape` (n, number of obstacles in the NLP,
+nodes, collision model, transcription) with everything scenario-specific as an NLP parameter
+(masses, lengths, g, obstacle polytopes/cylinders, d_s, d_u, T_min, tilt, cuboid size) or as a
+variable bound passed at solve time (start, goal, angle ranges, velocity and thrust limits,
+t_N bounds). So planning many scenarios of one shape builds (differentiates) it once.
+
+Decision vector ``w = [t_N, x_0..x_N, u_0..u_{N-1} (scaled by each UAV's weight m_i g),
+multipliers]``; the multipliers (dual model) are ``lam (m), mu (6)`` per (node 1..N-1, obstacle,
+cuboid). Nodes 0 and N are fixed at rest at the start and goal, whose clearances are checked
+before solving (:func:`slung.planner.solve.precheck`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from slung.dynamics import symbolic_model
+from slung.planner import collision as col
+from slung.planner.transcription import stages_per_interval, step_implicit
+
+# IPOPT settings measured on the paper scenarios (benchmarks/planner.py): adaptive mu cut the
+# iterations of the minimum-time problem, tol 1e-6 is far below the 5 cm accuracy bar
+DEFAULT_IPOPT: dict[str, Any] = {
+    "print_level": 0,
+    "sb": "yes",
+    "tol": 1e-6,
+    "acceptable_tol": 1e-4,
+    "max_iter": 3000,
+    "mu_strategy": "adaptive",
+    "linear_solver": "mumps",
+}
+
+
+@dataclass(frozen=True)
+class ProblemShape:
+    """What fixes the NLP's structure; everything else is a parameter or a bound."""
+
+    n: int
+    n_obstacles: int
+    rows: int  # half-spaces per obstacle polytope (dual model)
+    nodes: int
+    collision: str
+    integrator: str
+    steps: int = 1
+    cable_samples: int = 1  # distance model: body cylinders inside each cable
+
+
+def tension_function(n: int) -> ca.Function:
+    """``(q, qd, u, qdd, theta) -> T (n)``: cable tensions from UAV i's Newton law
+    ``T_i = eta_i . (u_i - m_i g e3 - m_i xi_i'')`` with ``xi_i'' = J_i qdd + (dJ_i/dt) qd`` from
+    the model's own kinematics (``uav_pos``); equals ``symbolic_model(n).tension`` when qdd is
+    the model's acceleration (tests/test_planner.py checks it)."""
+    sm = symbolic_model(n)
+    nq = 3 + 2 * n
+    q, qd, qdd = ca.SX.sym("q", nq), ca.SX.sym("qd", nq), ca.SX.sym("qdd", nq)
+    u, theta = ca.SX.sym("u", 3 * n), ca.SX.sym("theta", 2 * n + 2)
+    xi = sm.uav_pos(q, theta)
+    m, g = theta[1: 1 + n], theta[1 + 2 * n]
+    out = []
+    for i in range(n):
+        J = ca.jacobian(xi[:, i], q)
+        xidd = J @ qdd + ca.jacobian(J @ qd, q) @ qd
+        eta = (xi[:, i] - q[0:3]) / theta[1 + n + i]
+        force = u[3 * i: 3 * i + 3] - m[i] * xidd - ca.vertcat(0, 0, m[i] * g)
+        out.append(ca.dot(eta, force))
+    return ca.Function("tension_from_qdd", [q, qd, u, qdd, theta], [ca.vertcat(*out)])
+
+
+class Planner:
+    """The transcribed problem for one :class:`ProblemShape` (build once, solve many)."""
+
+    def __init__(self, shape: ProblemShape) -> None:
+        t0 = time.perf_counter()
+        self.shape = shape
+        self._layout()
+        self._build()
+        self._solvers: dict[str, Any] = {}
+        self._derivatives: dict[str, ca.Function] | None = None
+        self.get_solver({})  # differentiate now, so build time is paid here
+        self.build_time_s = time.perf_counter() - t0
+
+    # ---- layout ---------------------------------------------------------------------------
+    def _layout(self) -> None:
+        s = self.shape
+        self.nq, self.nu = 3 + 2 * s.n, 3 * s.n
+        self.nx = 2 * self.nq
+        N = s.nodes
+        self.ix = 1
+        self.iu = self.ix + self.nx * (N + 1)
+        self.stages = stages_per_interval(s.integrator, s.steps)
+        self.ia = self.iu + self.nu * N
+        self.iz = self.ia + N * self.stages * self.nq
+        self.per_triple = s.rows + 6
+        nz = (N - 1) * s.n_obstacles * s.n * self.per_triple if s.collision == "dual" else 0
+        self.nw = self.iz + nz
+        self.ntheta = 2 * s.n + 2
+        self.n_scalar = 7  # d_s, d_u, T_min, tan^2(tilt), half_width, end_margin, regularisation
+        self.per_obstacle = 4 * s.rows if s.collision == "dual" else 3
+        self.np = self.ntheta + self.n_scalar + s.n_obstacles * self.per_obstacle
+
+    def _build(self) -> None:
+        s, N, n = self.shape, self.shape.nodes, self.shape.n
+        sm = symbolic_model(n)
+        w, p = ca.SX.sym("w", self.nw), ca.SX.sym("p", self.np)
+        theta = p[: self.ntheta]
+        d_s, d_u, t_min, tan2, half_width, end_margin, reg = (
+            p[self.ntheta + j] for j in range(self.n_scalar))
+        obs = p[self.ntheta + self.n_scalar:]
+        lengths = theta[1 + n: 1 + 2 * n]
+        weight = ca.vertcat(*[ca.repmat(theta[1 + i] * theta[1 + 2 * n], 3, 1) for i in range(n)])
+        t_final = w[0]
+        X = [w[self.ix + k * self.nx: self.ix + (k + 1) * self.nx] for k in range(N + 1)]
+        Us = [w[self.iu + k * self.nu: self.iu + (k + 1) * self.nu] for k in range(N)]
+        U = [weight * u for u in Us]
+        acc = [[w[self.ia + (k * self.stages + j) * self.nq: self.ia + (k * self.stages + j + 1) * self.nq]
+                for j in range(self.stages)] for k in range(N)]
+        tension = tension_function(n)
+        dt = t_final / N
+
+        groups: list[tuple[ca.SX, float, float]] = []  # (expr, lower, upper)
+
+        def add(expr, lo=0.0, hi=np.inf):
+            groups.append((ca.vertcat(expr) if not isinstance(expr, ca.SX) else expr, lo, hi))
+
+        for k in range(N):
+            x_next, residual = step_implicit(sm.mass_matrix, sm.bias, X[k], U[k], theta, dt, acc[k],
+                                             s.integrator, s.steps)
+            add(residual, 0.0, 0.0)
+            add(x_next - X[k + 1], 0.0, 0.0)
+            q, qd = X[k][: self.nq], X[k][self.nq:]
+            add(tension(q, qd, U[k], acc[k][0], theta) - t_min)  # stage 1 is at (x_k, u_k)
+            for i in range(n):
+                ux, uy, uz = Us[k][3 * i], Us[k][3 * i + 1], Us[k][3 * i + 2]
+                add(tan2 * uz * uz - ux * ux - uy * uy)  # |u_xy| <= tan(tilt) u_z (u_z >= 0 by bounds)
+        for k in range(1, N):
+            q = X[k][: self.nq]
+            xi = sm.uav_pos(q, theta)
+            for i in range(n):
+                for j in range(i + 1, n):
+                    diff = xi[:, i] - xi[:, j]
+                    add(ca.dot(diff, diff) - d_u * d_u)
+            self._collision(add, k, q, lengths, half_width, end_margin, obs, w, d_s)
+        objective = t_final
+        if N > 1:
+            objective = objective + reg * sum(ca.sumsqr(Us[k + 1] - Us[k]) for k in range(N - 1)) / N
+        self.g = ca.vertcat(*[e for e, _, _ in groups])
+        self.lbg = np.concatenate([np.full(e.numel(), lo) for e, lo, _ in groups])
+        self.ubg = np.concatenate([np.full(e.numel(), hi) for e, _, hi in groups])
+        self.nlp = {"x": w, "p": p, "f": objective, "g": self.g}
+
+    def _collision(self, add, k, q, lengths, half_width, end_margin, obs, w, d_s) -> None:
+        s, n = self.shape, self.shape.n
+        p = q[0:3]
+        etas = [col.cable_unit_symbolic(q[3 + 2 * i], q[4 + 2 * i]) for i in range(n)]
+        for o in range(s.n_obstacles):
+            par = obs[o * self.per_obstacle: (o + 1) * self.per_obstacle]
+            if s.collision == "distance":
+                points = col.distance_body_points(p, etas, [lengths[i] for i in range(n)], s.cable_samples)
+                add(ca.vertcat(*col.distance_constraints(points, par, half_width, d_s)))
+                continue
+            A = ca.reshape(par[: 3 * s.rows], 3, s.rows).T
+            b = par[3 * s.rows:]
+            for i in range(n):
+                z0 = self.triple_index(k, o, i)
+                lam, mu = w[z0: z0 + s.rows], w[z0 + s.rows: z0 + self.per_triple]
+                dist, eq, norm = col.obca_constraints(p, etas[i], lengths[i], half_width, end_margin,
+                                                      A, b, lam, mu, d_s)
+                add(dist)
+                add(eq, 0.0, 0.0)
+                add(norm)
+
+    def triple_index(self, k: int, o: int, i: int) -> int:
+        """Offset in ``w`` of the multipliers of (node k in 1..N-1, obstacle o, cuboid i)."""
+        s = self.shape
+        return self.iz + (((k - 1) * s.n_obstacles + o) * s.n + i) * self.per_triple
+
+    # ---- solvers ------------------------------------------------------------------------------
+    def get_solver(self, ipopt: dict[str, Any]) -> ca.Function:
+        """An IPOPT instance with these options; derivatives are generated once and shared."""
+        opts = {**DEFAULT_IPOPT, **ipopt}
+        key = repr(sorted(opts.items()))
+        if key not in self._solvers:
+            nlp_opts: dict[str, Any] = {"ipopt": opts, "print_time": False, "error_on_fail": False}
+            if self._derivatives is not None and opts.get("hessian_approximation") != "limited-memory":
+                nlp_opts.update(self._derivatives)
+            solver = ca.nlpsol("slung_plan", "ipopt", self.nlp, nlp_opts)
+            if self._derivatives is None:
+                self._derivatives = {"grad_f": solver.get_function("nlp_grad_f"),
+                                     "jac_g": solver.get_function("nlp_jac_g"),
+                                     "hess_lag": solver.get_function("nlp_hess_l")}
+            self._solvers[key] = solver
+        return self._solvers[key]

@@ -1,0 +1,351 @@
+"""``plan(scenario, ...)``: guess, leave out unreachable obstacles, build (cached), solve, wrap.
+
+Failures never raise: an invalid start/goal (possible with ``validate=False``), an infeasible or
+unfinished solve, or an exception inside CasADi all return a :class:`Plan` whose ``status`` and
+``message`` say why. Invalid *arguments* (unknown collision model, nodes < 2, ...) do raise a
+:class:`slung.ValidationError`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from slung.errors import ValidationError
+from slung.planner import collision as col
+from slung.planner.guess import WARM_START_OPTIONS, resample, straight_line_guess, time_lower_bound
+from slung.planner.problem import Planner, ProblemShape
+from slung.planner.result import Plan, PlanStatus, map_status
+from slung.planner.transcription import check_integrator
+
+DEFAULT_COLLISION = "dual"
+DEFAULT_INTEGRATOR = "rk4"
+DEFAULT_NODES = 25
+
+# planner options (``options=``) and their defaults; "ipopt" holds raw IPOPT options
+DEFAULT_OPTIONS: dict[str, Any] = {
+    "steps": 1,               # RK4/Euler sub-steps per interval
+    "sides": 8,               # prism sides standing for a cylinder obstacle (dual model)
+    "prune_margin": 1.0,      # m; obstacles farther than this from the guess are left out (None: keep all)
+    "multiplier_guess": "face",  # dual model: "face" (closed-form certificate) or "zero"
+    "regularization": 1e-3,   # weight of sum |u_{k+1} - u_k|^2 / N (thrusts in weights)
+    "t_final_max_factor": 4.0,  # t_N <= factor x the straight-line lower bound
+    "cable_samples": 1,       # distance model: cylinders inside each cable
+    "ipopt": {},
+}
+
+_CACHE: dict[ProblemShape, Planner] = {}
+
+
+def plan(scenario, *, collision: str = DEFAULT_COLLISION, integrator: str = DEFAULT_INTEGRATOR,
+         nodes: int = DEFAULT_NODES, solver: str = "ipopt", initial_guess: Any = None,
+         options: dict[str, Any] | None = None, time_limit: float | None = None) -> Plan:
+    """Time-optimal, collision-free plan for ``scenario`` (paper problem (26)).
+
+    Args:
+        scenario: a :class:`slung.Scenario`.
+        collision: ``"dual"`` (OBCA, the paper's method) or ``"distance"`` (its baseline).
+        integrator: ``"rk4"`` (default: passes :func:`slung.verify.verify`) or ``"euler"`` (paper).
+        nodes: N, the number of intervals.
+        solver: only ``"ipopt"`` (with MUMPS).
+        initial_guess: None (straight line), a previous :class:`Plan`, or a dict (see
+            :mod:`slung.planner.guess`).
+        options: planner options (see ``DEFAULT_OPTIONS``), ``"ipopt"`` for IPOPT's own.
+        time_limit: wall-clock limit of the solve (s) -> IPOPT ``max_wall_time``.
+    Returns:
+        a :class:`Plan`; check ``plan.success``.
+    """
+    opts = check_options(options)
+    col.check_collision(collision)
+    check_integrator(integrator)
+    if isinstance(nodes, bool) or not isinstance(nodes, int) or nodes < 2:
+        raise ValidationError("nodes", f"must be an integer >= 2, got {nodes!r}")
+    if solver != "ipopt":
+        raise ValidationError("solver", f"only 'ipopt' is supported, got {solver!r}")
+    t0 = time.perf_counter()
+    record = {"collision": collision, "integrator": integrator, "nodes": nodes, "solver": solver,
+              **{k: v for k, v in opts.items() if k != "ipopt"}, "ipopt": dict(opts["ipopt"])}
+    problem = precheck(scenario)
+    if problem:
+        return failed_plan(scenario, PlanStatus.INFEASIBLE, problem, nodes, record)
+    guess = prepare_guess(scenario, nodes, initial_guess)
+    kept = choose_obstacles(scenario, guess, opts, collision)
+    shape = ProblemShape(scenario.system.n, len(kept), col.obstacle_rows(scenario.obstacles, opts["sides"]),
+                         nodes, collision, integrator, int(opts["steps"]), int(opts["cable_samples"]))
+    prepare = time.perf_counter() - t0
+    try:
+        planner = get_planner(shape)
+    except Exception as exc:  # noqa: BLE001 - a failed build is reported, not raised
+        return failed_plan(scenario, PlanStatus.ERROR, f"building the NLP failed: {exc}", nodes, record)
+    return planner_solve(planner, scenario, kept, guess, opts, record, time_limit, prepare)
+
+
+def get_planner(shape: ProblemShape) -> Planner:
+    """The cached :class:`Planner` for ``shape`` (built on first use)."""
+    if shape not in _CACHE:
+        planner = Planner(shape)
+        planner.built_now = True
+        _CACHE[shape] = planner
+    return _CACHE[shape]
+
+
+def check_options(options: dict[str, Any] | None) -> dict[str, Any]:
+    opts = dict(DEFAULT_OPTIONS)
+    for key, value in (options or {}).items():
+        if key not in DEFAULT_OPTIONS:
+            raise ValidationError(f"options.{key}", f"unknown planner option; known: {', '.join(DEFAULT_OPTIONS)}")
+        opts[key] = value
+    if opts["multiplier_guess"] not in ("face", "zero"):
+        raise ValidationError("options.multiplier_guess", "must be 'face' or 'zero'")
+    return opts
+
+
+def precheck(scenario) -> str:
+    """A readable reason why start or goal cannot be part of any plan, or ``""``."""
+    lim, sys = scenario.limits, scenario.system
+    lo, hi = scenario.angle_bounds()
+    for which in ("start", "goal"):
+        cfg = getattr(scenario, which)
+        angles = np.stack([cfg.alpha, cfg.beta], axis=1).reshape(-1)
+        if np.any(angles < lo - 1e-9) or np.any(angles > hi + 1e-9):
+            return f"{which} cable angles lie outside the swing ranges around the start angles"
+        uav = cfg.uav_positions(sys)
+        for i in range(sys.n):
+            for j in range(i + 1, sys.n):
+                d = float(np.linalg.norm(uav[i] - uav[j]))
+                if d < lim.uav_separation_min - 1e-9:
+                    return f"{which}: UAVs {i} and {j} are {d:.3f} m apart, below d_u = {lim.uav_separation_min} m"
+        if scenario.obstacles:
+            from slung.system import cable_directions
+
+            eta = cable_directions(np.asarray(cfg.alpha), np.asarray(cfg.beta))[None]
+            dist = scenario.distance_engine().distances(np.asarray(cfg.payload)[None], eta)[0]
+            i, k = np.unravel_index(np.argmin(dist), dist.shape)
+            if dist[i, k] < lim.obstacle_clearance_min:
+                where = "inside" if dist[i, k] < 0 else f"{dist[i, k]:.3f} m from"
+                return (f"{which}: cable body {i} is {where} obstacle {k} "
+                        f"(needs clearance >= d_s = {lim.obstacle_clearance_min} m)")
+    return ""
+
+
+def prepare_guess(scenario, nodes: int, initial_guess: Any) -> dict[str, Any]:
+    if initial_guess is None:
+        return straight_line_guess(scenario, nodes)
+    if isinstance(initial_guess, Plan):
+        from slung.planner.guess import warm_start
+
+        initial_guess = warm_start(initial_guess)
+    guess = dict(initial_guess)
+    missing = [k for k in ("t_final", "states", "controls") if k not in guess]
+    if missing:
+        base = straight_line_guess(scenario, nodes)
+        guess.update({k: base[k] for k in missing})
+    if len(guess["controls"]) != nodes:
+        guess = resample(guess, nodes)
+    return guess
+
+
+def choose_obstacles(scenario, guess: dict[str, Any], opts: dict[str, Any], collision: str) -> list[int]:
+    """Obstacles in the NLP: the warm start's set if it has one, else those within
+    ``prune_margin`` of the guess's cable cuboids (and, for the distance model, whose vertical
+    extent overlaps the system's z-range along the guess, widened by the margin)."""
+    if "kept_obstacles" in guess:
+        return [int(k) for k in np.atleast_1d(guess["kept_obstacles"])]
+    states = np.asarray(guess["states"])
+    payload, alpha, beta = scenario.system.unpack_q(states[:, : scenario.system.nq])
+    kept = col.reachable_obstacles(scenario, payload, alpha, beta, opts["prune_margin"])
+    if collision == "distance":
+        from slung.system import cable_directions
+
+        z = (payload[:, None, :] + np.asarray(scenario.system.cable_length)[:, None]
+             * cable_directions(alpha, beta))[..., 2]
+        margin = opts["prune_margin"] if opts["prune_margin"] is not None else 1.0
+        z_lo, z_hi = min(payload[:, 2].min(), z.min()) - margin, max(payload[:, 2].max(), z.max()) + margin
+        kept = [k for k in kept if _vertical_overlap(scenario.obstacles[k], z_lo, z_hi)]
+    return kept
+
+
+def _vertical_overlap(obstacle, z_lo: float, z_hi: float) -> bool:
+    _, _, _, lo, hi = col.obstacle_cylinder(obstacle)
+    return lo <= z_hi and hi >= z_lo
+
+
+# ---- parameters, bounds, initial point ---------------------------------------------------------
+def parameters(planner: Planner, scenario, kept: list[int], opts: dict[str, Any]) -> np.ndarray:
+    lim, body, s = scenario.limits, scenario.body, planner.shape
+    scalars = [lim.obstacle_clearance_min, lim.uav_separation_min, lim.tension_min,
+               math.tan(lim.tilt_max) ** 2, body.half_width, body.end_margin, opts["regularization"]]
+    obstacles = []
+    for k in kept:
+        if s.collision == "dual":
+            obstacles.append(col.polytope_parameters(scenario.obstacles[k], opts["sides"], s.rows))
+        else:
+            obstacles.append(np.asarray(col.obstacle_cylinder(scenario.obstacles[k])[:3]))
+    return np.concatenate([scenario.system.parameters(), scalars, *obstacles])
+
+
+def bounds(planner: Planner, scenario, opts: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    sys, lim, N, nx, nq = scenario.system, scenario.limits, planner.shape.nodes, planner.nx, planner.nq
+    lbw, ubw = np.full(planner.nw, -np.inf), np.full(planner.nw, np.inf)
+    t_lb = time_lower_bound(scenario)
+    lbw[0] = max(t_lb, 1e-2)
+    ubw[0] = max(opts["t_final_max_factor"] * t_lb, 2.0)
+    a_lo, a_hi = scenario.angle_bounds()
+    v = np.asarray(lim.payload_velocity_max)
+    x_lo = np.concatenate([np.full(3, -np.inf), a_lo, -v, np.full(nq - 3, -np.inf)])
+    x_hi = np.concatenate([np.full(3, np.inf), a_hi, v, np.full(nq - 3, np.inf)])
+    X_lo, X_hi = np.tile(x_lo, (N + 1, 1)), np.tile(x_hi, (N + 1, 1))
+    for node, cfg in ((0, scenario.start), (N, scenario.goal)):
+        X_lo[node] = X_hi[node] = np.concatenate([cfg.q(), np.zeros(nq)])
+    lbw[planner.ix: planner.iu], ubw[planner.ix: planner.iu] = X_lo.reshape(-1), X_hi.reshape(-1)
+    weight = np.repeat(np.asarray(sys.uav_mass) * sys.g, 3)
+    u_lo, u_hi = (b / weight for b in scenario.thrust_bounds())
+    u_lo[2::3] = np.maximum(u_lo[2::3], 0.0)  # the tilt constraint needs u_z >= 0
+    lbw[planner.iu: planner.ia], ubw[planner.iu: planner.ia] = np.tile(u_lo, N), np.tile(u_hi, N)
+    lbw[planner.iz:] = 0.0
+    del nx
+    return lbw, ubw
+
+
+def initial_point(planner: Planner, scenario, kept: list[int], guess: dict[str, Any],
+                  opts: dict[str, Any]) -> np.ndarray:
+    sys, s = scenario.system, planner.shape
+    w0 = np.zeros(planner.nw)
+    w0[0] = float(guess["t_final"])
+    states = np.asarray(guess["states"], float)
+    w0[planner.ix: planner.iu] = states.reshape(-1)
+    weight = np.repeat(np.asarray(sys.uav_mass) * sys.g, 3)
+    controls = np.asarray(guess["controls"], float)
+    w0[planner.iu: planner.ia] = (controls / weight).reshape(-1)
+    w0[planner.ia: planner.iz] = guess_accelerations(planner, scenario, guess).reshape(-1)
+    if s.collision == "dual" and s.n_obstacles and opts["multiplier_guess"] == "face":
+        payload, alpha, beta = sys.unpack_q(states[1:-1, : sys.nq])
+        from slung.system import cable_directions
+
+        polys = [scenario.obstacles[k].polytope(opts["sides"]) for k in kept]
+        par = [col.polytope_parameters(scenario.obstacles[k], opts["sides"], s.rows) for k in kept]
+        A = np.stack([p[: 3 * s.rows].reshape(s.rows, 3) for p in par])
+        b = np.stack([p[3 * s.rows:] for p in par])
+        del polys
+        lam, mu, _ = col.obca_multiplier_guess(payload, cable_directions(alpha, beta),
+                                               np.asarray(sys.cable_length), scenario.body.half_width,
+                                               scenario.body.end_margin, A, b)
+        w0[planner.iz:] = np.concatenate([lam, mu], axis=-1).reshape(-1)
+    return w0
+
+
+def guess_accelerations(planner: Planner, scenario, guess: dict[str, Any]) -> np.ndarray:
+    """Stage accelerations (N, stages, nq) consistent with the guess's nodes and controls."""
+    from slung.dynamics import Model
+    from slung.planner.transcription import stage_accelerations
+
+    s = planner.shape
+    states = np.asarray(guess["states"], float)[:-1]
+    return stage_accelerations(Model(scenario.system), states, np.asarray(guess["controls"], float),
+                               float(guess["t_final"]) / s.nodes, s.integrator, s.steps)
+
+
+# ---- solve and wrap ---------------------------------------------------------------------------
+def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, Any],
+                  opts: dict[str, Any], record: dict[str, Any], time_limit: float | None,
+                  prepare_time: float = 0.0) -> Plan:
+    """Solve ``planner``'s NLP for ``scenario`` from ``guess``; never raises."""
+    t0 = time.perf_counter()
+    nodes = planner.shape.nodes
+    try:
+        ipopt = dict(opts["ipopt"])
+        args: dict[str, Any] = {"p": parameters(planner, scenario, kept, opts), "lbg": planner.lbg,
+                                "ubg": planner.ubg}
+        args["lbx"], args["ubx"] = bounds(planner, scenario, opts)
+        warm = guess.get("x") is not None and np.size(guess["x"]) == planner.nw
+        if warm:
+            args["x0"] = np.asarray(guess["x"], float)
+            args["lam_g0"], args["lam_x0"] = np.asarray(guess["lam_g"]), np.asarray(guess["lam_x"])
+            ipopt = {**WARM_START_OPTIONS, **ipopt}
+        else:
+            args["x0"] = initial_point(planner, scenario, kept, guess, opts)
+        args["x0"] = np.clip(args["x0"], args["lbx"], args["ubx"])
+        if time_limit is not None:
+            ipopt["max_wall_time"] = float(time_limit)
+        solver = planner.get_solver(ipopt)
+        t_solve = time.perf_counter()
+        out = solver(**args)
+        solve_wall = time.perf_counter() - t_solve
+        stats = solver.stats()
+    except Exception as exc:  # noqa: BLE001 - CasADi/IPOPT errors become a status
+        return failed_plan(scenario, PlanStatus.ERROR, f"solver error: {exc}", nodes, record)
+    w = np.asarray(out["x"]).reshape(-1)
+    g = np.asarray(out["g"]).reshape(-1)
+    violation = float(max(np.max(planner.lbg - g, initial=0.0), np.max(g - planner.ubg, initial=0.0)))
+    status = map_status(stats.get("return_status", "unknown"))
+    built_now = getattr(planner, "built_now", False)
+    planner.built_now = False
+    info = {
+        "iterations": int(stats.get("iter_count", -1)),
+        "solve_time_s": time.perf_counter() - t0 + prepare_time,
+        "ipopt_time_s": solve_wall,
+        "prepare_time_s": prepare_time,
+        "build_time_s": planner.build_time_s,
+        "built_now": built_now,
+        "objective": float(out["f"]),
+        "constraint_violation": violation,
+        "return_status": stats.get("return_status", "unknown"),
+        "warm_start": bool(warm),
+        "n_variables": planner.nw,
+        "n_constraints": int(planner.g.numel()),
+    }
+    multipliers = {"x": w, "lam_g": np.asarray(out["lam_g"]).reshape(-1),
+                   "lam_x": np.asarray(out["lam_x"]).reshape(-1), "kept_obstacles": np.asarray(kept, int)}
+    if planner.shape.collision == "dual" and planner.shape.n_obstacles:
+        z = w[planner.iz:].reshape(nodes - 1, planner.shape.n_obstacles, planner.shape.n, planner.per_triple)
+        multipliers["obca_lambda"], multipliers["obca_mu"] = z[..., : planner.shape.rows], z[..., planner.shape.rows:]
+    message = _message(status, stats.get("return_status", "unknown"), violation, kept, scenario)
+    return assemble(planner, scenario, w, status, message, record, info, multipliers)
+
+
+def assemble(planner: Planner, scenario, w: np.ndarray, status: PlanStatus, message: str,
+             record: dict[str, Any], info: dict[str, Any], multipliers: dict[str, Any]) -> Plan:
+    from slung.dynamics import Model
+
+    sys, N = scenario.system, planner.shape.nodes
+    t_final = float(w[0])
+    states = w[planner.ix: planner.iu].reshape(N + 1, planner.nx)
+    weight = np.repeat(np.asarray(sys.uav_mass) * sys.g, 3)
+    controls = w[planner.iu: planner.ia].reshape(N, planner.nu) * weight
+    q, qd = sys.split_x(states[:-1])
+    tensions = Model(sys).tension(q, qd, controls)
+    return Plan(status=status, message=message, t_final=t_final, times=np.linspace(0.0, t_final, N + 1),
+                states=states, controls=controls, tensions=tensions, scenario=scenario,
+                options=record, stats=info, multipliers=multipliers)
+
+
+def failed_plan(scenario, status: PlanStatus, message: str, nodes: int, record: dict[str, Any]) -> Plan:
+    """A plan that carries only a reason (the straight-line guess as its trajectory)."""
+    guess = straight_line_guess(scenario, nodes)
+    sys = scenario.system
+    q, qd = sys.split_x(guess["states"][:-1])
+    from slung.dynamics import Model
+
+    tensions = Model(sys).tension(q, qd, guess["controls"])
+    return Plan(status=status, message=message, t_final=float(guess["t_final"]),
+                times=np.linspace(0.0, float(guess["t_final"]), nodes + 1), states=guess["states"],
+                controls=guess["controls"], tensions=tensions, scenario=scenario, options=record,
+                stats={"iterations": 0, "solve_time_s": 0.0, "build_time_s": 0.0, "return_status": "not solved"},
+                multipliers={})
+
+
+def _message(status: PlanStatus, raw: str, violation: float, kept: list[int], scenario) -> str:
+    left_out = len(scenario.obstacles) - len(kept)
+    note = f"; {left_out} unreachable obstacle(s) left out of the NLP" if left_out else ""
+    texts = {
+        PlanStatus.SOLVED: "IPOPT converged",
+        PlanStatus.INFEASIBLE: "IPOPT found no feasible plan (locally infeasible: check limits, "
+                               "obstacles around start/goal)",
+        PlanStatus.MAX_ITER: "IPOPT stopped at its iteration limit",
+        PlanStatus.TIME_LIMIT: "IPOPT stopped at the time limit",
+        PlanStatus.ERROR: "IPOPT failed",
+    }
+    return f"{texts[status]} ({raw}, max constraint violation {violation:.2e}){note}"

@@ -1,0 +1,133 @@
+"""Discretisation of the dynamics between nodes (multiple shooting).
+
+Two transcriptions of ``x_{k+1} = F(x_k, u_k, dt)`` with the control held constant over the
+interval (zero-order hold, as the paper's Euler scheme (13)):
+
+* ``euler``: ``F = x + dt f(x, u)`` — the paper's choice; cheap but, at the paper's step sizes,
+  not dynamically consistent (a re-simulation drifts tens of cm, see DESIGN.md);
+* ``rk4``: ``steps`` classical Runge-Kutta sub-steps of ``dt / steps``.
+
+The same rule is written twice, symbolically (CasADi, for the NLP) and numerically (numpy, for
+:meth:`slung.planner.Plan.sample`), so that sampling a plan between nodes reproduces exactly what
+the solver integrated.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import casadi as ca
+import numpy as np
+
+INTEGRATORS = ("euler", "rk4")
+
+
+def check_integrator(name: str) -> str:
+    """Return ``name`` if it is a known transcription, else raise a ValidationError."""
+    from slung.errors import ValidationError
+
+    if name not in INTEGRATORS:
+        raise ValidationError("integrator", f"must be one of {', '.join(INTEGRATORS)}, got {name!r}")
+    return name
+
+
+def step_symbolic(f: ca.Function, x, u, theta, dt, integrator: str, steps: int = 1):
+    """One interval of length ``dt`` (s) of ``xdot = f(x, u, theta)`` as a CasADi expression."""
+    h = dt / steps
+    for _ in range(steps):
+        if integrator == "euler":
+            x = x + h * f(x, u, theta)
+            continue
+        k1 = f(x, u, theta)
+        k2 = f(x + 0.5 * h * k1, u, theta)
+        k3 = f(x + 0.5 * h * k2, u, theta)
+        k4 = f(x + h * k3, u, theta)
+        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def step_numeric(
+    f: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    x: np.ndarray,
+    u: np.ndarray,
+    dt: np.ndarray,
+    integrator: str,
+    steps: int = 1,
+) -> np.ndarray:
+    """Numpy twin of :func:`step_symbolic`: x (B, nx), u (B, nu), dt (B,) s -> (B, nx)."""
+    h = np.asarray(dt, dtype=float)[..., None] / steps
+    for _ in range(steps):
+        if integrator == "euler":
+            x = x + h * f(x, u)
+            continue
+        k1 = f(x, u)
+        k2 = f(x + 0.5 * h * k1, u)
+        k3 = f(x + 0.5 * h * k2, u)
+        k4 = f(x + h * k3, u)
+        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def stages_per_interval(integrator: str, steps: int) -> int:
+    """Number of acceleration evaluations per interval (1 per Euler step, 4 per RK4 step)."""
+    return steps * (1 if integrator == "euler" else 4)
+
+
+def step_implicit(mass_matrix: ca.Function, bias: ca.Function, x, u, theta, dt, accelerations: list,
+                  integrator: str, steps: int = 1):
+    """The same rule as :func:`step_symbolic` with each stage's generalised acceleration a
+    decision variable ``a_s`` and the equation of motion ``M(q_s) a_s = h(q_s, qd_s, u)`` a
+    constraint, instead of the symbolic ``M^{-1} h`` (whose inverse makes the expression, and
+    above all its Hessian, an order of magnitude larger: ~10x faster IPOPT iterations measured).
+
+    Args:
+        accelerations: ``stages_per_interval`` symbols (nq,) each.
+    Returns:
+        ``(x_next, residuals)``; ``residuals`` (stages * nq) must vanish.
+    """
+    nq = x.numel() // 2
+    h = dt / steps
+    residuals = []
+    stage = iter(accelerations)
+
+    def rate(xs):
+        a = next(stage)
+        q, qd = xs[:nq], xs[nq:]
+        residuals.append(mass_matrix(q, theta) @ a - bias(q, qd, u, theta))
+        return ca.vertcat(qd, a)
+
+    for _ in range(steps):
+        if integrator == "euler":
+            x = x + h * rate(x)
+            continue
+        k1 = rate(x)
+        k2 = rate(x + 0.5 * h * k1)
+        k3 = rate(x + 0.5 * h * k2)
+        k4 = rate(x + h * k3)
+        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x, ca.vertcat(*residuals)
+
+
+def stage_accelerations(model, x: np.ndarray, u: np.ndarray, dt: float, integrator: str,
+                        steps: int = 1) -> np.ndarray:
+    """Numeric stage accelerations (N, stages, nq) of the explicit rule at nodes x (N, nx) under
+    u (N, nu): a consistent initial guess for the implicit transcription's extra variables."""
+    nq = x.shape[1] // 2
+    h = dt / steps
+    out = []
+
+    def rate(xs):
+        a = model.qdd(xs[:, :nq], xs[:, nq:], u)
+        out.append(a)
+        return np.concatenate([xs[:, nq:], a], axis=1)
+
+    for _ in range(steps):
+        if integrator == "euler":
+            x = x + h * rate(x)
+            continue
+        k1 = rate(x)
+        k2 = rate(x + 0.5 * h * k1)
+        k3 = rate(x + 0.5 * h * k2)
+        k4 = rate(x + h * k3)
+        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return np.stack(out, axis=1)
