@@ -1,0 +1,560 @@
+"""The paper's figures for a plan (matplotlib, rendered through Agg; no pyplot state).
+
+    fig = slung.plot.plot_plan(plan, "plan.png")          # one multi-panel summary
+    slung.plot.plot_top_view(plan, "top.png", compare=baseline_plan)   # like the paper's Fig. 15
+
+* paths: :func:`plot_paths_3d` and :func:`plot_top_view` draw the obstacles (cylinders as
+  cylinders, boxes as boxes), the payload and UAV paths and the cables at a few instants (the
+  paper's Fig. 3, 4, 15; a second plan given as ``compare`` is drawn dashed, as the paper draws
+  its baseline);
+* time series (the paper's Fig. 10, 16; limits as red dashed lines): :func:`plot_uav_distances`
+  (d_u), :func:`plot_clearance` (cable cuboid to obstacle, exact geometry, d_s),
+  :func:`plot_goal_distance`, :func:`plot_payload_velocity`, :func:`plot_swing_angles`
+  (deviation from the start angles against the ranges), :func:`plot_thrusts_tensions` (thrust
+  bounds, tilt, T_min);
+* :func:`plot_benchmark_table`: a benchmark table (list of dicts) as bar charts.
+
+Every ``plot_*`` function returns the :class:`matplotlib.figure.Figure` and, given ``path``,
+also writes it atomically (temporary file in the same folder, then rename); the format follows
+the suffix (``.png``, ``.pdf``, ``.svg``, ...). Time series are sampled densely with
+:meth:`Plan.sample` (the plan's own transcription between nodes); thrusts and tensions are the
+plan's piecewise-constant node values.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Rectangle
+
+from slung.errors import ValidationError
+from slung.geometry import Box, Cylinder
+
+LIMIT_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}
+OBSTACLE_COLOR = "0.55"
+PAYLOAD_COLOR = "black"
+DEFAULT_SAMPLES = 200
+
+
+# ---- sampled curves ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PlanCurves:
+    """A plan sampled on a dense time grid (T samples, n UAVs).
+
+    Attributes:
+        times: (T,) s, the node times included.
+        payload, payload_velocity: (T, 3) m, m/s.
+        uav: (T, n, 3) UAV positions (m); eta: (T, n, 3) unit cable vectors payload -> UAV.
+        alpha, beta: (T, n) cable azimuth and elevation (rad).
+    """
+
+    times: np.ndarray
+    payload: np.ndarray
+    payload_velocity: np.ndarray
+    uav: np.ndarray
+    eta: np.ndarray
+    alpha: np.ndarray
+    beta: np.ndarray
+
+
+def sample_curves(plan, samples: int = DEFAULT_SAMPLES) -> PlanCurves:
+    """Sample ``plan`` at ``samples`` equally spaced times plus its node times."""
+    from slung.dynamics import Model
+
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
+        raise ValidationError("samples", f"must be an integer >= 2, got {samples!r}")
+    times = np.union1d(np.linspace(0.0, plan.t_final, samples), np.asarray(plan.times, float))
+    system = plan.scenario.system
+    q, qd = system.split_x(plan.sample(times))
+    model = Model(system)
+    _, alpha, beta = system.unpack_q(q)
+    return PlanCurves(times=times, payload=q[:, :3], payload_velocity=qd[:, :3],
+                      uav=model.uav_positions(q), eta=model.cable_directions(q), alpha=alpha, beta=beta)
+
+
+def uav_distances(curves: PlanCurves) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Pairwise UAV distances (T, n(n-1)/2) in m and the pairs (i, j), i < j."""
+    n = curves.uav.shape[1]
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    dist = np.stack([np.linalg.norm(curves.uav[:, i] - curves.uav[:, j], axis=-1) for i, j in pairs], axis=1)
+    return dist, pairs
+
+
+def clearances(plan, curves: PlanCurves) -> np.ndarray:
+    """Exact signed distances (T, n, n_obs) in m from each cable cuboid to each obstacle."""
+    return plan.scenario.distance_engine().distances(curves.payload, curves.eta)
+
+
+# ---- saving -------------------------------------------------------------------------------------
+def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 120) -> Path:
+    """Write ``fig`` to ``path`` atomically; the format follows the suffix."""
+    path = check_figure_path(path)
+    fmt = path.suffix.lstrip(".").lower()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            fig.savefig(handle, format=fmt, dpi=dpi, bbox_inches="tight")
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def check_figure_path(path: str | os.PathLike) -> Path:
+    """Raise :class:`ValidationError` unless ``path``'s suffix is a format matplotlib can write."""
+    path = Path(path)
+    supported = Figure().canvas.get_supported_filetypes()
+    fmt = path.suffix.lstrip(".").lower()
+    if fmt not in supported:
+        raise ValidationError("path", f"{str(path)!r}: unsupported figure format {fmt!r}; "
+                              f"use one of {', '.join(sorted(supported))}")
+    return path
+
+
+def _finish(fig: Figure, path: str | os.PathLike | None) -> Figure:
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
+# ---- helpers --------------------------------------------------------------------------------------
+def _uav_colors(n: int) -> list[str]:
+    return [f"C{i % 10}" for i in range(n)]
+
+
+def _limit_lines(ax, values: Sequence[float], label: str) -> None:
+    """Horizontal limit lines, one per distinct value, labelled once."""
+    for k, value in enumerate(sorted(set(np.round(np.asarray(values, float), 12)))):
+        ax.axhline(value, **LIMIT_STYLE, label=label if k == 0 else None)
+
+
+def _instants(plan, count: int) -> np.ndarray:
+    """``count`` equally spaced times from 0 to t_N (s) at which cables are drawn."""
+    return np.linspace(0.0, plan.t_final, max(int(count), 2))
+
+
+def _title(plan) -> str:
+    opts = plan.options
+    return (f"{plan.scenario.name}: {plan.status.value}, t_N = {plan.t_final:.2f} s "
+            f"({opts.get('collision', '?')}, {opts.get('integrator', '?')}, N = {plan.nodes})")
+
+
+def _stairs(ax, times: np.ndarray, values: np.ndarray, **style: Any) -> None:
+    """Piecewise-constant node values (N,) on the intervals of ``times`` (N+1,)."""
+    ax.step(times, np.append(values, values[-1]), where="post", **style)
+
+
+# ---- obstacles ---------------------------------------------------------------------------------------
+def _draw_obstacles_3d(ax, obstacles) -> None:
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    for obs in obstacles:
+        if isinstance(obs, Cylinder):
+            theta, z = np.meshgrid(np.linspace(0, 2 * np.pi, 32), [obs.base, obs.top])
+            x = obs.center[0] + obs.radius * np.cos(theta)
+            y = obs.center[1] + obs.radius * np.sin(theta)
+            ax.plot_surface(x, y, z, color=OBSTACLE_COLOR, alpha=0.35, linewidth=0, shade=True)
+        elif isinstance(obs, Box):
+            ax.add_collection3d(Poly3DCollection(_box_faces(obs), facecolor=OBSTACLE_COLOR,
+                                                 alpha=0.3, edgecolor="0.3", linewidth=0.5))
+
+
+def _box_faces(box: Box) -> list[np.ndarray]:
+    c, h = np.asarray(box.center), np.asarray(box.half_size)
+    corners = c + h * np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    faces = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
+    return [corners[f] for f in faces]
+
+
+def _draw_obstacles_top(ax, obstacles) -> None:
+    for obs in obstacles:
+        if isinstance(obs, Cylinder):
+            ax.add_patch(Circle(obs.center, obs.radius, facecolor=OBSTACLE_COLOR, edgecolor="0.3", alpha=0.6))
+        elif isinstance(obs, Box):
+            corner = (obs.center[0] - obs.half_size[0], obs.center[1] - obs.half_size[1])
+            ax.add_patch(Rectangle(corner, 2 * obs.half_size[0], 2 * obs.half_size[1],
+                                   facecolor=OBSTACLE_COLOR, edgecolor="0.3", alpha=0.6))
+
+
+# ---- path views ----------------------------------------------------------------------------------------
+def _draw_paths(ax, plan, curves: PlanCurves, instants: int, linestyle: str, labelled: bool, dims: int) -> None:
+    """Payload and UAV paths and cables at ``instants`` times; ``dims`` 3 (x, y, z) or 2 (x, y)."""
+    colors = _uav_colors(curves.uav.shape[1])
+    ax.plot(*curves.payload.T[:dims], color=PAYLOAD_COLOR, linestyle=linestyle, linewidth=1.8,
+            label="payload" if labelled else None)
+    for i, color in enumerate(colors):
+        ax.plot(*curves.uav[:, i].T[:dims], color=color, linestyle=linestyle, linewidth=1.2,
+                label=f"UAV {i + 1}" if labelled else None)
+    picks = np.searchsorted(curves.times, _instants(plan, instants)).clip(0, len(curves.times) - 1)
+    for k in picks:
+        for i, color in enumerate(colors):
+            seg = np.stack([curves.payload[k], curves.uav[k, i]])
+            ax.plot(*seg.T[:dims], color="0.35", linestyle=linestyle, linewidth=0.7)
+            ax.scatter(*curves.uav[k, i, :dims], color=color, s=14)
+        ax.scatter(*curves.payload[k, :dims], color=PAYLOAD_COLOR, s=14)
+
+
+def _draw_ends(ax, plan, dims: int) -> None:
+    sc = plan.scenario
+    for cfg, marker, label in ((sc.start, "o", "start"), (sc.goal, "*", "goal")):
+        ax.scatter(*np.asarray(cfg.payload)[:dims], marker=marker, s=70, facecolor="white",
+                   edgecolor=PAYLOAD_COLOR, zorder=5, label=label)
+
+
+def _set_equal_3d(ax, points: np.ndarray, obstacles) -> None:
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    for obs in obstacles:
+        if isinstance(obs, Cylinder):
+            lo = np.minimum(lo, [obs.center[0] - obs.radius, obs.center[1] - obs.radius, obs.base])
+            hi = np.maximum(hi, [obs.center[0] + obs.radius, obs.center[1] + obs.radius, obs.top])
+        else:
+            c, h = np.asarray(obs.center), np.asarray(obs.half_size)
+            lo, hi = np.minimum(lo, c - h), np.maximum(hi, c + h)
+    span = np.maximum(hi - lo, 1e-3)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(span)
+
+
+def draw_paths_3d(ax, plan, *, compare=None, instants: int = 4, samples: int = DEFAULT_SAMPLES) -> None:
+    """Draw the 3-D view on a 3-D axes ``ax`` (see :func:`plot_paths_3d`)."""
+    curves = sample_curves(plan, samples)
+    _draw_obstacles_3d(ax, plan.scenario.obstacles)
+    _draw_paths(ax, plan, curves, instants, "-", True, 3)
+    points = [curves.payload, curves.uav.reshape(-1, 3)]
+    if compare is not None:
+        other = sample_curves(compare, samples)
+        _draw_paths(ax, compare, other, 0, "--", False, 3)
+        points += [other.payload, other.uav.reshape(-1, 3)]
+    _draw_ends(ax, plan, 3)
+    _set_equal_3d(ax, np.concatenate(points), plan.scenario.obstacles)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.legend(loc="upper left", fontsize="small")
+
+
+def draw_top_view(ax, plan, *, compare=None, instants: int = 4, samples: int = DEFAULT_SAMPLES) -> None:
+    """Draw the top view (x-y) on ``ax`` (see :func:`plot_top_view`)."""
+    curves = sample_curves(plan, samples)
+    _draw_obstacles_top(ax, plan.scenario.obstacles)
+    _draw_paths(ax, plan, curves, instants, "-", True, 2)
+    if compare is not None:
+        _draw_paths(ax, compare, sample_curves(compare, samples), 0, "--", False, 2)
+    _draw_ends(ax, plan, 2)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.autoscale_view()
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, alpha=0.3)
+
+
+def plot_paths_3d(plan, path: str | os.PathLike | None = None, *, compare=None, instants: int = 4,
+                  samples: int = DEFAULT_SAMPLES) -> Figure:
+    """3-D view: obstacles, payload (black) and UAV paths, cables at ``instants`` times
+    (the paper's Fig. 3, 4). ``compare``: another plan of the same scenario, drawn dashed."""
+    fig = Figure(figsize=(7.0, 6.0))
+    ax = fig.add_subplot(projection="3d")
+    draw_paths_3d(ax, plan, compare=compare, instants=instants, samples=samples)
+    ax.set_title(_title(plan), fontsize="medium")
+    return _finish(fig, path)
+
+
+def plot_top_view(plan, path: str | os.PathLike | None = None, *, compare=None, instants: int = 4,
+                  samples: int = DEFAULT_SAMPLES) -> Figure:
+    """Top view (x-y): obstacles as discs/rectangles, paths, cables at ``instants`` times
+    (the paper's Fig. 15). ``compare``: another plan, drawn dashed."""
+    fig = Figure(figsize=(6.5, 6.0))
+    ax = fig.add_subplot()
+    draw_top_view(ax, plan, compare=compare, instants=instants, samples=samples)
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title(_title(plan), fontsize="medium")
+    return _finish(fig, path)
+
+
+# ---- time series ---------------------------------------------------------------------------------------
+def draw_uav_distances(ax, plan, curves: PlanCurves) -> None:
+    """Pairwise UAV distances (m) against d_u."""
+    dist, pairs = uav_distances(curves)
+    for k, (i, j) in enumerate(pairs):
+        ax.plot(curves.times, dist[:, k], label=f"UAV {i + 1}-{j + 1}")
+    _limit_lines(ax, [plan.scenario.limits.uav_separation_min], "d_u")
+    ax.set_ylabel("UAV distance (m)")
+    ax.legend(fontsize="small")
+
+
+def draw_clearance(ax, plan, curves: PlanCurves) -> None:
+    """Each cable cuboid's distance (m) to its nearest obstacle (exact geometry) against d_s."""
+    if not plan.scenario.obstacles:
+        ax.text(0.5, 0.5, "no obstacles", ha="center", va="center", transform=ax.transAxes)
+    else:
+        nearest = clearances(plan, curves).min(axis=2)
+        for i, color in enumerate(_uav_colors(nearest.shape[1])):
+            ax.plot(curves.times, nearest[:, i], color=color, label=f"cable {i + 1}")
+        _limit_lines(ax, [plan.scenario.limits.obstacle_clearance_min], "d_s")
+        ax.legend(fontsize="small")
+    ax.set_ylabel("clearance to obstacles (m)")
+
+
+def draw_goal_distance(ax, plan, curves: PlanCurves) -> None:
+    """Payload distance to the goal (m)."""
+    dist = np.linalg.norm(curves.payload - np.asarray(plan.scenario.goal.payload), axis=-1)
+    ax.plot(curves.times, dist, color=PAYLOAD_COLOR)
+    ax.set_ylabel("payload to goal (m)")
+
+
+def draw_payload_velocity(ax, plan, curves: PlanCurves) -> None:
+    """Payload velocity components (m/s) against their per-axis limits."""
+    for k, axis in enumerate("xyz"):
+        ax.plot(curves.times, curves.payload_velocity[:, k], label=f"v_{axis}")
+    vmax = np.asarray(plan.scenario.limits.payload_velocity_max)
+    _limit_lines(ax, np.concatenate([vmax, -vmax]), "limit")
+    ax.set_ylabel("payload velocity (m/s)")
+    ax.legend(fontsize="small", ncol=2)
+
+
+def draw_swing(ax, plan, curves: PlanCurves, which: str) -> None:
+    """Deviation (deg) of alpha_i or beta_i (``which``) from its start value against the range."""
+    sc = plan.scenario
+    angles = curves.alpha if which == "alpha" else curves.beta
+    start = np.asarray(getattr(sc.start, which))
+    ranges = np.degrees(np.asarray(sc.alpha_range if which == "alpha" else sc.beta_range))
+    for i, color in enumerate(_uav_colors(angles.shape[1])):
+        ax.plot(curves.times, np.degrees(angles[:, i] - start[i]), color=color, label=f"{which}_{i + 1}")
+    _limit_lines(ax, np.concatenate([ranges, -ranges]), "range")
+    ax.set_ylabel(f"{which} - {which}(0) (deg)")
+    ax.legend(fontsize="small", ncol=2)
+
+
+def _thrust_parts(plan) -> tuple[np.ndarray, np.ndarray]:
+    """Vertical thrust (N, n) and the larger horizontal component max(|u_x|, |u_y|) (N, n), in N."""
+    u = np.asarray(plan.controls, float).reshape(plan.nodes, -1, 3)
+    return u[..., 2], np.max(np.abs(u[..., :2]), axis=-1)
+
+
+def draw_thrusts(ax, plan) -> None:
+    """Thrusts (N): u_z (solid) and max(|u_x|, |u_y|) (dotted) per UAV, with their bounds."""
+    sc = plan.scenario
+    uz, uxy = _thrust_parts(plan)
+    for i, color in enumerate(_uav_colors(uz.shape[1])):
+        _stairs(ax, plan.times, uz[:, i], color=color, label=f"u_z,{i + 1}")
+        _stairs(ax, plan.times, uxy[:, i], color=color, linestyle=":", label=f"|u_xy|,{i + 1}")
+    lo, hi = sc.thrust_bounds()
+    _limit_lines(ax, np.concatenate([hi[2::3], lo[2::3], hi[0::3]]), "bounds")
+    ax.set_ylabel("thrust (N)")
+    ax.legend(fontsize="x-small", ncol=2)
+
+
+def draw_tilt(ax, plan) -> None:
+    """Thrust tilt from vertical (deg, the paper's attitude bound) against tilt_max."""
+    uz, _ = _thrust_parts(plan)
+    u = np.asarray(plan.controls, float).reshape(plan.nodes, -1, 3)
+    tilt = np.degrees(np.arctan2(np.linalg.norm(u[..., :2], axis=-1), uz))
+    for i, color in enumerate(_uav_colors(tilt.shape[1])):
+        _stairs(ax, plan.times, tilt[:, i], color=color, label=f"UAV {i + 1}")
+    _limit_lines(ax, [math.degrees(plan.scenario.limits.tilt_max)], "tilt max")
+    ax.set_ylabel("thrust tilt (deg)")
+    ax.legend(fontsize="small")
+
+
+def draw_tensions(ax, plan) -> None:
+    """Cable tensions (N) at the nodes, held over each interval, against T_min."""
+    tensions = np.asarray(plan.tensions, float)
+    for i, color in enumerate(_uav_colors(tensions.shape[1])):
+        _stairs(ax, plan.times, tensions[:, i], color=color, label=f"T_{i + 1}")
+    _limit_lines(ax, [plan.scenario.limits.tension_min], "T_min")
+    ax.set_ylabel("cable tension (N)")
+    ax.legend(fontsize="small")
+
+
+def _series_figure(plan, drawers, path, samples: int, columns: int = 1) -> Figure:
+    rows = math.ceil(len(drawers) / columns)
+    fig = Figure(figsize=(6.5 * columns, 2.8 * rows + 0.6))
+    axes = fig.subplots(rows, columns, squeeze=False, sharex=True).reshape(-1)
+    curves = sample_curves(plan, samples) if any(needs for _, needs in drawers) else None
+    for ax, (draw, needs_curves) in zip(axes, drawers):
+        draw(ax, plan, curves) if needs_curves else draw(ax, plan)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[len(drawers):]:
+        ax.set_visible(False)
+    for ax in axes[-columns:]:
+        ax.set_xlabel("t (s)")
+    fig.suptitle(_title(plan), fontsize="medium")
+    fig.tight_layout()
+    return _finish(fig, path)
+
+
+def plot_uav_distances(plan, path: str | os.PathLike | None = None, *, samples: int = DEFAULT_SAMPLES) -> Figure:
+    """Inter-UAV distances over time with d_u (the paper's Fig. 10a, 16a)."""
+    return _series_figure(plan, [(draw_uav_distances, True)], path, samples)
+
+
+def plot_clearance(plan, path: str | os.PathLike | None = None, *, samples: int = DEFAULT_SAMPLES) -> Figure:
+    """Cable cuboid to nearest obstacle (exact cylinders/boxes) over time with d_s."""
+    return _series_figure(plan, [(draw_clearance, True)], path, samples)
+
+
+def plot_goal_distance(plan, path: str | os.PathLike | None = None, *, samples: int = DEFAULT_SAMPLES) -> Figure:
+    """Payload distance to the goal over time (the paper's Fig. 10b)."""
+    return _series_figure(plan, [(draw_goal_distance, True)], path, samples)
+
+
+def plot_payload_velocity(plan, path: str | os.PathLike | None = None, *, samples: int = DEFAULT_SAMPLES) -> Figure:
+    """Payload velocity over time with its per-axis limits (the paper's Fig. 10c, 16c)."""
+    return _series_figure(plan, [(draw_payload_velocity, True)], path, samples)
+
+
+def plot_swing_angles(plan, path: str | os.PathLike | None = None, *, samples: int = DEFAULT_SAMPLES) -> Figure:
+    """alpha_i and beta_i (deviation from the start) over time with their ranges (Fig. 10d, 16d)."""
+    drawers = [(lambda ax, p, c: draw_swing(ax, p, c, "alpha"), True),
+               (lambda ax, p, c: draw_swing(ax, p, c, "beta"), True)]
+    return _series_figure(plan, drawers, path, samples)
+
+
+def plot_thrusts_tensions(plan, path: str | os.PathLike | None = None) -> Figure:
+    """Thrusts with their bounds, thrust tilt with tilt_max, cable tensions with T_min."""
+    return _series_figure(plan, [(draw_thrusts, False), (draw_tilt, False), (draw_tensions, False)],
+                          path, DEFAULT_SAMPLES)
+
+
+# ---- summary --------------------------------------------------------------------------------------------
+def _draw_info(ax, plan, curves: PlanCurves) -> None:
+    """A text panel: solver figures and the smallest distances."""
+    s = plan.stats
+    dist, _ = uav_distances(curves)
+    lines = [f"status: {plan.status.value}", f"t_N = {plan.t_final:.3f} s",
+             f"iterations: {s.get('iterations', '?')}",
+             f"build {float(s.get('build_time_s', 0.0)):.2f} s, solve {float(s.get('solve_time_s', 0.0)):.2f} s",
+             f"min UAV distance {dist.min():.3f} m (d_u {plan.scenario.limits.uav_separation_min})"]
+    if plan.scenario.obstacles:
+        lines.append(f"min clearance {clearances(plan, curves).min():.3f} m "
+                     f"(d_s {plan.scenario.limits.obstacle_clearance_min})")
+    ax.text(0.02, 0.98, "\n".join(lines), ha="left", va="top", family="monospace",
+            fontsize="small", transform=ax.transAxes)
+    ax.set_axis_off()
+
+
+def plot_plan(plan, path: str | os.PathLike | None = None, *, compare=None, instants: int = 4,
+              samples: int = DEFAULT_SAMPLES) -> Figure:
+    """One summary figure: 3-D and top views, then every time series and a text panel."""
+    fig = Figure(figsize=(24.0, 14.0))
+    grid = fig.add_gridspec(3, 5, height_ratios=[1.6, 1.0, 1.0])
+    draw_paths_3d(fig.add_subplot(grid[0, 0:3], projection="3d"), plan, compare=compare,
+                  instants=instants, samples=samples)
+    top = fig.add_subplot(grid[0, 3:5])
+    draw_top_view(top, plan, compare=compare, instants=instants, samples=samples)
+    curves = sample_curves(plan, samples)
+    panels = [
+        (grid[1, 0], lambda ax: draw_uav_distances(ax, plan, curves)),
+        (grid[1, 1], lambda ax: draw_clearance(ax, plan, curves)),
+        (grid[1, 2], lambda ax: draw_goal_distance(ax, plan, curves)),
+        (grid[1, 3], lambda ax: draw_payload_velocity(ax, plan, curves)),
+        (grid[2, 0], lambda ax: draw_swing(ax, plan, curves, "alpha")),
+        (grid[2, 1], lambda ax: draw_swing(ax, plan, curves, "beta")),
+        (grid[2, 2], lambda ax: draw_thrusts(ax, plan)),
+        (grid[2, 3], lambda ax: draw_tilt(ax, plan)),
+        (grid[2, 4], lambda ax: draw_tensions(ax, plan)),
+    ]
+    for cell, draw in panels:
+        ax = fig.add_subplot(cell)
+        draw(ax)
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("t (s)")
+    _draw_info(fig.add_subplot(grid[1, 4]), plan, curves)
+    fig.suptitle(_title(plan), fontsize="large")
+    fig.tight_layout()
+    return _finish(fig, path)
+
+
+# ---- benchmark tables -----------------------------------------------------------------------------------
+PREFERRED_METRICS = ("solve_time_s", "build_time_s", "iterations", "t_final")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _benchmark_columns(rows: Sequence[dict], metrics, label_keys, paper_prefix: str) -> tuple[list[str], list[str]]:
+    keys = list(dict.fromkeys(k for row in rows for k in row))
+    if label_keys is None:
+        label_keys = [k for k in keys if any(isinstance(row.get(k), str) for row in rows)]
+        label_keys += [k for k in ("nodes",) if k in keys and k not in label_keys]
+    if metrics is None:
+        numeric = [k for k in keys if k not in label_keys and not k.startswith(paper_prefix)
+                   and any(_is_number(row.get(k)) for row in rows)]
+        preferred = [k for k in PREFERRED_METRICS if k in numeric]
+        metrics = preferred or numeric
+    for i, key in enumerate(metrics):
+        if not any(_is_number(row.get(key)) for row in rows):
+            raise ValidationError(f"metrics[{i}]", f"{key!r} has no numeric value in any row; "
+                                  f"columns: {', '.join(keys)}")
+    if not metrics:
+        raise ValidationError("rows", "no numeric column to plot")
+    return list(metrics), list(label_keys)
+
+
+def plot_benchmark_table(rows: Sequence[dict], path: str | os.PathLike | None = None, *,
+                         metrics: Sequence[str] | None = None, label_keys: Sequence[str] | None = None,
+                         paper_prefix: str = "paper_", log: bool = False) -> Figure:
+    """A benchmark table (one dict per row) as bar charts, one panel per metric.
+
+    Args:
+        rows: e.g. ``{"scenario": "paper-sim1", "collision": "dual", "nodes": 40,
+            "solve_time_s": 0.4, "paper_solve_time_s": 4.68, "verify_ok": True}``.
+        metrics: numeric columns to plot (default: the planner's solve/build time, iterations
+            and t_final where present, else every numeric column).
+        label_keys: columns that name a row (default: the string columns and ``nodes``).
+        paper_prefix: a column ``paper_prefix + metric`` is drawn as a hatched bar beside it.
+        log: logarithmic value axes (for times spanning decades).
+    Rows whose ``verify_ok`` is False get a red edge. Missing values leave a gap.
+    """
+    rows = list(rows)
+    if not rows or not all(isinstance(row, dict) for row in rows):
+        raise ValidationError("rows", "needs a non-empty list of dicts (one per table row)")
+    metrics, label_keys = _benchmark_columns(rows, metrics, label_keys, paper_prefix)
+    labels = ["\n".join(str(row.get(k, "")) for k in label_keys) or str(r) for r, row in enumerate(rows)]
+    columns = min(len(metrics), 2)
+    nrows = math.ceil(len(metrics) / columns)
+    fig = Figure(figsize=(max(6.0, 1.1 * len(rows)) * columns, 3.6 * nrows))
+    axes = fig.subplots(nrows, columns, squeeze=False).reshape(-1)
+    for ax, metric in zip(axes, metrics):
+        _draw_metric(ax, rows, labels, metric, paper_prefix, log)
+    for ax in axes[len(metrics):]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    return _finish(fig, path)
+
+
+def _draw_metric(ax, rows, labels, metric: str, paper_prefix: str, log: bool) -> None:
+    x = np.arange(len(rows))
+    ours = np.array([float(r[metric]) if _is_number(r.get(metric)) else np.nan for r in rows])
+    paper = np.array([float(r[paper_prefix + metric]) if _is_number(r.get(paper_prefix + metric)) else np.nan
+                      for r in rows])
+    has_paper = bool(np.isfinite(paper).any())
+    width = 0.4 if has_paper else 0.7
+    edges = ["tab:red" if r.get("verify_ok") is False else "none" for r in rows]
+    bars = ax.bar(x - (width / 2 if has_paper else 0.0), ours, width, color="tab:blue",
+                  edgecolor=edges, linewidth=1.5, label="slung")
+    ax.bar_label(bars, fmt="%.3g", fontsize="x-small")
+    if has_paper:
+        pbars = ax.bar(x + width / 2, paper, width, color="white", edgecolor="0.3", hatch="//", label="paper")
+        ax.bar_label(pbars, fmt="%.3g", fontsize="x-small")
+        ax.legend(fontsize="small")
+    if log:
+        ax.set_yscale("log")
+    ax.set_xticks(x, labels, fontsize="x-small")
+    ax.set_ylabel(metric)
+    ax.grid(True, axis="y", alpha=0.3)
