@@ -141,8 +141,8 @@ def _limit_lines(ax, values: Sequence[float], label: str) -> None:
 
 
 def _instants(plan, count: int) -> np.ndarray:
-    """``count`` equally spaced times from 0 to t_N (s) at which cables are drawn."""
-    return np.linspace(0.0, plan.t_final, max(int(count), 2))
+    """``count`` equally spaced times from 0 to t_N (s) at which cables are drawn (none if 0)."""
+    return np.linspace(0.0, plan.t_final, max(int(count), 0))
 
 
 def _title(plan) -> str:
