@@ -41,10 +41,10 @@ class FastModel:
 
     def accelerations_and_tensions(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``qdd (..., nq)`` and tensions ``T (..., n)`` (N) for states x (..., nx), thrusts u (..., nu)."""
-        xt = np.ascontiguousarray(np.moveaxis(np.asarray(x, dtype=float), -1, 0))
-        ut = np.ascontiguousarray(np.moveaxis(np.asarray(u, dtype=float), -1, 0))
+        xt, ut, single = _columns_of(x, u)
         qdd, tension = self.columns(xt, ut)
-        return np.moveaxis(qdd, 0, -1), np.moveaxis(tension, 0, -1)
+        qdd, tension = np.moveaxis(qdd, 0, -1), np.moveaxis(tension, 0, -1)
+        return (qdd[0], tension[0]) if single else (qdd, tension)
 
     def columns(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The same on the transposed layout: x (nx, ...), u (nu, ...) -> qdd (nq, ...), T (n, ...).
@@ -112,9 +112,9 @@ class FastModel:
 
     def rk4_step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
         """One classical RK4 step of ``dt`` (s) with u held constant; x (..., nx), u (..., nu)."""
-        xt = np.ascontiguousarray(np.moveaxis(np.asarray(x, dtype=float), -1, 0))
-        ut = np.ascontiguousarray(np.moveaxis(np.asarray(u, dtype=float), -1, 0))
-        return np.moveaxis(self.rk4_columns(xt, ut, dt), 0, -1)
+        xt, ut, single = _columns_of(x, u)
+        out = np.moveaxis(self.rk4_columns(xt, ut, dt), 0, -1)
+        return out[0] if single else out
 
     def rk4_columns(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
         """RK4 step on the transposed layout: x (nx, ...), u (nu, ...)."""
@@ -142,6 +142,19 @@ class FastModel:
         ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
         eta_dot = np.stack([-sa * cb * ald - ca * sb * bed, ca * cb * ald - sa * sb * bed, cb * bed], axis=-1)
         return x[..., None, nq : nq + 3] + self.l[:, None] * eta_dot
+
+
+def _columns_of(x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Transposed contiguous copies x (nx, B...), u (nu, B...) of batched or single inputs; the
+    flag says the input had no batch axis (one is added: the (n, 1) parameter columns of
+    :class:`FastModel` need a batch axis to broadcast against)."""
+    x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+    single = x.ndim == 1 and u.ndim == 1
+    if single:
+        x, u = x[None], u[None]
+    xt = np.ascontiguousarray(np.moveaxis(x, -1, 0))
+    ut = np.ascontiguousarray(np.moveaxis(u, -1, 0))
+    return xt, ut, single
 
 
 class AnalyticSim:

@@ -175,7 +175,7 @@ class MujocoSim:
         self.data = mujoco.MjData(self.model)
         self.fast = FastModel(self.system)
         n = self.system.n
-        m, d = self.model, self.data
+        m = self.model
         name = mujoco.mj_name2id
         self.uav_body = np.array([name(m, mujoco.mjtObj.mjOBJ_BODY, f"uav_{i}") for i in range(n)])
         self.payload_body = name(m, mujoco.mjtObj.mjOBJ_BODY, "payload")
