@@ -18,6 +18,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from slung.data.records import Record, failure_record, plan_record
 from slung.families import Suite
 from slung.scenario import Scenario
@@ -56,27 +58,74 @@ def load_factory(dotted: str) -> Callable[[dict[str, Any]], Solve]:
         from slung.errors import ValidationError
 
         raise ValidationError("expert", f"needs 'module:function', got {dotted!r}")
-    return getattr(importlib.import_module(module), name)
+    try:
+        return getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        from slung.errors import ValidationError
+
+        raise ValidationError("expert", f"cannot import {dotted!r}: {exc}") from exc
+
+
+# keyword arguments of slung.plan; every other expert option goes into its ``options=``
+PLAN_KEYWORDS = ("collision", "integrator", "nodes", "solver")
+
+
+def split_planner_options(options: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(keywords, planner_options)``: the job's options as ``plan(**keywords, options=...)``."""
+    keywords = {k: v for k, v in options.items() if k in PLAN_KEYWORDS}
+    rest = {k: v for k, v in options.items() if k not in PLAN_KEYWORDS}
+    return keywords, rest
+
+
+def resolve_verify() -> Callable[[Any], Any] | None:
+    """:func:`slung.verify`, or None in a slung without the verifier (records keep ``verify/ok``
+    False and say why in ``verify/message``)."""
+    for module in ("slung.verify", "slung.verification"):
+        try:
+            return importlib.import_module(module).verify
+        except (ImportError, AttributeError):
+            continue
+    return None
 
 
 def planner_expert(options: dict[str, Any]) -> Solve:
-    """The planner as expert: :func:`slung.planner.plan` with ``options``, then :func:`slung.verify`.
+    """The planner as expert: :func:`slung.plan` with ``options``, then :func:`slung.verify`.
 
+    ``options`` may hold ``collision``, ``integrator``, ``nodes``, ``solver`` (keywords of
+    :func:`slung.plan`) and any key of :data:`slung.planner.DEFAULT_OPTIONS` (its ``options=``);
+    unknown keys raise :class:`slung.ValidationError` when the expert is built, before any solve.
     The planner keeps built problems per shape in its own process-wide cache, so one worker
-    builds the NLP of a suite once.
+    builds the NLP of a problem shape once.
     """
     from slung.planner import plan
-    from slung.verify import verify
+    from slung.planner.solve import check_options
+
+    keywords, planner_options = split_planner_options(options)
+    check_options(planner_options)  # a typo in --option fails the job at once, not every record
+    verify = resolve_verify()
 
     def solve(scenario: Scenario, time_limit: float | None) -> tuple[Any, Any]:
-        result = plan(scenario, time_limit=time_limit, **options)
+        result = plan(scenario, time_limit=time_limit, options=planner_options, **keywords)
+        if verify is None:
+            return result, VerifyFailure("slung.verify is not available in this slung")
+        states = np.asarray(result.states, dtype=float)
+        if states.size == 0 or not np.all(np.isfinite(states)):
+            return result, VerifyFailure("no finite trajectory to verify")
         try:
-            report = verify(result) if result.states is not None else None
-        except Exception:  # a failed plan may not be verifiable; the record keeps verify/ok False
-            report = None
+            report = verify(result)
+        except Exception as exc:  # a failed plan may not be verifiable: kept, with the reason
+            return result, VerifyFailure(f"verify raised {type(exc).__name__}: {exc}")
         return result, report
 
     return solve
+
+
+@dataclass(frozen=True)
+class VerifyFailure:
+    """Stands for a verify report that could not be made: ``ok`` is False, ``message`` says why."""
+
+    message: str
+    ok: bool = False
 
 
 # per-process cache: job key -> (suite, solve); lives as long as the worker process

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from slung.data.expert import DEFAULT_EXPERT, JobSpec
+from slung.data.expert import DEFAULT_EXPERT, JobSpec, load_factory
 from slung.data.manifest import MANIFEST, Manifest, ShardEntry, _now, check_job, locked
 from slung.data.records import STATUSES, Record
 from slung.data.shards import DatasetError, sha256, write_shard
@@ -157,6 +157,7 @@ def solve_dataset(suite: str, out: str | Path, *, split: str = "train", count: i
         raise ValidationError("shard_size", f"must be >= 1, got {shard_size}")
     spec = JobSpec(suite=str(suite), split=split, expert=expert, options=dict(options or {}),
                    time_limit=time_limit)
+    load_factory(expert)(dict(spec.options))  # bad options fail here, clearly, not in every worker
     if guard_s is None and time_limit is not None:
         guard_s = 2.0 * time_limit + 60.0
     out = Path(out)

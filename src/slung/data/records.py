@@ -17,7 +17,8 @@ Layout (``n`` UAVs, ``N`` nodes, ``nx = 2 (3 + 2n)``, ``nu = 3n``, ``K`` obstacl
   ``plan/controls`` (N, nu) N, ``plan/tensions`` (N+1 or N, n) N, ``plan/multipliers/<name>``;
 * ``stats/iterations``, ``stats/solve_time_s``, ``stats/build_time_s``, ``stats/objective``,
   ``stats/constraint_violation``, ``stats/wall_time_s`` (time in the worker, s);
-* ``verify/ok`` (bool) and ``verify/<figure>`` (float) for each row of the verify report.
+* ``verify/ok`` (bool), ``verify/message`` (str: why there is no report, else empty) and
+  ``verify/<check>`` (float), ``verify/<check>_ok`` (bool) for each check of the verify report.
 """
 
 from __future__ import annotations
@@ -87,9 +88,17 @@ def _clean_key(name: str) -> str:
 
 
 def _verify_figures(report: Any) -> Record:
-    """``verify/ok`` plus one float per row of a verify report (name -> value)."""
-    out: Record = {"verify/ok": bool(getattr(report, "ok", False)) if report is not None else False}
-    rows = getattr(report, "rows", None) if report is not None else None
+    """``verify/ok``, ``verify/message`` and per check ``verify/<name>`` (its value, float) and
+    ``verify/<name>_ok`` (bool), from a :class:`slung.verify.Report` (its ``checks``) or any
+    object with ``ok`` and ``checks``/``rows`` (objects, mappings or tuples of name, value, ok)."""
+    out: Record = {"verify/ok": bool(getattr(report, "ok", False)) if report is not None else False,
+                   "verify/message": str(getattr(report, "message", "") if report is not None
+                                         else "not verified")}
+    if report is None:
+        return out
+    rows = getattr(report, "checks", None)
+    if rows is None:
+        rows = getattr(report, "rows", None)
     if rows is None:
         return out
     if isinstance(rows, Mapping):
@@ -203,6 +212,7 @@ def failure_record(scenario: Scenario, *, index: int, global_index: int, status:
         "plan/tensions": _array(None),
         "stats/wall_time_s": float(wall_time_s),
         "verify/ok": False,
+        "verify/message": "no plan to verify",
     })
     for key in _STAT_KEYS:
         record[f"stats/{key}"] = math.nan
