@@ -65,7 +65,8 @@ def add_dataset_commands(subparsers: Any) -> argparse.ArgumentParser:
                            description="Plan every scenario of a split, verify it, store it in HDF5 shards. "
                                        "Rerun the same command to resume after an interruption.")
     _common(solve)
-    solve.add_argument("--out", required=True, type=Path, help="dataset folder")
+    solve.add_argument("--out", type=Path, default=None,
+                       help="dataset folder (default out/datasets/<suite>-<split>)")
     solve.add_argument("--backend", choices=["process", "ray"], default="process")
     solve.add_argument("--address", default=None, help="Ray cluster address (--backend ray)")
     _planner_options(solve)
@@ -92,13 +93,19 @@ def add_dataset_commands(subparsers: Any) -> argparse.ArgumentParser:
     return dataset
 
 
+def default_out(suite: str, split: str) -> Path:
+    """``out/datasets/<suite name>-<split>`` (a suite given as a path is named by its file stem)."""
+    return Path("out") / "datasets" / f"{Path(suite).stem}-{split}"
+
+
 def _solve(args: argparse.Namespace) -> int:
     from slung.data.expert import DEFAULT_EXPERT
     from slung.data.generate import solve_dataset
 
+    out = args.out if args.out is not None else default_out(args.suite, args.split)
     try:
         summary = solve_dataset(
-            args.suite, args.out, split=args.split, count=args.count, start=args.start,
+            args.suite, out, split=args.split, count=args.count, start=args.start,
             workers=args.workers, backend=args.backend, address=args.address, options=_options(args),
             time_limit=args.time_limit, guard_s=args.guard, expert=args.expert or DEFAULT_EXPERT,
             shard_size=args.shard_size, progress=not args.no_progress)
@@ -107,8 +114,9 @@ def _solve(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 130
     print(summary.format())
+    print(f"dataset: {out}")
     if summary.produced == 0:
-        print(f"nothing to solve: all {summary.requested} requested records are in {args.out}")
+        print(f"nothing to solve: all {summary.requested} requested records are in {out}")
     if args.json:
         from slung.scenario import atomic_write_text
 
