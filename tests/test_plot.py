@@ -153,7 +153,7 @@ BENCH_ROWS = [
 
 
 def test_benchmark_table_bars(tmp_path):
-    fig = plot.plot_benchmark_table(BENCH_ROWS, tmp_path / "bench.png", log=True)
+    fig = plot.plot_benchmark_table(BENCH_ROWS, tmp_path / "bench.png", log=["solve_time_s"])
     visible = [ax for ax in fig.axes if ax.get_visible()]
     assert [ax.get_ylabel() for ax in visible] == ["solve_time_s", "iterations", "t_final"]
     solve = visible[0]
@@ -161,6 +161,8 @@ def test_benchmark_table_bars(tmp_path):
     assert heights == [0.2, 0.4, 4.68, 95.84]  # ours and the paper's
     labels = [t.get_text() for t in solve.get_xticklabels()]
     assert labels[1] == "paper-sim1\ndistance\nrk4\n40"
+    assert solve.get_yscale() == "log" and visible[1].get_yscale() == "linear"
+    assert "verify failed" in " ".join(t.get_text() for t in fig.texts)  # row 2 failed verify
     assert_png(tmp_path / "bench.png")
 
 
@@ -172,3 +174,5 @@ def test_benchmark_table_explicit_metric_and_errors():
     with pytest.raises(ValidationError, match="no numeric value") as info:
         plot.plot_benchmark_table(BENCH_ROWS, metrics=["scenario"])
     assert info.value.field == "metrics[0]"
+    with pytest.raises(ValidationError, match="not a plotted metric"):
+        plot.plot_benchmark_table(BENCH_ROWS, metrics=["iterations"], log=["solve_time_s"])

@@ -508,7 +508,7 @@ def _benchmark_columns(rows: Sequence[dict], metrics, label_keys, paper_prefix: 
 
 def plot_benchmark_table(rows: Sequence[dict], path: str | os.PathLike | None = None, *,
                          metrics: Sequence[str] | None = None, label_keys: Sequence[str] | None = None,
-                         paper_prefix: str = "paper_", log: bool = False) -> Figure:
+                         paper_prefix: str = "paper_", log: Sequence[str] = ()) -> Figure:
     """A benchmark table (one dict per row) as bar charts, one panel per metric.
 
     Args:
@@ -518,23 +518,30 @@ def plot_benchmark_table(rows: Sequence[dict], path: str | os.PathLike | None = 
             and t_final where present, else every numeric column).
         label_keys: columns that name a row (default: the string columns and ``nodes``).
         paper_prefix: a column ``paper_prefix + metric`` is drawn as a hatched bar beside it.
-        log: logarithmic value axes (for times spanning decades).
-    Rows whose ``verify_ok`` is False get a red edge. Missing values leave a gap.
+        log: metrics drawn on logarithmic axes (times spanning decades, e.g. the paper's
+            95.84 s beside our sub-second solves).
+    Rows whose ``verify_ok`` is False get a red edge (noted under the figure). Missing values
+    leave a gap.
     """
     rows = list(rows)
     if not rows or not all(isinstance(row, dict) for row in rows):
         raise ValidationError("rows", "needs a non-empty list of dicts (one per table row)")
     metrics, label_keys = _benchmark_columns(rows, metrics, label_keys, paper_prefix)
+    for i, key in enumerate(log):
+        if key not in metrics:
+            raise ValidationError(f"log[{i}]", f"{key!r} is not a plotted metric ({', '.join(metrics)})")
     labels = ["\n".join(str(row.get(k, "")) for k in label_keys) or str(r) for r, row in enumerate(rows)]
     columns = min(len(metrics), 2)
     nrows = math.ceil(len(metrics) / columns)
     fig = Figure(figsize=(max(6.0, 1.1 * len(rows)) * columns, 3.6 * nrows))
     axes = fig.subplots(nrows, columns, squeeze=False).reshape(-1)
     for ax, metric in zip(axes, metrics):
-        _draw_metric(ax, rows, labels, metric, paper_prefix, log)
+        _draw_metric(ax, rows, labels, metric, paper_prefix, metric in log)
     for ax in axes[len(metrics):]:
         ax.set_visible(False)
     fig.tight_layout()
+    if any(row.get("verify_ok") is False for row in rows):
+        fig.text(0.01, 0.0, "red edge: verify failed", color="tab:red", fontsize="small", va="bottom")
     return _finish(fig, path)
 
 
