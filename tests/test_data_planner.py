@@ -74,3 +74,24 @@ def test_unknown_planner_option_fails_before_solving(tmp_path):
     with pytest.raises(ValidationError, match="options.no_such"):
         solve_dataset("forest-3uav", tmp_path / "d", count=1, options={"no_such": 1}, progress=False)
     assert not (tmp_path / "d" / "manifest.json").exists()
+
+
+def test_time_limit_stops_the_real_solver():
+    """The per-problem time limit reaches IPOPT: a too short limit is a kept time_limit record."""
+    spec = JobSpec("forest-3uav", "train", options={"nodes": NODES}, time_limit=0.05)
+    record = solve_task(spec, 2)
+    assert record["status"] == "time_limit" and not record["success"]
+    assert record["stats/solve_time_s"] < 5.0
+
+
+@pytest.mark.slow
+def test_ray_matches_process_pool_with_the_real_planner(solved, tmp_path):
+    pytest.importorskip("ray", reason="Ray is the optional 'distributed' extra")
+    out, _ = solved
+    summary = solve_dataset("forest-3uav", tmp_path / "ray", count=COUNT, workers=2, backend="ray",
+                            options={"nodes": NODES}, time_limit=60.0, progress=False)
+    assert summary.produced == COUNT
+    pool, ray = load_solutions(out), load_solutions(tmp_path / "ray")
+    assert pool.global_index.tolist() == ray.global_index.tolist()
+    assert pool.status.tolist() == ray.status.tolist()
+    np.testing.assert_allclose(ray.t_final, pool.t_final, rtol=0, atol=1e-9)
