@@ -1,0 +1,152 @@
+"""``slung train warmstart`` and ``slung evaluate warmstart``: argparse wiring and reporting.
+
+    slung train warmstart --data DIR --out policies/warmstart-forest-3uav.pt
+    slung evaluate warmstart --model warmstart-forest-3uav --suite forest-3uav --split test \
+        --count 200 --json results/warmstart.json --plots results/
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from slung.errors import SlungError
+
+
+def add_learn_commands(subparsers: Any) -> None:
+    """Register ``train`` and ``evaluate`` (each with a ``warmstart`` subcommand)."""
+    train = subparsers.add_parser("train", help="train learned components (warm starts)")
+    tsub = train.add_subparsers(dest="train_command", required=True)
+    ws = tsub.add_parser("warmstart", help="train a warm-start model on a solutions dataset",
+                         description="Fit the trajectory and dual networks on `slung dataset solve` output; "
+                                     "writes the model (.pt) and its model card (.md) beside it.")
+    ws.add_argument("--data", required=True, type=Path, action="append",
+                    help="solutions folder (repeatable: several folders are joined)")
+    ws.add_argument("--out", required=True, type=Path, help="model file, e.g. policies/warmstart-forest-3uav.pt")
+    ws.add_argument("--seed", type=int, default=0)
+    ws.add_argument("--val-fraction", type=float, default=0.1)
+    ws.add_argument("--max-epochs", type=int, default=400, help="trajectory net epoch limit (early stopping)")
+    ws.add_argument("--patience", type=int, default=40, help="epochs without validation gain before stopping")
+    ws.add_argument("--no-progress", action="store_true")
+    ws.set_defaults(handler=_train)
+
+    ev = subparsers.add_parser("evaluate", help="evaluate learned components against the planner")
+    esub = ev.add_subparsers(dest="evaluate_command", required=True)
+    we = esub.add_parser("warmstart", help="warm starts versus IPOPT cold solves on a suite split",
+                         description="Solve every scenario with every method; print the table, write JSON and CDF plots.")
+    we.add_argument("--model", required=True, help="policy name (warmstart-forest-3uav) or .pt path")
+    we.add_argument("--suite", required=True, help="suite name or TOML path")
+    we.add_argument("--split", default="test", choices=["train", "val", "test"])
+    we.add_argument("--count", type=int, default=200)
+    we.add_argument("--start", type=int, default=0)
+    we.add_argument("--methods", default=",".join(_methods()), help="comma-separated subset")
+    we.add_argument("--time-limit", type=float, default=60.0, help="IPOPT wall-time limit per solve (s)")
+    we.add_argument("--json", type=Path, default=None, help="write rows + summary here")
+    we.add_argument("--plots", type=Path, default=None, help="folder for the CDF plot (warmstart_cdf.png)")
+    we.add_argument("--no-verify", action="store_true", help="skip slung.verify on each plan")
+    we.add_argument("--no-progress", action="store_true")
+    we.set_defaults(handler=_evaluate)
+
+
+def _methods() -> tuple[str, ...]:
+    from slung.learn.evaluate import METHODS
+
+    return METHODS
+
+
+def _train(args: argparse.Namespace) -> int:
+    import torch
+
+    from slung.data import load_solutions
+    from slung.learn.card import write_card
+    from slung.learn.targets import build_targets, planner_setup
+    from slung.learn.training import FitConfig
+    from slung.learn.warmstart import train_warmstart
+
+    torch.set_num_threads(1)
+    try:
+        sols = [load_solutions(d) for d in args.data]
+        targets, layout, setup = _join(sols, build_targets, planner_setup, not args.no_progress)
+        t0 = time.perf_counter()
+        model, report = train_warmstart(targets, layout, setup, seed=args.seed, val_fraction=args.val_fraction,
+                                        trajectory_fit=FitConfig(max_epochs=args.max_epochs, patience=args.patience),
+                                        progress=not args.no_progress)
+        model.card.update({"data": [str(d) for d in args.data], "train_seconds": time.perf_counter() - t0,
+                           "command": "slung " + " ".join(sys.argv[1:]) if sys.argv else ""})
+        path = model.save(args.out)
+        card = write_card(model, path)
+    except SlungError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"trained on {report.n_train} scenarios ({report.n_val} validation, {report.n_triples} dual triples)")
+    print(f"trajectory net: {report.trajectory.epochs} epochs, best val MSE {report.trajectory.val_loss:.4f} "
+          f"(epoch {report.trajectory.best_epoch})")
+    print(f"triple net:     {report.triple.epochs} epochs, best val MSE {report.triple.val_loss:.4f} "
+          f"(epoch {report.triple.best_epoch})")
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) and {card}")
+    return 0
+
+
+def _join(sols, build_targets, planner_setup, progress: bool):
+    """Targets of several solutions folders stacked (they must share one planner setup)."""
+    import numpy as np
+
+    from slung.learn.targets import Targets
+
+    setup = planner_setup(sols[0])
+    parts = []
+    for s in sols:
+        if planner_setup(s) != setup:
+            raise SlungError(f"{s.directory}: planned with other options than {sols[0].directory}")
+        parts.append(build_targets(s, setup, progress))
+    layout = parts[0][1]
+    if any(lay != layout for _, lay in parts):
+        raise SlungError("the solutions folders have different problem layouts")
+    ts = [t for t, _ in parts]
+    offsets = np.cumsum([0] + [len(t.global_x) for t in ts[:-1]])
+    joined = Targets(*(np.concatenate([getattr(t, f) for t in ts]) for f in
+                       ("global_x", "obstacle_x", "fixed_y", "triple_x", "triple_y")),
+                     np.concatenate([t.triple_row + o for t, o in zip(ts, offsets, strict=True)]),
+                     np.concatenate([t.scenario_ids for t in ts]))
+    return joined, layout, setup
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    import torch
+
+    from slung.families import Suite
+    from slung.learn import evaluate as ev
+    from slung.policies import load
+
+    torch.set_num_threads(1)
+    try:
+        model = load(args.model)
+        suite = Suite.load(args.suite)
+        methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+        count = min(args.count, len(suite.indices(args.split)) - args.start)
+        scenarios = [(i, suite.scenario(args.split, i)) for i in range(args.start, args.start + count)]
+        t0 = time.perf_counter()
+        rows = ev.evaluate(model, scenarios, methods, time_limit=args.time_limit,
+                           progress=not args.no_progress, verify=not args.no_verify)
+    except SlungError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    summary = ev.summarise(rows)
+    print(f"{args.suite} / {args.split} scenarios {args.start}..{args.start + count - 1}: "
+          f"{count} scenarios x {len(methods)} methods in {time.perf_counter() - t0:.0f} s")
+    print(ev.table(summary))
+    result = ev.bars(summary)
+    for name, bar in result.items():
+        print(f"  bar {name}: {'PASS' if bar['ok'] else 'FAIL'} ({json.dumps(bar, default=float)})")
+    if args.json:
+        meta = {"model": str(args.model), "suite": args.suite, "split": args.split, "start": args.start,
+                "count": count, "methods": methods, "time_limit_s": args.time_limit,
+                "planner": model.planner_kwargs(), "model_card": model.card.get("metrics", {})}
+        print(f"wrote {ev.write_json(args.json, rows, summary, meta)}")
+    if args.plots:
+        print(f"wrote {ev.plot_cdfs(Path(args.plots) / 'warmstart_cdf.png', rows)}")
+    return 0

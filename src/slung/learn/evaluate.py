@@ -1,0 +1,294 @@
+"""Warm starts versus IPOPT cold solves on held-out scenarios: one harness for every method.
+
+Methods (each one IPOPT solve of the same NLP configuration the model was trained for):
+
+* ``cold``: the planner's default straight-line guess and its default IPOPT options;
+* ``nearest``: primal guess from the nearest training scenario (:mod:`slung.learn.neighbour`);
+* ``learned-primal``: the model's ``t_N``, states and controls only;
+* ``learned-primal-dual``: the model's full primal-dual point (``x``, ``lam_g``, ``lam_x``)
+  with IPOPT's warm-start options;
+* ``oracle``: the cold solution itself fed back as a primal-dual warm start (the floor).
+
+Per scenario and method: status, iterations, inference time, solve time (the wall time of
+:func:`slung.plan`, NLP building excluded: every problem shape and IPOPT option set is built
+before timing starts when ``prewarm``), ``t_N`` and its gap to the best ``t_N`` any method
+found, and :func:`slung.verify` ok.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slung.errors import ValidationError
+
+METHODS = ("cold", "nearest", "learned-primal", "learned-primal-dual", "oracle")
+
+# IPOPT options per method on top of the planner's defaults. Primal-dual starts also get the
+# planner's WARM_START_OPTIONS (warm_start_init_point yes, bound pushes 1e-6, mu_init 1e-4).
+METHOD_IPOPT: dict[str, dict[str, Any]] = {
+    "cold": {},
+    "nearest": {},
+    "learned-primal": {},
+    "learned-primal-dual": {"mu_init": 1e-3},
+    "oracle": {},
+}
+PRIMAL_DUAL = ("learned-primal-dual", "oracle")
+
+
+@dataclass(frozen=True)
+class Row:
+    """One (scenario, method) result; times in s, ``t_final`` in s."""
+
+    scenario: int
+    method: str
+    status: str
+    success: bool
+    iterations: int
+    inference_s: float
+    solve_s: float
+    wall_s: float
+    t_final: float
+    t_gap: float  # (t_N - best t_N of this scenario) / best, NaN if this method failed
+    verify_ok: bool
+    warm_start: bool
+
+
+def effective_ipopt(method: str) -> dict[str, Any]:
+    """The IPOPT options ``method`` actually runs with (what the JSON records)."""
+    from slung.planner.guess import WARM_START_OPTIONS
+
+    base = dict(WARM_START_OPTIONS) if method in PRIMAL_DUAL else {}
+    return {**base, **METHOD_IPOPT[method]}
+
+
+def prewarm(model, scenario, methods: Sequence[str], time_limit: float | None) -> float:
+    """Build the NLP for every kept-obstacle count and the IPOPT instance of every method, so
+    that no timed solve pays for building; returns the seconds spent."""
+    from slung.planner import ProblemShape, get_planner
+    from slung.planner.guess import WARM_START_OPTIONS
+
+    t0 = time.perf_counter()
+    kw = model.planner_kwargs()
+    opts = kw["options"]
+    lay = model.layout
+    for count in range(lay.n_obstacles + 1):
+        shape = ProblemShape(lay.n, count, lay.rows, lay.nodes, "dual", kw["integrator"],
+                             int(opts.get("steps", 1)), int(opts.get("cable_samples", 1)))
+        planner = get_planner(shape)
+        for method in methods:
+            ipopt = dict(METHOD_IPOPT[method])
+            if method in PRIMAL_DUAL:
+                ipopt = {**WARM_START_OPTIONS, **ipopt}
+            if time_limit is not None:
+                ipopt["max_wall_time"] = float(time_limit)
+            planner.get_solver(ipopt)
+    return time.perf_counter() - t0
+
+
+def _verify_ok(plan) -> bool:
+    try:
+        from slung.verify import verify
+
+        return bool(verify(plan).ok)
+    except Exception:  # noqa: BLE001 - a plan that cannot be verified is not ok
+        return False
+
+
+def solve_method(model, scenario, method: str, cold_plan, time_limit: float | None,
+                 check: bool = True):
+    """One timed solve of ``scenario`` by ``method``; returns ``(plan or None, inference_s,
+    solve_s)``. The oracle needs a successful ``cold_plan`` (else it is skipped: None)."""
+    import slung
+    from slung.learn.neighbour import neighbour_guess
+    from slung.planner import warm_start
+
+    kw = model.planner_kwargs()
+    kw["options"] = {**kw["options"], "ipopt": dict(METHOD_IPOPT[method])}
+    t0 = time.perf_counter()
+    if method == "cold":
+        guess = None
+    elif method == "nearest":
+        guess = neighbour_guess(model, scenario)
+    elif method == "learned-primal":
+        guess = model.guess(scenario, duals=False)
+    elif method == "learned-primal-dual":
+        guess = model.guess(scenario, duals=True)
+    elif method == "oracle":
+        if cold_plan is None or not cold_plan.success:
+            return None, 0.0, 0.0
+        guess = warm_start(cold_plan)
+    else:
+        raise ValidationError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
+    inference = time.perf_counter() - t0 if method not in ("cold", "oracle") else 0.0
+    t1 = time.perf_counter()
+    plan = slung.plan(scenario, initial_guess=guess, time_limit=time_limit, **kw)
+    return plan, inference, time.perf_counter() - t1
+
+
+def evaluate(model, scenarios: Sequence[tuple[int, Any]], methods: Sequence[str] = METHODS, *,
+             time_limit: float | None = 60.0, progress: bool = True, verify: bool = True,
+             do_prewarm: bool = True, on_row: Callable[[Row], None] | None = None) -> list[Row]:
+    """Run every method on every ``(index, scenario)``; rows in scenario then method order."""
+    from tqdm.auto import tqdm
+
+    for m in methods:
+        if m not in METHODS:
+            raise ValidationError("methods", f"unknown method {m!r}; known: {', '.join(METHODS)}")
+    if "oracle" in methods and "cold" not in methods:
+        raise ValidationError("methods", "the oracle needs the cold solve: include 'cold'")
+    if do_prewarm and scenarios:
+        prewarm(model, scenarios[0][1], methods, time_limit)
+    rows: list[Row] = []
+    for index, scenario in tqdm(scenarios, desc="evaluate", disable=not progress):
+        results, cold_plan = {}, None
+        for method in methods:
+            plan, inference, solve = solve_method(model, scenario, method, cold_plan, time_limit)
+            if method == "cold":
+                cold_plan = plan
+            if plan is not None:
+                results[method] = (plan, inference, solve)
+        finite = [p.t_final for p, _, _ in results.values() if p.success]
+        best = min(finite) if finite else np.nan
+        for method, (plan, inference, solve) in results.items():
+            ok = plan.success
+            row = Row(int(index), method, plan.status.value, bool(ok), int(plan.stats.get("iterations", -1)),
+                      float(inference), float(solve), float(inference + solve), float(plan.t_final),
+                      float((plan.t_final - best) / best) if ok else float("nan"),
+                      _verify_ok(plan) if (verify and ok) else False, bool(plan.stats.get("warm_start", False)))
+            rows.append(row)
+            if on_row is not None:
+                on_row(row)
+    return rows
+
+
+# ---- summary --------------------------------------------------------------------------------
+def _stats(values: np.ndarray) -> dict[str, float]:
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return {"median": float("nan"), "p90": float("nan"), "max": float("nan")}
+    return {"median": float(np.median(v)), "p90": float(np.percentile(v, 90)), "max": float(np.max(v))}
+
+
+def summarise(rows: Sequence[Row]) -> dict[str, Any]:
+    """Per method: success rate, verify rate, iterations / inference / solve / wall / t_N gap
+    (median, p90, max over all its scenarios; t_N gap over its successes), and the ratios to
+    cold on the scenarios both ran."""
+    by: dict[str, list[Row]] = {}
+    for r in rows:
+        by.setdefault(r.method, []).append(r)
+    cold = {r.scenario: r for r in by.get("cold", [])}
+    out: dict[str, Any] = {}
+    for method, rs in by.items():
+        entry: dict[str, Any] = {
+            "scenarios": len(rs),
+            "success_rate": float(np.mean([r.success for r in rs])),
+            "verify_rate": float(np.mean([r.verify_ok for r in rs])),
+            "iterations": _stats(np.array([r.iterations for r in rs])),
+            "inference_s": _stats(np.array([r.inference_s for r in rs])),
+            "solve_s": _stats(np.array([r.solve_s for r in rs])),
+            "wall_s": _stats(np.array([r.wall_s for r in rs])),
+            "t_gap": _stats(np.array([r.t_gap for r in rs])),
+            "ipopt": effective_ipopt(method),
+        }
+        both = [(cold[r.scenario], r) for r in rs if r.scenario in cold]
+        if both and method != "cold":
+            c_it = np.median([c.iterations for c, _ in both])
+            m_it = np.median([r.iterations for _, r in both])
+            c_w = np.median([c.wall_s for c, _ in both])
+            m_w = np.median([r.wall_s for _, r in both])
+            dt = [abs(r.t_final - c.t_final) / c.t_final for c, r in both if c.success and r.success]
+            entry["vs_cold"] = {
+                "scenarios": len(both),
+                "cold_success_rate": float(np.mean([c.success for c, _ in both])),
+                "iterations_ratio": float(c_it / max(m_it, 1)),
+                "wall_ratio": float(c_w / m_w) if m_w > 0 else float("inf"),
+                "median_t_final_rel_diff": float(np.median(dt)) if dt else float("nan"),
+                "both_succeeded": len(dt),
+            }
+        out[method] = entry
+    return out
+
+
+def bars(summary: dict[str, Any], method: str = "learned-primal-dual") -> dict[str, Any]:
+    """The issue's bars for ``method`` against cold: pass/fail with the measured figures."""
+    m = summary.get(method, {}).get("vs_cold")
+    if not m:
+        return {}
+    return {
+        "success_rate_at_least_cold": {"ok": summary[method]["success_rate"] >= m["cold_success_rate"],
+                                       "value": summary[method]["success_rate"], "cold": m["cold_success_rate"]},
+        "median_iterations_3x_fewer": {"ok": m["iterations_ratio"] >= 3.0, "value": m["iterations_ratio"]},
+        "median_wall_2x_lower": {"ok": m["wall_ratio"] >= 2.0, "value": m["wall_ratio"]},
+        "median_t_final_within_1pct": {"ok": bool(m["median_t_final_rel_diff"] <= 0.01),
+                                       "value": m["median_t_final_rel_diff"]},
+    }
+
+
+def table(summary: dict[str, Any]) -> str:
+    """Markdown table: one line per method."""
+    head = ("| method | n | success | verify ok | iterations med / p90 / max | wall s (inference incl.) "
+            "med / p90 / max | inference s med | t_N gap med / p90 / max | iters vs cold | wall vs cold |")
+    lines = [head, "|" + "---|" * 11]
+    order = [m for m in METHODS if m in summary]
+    for method in order:
+        e = summary[method]
+        it, w, g = e["iterations"], e["wall_s"], e["t_gap"]
+        vs = e.get("vs_cold", {})
+        lines.append(
+            f"| {method} | {e['scenarios']} | {e['success_rate']:.1%} | {e['verify_rate']:.1%} | "
+            f"{it['median']:.0f} / {it['p90']:.0f} / {it['max']:.0f} | "
+            f"{w['median']:.3f} / {w['p90']:.3f} / {w['max']:.3f} | {e['inference_s']['median']:.4f} | "
+            f"{g['median']:.2%} / {g['p90']:.2%} / {g['max']:.2%} | "
+            f"{vs.get('iterations_ratio', 1.0):.2f}x | {vs.get('wall_ratio', 1.0):.2f}x |")
+    return "\n".join(lines)
+
+
+def write_json(path: str | Path, rows: Sequence[Row], summary: dict[str, Any], meta: dict[str, Any]) -> Path:
+    """Rows, summary, bars and run metadata as one JSON file (atomic write)."""
+    from slung.scenario import atomic_write_text
+
+    path = Path(path)
+    doc = {"meta": meta, "summary": summary, "bars": bars(summary), "rows": [asdict(r) for r in rows]}
+    atomic_write_text(path, json.dumps(doc, indent=1, default=float, allow_nan=True))
+    return path
+
+
+def plot_cdfs(path: str | Path, rows: Sequence[Row]) -> Path:
+    """Two panels: empirical CDF of wall time (inference + solve) and of IPOPT iterations per
+    method (failed solves included at their values). Written as PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for method in METHODS:
+        rs = [r for r in rows if r.method == method]
+        if not rs:
+            continue
+        for ax, key in zip(axes, ("wall_s", "iterations"), strict=True):
+            v = np.sort([getattr(r, key) for r in rs])
+            ax.step(np.maximum(v, 1e-3 if key == "wall_s" else 0.5), np.arange(1, len(v) + 1) / len(v),
+                    where="post", label=method)
+    for ax, label in zip(axes, ("wall time per solve, inference included (s)", "IPOPT iterations"), strict=True):
+        ax.set_xscale("log")
+        ax.set_xlabel(label)
+        ax.set_ylabel("fraction of scenarios")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path

@@ -1,0 +1,162 @@
+"""Training targets from a solutions dataset, and the guess a prediction stands for.
+
+Every primal target is a *residual* against the planner's own cold guess for that scenario
+(:func:`slung.planner.straight_line_guess`): the start and goal are then exact by
+construction and the model only learns how the optimum departs from the straight line. Dual
+targets (IPOPT's ``lam_g`` / ``lam_x`` and the OBCA multipliers) are learned as they are.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from slung.errors import SlungError
+from slung.learn import features
+from slung.learn.layout import G_PER_TRIPLE, Canonical, Layout
+
+
+@dataclass(frozen=True)
+class PlannerSetup:
+    """What the solutions were planned with and the model must be used with."""
+
+    nodes: int
+    integrator: str
+    steps: int
+    sides: int
+    options: dict[str, Any]  # the planner options recorded in the dataset (non-IPOPT)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"nodes": self.nodes, "integrator": self.integrator, "steps": self.steps,
+                "sides": self.sides, "options": self.options}
+
+
+def cold_base(scenario, layout: Layout) -> np.ndarray:
+    """The cold guess as the fixed part of ``w`` (F,): ``[t_N, states, controls / (m_i g),
+    zero accelerations]``."""
+    from slung.planner.guess import straight_line_guess
+
+    guess = straight_line_guess(scenario, layout.nodes)
+    out = np.zeros(layout.w_fixed)
+    out[0] = guess["t_final"]
+    ix, iu = 1, 1 + layout.nx * (layout.nodes + 1)
+    ia = iu + layout.nu * layout.nodes
+    out[ix:iu] = np.asarray(guess["states"]).reshape(-1)
+    out[iu:ia] = (np.asarray(guess["controls"]) / control_weight(scenario)).reshape(-1)
+    return out
+
+
+def control_weight(scenario) -> np.ndarray:
+    """Per-control scale of ``w`` (nu,): each UAV's weight ``m_i g`` (N) repeated 3 times."""
+    s = scenario.system
+    return np.repeat(np.asarray(s.uav_mass, float) * s.g, 3)
+
+
+def primal_guess(scenario, layout: Layout, x_fixed: np.ndarray) -> dict[str, Any]:
+    """``{t_final, states (N+1, nx), controls (N, nu)}`` from a fixed part of ``w``, with the
+    end nodes put exactly at the start and goal at rest and ``t_N`` inside its bounds."""
+    from slung.planner.guess import time_lower_bound
+
+    N, nx, nu, nq = layout.nodes, layout.nx, layout.nu, layout.nq
+    iu = 1 + nx * (N + 1)
+    states = x_fixed[1:iu].reshape(N + 1, nx).copy()
+    for node, cfg in ((0, scenario.start), (N, scenario.goal)):
+        states[node] = np.concatenate([cfg.q(), np.zeros(nq)])
+    controls = x_fixed[iu: iu + nu * N].reshape(N, nu) * control_weight(scenario)
+    t_lb = time_lower_bound(scenario)
+    t_final = float(np.clip(x_fixed[0], max(t_lb, 1e-2), 4.0 * max(t_lb, 0.5)))
+    return {"t_final": t_final, "states": states, "controls": controls}
+
+
+def planner_setup(solutions) -> PlannerSetup:
+    """The planner options every solved record of ``solutions`` shares (they must agree)."""
+    seen = {str(o) for o, ok in zip(solutions["plan/options"], solutions.success, strict=True) if ok}
+    if not seen:
+        raise SlungError(f"{solutions.directory}: no solved records to learn from")
+    if len(seen) > 1:
+        raise SlungError(f"{solutions.directory}: records were planned with different options; "
+                         "train on one planner configuration")
+    opts = json.loads(seen.pop())
+    if opts.get("collision") != "dual":
+        raise SlungError(f"{solutions.directory}: warm starts need solutions of the dual model, "
+                         f"got collision={opts.get('collision')!r}")
+    keep = {k: v for k, v in opts.items() if k not in ("collision", "integrator", "nodes", "solver", "ipopt")}
+    return PlannerSetup(int(opts["nodes"]), str(opts["integrator"]), int(opts.get("steps", 1)),
+                        int(opts.get("sides", 8)), keep)
+
+
+def layout_for(scenario, setup: PlannerSetup) -> Layout:
+    from slung.planner.collision import obstacle_rows
+    from slung.planner.transcription import stages_per_interval
+
+    return Layout(scenario.system.n, setup.nodes, stages_per_interval(setup.integrator, setup.steps),
+                  obstacle_rows(scenario.obstacles, setup.sides), len(scenario.obstacles))
+
+
+@dataclass(frozen=True)
+class Targets:
+    """Stacked training arrays over ``R`` solved scenarios and ``M`` kept triples.
+
+    Attributes:
+        global_x: (R, D_G); obstacle_x: (R, K, D_O).
+        fixed_y: (R, F + G + F): ``[x_fixed - cold base, lam_g_fixed, lam_x_fixed]``.
+        triple_x: (M, D_T); triple_y: (M, 2 P + 5): ``[z, lam_x_tri, lam_g_tri]``.
+        triple_row: (M,) the scenario row of each triple.
+        scenario_ids: (R,) dataset scenario index of each row.
+    """
+
+    global_x: np.ndarray
+    obstacle_x: np.ndarray
+    fixed_y: np.ndarray
+    triple_x: np.ndarray
+    triple_y: np.ndarray
+    triple_row: np.ndarray
+    scenario_ids: np.ndarray
+
+
+def _vector(solutions, key: str, r: int) -> np.ndarray:
+    full = f"plan/multipliers/{key}"
+    size = int(np.prod(solutions.shapes[full][r])) if full in solutions.shapes else None
+    vec = np.asarray(solutions[full][r], float).reshape(-1)
+    return vec[:size] if size is not None else vec[np.isfinite(vec)]
+
+
+def canonical_of(solutions, r: int, layout: Layout) -> Canonical:
+    """The stored solution of record ``r`` in canonical form."""
+    return layout.split(_vector(solutions, "x", r), _vector(solutions, "lam_g", r),
+                        _vector(solutions, "lam_x", r), _vector(solutions, "kept_obstacles", r))
+
+
+def build_targets(solutions, setup: PlannerSetup, progress: bool = False) -> tuple[Targets, Layout]:
+    """Targets from every solved record of ``solutions`` (failed solves are skipped)."""
+    from tqdm.auto import tqdm
+
+    rows = np.flatnonzero(solutions.success)
+    gx, ox, fy, tx, ty, trow, ids = [], [], [], [], [], [], []
+    layout = None
+    for j, r in enumerate(tqdm(rows, desc="targets", disable=not progress, leave=False)):
+        scenario = solutions.scenario(int(r))
+        lay = layout_for(scenario, setup)
+        if layout is None:
+            layout = lay
+        elif lay != layout:
+            raise SlungError(f"{solutions.directory}: record {r} has another problem layout ({lay} vs {layout})")
+        canon = canonical_of(solutions, int(r), layout)
+        gx.append(features.global_inputs(scenario))
+        ox.append(features.obstacle_inputs(scenario))
+        fy.append(np.concatenate([canon.x_fixed - cold_base(scenario, layout), canon.lam_g_fixed,
+                                  canon.lam_x_fixed]))
+        states = canon.x_fixed[1: 1 + layout.nx * (layout.nodes + 1)].reshape(layout.nodes + 1, layout.nx)
+        tri_in = features.triple_inputs(scenario, states)[:, canon.kept]  # (T, kept, n, D_T)
+        tri_out = np.concatenate([canon.x_tri, canon.lam_x_tri, canon.lam_g_tri], axis=-1)[:, canon.kept]
+        tx.append(tri_in.reshape(-1, features.D_TRIPLE))
+        ty.append(tri_out.reshape(-1, 2 * layout.per_triple + G_PER_TRIPLE))
+        trow.append(np.full(len(tx[-1]), j))
+        ids.append(int(solutions.index[r]))
+    if layout is None:
+        raise SlungError(f"{solutions.directory}: no solved records to learn from")
+    return Targets(np.stack(gx), np.stack(ox), np.stack(fy), np.concatenate(tx), np.concatenate(ty),
+                   np.concatenate(trow), np.asarray(ids)), layout

@@ -1,0 +1,54 @@
+"""Trained policies by name: ``slung.policies.load("warmstart-forest-3uav")``.
+
+A name is looked up as ``NAME.pt`` in the wheel's ``slung/_policies`` folder, then in the
+source tree's ``policies/``; a path to a file is loaded as it is.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from slung.errors import SlungError
+
+
+def policy_dirs() -> list[Path]:
+    """Folders that hold named policies (the wheel's copy, then the repository's)."""
+    dirs = []
+    try:
+        shipped = Path(str(resources.files("slung") / "_policies"))
+        if shipped.is_dir():
+            dirs.append(shipped)
+    except (ModuleNotFoundError, TypeError):
+        pass
+    repo = Path(__file__).resolve().parents[2] / "policies"
+    if repo.is_dir():
+        dirs.append(repo)
+    return dirs
+
+
+def available() -> list[str]:
+    """Names of the shipped policies."""
+    return sorted({p.stem for d in policy_dirs() for p in d.glob("*.pt")})
+
+
+def resolve(name_or_path: str | Path) -> Path:
+    """The file of a policy name or path; :class:`SlungError` lists the known names."""
+    path = Path(name_or_path)
+    if path.suffix == ".pt" or path.exists():
+        if not path.is_file():
+            raise SlungError(f"policy file {path} does not exist")
+        return path
+    for d in policy_dirs():
+        candidate = d / f"{name_or_path}.pt"
+        if candidate.is_file():
+            return candidate
+    raise SlungError(f"no policy named {name_or_path!r}; shipped: {', '.join(available()) or 'none'}")
+
+
+def load(name_or_path: str | Path):
+    """Load a policy by name or path. Warm-start models (``warmstart-*``) come back as
+    :class:`slung.learn.warmstart.WarmStartModel`."""
+    from slung.learn.warmstart import WarmStartModel
+
+    return WarmStartModel.load(resolve(name_or_path))
