@@ -101,9 +101,42 @@ def test_compare_plan_is_drawn_dashed(plan):
     plain = plot.plot_top_view(plan).axes[0]
     both = plot.plot_top_view(plan, compare=plan).axes[0]
     n = plan.scenario.system.n
-    dashed = [line for line in both.lines if line.get_linestyle() == "--"]
+    dashed = [line for line in both.lines if line.get_linestyle() == "--" and len(line.get_xdata())]
     assert len(dashed) == n + 1  # the other plan's payload and UAV paths
-    assert len(both.lines) == len(plain.lines) + n + 1
+    assert len(both.lines) == len(plain.lines) + n + 2  # and one legend entry
+    assert "compared plan" in [t.get_text() for t in both.get_legend().get_texts()]
+
+
+def shifted_replay(plan, dz: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """A stand-in for a flown trajectory: the plan's nodes lifted by ``dz`` (m)."""
+    states = plan.states.copy()
+    states[:, 2] += dz
+    return plan.times, states
+
+
+def test_replay_is_drawn_dotted_in_paths_and_series(plan):
+    times, states = shifted_replay(plan)
+    top = plot.plot_top_view(plan, replay=(times, states)).axes[0]
+    dotted = [line for line in top.lines if line.get_linestyle() == ":" and len(line.get_xdata())]
+    assert len(dotted) == plan.scenario.system.n + 1
+    goal_ax = plot.plot_goal_distance(plan, replay=(times, states)).axes[0]
+    solid, replayed = goal_ax.lines[0], [ln for ln in goal_ax.lines if ln.get_linestyle() == ":"][0]
+    np.testing.assert_allclose(replayed.get_xdata(), times)
+    expected = np.linalg.norm(states[:, :3] - np.asarray(plan.scenario.goal.payload), axis=1)
+    np.testing.assert_allclose(replayed.get_ydata(), expected)
+    assert len(solid.get_xdata()) > len(times)  # the plan itself is sampled densely
+
+
+def test_replay_accepts_report_like_objects_and_checks_shapes(plan, tmp_path):
+    class Flown:
+        times, states = shifted_replay(plan)
+
+    fig = plot.plot_plan(plan, tmp_path / "with_replay.png", replay=Flown())
+    assert "dotted: replay" in fig.get_suptitle()
+    assert_png(tmp_path / "with_replay.png")
+    with pytest.raises(ValidationError, match="states") as info:
+        plot.plot_swing_angles(plan, replay=(plan.times, plan.states[:, :5]))
+    assert info.value.field == "replay"
 
 
 def test_curves_start_at_the_start_configuration(plan, sim2):

@@ -65,19 +65,38 @@ class PlanCurves:
     beta: np.ndarray
 
 
-def sample_curves(plan, samples: int = DEFAULT_SAMPLES) -> PlanCurves:
-    """Sample ``plan`` at ``samples`` equally spaced times plus its node times."""
+def curves_from_states(system, times: np.ndarray, states: np.ndarray) -> PlanCurves:
+    """Curves from states (T, nx) at times (T,) s of a :class:`~slung.System`."""
     from slung.dynamics import Model
 
+    q, qd = system.split_x(states)
+    model = Model(system)
+    _, alpha, beta = system.unpack_q(q)
+    return PlanCurves(times=np.asarray(times, float), payload=q[:, :3], payload_velocity=qd[:, :3],
+                      uav=model.uav_positions(q), eta=model.cable_directions(q), alpha=alpha, beta=beta)
+
+
+def sample_curves(plan, samples: int = DEFAULT_SAMPLES) -> PlanCurves:
+    """Sample ``plan`` at ``samples`` equally spaced times plus its node times."""
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
         raise ValidationError("samples", f"must be an integer >= 2, got {samples!r}")
     times = np.union1d(np.linspace(0.0, plan.t_final, samples), np.asarray(plan.times, float))
-    system = plan.scenario.system
-    q, qd = system.split_x(plan.sample(times))
-    model = Model(system)
-    _, alpha, beta = system.unpack_q(q)
-    return PlanCurves(times=times, payload=q[:, :3], payload_velocity=qd[:, :3],
-                      uav=model.uav_positions(q), eta=model.cable_directions(q), alpha=alpha, beta=beta)
+    return curves_from_states(plan.scenario.system, times, plan.sample(times))
+
+
+def replay_curves(plan, replay: Any) -> PlanCurves | None:
+    """Curves of a trajectory flown or simulated from ``plan``: ``replay`` is ``(times (T,),
+    states (T, nx))`` or anything with ``.times`` and ``.states`` (e.g. :func:`slung.verify`'s
+    report: the RK4 re-simulation of the plan's controls); None gives None."""
+    if replay is None:
+        return None
+    times, states = (replay.times, replay.states) if hasattr(replay, "states") else replay
+    times, states = np.asarray(times, float), np.asarray(states, float)
+    nx = plan.scenario.system.nx
+    if times.ndim != 1 or states.shape != (len(times), nx) or len(times) < 2:
+        raise ValidationError("replay", f"needs times (T,) and states (T, {nx}) with T >= 2, "
+                              f"got {times.shape} and {states.shape}")
+    return curves_from_states(plan.scenario.system, times, states)
 
 
 def uav_distances(curves: PlanCurves) -> tuple[np.ndarray, list[tuple[int, int]]]:
@@ -94,6 +113,17 @@ def clearances(plan, curves: PlanCurves) -> np.ndarray:
 
 
 # ---- saving -------------------------------------------------------------------------------------
+def check_figure_path(path: str | os.PathLike) -> Path:
+    """Raise :class:`ValidationError` unless ``path``'s suffix is a format matplotlib can write."""
+    path = Path(path)
+    supported = Figure().canvas.get_supported_filetypes()
+    fmt = path.suffix.lstrip(".").lower()
+    if fmt not in supported:
+        raise ValidationError("path", f"{str(path)!r}: unsupported figure format {fmt!r}; "
+                              f"use one of {', '.join(sorted(supported))}")
+    return path
+
+
 def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 120) -> Path:
     """Write ``fig`` to ``path`` atomically; the format follows the suffix."""
     path = check_figure_path(path)
@@ -112,17 +142,6 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 120) -> Path:
     return path
 
 
-def check_figure_path(path: str | os.PathLike) -> Path:
-    """Raise :class:`ValidationError` unless ``path``'s suffix is a format matplotlib can write."""
-    path = Path(path)
-    supported = Figure().canvas.get_supported_filetypes()
-    fmt = path.suffix.lstrip(".").lower()
-    if fmt not in supported:
-        raise ValidationError("path", f"{str(path)!r}: unsupported figure format {fmt!r}; "
-                              f"use one of {', '.join(sorted(supported))}")
-    return path
-
-
 def _finish(fig: Figure, path: str | os.PathLike | None) -> Figure:
     if path is not None:
         save_figure(fig, path)
@@ -130,8 +149,8 @@ def _finish(fig: Figure, path: str | os.PathLike | None) -> Figure:
 
 
 # ---- helpers --------------------------------------------------------------------------------------
-def _uav_colors(n: int) -> list[str]:
-    return [f"C{i % 10}" for i in range(n)]
+def _colors(count: int) -> list[str]:
+    return [f"C{i % 10}" for i in range(count)]
 
 
 def _limit_lines(ax, values: Sequence[float], label: str) -> None:
@@ -189,14 +208,15 @@ def _draw_obstacles_top(ax, obstacles) -> None:
 
 
 # ---- path views ----------------------------------------------------------------------------------------
-def _draw_paths(ax, plan, curves: PlanCurves, instants: int, linestyle: str, labelled: bool, dims: int) -> None:
-    """Payload and UAV paths and cables at ``instants`` times; ``dims`` 3 (x, y, z) or 2 (x, y)."""
-    colors = _uav_colors(curves.uav.shape[1])
+def _draw_paths(ax, plan, curves: PlanCurves, instants: int, linestyle: str, label: str | None, dims: int) -> None:
+    """Payload and UAV paths and cables at ``instants`` times; ``dims`` 3 (x, y, z) or 2 (x, y).
+    ``label``: legend suffix (None: no legend entries)."""
+    colors = _colors(curves.uav.shape[1])
     ax.plot(*curves.payload.T[:dims], color=PAYLOAD_COLOR, linestyle=linestyle, linewidth=1.8,
-            label="payload" if labelled else None)
+            label=None if label is None else f"payload{label}")
     for i, color in enumerate(colors):
         ax.plot(*curves.uav[:, i].T[:dims], color=color, linestyle=linestyle, linewidth=1.2,
-                label=f"UAV {i + 1}" if labelled else None)
+                label=None if label is None else f"UAV {i + 1}{label}")
     picks = np.searchsorted(curves.times, _instants(plan, instants)).clip(0, len(curves.times) - 1)
     for k in picks:
         for i, color in enumerate(colors):
@@ -204,6 +224,20 @@ def _draw_paths(ax, plan, curves: PlanCurves, instants: int, linestyle: str, lab
             ax.plot(*seg.T[:dims], color="0.35", linestyle=linestyle, linewidth=0.7)
             ax.scatter(*curves.uav[k, i, :dims], color=color, s=14)
         ax.scatter(*curves.payload[k, :dims], color=PAYLOAD_COLOR, s=14)
+
+
+def _draw_others(ax, plan, compare, replay: PlanCurves | None, samples: int, dims: int) -> list[PlanCurves]:
+    """The comparison plan (dashed) and the replay (dotted); the curves drawn."""
+    drawn = []
+    if compare is not None:
+        drawn.append(sample_curves(compare, samples))
+        _draw_paths(ax, compare, drawn[-1], 0, "--", None, dims)
+        ax.plot([], [], color="0.3", linestyle="--", label="compared plan")
+    if replay is not None:
+        drawn.append(replay)
+        _draw_paths(ax, plan, replay, 0, ":", None, dims)
+        ax.plot([], [], color="0.3", linestyle=":", label="replay")
+    return drawn
 
 
 def _draw_ends(ax, plan, dims: int) -> None:
@@ -229,17 +263,14 @@ def _set_equal_3d(ax, points: np.ndarray, obstacles) -> None:
     ax.set_box_aspect(span)
 
 
-def draw_paths_3d(ax, plan, *, compare=None, instants: int = 4, samples: int = DEFAULT_SAMPLES) -> None:
+def draw_paths_3d(ax, plan, *, compare=None, replay=None, instants: int = 4, samples: int = DEFAULT_SAMPLES) -> None:
     """Draw the 3-D view on a 3-D axes ``ax`` (see :func:`plot_paths_3d`)."""
     curves = sample_curves(plan, samples)
     _draw_obstacles_3d(ax, plan.scenario.obstacles)
-    _draw_paths(ax, plan, curves, instants, "-", True, 3)
-    points = [curves.payload, curves.uav.reshape(-1, 3)]
-    if compare is not None:
-        other = sample_curves(compare, samples)
-        _draw_paths(ax, compare, other, 0, "--", False, 3)
-        points += [other.payload, other.uav.reshape(-1, 3)]
+    _draw_paths(ax, plan, curves, instants, "-", "", 3)
+    others = _draw_others(ax, plan, compare, replay_curves(plan, replay), samples, 3)
     _draw_ends(ax, plan, 3)
+    points = [np.concatenate([c.payload, c.uav.reshape(-1, 3)]) for c in (curves, *others)]
     _set_equal_3d(ax, np.concatenate(points), plan.scenario.obstacles)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -247,13 +278,12 @@ def draw_paths_3d(ax, plan, *, compare=None, instants: int = 4, samples: int = D
     ax.legend(loc="upper left", fontsize="small")
 
 
-def draw_top_view(ax, plan, *, compare=None, instants: int = 4, samples: int = DEFAULT_SAMPLES) -> None:
+def draw_top_view(ax, plan, *, compare=None, replay=None, instants: int = 4, samples: int = DEFAULT_SAMPLES) -> None:
     """Draw the top view (x-y) on ``ax`` (see :func:`plot_top_view`)."""
     curves = sample_curves(plan, samples)
     _draw_obstacles_top(ax, plan.scenario.obstacles)
-    _draw_paths(ax, plan, curves, instants, "-", True, 2)
-    if compare is not None:
-        _draw_paths(ax, compare, sample_curves(compare, samples), 0, "--", False, 2)
+    _draw_paths(ax, plan, curves, instants, "-", "", 2)
+    _draw_others(ax, plan, compare, replay_curves(plan, replay), samples, 2)
     _draw_ends(ax, plan, 2)
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
@@ -262,83 +292,118 @@ def draw_top_view(ax, plan, *, compare=None, instants: int = 4, samples: int = D
     ax.grid(True, alpha=0.3)
 
 
-def plot_paths_3d(plan, path: str | os.PathLike | None = None, *, compare=None, instants: int = 4,
-                  samples: int = DEFAULT_SAMPLES) -> Figure:
+def plot_paths_3d(plan, path: str | os.PathLike | None = None, *, compare=None, replay=None,
+                  instants: int = 4, samples: int = DEFAULT_SAMPLES) -> Figure:
     """3-D view: obstacles, payload (black) and UAV paths, cables at ``instants`` times
-    (the paper's Fig. 3, 4). ``compare``: another plan of the same scenario, drawn dashed."""
+    (the paper's Fig. 3, 4). ``compare``: another plan of the same scenario, drawn dashed;
+    ``replay``: a trajectory flown from this plan (see :func:`replay_curves`), dotted."""
     fig = Figure(figsize=(7.0, 6.0))
     ax = fig.add_subplot(projection="3d")
-    draw_paths_3d(ax, plan, compare=compare, instants=instants, samples=samples)
+    draw_paths_3d(ax, plan, compare=compare, replay=replay, instants=instants, samples=samples)
     ax.set_title(_title(plan), fontsize="medium")
     return _finish(fig, path)
 
 
-def plot_top_view(plan, path: str | os.PathLike | None = None, *, compare=None, instants: int = 4,
-                  samples: int = DEFAULT_SAMPLES) -> Figure:
+def plot_top_view(plan, path: str | os.PathLike | None = None, *, compare=None, replay=None,
+                  instants: int = 4, samples: int = DEFAULT_SAMPLES) -> Figure:
     """Top view (x-y): obstacles as discs/rectangles, paths, cables at ``instants`` times
-    (the paper's Fig. 15). ``compare``: another plan, drawn dashed."""
+    (the paper's Fig. 15). ``compare``: another plan, dashed; ``replay``: dotted."""
     fig = Figure(figsize=(6.5, 6.0))
     ax = fig.add_subplot()
-    draw_top_view(ax, plan, compare=compare, instants=instants, samples=samples)
+    draw_top_view(ax, plan, compare=compare, replay=replay, instants=instants, samples=samples)
     ax.legend(loc="best", fontsize="small")
     ax.set_title(_title(plan), fontsize="medium")
     return _finish(fig, path)
 
 
-# ---- time series ---------------------------------------------------------------------------------------
-def draw_uav_distances(ax, plan, curves: PlanCurves) -> None:
-    """Pairwise UAV distances (m) against d_u."""
+# ---- time series of the sampled trajectory -------------------------------------------------------------
+# each returns the curves of one panel: [(label, values (T,))], from curves of the plan or a replay
+def _uav_distance_series(plan, curves: PlanCurves) -> list[tuple[str, np.ndarray]]:
     dist, pairs = uav_distances(curves)
-    for k, (i, j) in enumerate(pairs):
-        ax.plot(curves.times, dist[:, k], label=f"UAV {i + 1}-{j + 1}")
+    return [(f"UAV {i + 1}-{j + 1}", dist[:, k]) for k, (i, j) in enumerate(pairs)]
+
+
+def _clearance_series(plan, curves: PlanCurves) -> list[tuple[str, np.ndarray]]:
+    nearest = clearances(plan, curves).min(axis=2)
+    return [(f"cable {i + 1}", nearest[:, i]) for i in range(nearest.shape[1])]
+
+
+def _goal_series(plan, curves: PlanCurves) -> list[tuple[str, np.ndarray]]:
+    return [("payload", np.linalg.norm(curves.payload - np.asarray(plan.scenario.goal.payload), axis=-1))]
+
+
+def _velocity_series(plan, curves: PlanCurves) -> list[tuple[str, np.ndarray]]:
+    return [(f"v_{axis}", curves.payload_velocity[:, k]) for k, axis in enumerate("xyz")]
+
+
+def _swing_series(which: str):
+    def series(plan, curves: PlanCurves) -> list[tuple[str, np.ndarray]]:
+        angles = curves.alpha if which == "alpha" else curves.beta
+        start = np.asarray(getattr(plan.scenario.start, which))
+        return [(f"{which}_{i + 1}", np.degrees(angles[:, i] - start[i])) for i in range(angles.shape[1])]
+    return series
+
+
+def _draw_series(ax, plan, curves: PlanCurves, replay, series) -> None:
+    """The plan's curves (solid) and, if given, the replay's (dotted, same colours)."""
+    lines = series(plan, curves)
+    colors = [PAYLOAD_COLOR] if len(lines) == 1 else _colors(len(lines))
+    for (label, values), color in zip(lines, colors):
+        ax.plot(curves.times, values, color=color, label=label)
+    other = replay_curves(plan, replay)
+    if other is not None:
+        for (_, values), color in zip(series(plan, other), colors):
+            ax.plot(other.times, values, color=color, linestyle=":")
+        ax.plot([], [], color="0.3", linestyle=":", label="replay")
+
+
+def draw_uav_distances(ax, plan, curves: PlanCurves, replay=None) -> None:
+    """Pairwise UAV distances (m) against d_u."""
+    _draw_series(ax, plan, curves, replay, _uav_distance_series)
     _limit_lines(ax, [plan.scenario.limits.uav_separation_min], "d_u")
     ax.set_ylabel("UAV distance (m)")
     ax.legend(fontsize="small")
 
 
-def draw_clearance(ax, plan, curves: PlanCurves) -> None:
+def draw_clearance(ax, plan, curves: PlanCurves, replay=None) -> None:
     """Each cable cuboid's distance (m) to its nearest obstacle (exact geometry) against d_s."""
+    ax.set_ylabel("clearance to obstacles (m)")
     if not plan.scenario.obstacles:
         ax.text(0.5, 0.5, "no obstacles", ha="center", va="center", transform=ax.transAxes)
-    else:
-        nearest = clearances(plan, curves).min(axis=2)
-        for i, color in enumerate(_uav_colors(nearest.shape[1])):
-            ax.plot(curves.times, nearest[:, i], color=color, label=f"cable {i + 1}")
-        _limit_lines(ax, [plan.scenario.limits.obstacle_clearance_min], "d_s")
-        ax.legend(fontsize="small")
-    ax.set_ylabel("clearance to obstacles (m)")
+        return
+    _draw_series(ax, plan, curves, replay, _clearance_series)
+    _limit_lines(ax, [plan.scenario.limits.obstacle_clearance_min], "d_s")
+    ax.legend(fontsize="small")
 
 
-def draw_goal_distance(ax, plan, curves: PlanCurves) -> None:
+def draw_goal_distance(ax, plan, curves: PlanCurves, replay=None) -> None:
     """Payload distance to the goal (m)."""
-    dist = np.linalg.norm(curves.payload - np.asarray(plan.scenario.goal.payload), axis=-1)
-    ax.plot(curves.times, dist, color=PAYLOAD_COLOR)
+    _draw_series(ax, plan, curves, replay, _goal_series)
     ax.set_ylabel("payload to goal (m)")
+    if replay is not None:
+        ax.legend(fontsize="small")
 
 
-def draw_payload_velocity(ax, plan, curves: PlanCurves) -> None:
+def draw_payload_velocity(ax, plan, curves: PlanCurves, replay=None) -> None:
     """Payload velocity components (m/s) against their per-axis limits."""
-    for k, axis in enumerate("xyz"):
-        ax.plot(curves.times, curves.payload_velocity[:, k], label=f"v_{axis}")
+    _draw_series(ax, plan, curves, replay, _velocity_series)
     vmax = np.asarray(plan.scenario.limits.payload_velocity_max)
     _limit_lines(ax, np.concatenate([vmax, -vmax]), "limit")
     ax.set_ylabel("payload velocity (m/s)")
     ax.legend(fontsize="small", ncol=2)
 
 
-def draw_swing(ax, plan, curves: PlanCurves, which: str) -> None:
+def draw_swing(ax, plan, curves: PlanCurves, which: str, replay=None) -> None:
     """Deviation (deg) of alpha_i or beta_i (``which``) from its start value against the range."""
     sc = plan.scenario
-    angles = curves.alpha if which == "alpha" else curves.beta
-    start = np.asarray(getattr(sc.start, which))
+    _draw_series(ax, plan, curves, replay, _swing_series(which))
     ranges = np.degrees(np.asarray(sc.alpha_range if which == "alpha" else sc.beta_range))
-    for i, color in enumerate(_uav_colors(angles.shape[1])):
-        ax.plot(curves.times, np.degrees(angles[:, i] - start[i]), color=color, label=f"{which}_{i + 1}")
     _limit_lines(ax, np.concatenate([ranges, -ranges]), "range")
     ax.set_ylabel(f"{which} - {which}(0) (deg)")
     ax.legend(fontsize="small", ncol=2)
 
 
+# ---- time series of the controls --------------------------------------------------------------------
 def _thrust_parts(plan) -> tuple[np.ndarray, np.ndarray]:
     """Vertical thrust (N, n) and the larger horizontal component max(|u_x|, |u_y|) (N, n), in N."""
     u = np.asarray(plan.controls, float).reshape(plan.nodes, -1, 3)
@@ -349,7 +414,7 @@ def draw_thrusts(ax, plan) -> None:
     """Thrusts (N): u_z (solid) and max(|u_x|, |u_y|) (dotted) per UAV, with their bounds."""
     sc = plan.scenario
     uz, uxy = _thrust_parts(plan)
-    for i, color in enumerate(_uav_colors(uz.shape[1])):
+    for i, color in enumerate(_colors(uz.shape[1])):
         _stairs(ax, plan.times, uz[:, i], color=color, label=f"u_z,{i + 1}")
         _stairs(ax, plan.times, uxy[:, i], color=color, linestyle=":", label=f"|u_xy|,{i + 1}")
     lo, hi = sc.thrust_bounds()
@@ -360,10 +425,9 @@ def draw_thrusts(ax, plan) -> None:
 
 def draw_tilt(ax, plan) -> None:
     """Thrust tilt from vertical (deg, the paper's attitude bound) against tilt_max."""
-    uz, _ = _thrust_parts(plan)
     u = np.asarray(plan.controls, float).reshape(plan.nodes, -1, 3)
-    tilt = np.degrees(np.arctan2(np.linalg.norm(u[..., :2], axis=-1), uz))
-    for i, color in enumerate(_uav_colors(tilt.shape[1])):
+    tilt = np.degrees(np.arctan2(np.linalg.norm(u[..., :2], axis=-1), u[..., 2]))
+    for i, color in enumerate(_colors(tilt.shape[1])):
         _stairs(ax, plan.times, tilt[:, i], color=color, label=f"UAV {i + 1}")
     _limit_lines(ax, [math.degrees(plan.scenario.limits.tilt_max)], "tilt max")
     ax.set_ylabel("thrust tilt (deg)")
@@ -373,55 +437,59 @@ def draw_tilt(ax, plan) -> None:
 def draw_tensions(ax, plan) -> None:
     """Cable tensions (N) at the nodes, held over each interval, against T_min."""
     tensions = np.asarray(plan.tensions, float)
-    for i, color in enumerate(_uav_colors(tensions.shape[1])):
+    for i, color in enumerate(_colors(tensions.shape[1])):
         _stairs(ax, plan.times, tensions[:, i], color=color, label=f"T_{i + 1}")
     _limit_lines(ax, [plan.scenario.limits.tension_min], "T_min")
     ax.set_ylabel("cable tension (N)")
     ax.legend(fontsize="small")
 
 
-def _series_figure(plan, drawers, path, samples: int, columns: int = 1) -> Figure:
-    rows = math.ceil(len(drawers) / columns)
-    fig = Figure(figsize=(6.5 * columns, 2.8 * rows + 0.6))
-    axes = fig.subplots(rows, columns, squeeze=False, sharex=True).reshape(-1)
-    curves = sample_curves(plan, samples) if any(needs for _, needs in drawers) else None
-    for ax, (draw, needs_curves) in zip(axes, drawers):
-        draw(ax, plan, curves) if needs_curves else draw(ax, plan)
+# ---- figures of time series ------------------------------------------------------------------------------
+def _series_figure(plan, panels, path, samples: int, replay=None) -> Figure:
+    """One column of panels sharing t; each panel is ``draw(ax, plan, curves, replay)`` or, for
+    the controls, ``draw(ax, plan)`` (``curves`` None)."""
+    fig = Figure(figsize=(6.5, 2.8 * len(panels) + 0.6))
+    axes = fig.subplots(len(panels), 1, squeeze=False, sharex=True).reshape(-1)
+    curves = sample_curves(plan, samples)
+    for ax, (draw, uses_curves) in zip(axes, panels):
+        draw(ax, plan, curves, replay) if uses_curves else draw(ax, plan)
         ax.grid(True, alpha=0.3)
-    for ax in axes[len(drawers):]:
-        ax.set_visible(False)
-    for ax in axes[-columns:]:
-        ax.set_xlabel("t (s)")
+    axes[-1].set_xlabel("t (s)")
     fig.suptitle(_title(plan), fontsize="medium")
     fig.tight_layout()
     return _finish(fig, path)
 
 
-def plot_uav_distances(plan, path: str | os.PathLike | None = None, *, samples: int = DEFAULT_SAMPLES) -> Figure:
+def plot_uav_distances(plan, path: str | os.PathLike | None = None, *, replay=None,
+                       samples: int = DEFAULT_SAMPLES) -> Figure:
     """Inter-UAV distances over time with d_u (the paper's Fig. 10a, 16a)."""
-    return _series_figure(plan, [(draw_uav_distances, True)], path, samples)
+    return _series_figure(plan, [(draw_uav_distances, True)], path, samples, replay)
 
 
-def plot_clearance(plan, path: str | os.PathLike | None = None, *, samples: int = DEFAULT_SAMPLES) -> Figure:
+def plot_clearance(plan, path: str | os.PathLike | None = None, *, replay=None,
+                   samples: int = DEFAULT_SAMPLES) -> Figure:
     """Cable cuboid to nearest obstacle (exact cylinders/boxes) over time with d_s."""
-    return _series_figure(plan, [(draw_clearance, True)], path, samples)
+    return _series_figure(plan, [(draw_clearance, True)], path, samples, replay)
 
 
-def plot_goal_distance(plan, path: str | os.PathLike | None = None, *, samples: int = DEFAULT_SAMPLES) -> Figure:
+def plot_goal_distance(plan, path: str | os.PathLike | None = None, *, replay=None,
+                       samples: int = DEFAULT_SAMPLES) -> Figure:
     """Payload distance to the goal over time (the paper's Fig. 10b)."""
-    return _series_figure(plan, [(draw_goal_distance, True)], path, samples)
+    return _series_figure(plan, [(draw_goal_distance, True)], path, samples, replay)
 
 
-def plot_payload_velocity(plan, path: str | os.PathLike | None = None, *, samples: int = DEFAULT_SAMPLES) -> Figure:
+def plot_payload_velocity(plan, path: str | os.PathLike | None = None, *, replay=None,
+                          samples: int = DEFAULT_SAMPLES) -> Figure:
     """Payload velocity over time with its per-axis limits (the paper's Fig. 10c, 16c)."""
-    return _series_figure(plan, [(draw_payload_velocity, True)], path, samples)
+    return _series_figure(plan, [(draw_payload_velocity, True)], path, samples, replay)
 
 
-def plot_swing_angles(plan, path: str | os.PathLike | None = None, *, samples: int = DEFAULT_SAMPLES) -> Figure:
+def plot_swing_angles(plan, path: str | os.PathLike | None = None, *, replay=None,
+                      samples: int = DEFAULT_SAMPLES) -> Figure:
     """alpha_i and beta_i (deviation from the start) over time with their ranges (Fig. 10d, 16d)."""
-    drawers = [(lambda ax, p, c: draw_swing(ax, p, c, "alpha"), True),
-               (lambda ax, p, c: draw_swing(ax, p, c, "beta"), True)]
-    return _series_figure(plan, drawers, path, samples)
+    panels = [(lambda ax, p, c, r: draw_swing(ax, p, c, "alpha", r), True),
+              (lambda ax, p, c, r: draw_swing(ax, p, c, "beta", r), True)]
+    return _series_figure(plan, panels, path, samples, replay)
 
 
 def plot_thrusts_tensions(plan, path: str | os.PathLike | None = None) -> Figure:
@@ -431,39 +499,48 @@ def plot_thrusts_tensions(plan, path: str | os.PathLike | None = None) -> Figure
 
 
 # ---- summary --------------------------------------------------------------------------------------------
-def _draw_info(ax, plan, curves: PlanCurves) -> None:
-    """A text panel: solver figures and the smallest distances."""
+def _draw_info(ax, plan, curves: PlanCurves, replay: PlanCurves | None) -> None:
+    """A text panel: solver figures and the smallest distances (of the replay too, if given)."""
     s = plan.stats
-    dist, _ = uav_distances(curves)
     lines = [f"status: {plan.status.value}", f"t_N = {plan.t_final:.3f} s",
              f"iterations: {s.get('iterations', '?')}",
              f"build {float(s.get('build_time_s', 0.0)):.2f} s, solve {float(s.get('solve_time_s', 0.0)):.2f} s",
-             f"min UAV distance {dist.min():.3f} m (d_u {plan.scenario.limits.uav_separation_min})"]
-    if plan.scenario.obstacles:
-        lines.append(f"min clearance {clearances(plan, curves).min():.3f} m "
-                     f"(d_s {plan.scenario.limits.obstacle_clearance_min})")
+             f"d_u {plan.scenario.limits.uav_separation_min} m, d_s {plan.scenario.limits.obstacle_clearance_min} m"]
+    for name, c in (("plan", curves), ("replay", replay)):
+        if c is None:
+            continue
+        text = f"{name}: min UAV distance {uav_distances(c)[0].min():.3f} m"
+        if plan.scenario.obstacles:
+            text += f",\n  min clearance {clearances(plan, c).min():.3f} m"
+        goal = np.linalg.norm(c.payload[-1] - np.asarray(plan.scenario.goal.payload))
+        lines.append(text + f",\n  payload ends {goal:.3f} m from the goal")
     ax.text(0.02, 0.98, "\n".join(lines), ha="left", va="top", family="monospace",
             fontsize="small", transform=ax.transAxes)
     ax.set_axis_off()
 
 
-def plot_plan(plan, path: str | os.PathLike | None = None, *, compare=None, instants: int = 4,
+def plot_plan(plan, path: str | os.PathLike | None = None, *, compare=None, replay=None, instants: int = 4,
               samples: int = DEFAULT_SAMPLES) -> Figure:
-    """One summary figure: 3-D and top views, then every time series and a text panel."""
+    """One summary figure: 3-D and top views, then every time series and a text panel.
+
+    ``compare``: another plan drawn dashed in the path views; ``replay``: a trajectory flown or
+    simulated from this plan (``(times, states)`` or an object with both, e.g. the
+    :func:`slung.verify` report), drawn dotted in the path views and the state panels."""
     fig = Figure(figsize=(24.0, 14.0))
     grid = fig.add_gridspec(3, 5, height_ratios=[1.6, 1.0, 1.0])
-    draw_paths_3d(fig.add_subplot(grid[0, 0:3], projection="3d"), plan, compare=compare,
+    other = replay_curves(plan, replay)
+    draw_paths_3d(fig.add_subplot(grid[0, 0:3], projection="3d"), plan, compare=compare, replay=replay,
                   instants=instants, samples=samples)
-    top = fig.add_subplot(grid[0, 3:5])
-    draw_top_view(top, plan, compare=compare, instants=instants, samples=samples)
+    draw_top_view(fig.add_subplot(grid[0, 3:5]), plan, compare=compare, replay=replay,
+                  instants=instants, samples=samples)
     curves = sample_curves(plan, samples)
     panels = [
-        (grid[1, 0], lambda ax: draw_uav_distances(ax, plan, curves)),
-        (grid[1, 1], lambda ax: draw_clearance(ax, plan, curves)),
-        (grid[1, 2], lambda ax: draw_goal_distance(ax, plan, curves)),
-        (grid[1, 3], lambda ax: draw_payload_velocity(ax, plan, curves)),
-        (grid[2, 0], lambda ax: draw_swing(ax, plan, curves, "alpha")),
-        (grid[2, 1], lambda ax: draw_swing(ax, plan, curves, "beta")),
+        (grid[1, 0], lambda ax: draw_uav_distances(ax, plan, curves, replay)),
+        (grid[1, 1], lambda ax: draw_clearance(ax, plan, curves, replay)),
+        (grid[1, 2], lambda ax: draw_goal_distance(ax, plan, curves, replay)),
+        (grid[1, 3], lambda ax: draw_payload_velocity(ax, plan, curves, replay)),
+        (grid[2, 0], lambda ax: draw_swing(ax, plan, curves, "alpha", replay)),
+        (grid[2, 1], lambda ax: draw_swing(ax, plan, curves, "beta", replay)),
         (grid[2, 2], lambda ax: draw_thrusts(ax, plan)),
         (grid[2, 3], lambda ax: draw_tilt(ax, plan)),
         (grid[2, 4], lambda ax: draw_tensions(ax, plan)),
@@ -473,8 +550,8 @@ def plot_plan(plan, path: str | os.PathLike | None = None, *, compare=None, inst
         draw(ax)
         ax.grid(True, alpha=0.3)
         ax.set_xlabel("t (s)")
-    _draw_info(fig.add_subplot(grid[1, 4]), plan, curves)
-    fig.suptitle(_title(plan), fontsize="large")
+    _draw_info(fig.add_subplot(grid[1, 4]), plan, curves, other)
+    fig.suptitle(_title(plan) + ("  (dotted: replay)" if other is not None else ""), fontsize="large")
     fig.tight_layout()
     return _finish(fig, path)
 
