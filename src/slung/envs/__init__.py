@@ -1,0 +1,17 @@
+"""Gymnasium and PettingZoo environments of the transport task.
+
+Ids (namespace ``slung``): ``slung/Track-v0`` (follow a plan), ``slung/Reach-v0`` (deliver the
+payload, no reference) and ``slung/Transport-v0`` (either, ``task=``; reach by default).
+``slung.envs.parallel_env(...)`` is the PettingZoo version, one agent per UAV.
+"""
+
+from slung.envs.config import EnvConfig
+from slung.envs.gym_env import ReachEnv, TrackEnv, TransportEnv
+from slung.envs.pettingzoo_env import TransportParallelEnv, parallel_env
+from slung.envs.registration import ENV_IDS, register_envs
+from slung.envs.vector import TransportVectorEnv
+
+register_envs()
+
+__all__ = ["ENV_IDS", "EnvConfig", "ReachEnv", "TrackEnv", "TransportEnv", "TransportParallelEnv",
+           "TransportVectorEnv", "parallel_env", "register_envs"]

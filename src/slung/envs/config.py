@@ -1,0 +1,90 @@
+"""Options of the transport environments (one frozen dataclass, validated)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from slung.errors import ValidationError
+
+TASKS = ("track", "reach")
+BACKENDS = ("analytic", "mujoco")
+ACTIONS = ("force", "setpoint")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Rates, observation sizes, termination bounds and reward weights (SI units).
+
+    Attributes:
+        control_dt: length of one env step (s); 50 Hz by default, the paper's setpoint rate.
+        hold: track task: hover time over the goal after the plan's t_N (s).
+        time_limit: episode length (s) before truncation; None = t_N + hold (track), 20 s (reach).
+        lookahead: track task: control steps ahead at which the planned payload is observed.
+        obstacles_observed: nearest obstacles in each observation (padded with zeros).
+        setpoint_pos_range, setpoint_vel_range: setpoint actions: position offset from the UAV
+            (m) and velocity setpoint (m/s) that an action of 1 means.
+        start_noise_pos, start_noise_angle_deg: uniform noise on the start payload position (m)
+            and cable angles (deg) at reset.
+        tension_lost_time: a cable slack for longer than this ends the episode (s).
+        swing_max_deg: a cable angle further than this from its start value ends it (deg).
+        separation_min_factor: UAVs closer than this times d_u end it.
+        divergence_distance, divergence_speed: payload further than this from start and goal
+            (m) or faster than this (m/s) ends it.
+        goal_tolerance, goal_speed: reach task: success when the payload is this close (m)
+            and this slow (m/s).
+        w_track, w_uav, w_goal, w_action: reward weights per second of the tracking error
+            (1/m), UAV tracking error (1/m), goal distance (1/m) and mean squared action.
+        success_bonus, failure_penalty: one-off rewards at success and at a failure ending.
+    """
+
+    control_dt: float = 0.02
+    hold: float = 5.0
+    time_limit: float | None = None
+    lookahead: tuple[int, ...] = (5, 10, 25, 50)
+    obstacles_observed: int = 4
+    setpoint_pos_range: float = 1.0
+    setpoint_vel_range: float = 2.0
+    start_noise_pos: float = 0.02
+    start_noise_angle_deg: float = 1.0
+    tension_lost_time: float = 1.0
+    swing_max_deg: float = 45.0
+    separation_min_factor: float = 0.5
+    divergence_distance: float = 10.0
+    divergence_speed: float = 10.0
+    goal_tolerance: float = 0.05
+    goal_speed: float = 0.1
+    w_track: float = 1.0
+    w_uav: float = 0.5
+    w_goal: float = 1.0
+    w_action: float = 0.1
+    success_bonus: float = 10.0
+    failure_penalty: float = 10.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "lookahead":
+                if not value or any(isinstance(v, bool) or not isinstance(v, int) or v < 0 for v in value):
+                    raise ValidationError("lookahead", f"needs a non-empty list of integers >= 0, got {value!r}")
+                object.__setattr__(self, "lookahead", tuple(value))
+            elif f.name == "obstacles_observed":
+                if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                    raise ValidationError(f.name, f"must be an integer >= 0, got {value!r}")
+            elif value is None and f.name == "time_limit":
+                continue
+            elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ValidationError(f.name, f"must be a finite number >= 0, got {value!r}")
+        for name in ("control_dt", "setpoint_pos_range", "setpoint_vel_range", "divergence_distance",
+                     "divergence_speed", "swing_max_deg"):
+            if not getattr(self, name) > 0:
+                raise ValidationError(name, f"must be > 0, got {getattr(self, name)!r}")
+        if self.time_limit is not None and not self.time_limit > 0:
+            raise ValidationError("time_limit", f"must be > 0 or None, got {self.time_limit!r}")
+
+
+def check_choice(field: str, value: str, allowed: tuple[str, ...]) -> str:
+    """``value`` if it is one of ``allowed``, else a ValidationError naming ``field``."""
+    if value not in allowed:
+        raise ValidationError(field, f"must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+    return value

@@ -1,0 +1,193 @@
+"""The simulation side of the transport environments: B copies of one scenario in one backend.
+
+:class:`TransportCore` owns the simulator(s), turns normalised actions into thrusts (directly,
+or through the built-in cascade PID for setpoint actions), and after each step measures what
+the task needs (:class:`Snapshot`). Gymnasium, vector and PettingZoo environments all sit on it.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from slung.control import make_pid, start_hover_force
+from slung.envs.config import EnvConfig
+from slung.errors import ValidationError
+from slung.sim.flight import min_separation, slack_cables
+from slung.sim.geometry_checks import cable_obstacle_clearance, point_obstacle_distance
+
+
+@dataclass
+class Snapshot:
+    """What the task sees after a step, batched (B, ...), SI units, angles in rad."""
+
+    payload: np.ndarray  # (B, 3)
+    payload_vel: np.ndarray  # (B, 3)
+    uav: np.ndarray  # (B, n, 3)
+    uav_vel: np.ndarray  # (B, n, 3)
+    tension: np.ndarray  # (B, n)
+    slack: np.ndarray  # (B, n) bool
+    alpha: np.ndarray  # (B, n)
+    beta: np.ndarray  # (B, n)
+    clearance: np.ndarray  # (B,) min cable-obstacle distance (inf without obstacles)
+    separation: np.ndarray  # (B,) min UAV distance
+    collided: np.ndarray  # (B,) bool
+    reason: list  # (B,) what collided first ("" if nothing)
+
+
+class TransportCore:
+    """B copies of one scenario in one backend.
+
+    Args:
+        scenario: the task.
+        backend: "analytic" (one batched RK4 simulator) or "mujoco" (B MuJoCo models).
+        action: "force" (3 per UAV: thrust vector scaled to the scenario's thrust bounds) or
+            "setpoint" (6 per UAV: position offset and velocity for the built-in PID).
+        num: B.
+        config: :class:`EnvConfig`.
+    """
+
+    def __init__(self, scenario, backend: str, action: str, num: int, config: EnvConfig) -> None:
+        self.scenario, self.backend, self.action, self.num, self.config = scenario, backend, action, num, config
+        sys = scenario.system
+        self.n = sys.n
+        dt = config.control_dt
+        if backend == "analytic":
+            from slung.sim.analytic import AnalyticSim
+
+            substeps = max(1, int(round(dt / 0.01)))
+            self.sims = [AnalyticSim(sys, num, dt=dt / substeps, substeps=substeps)]
+        else:
+            from slung.sim.mujoco_backend import MujocoSim
+
+            self.sims = [MujocoSim(scenario, control_dt=dt) for _ in range(num)]
+        lo, hi = scenario.thrust_bounds()
+        self.u_lo, self.u_hi = lo.reshape(self.n, 3), hi.reshape(self.n, 3)
+        self.per_uav = 3 if action == "force" else 6
+        self.pid = make_pid(scenario, dt)
+        self.hover = start_hover_force(scenario)
+        self.pid.reset(num, force_bias=np.broadcast_to(self.hover, (num, self.n, 3)))
+        self.step_index = np.zeros(num, dtype=int)
+        self.slack_time = np.zeros((num, self.n))
+        self._warned_clip = False
+        self.snapshot: Snapshot | None = None
+
+    # ---- state --------------------------------------------------------------------------------
+    def reset(self, x: np.ndarray, index: np.ndarray) -> None:
+        """Place copies ``index`` (k,) at model states x (k, nx), at rest in rotation, clocks 0."""
+        index = np.asarray(index, dtype=int)
+        if self.backend == "analytic":
+            self.sims[0].set_state(x, index)
+        else:
+            for row, i in enumerate(index):
+                self.sims[i].set_state(x[row][None])
+        self.pid.reset(self.num, force_bias=np.broadcast_to(self.hover, (len(index), self.n, 3)), index=index)
+        self.step_index[index] = 0
+        self.slack_time[index] = 0.0
+        self.snapshot = self.measure()
+
+    # ---- actions ------------------------------------------------------------------------------
+    def check_action(self, action: np.ndarray, where: str = "action") -> np.ndarray:
+        """The action (B, n, per_uav) as float64: raises on NaN/inf, clips to [-1, 1] (said once)."""
+        a = np.asarray(action, dtype=float)
+        if a.size != self.num * self.n * self.per_uav:
+            raise ValidationError(where, f"needs {self.n * self.per_uav} values per environment "
+                                  f"({self.n} UAVs x {self.per_uav}), got shape {a.shape}")
+        a = a.reshape(self.num, self.n, self.per_uav)
+        if not np.all(np.isfinite(a)):
+            raise ValidationError(where, "contains NaN or infinite values; the environment was not stepped")
+        if np.any(np.abs(a) > 1.0):
+            if not self._warned_clip:
+                warnings.warn(f"{where}: values outside [-1, 1] are clipped (said once per environment)",
+                              stacklevel=3)
+                self._warned_clip = True
+            a = np.clip(a, -1.0, 1.0)
+        return a
+
+    def forces(self, a: np.ndarray) -> np.ndarray:
+        """Thrust vectors (B, n, 3) N from checked actions (B, n, per_uav); advances the PID."""
+        if self.action == "force":
+            return self.u_lo + 0.5 * (a + 1.0) * (self.u_hi - self.u_lo)
+        s = self.snapshot
+        pos_sp = s.uav + self.config.setpoint_pos_range * a[..., :3]
+        vel_sp = self.config.setpoint_vel_range * a[..., 3:]
+        return self.pid(s.uav, s.uav_vel, pos_sp, vel_sp)
+
+    def force_to_action(self, force: np.ndarray) -> np.ndarray:
+        """Inverse of the force-action map, clipped to [-1, 1]: (B, n, 3) N -> (B, n, 3)."""
+        return np.clip(2.0 * (force - self.u_lo) / (self.u_hi - self.u_lo) - 1.0, -1.0, 1.0)
+
+    def setpoint_to_action(self, pos_sp: np.ndarray, vel_sp: np.ndarray) -> np.ndarray:
+        """Setpoints (B, n, 3) -> setpoint actions (B, n, 6), clipped to [-1, 1]."""
+        s, c = self.snapshot, self.config
+        a = np.concatenate([(pos_sp - s.uav) / c.setpoint_pos_range, vel_sp / c.setpoint_vel_range], axis=-1)
+        return np.clip(a, -1.0, 1.0)
+
+    def step(self, a: np.ndarray, active: np.ndarray | None = None) -> Snapshot:
+        """Advance every copy one control period with checked actions a (B, n, per_uav).
+        ``active`` (B,) bool limits the MuJoCo copies stepped (the analytic batch steps all)."""
+        force = self.forces(a)
+        if self.backend == "analytic":
+            self.sims[0].step(force.reshape(self.num, -1))
+        else:
+            for i, sim in enumerate(self.sims):
+                if active is None or active[i]:
+                    sim.step(force[i])
+        self.step_index += 1
+        self.snapshot = self.measure()
+        slack = self.snapshot.slack
+        self.slack_time = np.where(slack, self.slack_time + self.config.control_dt, 0.0)
+        return self.snapshot
+
+    # ---- measurements -------------------------------------------------------------------------
+    def measure(self) -> Snapshot:
+        """The :class:`Snapshot` of the current states."""
+        if self.backend == "analytic":
+            sim = self.sims[0]
+            p, pv, u, uv = sim.payload_position(), sim.payload_velocity(), sim.uav_positions(), sim.uav_velocities()
+            tension, slack = sim.tension.copy(), slack_cables(sim)
+        else:
+            p = np.concatenate([s.payload_position() for s in self.sims])
+            pv = np.concatenate([s.payload_velocity() for s in self.sims])
+            u = np.concatenate([s.uav_positions() for s in self.sims])
+            uv = np.concatenate([s.uav_velocities() for s in self.sims])
+            tension = np.concatenate([s.tension for s in self.sims])
+            slack = np.concatenate([slack_cables(s) for s in self.sims])
+        rel = u - p[:, None, :]
+        r = np.linalg.norm(rel, axis=-1)
+        alpha = np.arctan2(rel[..., 1], rel[..., 0])
+        beta = np.arcsin(np.clip(rel[..., 2] / np.maximum(r, 1e-12), -1.0, 1.0))
+        clearance = cable_obstacle_clearance(p, u, self.scenario.obstacles)
+        clearance = clearance.min(axis=(1, 2)) if clearance.size else np.full(self.num, np.inf)
+        collided, reason = self._collisions(p, u)
+        return Snapshot(p, pv, u, uv, tension, slack, alpha, beta, clearance, min_separation(u), collided, reason)
+
+    def _collisions(self, p: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, list]:
+        if self.backend == "mujoco":
+            return (np.array([bool(s.collided[0]) for s in self.sims]),
+                    [s.collision_reason for s in self.sims])
+        from slung.sim.mujoco_backend import CABLE_RADIUS, PAYLOAD_RADIUS, UAV_RADIUS
+
+        obstacles = self.scenario.obstacles
+        kinds = []  # (name, (B,) hit) in the order a reason is reported
+        if obstacles:
+            kinds += [("cable-obstacle", cable_obstacle_clearance(p, u, obstacles).min(axis=(1, 2)) < CABLE_RADIUS),
+                      ("uav-obstacle", point_obstacle_distance(u, obstacles).min(axis=(1, 2)) < UAV_RADIUS),
+                      ("payload-obstacle", point_obstacle_distance(p, obstacles).min(axis=1) < PAYLOAD_RADIUS)]
+        kinds += [("uav-uav", min_separation(u) < 2 * UAV_RADIUS),
+                  ("floor", (p[:, 2] < 0.0) | np.any(u[..., 2] < 0.0, axis=-1))]
+        hit = np.zeros(self.num, dtype=bool)
+        reason = [""] * self.num
+        for name, flags in kinds:
+            for b in np.flatnonzero(flags & ~hit):
+                reason[b] = name
+            hit |= flags
+        return hit, reason
+
+    def states(self) -> np.ndarray:
+        """Model states (B, nx) (for MuJoCo the closest analytic state)."""
+        if self.backend == "analytic":
+            return self.sims[0].x.copy()
+        return np.concatenate([s.x for s in self.sims])

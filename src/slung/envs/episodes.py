@@ -1,0 +1,183 @@
+"""Episodes of the track and reach tasks over a :class:`~slung.envs.core.TransportCore`.
+
+:class:`Episodes` is what the Gymnasium env (B = 1), the native vector env (B copies) and the
+PettingZoo env share: reset with seeded start noise, step with action checks, rewards, costs,
+terminations and the expert's action.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from slung.control import ExpertController, Reference
+from slung.envs import observe, task
+from slung.envs.config import ACTIONS, BACKENDS, TASKS, EnvConfig, check_choice
+from slung.envs.core import TransportCore
+from slung.envs.scenarios import plan_for
+from slung.errors import SlungError
+
+REACH_TIME_LIMIT = 20.0  # s: default episode length of the reach task
+
+
+class Episodes:
+    """B episodes of one scenario.
+
+    Args:
+        scenario: the :class:`~slung.Scenario`.
+        task: "track" (follow the plan, observe its look-ahead) or "reach" (deliver to the goal).
+        backend: "analytic" | "mujoco".
+        action: "force" | "setpoint".
+        num: B.
+        config: :class:`EnvConfig`.
+        plan: track task: the Plan (or a path to one) to follow; planned (and cached) if None.
+            Reach task: optional, gives the expert a plan to fly.
+    """
+
+    def __init__(self, scenario, task: str = "track", backend: str = "analytic", action: str = "force",
+                 num: int = 1, config: EnvConfig | None = None, plan=None) -> None:
+        self.task = check_choice("task", task, TASKS)
+        check_choice("backend", backend, BACKENDS)
+        check_choice("action", action, ACTIONS)
+        self.config = config = config or EnvConfig()
+        self.scenario = scenario
+        self.core = TransportCore(scenario, backend, action, num, config)
+        self.num, self.n = num, scenario.system.n
+        self.plan = plan_for(scenario, plan) if (task == "track" or plan is not None) else None
+        self.reference = Reference.from_plan(self.plan, config.control_dt, config.hold) if self.plan else None
+        self.expert = ExpertController(self.reference, scenario) if self.reference else None
+        if config.time_limit is not None:
+            self.limit_steps = int(math.ceil(config.time_limit / config.control_dt - 1e-9))
+        elif task == "track":
+            self.limit_steps = self.reference.steps
+        else:
+            self.limit_steps = int(math.ceil(REACH_TIME_LIMIT / config.control_dt - 1e-9))
+        self.goal = np.asarray(scenario.goal.payload, dtype=float)
+        self.weight = scenario.system.payload_mass * scenario.system.g
+        self.obstacles = scenario.obstacles
+        self.ended = [""] * num
+
+    @property
+    def track(self) -> bool:
+        return self.task == "track"
+
+    @property
+    def action_size(self) -> int:
+        """Action length per UAV."""
+        return self.core.per_uav
+
+    def obs_size(self) -> int:
+        c = self.config
+        return observe.centralised_size(self.n, c.obstacles_observed, len(c.lookahead), self.track)
+
+    def agent_obs_size(self) -> int:
+        c = self.config
+        return observe.agent_size(self.n, c.obstacles_observed, len(c.lookahead), self.track)
+
+    # ---- reset --------------------------------------------------------------------------------
+    def start_states(self, rng: np.random.Generator, count: int) -> np.ndarray:
+        """Start states (count, nx): the scenario's start at rest with uniform noise."""
+        sc, c = self.scenario, self.config
+        q0 = sc.start.q() if self.plan is None else self.plan.states[0, : sc.system.nq]
+        q = np.tile(q0, (count, 1))
+        q[:, :3] += rng.uniform(-c.start_noise_pos, c.start_noise_pos, (count, 3))
+        q[:, 3:] += rng.uniform(-1, 1, (count, 2 * self.n)) * math.radians(c.start_noise_angle_deg)
+        return np.concatenate([q, np.zeros_like(q)], axis=-1)
+
+    def reset(self, rng: np.random.Generator, index=None) -> None:
+        """Restart copies ``index`` (all if None) from noisy start states drawn from ``rng``."""
+        index = np.arange(self.num) if index is None else np.asarray(index, dtype=int)
+        self.core.reset(self.start_states(rng, len(index)), index)
+        if self.expert is not None:
+            if len(index) == self.num:
+                self.expert.reset(self.num)
+            else:
+                self.expert.reset(self.num, index=index)
+        for i in index:
+            self.ended[i] = ""
+
+    # ---- step ---------------------------------------------------------------------------------
+    def step(self, action: np.ndarray, active: np.ndarray | None = None):
+        """One control period. Returns reward (B,), terminated (B,), truncated (B,), infos (B dicts).
+
+        Raises ValidationError (state untouched) for a NaN/inf or mis-shaped action."""
+        a = self.core.check_action(action)
+        snap = self.core.step(a, active)
+        cfg = self.config
+        ended = task.terminations(snap, self.scenario, cfg, self.core.slack_time, reach=not self.track)
+        truncated = np.array([(not e) and k >= self.limit_steps for e, k in zip(ended, self.core.step_index)])
+        ref = None
+        if self.track:
+            k = self.core.step_index
+            ref = {"payload": self.reference.payload_pos(k), "uav": self.reference.uav(k)[0]}
+        terms = task.rewards(snap, self.scenario, cfg, a, ended, ref)
+        costs = task.costs(snap, self.scenario)
+        reward = sum(terms.values())
+        infos = [self._info(b, terms, costs, ended[b], snap) for b in range(self.num)]
+        self.ended = [e or ("time_limit" if t else "") for e, t in zip(ended, truncated)]
+        return reward, np.array([bool(e) for e in ended]), truncated, infos
+
+    def _info(self, b: int, terms: dict, costs: dict, ended: str, snap) -> dict:
+        cost = {k: float(v[b]) for k, v in costs.items()}
+        return {
+            "reward_terms": {k: float(v[b]) for k, v in terms.items()},
+            "costs": cost,
+            "cost": float(sum(cost.values())),
+            "termination": ended,
+            "collision": snap.reason[b] if snap.collided[b] else "",
+            "t": float(self.core.step_index[b] * self.config.control_dt),
+            "payload_error": float(np.linalg.norm(snap.payload[b] - self.goal)),
+        }
+
+    def reset_info(self, b: int) -> dict:
+        """An info dict with the step infos' keys, for reset."""
+        snap = self.core.snapshot
+        zeros = {k: 0.0 for k in (("tracking", "uav_tracking") if self.track else ("goal", "success"))}
+        return {"reward_terms": {**zeros, "action": 0.0, "failure": 0.0},
+                "costs": {k: float(v[b]) for k, v in task.costs(snap, self.scenario).items()},
+                "cost": 0.0, "termination": "", "collision": "", "t": 0.0,
+                "payload_error": float(np.linalg.norm(snap.payload[b] - self.goal))}
+
+    # ---- observations -------------------------------------------------------------------------
+    def _track_pieces(self) -> dict | None:
+        if not self.track:
+            return None
+        k = self.core.step_index
+        ahead = np.asarray(self.config.lookahead)
+        pos, vel = self.reference.uav(k + 1)
+        return {"payload_ahead": self.reference.payload_pos(k[:, None] + ahead[None]), "uav_pos": pos, "uav_vel": vel}
+
+    def _elapsed(self) -> np.ndarray:
+        return np.minimum(self.core.step_index / self.limit_steps, 1.0)
+
+    def observation(self) -> np.ndarray:
+        """Centralised observations (B, obs_size) float32, finite."""
+        obs = observe.centralised(self.core.snapshot, self.goal, self.weight, self.obstacles,
+                                  self.config.obstacles_observed, self._elapsed(), self._track_pieces())
+        return _finite(obs)
+
+    def agent_observations(self) -> np.ndarray:
+        """Per-agent observations (B, n, agent_obs_size) float32, finite."""
+        obs = observe.per_agent(self.core.snapshot, self.goal, self.weight, self.obstacles,
+                                self.config.obstacles_observed, self._elapsed(), self._track_pieces())
+        return _finite(obs)
+
+    # ---- expert -------------------------------------------------------------------------------
+    def expert_action(self) -> np.ndarray:
+        """The expert's action (B, n * per_uav) in [-1, 1] for the current states. Call it once
+        per step, before :meth:`step` (in force mode it advances the expert's PID)."""
+        if self.expert is None:
+            raise SlungError("expert_action needs a plan: use the track task or pass plan= to the reach task")
+        s, k = self.core.snapshot, self.core.step_index
+        if self.core.action == "force":
+            a = self.core.force_to_action(self.expert(k, s.uav, s.uav_vel, s.payload, s.payload_vel))
+        else:
+            pos_sp, vel_sp = self.expert.setpoints(k, s.uav, s.uav_vel, s.payload, s.payload_vel)
+            a = self.core.setpoint_to_action(pos_sp, vel_sp)
+        return a.reshape(self.num, -1).astype(np.float32)
+
+
+def _finite(obs: np.ndarray) -> np.ndarray:
+    # a diverging episode ends at once; its last observation must still lie in the Box
+    return np.nan_to_num(obs, nan=0.0, posinf=1e6, neginf=-1e6).clip(-1e6, 1e6)

@@ -1,0 +1,147 @@
+"""The centralised Gymnasium environment of the transport task (one agent flies all UAVs).
+
+    env = gymnasium.make("slung/Track-v0", scenario="paper-sim2", backend="mujoco",
+                         action="setpoint")
+
+Options: ``scenario`` (a Scenario, a shipped name, a TOML path, or a suite name such as
+"forest-3uav" to draw a new scenario at each reset; ``split`` picks the suite split), ``task``
+("track" | "reach"), ``backend`` ("analytic" | "mujoco"), ``action`` ("force" | "setpoint"),
+``plan`` (track: a Plan or a path; planned and cached if omitted), ``config``
+(:class:`EnvConfig`) or any EnvConfig field as a keyword, ``render_mode`` ("rgb_array" |
+"human"). Observations: :mod:`slung.envs.observe`; rewards, costs and terminations:
+:mod:`slung.envs.task`. Actions lie in [-1, 1]: force mode, 3 per UAV, the thrust vector
+mapped linearly onto the scenario's thrust bounds; setpoint mode, 6 per UAV, a position offset
+from the UAV (x ``setpoint_pos_range``) and a velocity (x ``setpoint_vel_range``) for the
+built-in cascade PID.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from slung.envs.config import EnvConfig
+from slung.envs.episodes import Episodes
+from slung.envs.scenarios import ScenarioSource
+from slung.errors import SlungError, ValidationError
+
+RENDER_MODES = ["rgb_array", "human"]
+_CONFIG_FIELDS = {f.name for f in fields(EnvConfig)}
+
+
+def make_config(config: EnvConfig | None, overrides: dict) -> EnvConfig:
+    """``config`` (or the defaults) with EnvConfig fields given as keywords replaced."""
+    unknown = set(overrides) - _CONFIG_FIELDS
+    if unknown:
+        raise ValidationError(sorted(unknown)[0], f"unknown option; EnvConfig fields: {', '.join(sorted(_CONFIG_FIELDS))}")
+    base = config or EnvConfig()
+    return EnvConfig(**{**{f: getattr(base, f) for f in _CONFIG_FIELDS}, **overrides})
+
+
+class TransportEnv(gym.Env):
+    """Centralised transport environment (see the module docstring for the options)."""
+
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 25}
+
+    def __init__(self, scenario="paper-sim2", task: str = "track", backend: str = "analytic",
+                 action: str = "force", plan=None, split: str = "train", config: EnvConfig | None = None,
+                 render_mode: str | None = None, **overrides) -> None:
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValidationError("render_mode", f"must be one of {RENDER_MODES} or None, got {render_mode!r}")
+        self.source = ScenarioSource(scenario, split)
+        self.options = {"task": task, "backend": backend, "action": action, "config": make_config(config, overrides)}
+        self._plan = plan
+        self.episodes = Episodes(self.source.first, plan=plan, **self.options)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.episodes.config.control_dt))}
+        high = np.inf
+        self.observation_space = spaces.Box(-high, high, (self.episodes.obs_size(),), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (self.episodes.n * self.episodes.action_size,), np.float32)
+        self._needs_reset = True
+        self._renderer = None
+        self._viewer = None
+
+    @property
+    def scenario(self):
+        """The scenario of the current episode."""
+        return self.episodes.scenario
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        scenario = self.source.draw(self.np_random) if self.source.suite is not None else self.episodes.scenario
+        if scenario is not self.episodes.scenario:
+            self.episodes = Episodes(scenario, plan=None, **self.options)
+            self._close_renderer()
+        self.episodes.reset(self.np_random)
+        self._needs_reset = False
+        return self.episodes.observation()[0], self.episodes.reset_info(0)
+
+    def step(self, action):
+        if self._needs_reset:
+            raise SlungError("step() called on an episode that has ended (or never started): call reset() first")
+        reward, terminated, truncated, infos = self.episodes.step(np.asarray(action)[None])
+        self._needs_reset = bool(terminated[0] or truncated[0])
+        if self.render_mode == "human":
+            self.render()
+        return self.episodes.observation()[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), infos[0]
+
+    def expert_action(self) -> np.ndarray:
+        """The expert's action (action_space shape) now; call once per step, before step()."""
+        return self.episodes.expert_action()[0]
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() without render_mode: pass render_mode='rgb_array' to make()")
+            return None
+        core = self.episodes.core
+        if self.render_mode == "human":
+            return self._render_human(core)
+        if self._renderer is None:
+            from slung.envs.render import Renderer
+
+            self._renderer = Renderer(self.episodes.scenario)
+        if core.backend == "mujoco":
+            return self._renderer.draw_data(core.sims[0].data)
+        return self._renderer.draw_state(core.states()[0])
+
+    def _render_human(self, core) -> None:
+        import mujoco.viewer
+
+        if core.backend != "mujoco":
+            raise SlungError("render_mode='human' shows the MuJoCo scene: use backend='mujoco' "
+                             "(or 'rgb_array' with the analytic backend)")
+        if self._viewer is None:
+            try:
+                self._viewer = mujoco.viewer.launch_passive(core.sims[0].model, core.sims[0].data)
+            except Exception as exc:
+                raise SlungError(f"render_mode='human' needs a display ({exc}); use 'rgb_array'") from exc
+        self._viewer.sync()
+        return None
+
+    def _close_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def close(self) -> None:
+        self._close_renderer()
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+
+class TrackEnv(TransportEnv):
+    """The track task: follow the plan (its look-ahead is observed)."""
+
+    def __init__(self, scenario="paper-sim2", **kwargs) -> None:
+        super().__init__(scenario, task="track", **kwargs)
+
+
+class ReachEnv(TransportEnv):
+    """The reach task: deliver the payload to the goal, no reference."""
+
+    def __init__(self, scenario="paper-sim2", **kwargs) -> None:
+        super().__init__(scenario, task="reach", **kwargs)

@@ -1,0 +1,101 @@
+"""Observations of the transport environments (float32, batched (B, dim)).
+
+Centralised (Gymnasium, and PettingZoo's ``state()``), all positions relative, SI units:
+
+    payload - goal (3), payload velocity (3), UAVs - payload (3n), UAV velocities (3n),
+    tensions / (m_p g) (n), nearest obstacles to the payload (4K: vector to the closest surface
+    point (3) and a 1/0 present flag), elapsed fraction of the time limit (1),
+    track task only: planned payload at each look-ahead step - payload (3L),
+    planned UAVs - UAVs (3n), planned UAV velocities (3n).
+
+Per agent i (PettingZoo): own position - payload (3), own velocity (3), payload - goal (3),
+payload velocity (3), own tension / (m_p g) (1), each teammate's position - own (3) and
+velocity (3) in the order i+1, i+2, ... (cyclic), nearest obstacles to the UAV (4K), elapsed
+fraction (1); track task: own planned position - own (3), own planned velocity (3), planned
+payload look-ahead - payload (3L).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from slung.geometry import Box, Cylinder
+
+
+def closest_points(points: np.ndarray, obstacles) -> np.ndarray:
+    """Vectors (..., k, 3) from points (..., 3) to the closest surface point of each obstacle
+    (zero inside one)."""
+    points = np.asarray(points, dtype=float)
+    out = np.zeros((*points.shape[:-1], len(obstacles), 3))
+    for j, obs in enumerate(obstacles):
+        if isinstance(obs, Cylinder):
+            d = points[..., :2] - np.asarray(obs.center)
+            r = np.linalg.norm(d, axis=-1, keepdims=True)
+            near_xy = np.asarray(obs.center) + d * np.minimum(1.0, obs.radius / np.maximum(r, 1e-12))
+            near_z = np.clip(points[..., 2], obs.base, obs.base + obs.height)
+            near = np.concatenate([near_xy, near_z[..., None]], axis=-1)
+        elif isinstance(obs, Box):
+            c, h = np.asarray(obs.center), np.asarray(obs.half_size)
+            near = np.clip(points, c - h, c + h)
+        else:  # pragma: no cover - scenario validation admits only the two kinds
+            raise TypeError(f"unknown obstacle {obs!r}")
+        out[..., j, :] = near - points
+    return out
+
+
+def nearest_obstacles(points: np.ndarray, obstacles, count: int) -> np.ndarray:
+    """The ``count`` nearest obstacles of each point (..., 3) as (..., 4 count): vector to the
+    closest surface point and a present flag, nearest first, zero-padded."""
+    out = np.zeros((*points.shape[:-1], count, 4))
+    if count and obstacles:
+        vec = closest_points(points, obstacles)
+        order = np.argsort(np.linalg.norm(vec, axis=-1), axis=-1)[..., :count]
+        chosen = np.take_along_axis(vec, order[..., None], axis=-2)
+        m = chosen.shape[-2]
+        out[..., :m, :3] = chosen
+        out[..., :m, 3] = 1.0
+    return out.reshape(*points.shape[:-1], 4 * count)
+
+
+def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, elapsed: np.ndarray,
+                track: dict | None) -> np.ndarray:
+    """Centralised observations (B, dim) float32 (layout in the module docstring).
+
+    ``track`` holds the reference pieces: ``payload_ahead`` (B, L, 3), ``uav_pos`` and
+    ``uav_vel`` (B, n, 3)."""
+    B = snap.payload.shape[0]
+    parts = [snap.payload - goal, snap.payload_vel, (snap.uav - snap.payload[:, None]).reshape(B, -1),
+             snap.uav_vel.reshape(B, -1), snap.tension / weight,
+             nearest_obstacles(snap.payload, obstacles, count), elapsed[:, None]]
+    if track is not None:
+        parts += [(track["payload_ahead"] - snap.payload[:, None]).reshape(B, -1),
+                  (track["uav_pos"] - snap.uav).reshape(B, -1), track["uav_vel"].reshape(B, -1)]
+    return np.concatenate(parts, axis=-1).astype(np.float32)
+
+
+def per_agent(snap, goal: np.ndarray, weight: float, obstacles, count: int, elapsed: np.ndarray,
+              track: dict | None) -> np.ndarray:
+    """Per-agent observations (B, n, dim) float32 (layout in the module docstring)."""
+    B, n = snap.uav.shape[:2]
+    rows = []
+    for i in range(n):
+        others = [(i + j) % n for j in range(1, n)]
+        parts = [snap.uav[:, i] - snap.payload, snap.uav_vel[:, i], snap.payload - goal, snap.payload_vel,
+                 snap.tension[:, i:i + 1] / weight,
+                 (snap.uav[:, others] - snap.uav[:, i:i + 1]).reshape(B, -1), snap.uav_vel[:, others].reshape(B, -1),
+                 nearest_obstacles(snap.uav[:, i], obstacles, count), elapsed[:, None]]
+        if track is not None:
+            parts += [track["uav_pos"][:, i] - snap.uav[:, i], track["uav_vel"][:, i],
+                      (track["payload_ahead"] - snap.payload[:, None]).reshape(B, -1)]
+        rows.append(np.concatenate(parts, axis=-1))
+    return np.stack(rows, axis=1).astype(np.float32)
+
+
+def centralised_size(n: int, count: int, lookahead: int, track: bool) -> int:
+    """Length of a centralised observation."""
+    return 6 + 6 * n + n + 4 * count + 1 + ((3 * lookahead + 6 * n) if track else 0)
+
+
+def agent_size(n: int, count: int, lookahead: int, track: bool) -> int:
+    """Length of one agent's observation."""
+    return 13 + 6 * (n - 1) + 4 * count + 1 + ((6 + 3 * lookahead) if track else 0)

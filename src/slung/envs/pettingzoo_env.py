@@ -1,0 +1,123 @@
+"""Decentralised PettingZoo ParallelEnv: one agent per UAV, ``uav_0 .. uav_{n-1}``.
+
+    env = slung.envs.parallel_env(scenario="paper-sim2", task="track", backend="mujoco")
+
+Same options as :class:`~slung.envs.gym_env.TransportEnv`. Each agent acts for its own UAV
+(3 force or 6 setpoint values in [-1, 1]) and observes itself, the payload, its teammates,
+its nearest obstacles and, in the track task, its own planned setpoint and the planned payload
+look-ahead (:func:`slung.envs.observe.per_agent`); ``state()`` is the centralised observation.
+The reward is the team's, the same for every agent. When the episode ends every agent leaves.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from slung.envs.config import EnvConfig
+from slung.envs.episodes import Episodes
+from slung.envs.gym_env import RENDER_MODES, make_config
+from slung.envs.scenarios import ScenarioSource
+from slung.errors import SlungError, ValidationError
+
+
+class TransportParallelEnv(ParallelEnv):
+    """PettingZoo version of the transport task (see the module docstring)."""
+
+    metadata = {"render_modes": RENDER_MODES, "name": "slung_transport_v0", "is_parallelizable": True,
+                "render_fps": 50}
+
+    def __init__(self, scenario="paper-sim2", task: str = "track", backend: str = "analytic",
+                 action: str = "force", plan=None, split: str = "train", config: EnvConfig | None = None,
+                 render_mode: str | None = None, **overrides) -> None:
+        if render_mode is not None and render_mode not in ("rgb_array",):
+            raise ValidationError("render_mode", f"must be 'rgb_array' or None, got {render_mode!r}")
+        self.source = ScenarioSource(scenario, split)
+        self.options = {"task": task, "backend": backend, "action": action, "config": make_config(config, overrides)}
+        self.episodes = Episodes(self.source.first, plan=plan, **self.options)
+        self.render_mode = render_mode
+        n = self.episodes.n
+        self.possible_agents = [f"uav_{i}" for i in range(n)]
+        self.agents: list[str] = []
+        # one space object per agent, the same on every call (PettingZoo's checks compare them)
+        self._obs_spaces = {a: spaces.Box(-np.inf, np.inf, (self.episodes.agent_obs_size(),), np.float32)
+                            for a in self.possible_agents}
+        self._act_spaces = {a: spaces.Box(-1.0, 1.0, (self.episodes.action_size,), np.float32)
+                            for a in self.possible_agents}
+        self.state_space = spaces.Box(-np.inf, np.inf, (self.episodes.obs_size(),), np.float32)
+        self._rng = np.random.default_rng()
+        self._renderer = None
+
+    @functools.cache  # noqa: B019 - spaces are fixed per instance
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._obs_spaces[agent]
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._act_spaces[agent]
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None or not hasattr(self, "_seeded"):
+            self._rng = np.random.default_rng(seed)
+            self._seeded = True
+        if self.source.suite is not None:
+            self.episodes = Episodes(self.source.draw(self._rng), plan=None, **self.options)
+        self.episodes.reset(self._rng)
+        self.agents = list(self.possible_agents)
+        return self._observations(), {a: self.episodes.reset_info(0) for a in self.agents}
+
+    def step(self, actions: dict):
+        if not self.agents:
+            raise SlungError("step() called on an episode that has ended (or never started): call reset() first")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValidationError("actions", f"needs one action per live agent; missing {missing}")
+        joint = np.stack([np.asarray(actions[a], dtype=float).reshape(-1) for a in self.possible_agents])
+        reward, terminated, truncated, infos = self.episodes.step(joint[None])
+        obs = self._observations()
+        agents = list(self.agents)
+        rewards = {a: float(reward[0]) for a in agents}
+        terms = {a: bool(terminated[0]) for a in agents}
+        truncs = {a: bool(truncated[0]) for a in agents}
+        info = {a: dict(infos[0]) for a in agents}
+        if terminated[0] or truncated[0]:
+            self.agents = []
+        return obs, rewards, terms, truncs, info
+
+    def state(self) -> np.ndarray:
+        """The centralised observation (state_space)."""
+        return self.episodes.observation()[0]
+
+    def expert_actions(self) -> dict:
+        """The expert's action per agent now; call once per step, before step()."""
+        joint = self.episodes.expert_action()[0].reshape(self.episodes.n, -1)
+        return {a: joint[i] for i, a in enumerate(self.possible_agents)}
+
+    def _observations(self) -> dict:
+        obs = self.episodes.agent_observations()[0]
+        return {a: obs[i] for i, a in enumerate(self.possible_agents)}
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        from slung.envs.render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.episodes.scenario)
+        core = self.episodes.core
+        if core.backend == "mujoco":
+            return self._renderer.draw_data(core.sims[0].data)
+        return self._renderer.draw_state(core.states()[0])
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def parallel_env(**kwargs) -> TransportParallelEnv:
+    """A :class:`TransportParallelEnv` (keyword options as for the Gymnasium env)."""
+    return TransportParallelEnv(**kwargs)

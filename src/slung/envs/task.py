@@ -1,0 +1,98 @@
+"""Rewards, constraint costs and terminations of the track and reach tasks (batched).
+
+Reward terms (per step, in ``info["reward_terms"]``; their sum is the reward):
+
+* track: ``tracking = -w_track |p - p_ref| dt``, ``uav_tracking = -w_uav mean_i |xi_i - xi_ref_i| dt``;
+* reach: ``goal = -w_goal |p - goal| dt`` and ``success = success_bonus`` on arrival;
+* both: ``action = -w_action mean(a^2) dt`` and ``failure = -failure_penalty`` when a failure
+  (any termination but success) ends the episode.
+
+Constraint costs (>= 0, in ``info["costs"]``, their sum in ``info["cost"]``), the planner's
+constraints measured on the flown state: ``clearance = max(0, d_s - (c - half_width))`` with c
+the smallest cable-obstacle distance (the cable body's half width as in the planner),
+``tension = sum_i max(0, T_min - T_i)`` (N), ``separation = max(0, d_u - min UAV distance)`` (m),
+``swing = sum_i excess of |alpha_i - alpha_i0|, |beta_i - beta_i0| over the scenario's ranges``
+(rad).
+
+Terminations (``info["termination"]``): "collision", "tension_lost" (a cable slack for longer
+than ``tension_lost_time``), "swing" (a cable angle beyond ``swing_max_deg`` from its start),
+"separation" (UAVs closer than ``separation_min_factor d_u``), "divergence" (non-finite state,
+payload beyond ``divergence_distance`` or faster than ``divergence_speed``), and for reach
+"success". Truncation at the time limit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+FAILURES = ("collision", "tension_lost", "swing", "separation", "divergence")
+
+
+def angle_excess(snap, scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Deviation (B, n) of the cable angles from the start angles beyond the scenario's ranges
+    (rad, >= 0), and the largest deviation itself (B,) in rad."""
+    a0, b0 = np.asarray(scenario.start.alpha), np.asarray(scenario.start.beta)
+    da = np.abs(np.remainder(snap.alpha - a0 + math.pi, 2 * math.pi) - math.pi)
+    db = np.abs(snap.beta - b0)
+    excess = np.maximum(da - np.asarray(scenario.alpha_range), 0) + np.maximum(db - np.asarray(scenario.beta_range), 0)
+    return excess, np.maximum(da, db).max(axis=-1)
+
+
+def costs(snap, scenario) -> dict[str, np.ndarray]:
+    """Constraint costs (B,) per term (see the module docstring)."""
+    lim, body = scenario.limits, scenario.body
+    excess, _ = angle_excess(snap, scenario)
+    margin = snap.clearance - body.half_width
+    return {
+        "clearance": np.where(np.isfinite(margin), np.maximum(lim.obstacle_clearance_min - margin, 0.0), 0.0),
+        "tension": np.maximum(lim.tension_min - snap.tension, 0.0).sum(axis=-1),
+        "separation": np.maximum(lim.uav_separation_min - snap.separation, 0.0),
+        "swing": excess.sum(axis=-1),
+    }
+
+
+def terminations(snap, scenario, config, slack_time: np.ndarray, reach: bool) -> list[str]:
+    """Why each copy ends now ("" if it goes on), (B,) strings, first reason by priority."""
+    start, goal = np.asarray(scenario.start.payload), np.asarray(scenario.goal.payload)
+    finite = np.all(np.isfinite(snap.payload), axis=-1) & np.all(np.isfinite(snap.uav), axis=(-1, -2))
+    far = np.minimum(np.linalg.norm(snap.payload - start, axis=-1), np.linalg.norm(snap.payload - goal, axis=-1))
+    speed = np.linalg.norm(snap.payload_vel, axis=-1)
+    diverged = ~finite | ~(far <= config.divergence_distance) | ~(speed <= config.divergence_speed)
+    _, swing = angle_excess(snap, scenario)
+    checks = [
+        ("divergence", diverged),
+        ("collision", snap.collided),
+        ("tension_lost", np.any(slack_time > config.tension_lost_time, axis=-1)),
+        ("swing", swing > math.radians(config.swing_max_deg)),
+        ("separation", snap.separation < config.separation_min_factor * scenario.limits.uav_separation_min),
+    ]
+    if reach:
+        dist = np.linalg.norm(snap.payload - goal, axis=-1)
+        checks.append(("success", (dist <= config.goal_tolerance) & (speed <= config.goal_speed)))
+    out = [""] * len(snap.payload)
+    for name, flags in checks:
+        for b in np.flatnonzero(flags):
+            out[b] = out[b] or name
+    return out
+
+
+def rewards(snap, scenario, config, action: np.ndarray, ended: list[str], ref: dict | None) -> dict[str, np.ndarray]:
+    """Reward terms (B,) per name (see the module docstring); ``ref`` holds ``payload`` (B, 3)
+    and ``uav`` (B, n, 3) of the plan now (track task) or is None (reach)."""
+    dt = config.control_dt
+    B = len(snap.payload)
+    terms: dict[str, np.ndarray] = {}
+    if ref is not None:
+        terms["tracking"] = -config.w_track * np.linalg.norm(snap.payload - ref["payload"], axis=-1) * dt
+        terms["uav_tracking"] = -config.w_uav * np.linalg.norm(snap.uav - ref["uav"], axis=-1).mean(axis=-1) * dt
+    else:
+        goal = np.asarray(scenario.goal.payload)
+        terms["goal"] = -config.w_goal * np.linalg.norm(snap.payload - goal, axis=-1) * dt
+        terms["success"] = np.array([config.success_bonus if e == "success" else 0.0 for e in ended])
+    terms["action"] = -config.w_action * np.mean(action.reshape(B, -1) ** 2, axis=-1) * dt
+    terms["failure"] = np.array([-config.failure_penalty if e in FAILURES else 0.0 for e in ended])
+    for key, value in terms.items():  # a diverged state must not poison the learner with NaN
+        terms[key] = np.nan_to_num(value, nan=-config.failure_penalty, posinf=0.0, neginf=-config.failure_penalty)
+    return terms

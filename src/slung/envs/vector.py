@@ -1,0 +1,85 @@
+"""Native vector environment: B copies in one batched simulator (``gymnasium.make_vec``).
+
+With the analytic backend all copies step as one numpy operation (the fast path for RL);
+with MuJoCo the copies are B models stepped in turn. Autoreset follows Gymnasium's
+``NEXT_STEP`` mode: a copy that ended is reset by the following ``step`` call, which returns
+its first observation with reward 0 and ignores its action. A suite scenario (a new scenario
+per reset) is not supported here: use ``vectorization_mode="sync"``.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from slung.envs.config import EnvConfig
+from slung.envs.episodes import Episodes
+from slung.envs.gym_env import make_config
+from slung.envs.scenarios import ScenarioSource
+from slung.errors import ValidationError
+
+
+class TransportVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` copies of the centralised env (same options as :class:`TransportEnv`)."""
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, scenario="paper-sim2", task: str = "track", backend: str = "analytic",
+                 action: str = "force", plan=None, config: EnvConfig | None = None, render_mode: str | None = None,
+                 **overrides) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValidationError("num_envs", f"must be an integer >= 1, got {num_envs!r}")
+        if render_mode is not None:
+            raise ValidationError("render_mode", "the native vector env does not render; use vectorization_mode='sync'")
+        source = ScenarioSource(scenario)
+        if source.suite is not None:
+            raise ValidationError("scenario", "a suite draws a scenario per reset; use vectorization_mode='sync'")
+        self.num_envs = num_envs
+        self.episodes = Episodes(source.fixed, task, backend, action, num_envs, make_config(config, overrides), plan)
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, (self.episodes.obs_size(),), np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (self.episodes.n * self.episodes.action_size,), np.float32)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._done = np.zeros(num_envs, dtype=bool)
+        self._started = False
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.episodes.reset(self.np_random)
+        self._done[:] = False
+        self._started = True
+        return self.episodes.observation(), self._merge([self.episodes.reset_info(b) for b in range(self.num_envs)])
+
+    def step(self, actions):
+        if not self._started:
+            from slung.errors import SlungError
+
+            raise SlungError("step() before reset(): call reset() first")
+        actions = np.asarray(actions, dtype=float).reshape(self.num_envs, -1)
+        restart = self._done.copy()
+        if restart.any():  # the ended copies' actions are ignored; keep them finite for the check
+            actions = np.where(restart[:, None], 0.0, actions)
+        reward, terminated, truncated, infos = self.episodes.step(actions, active=~restart)
+        if restart.any():
+            index = np.flatnonzero(restart)
+            self.episodes.reset(self.np_random, index)
+            reward[index] = 0.0
+            terminated[index] = False
+            truncated[index] = False
+            for b in index:
+                infos[b] = self.episodes.reset_info(b)
+        self._done = terminated | truncated
+        return self.episodes.observation(), reward.astype(np.float64), terminated, truncated, self._merge(infos)
+
+    def expert_action(self) -> np.ndarray:
+        """The expert's actions (num_envs, action size); call once per step, before step()."""
+        return self.episodes.expert_action()
+
+    def _merge(self, infos: list[dict]) -> dict:
+        out: dict = {}
+        for b, info in enumerate(infos):
+            out = self._add_info(out, info, b)
+        return out
