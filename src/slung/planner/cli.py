@@ -6,7 +6,8 @@
     slung plan plan.npz --plot plan.png                    # a saved plan: verify and draw again
 
 Prints the status, t_N, build and solve time and :func:`slung.verify`'s table (``--json``: one
-JSON object on stdout instead). Exit status: 0 for a solved plan, 1 for any other status (the
+JSON object on stdout instead). The figure (``--plot``) shows the plan and, dotted, verify's
+RK4 re-simulation of its controls. Exit status: 0 for a solved plan, 1 for any other status (the
 plan is still saved and drawn, for inspection), 2 for bad input (unknown scenario, invalid
 option, unsupported figure format).
 """
@@ -62,7 +63,7 @@ def run_plan(args: argparse.Namespace) -> int:
     notes: list[str] = []
     plan = obtain_plan(args, notes)
     report, verify_s = (None, 0.0) if args.no_verify else run_verify(plan, notes)
-    written = write_outputs(plan, args)
+    written = write_outputs(plan, args, report)
     if args.json:
         print(json.dumps(_clean(result_dict(plan, report, verify_s, written, notes)), indent=2))
         for note in notes:
@@ -128,15 +129,17 @@ def run_verify(plan, notes: list[str]) -> tuple[Any, float]:
     return report, time.perf_counter() - t0
 
 
-def write_outputs(plan, args: argparse.Namespace) -> dict[str, str]:
-    """Save the plan (``--out``) and its summary figure (``--plot``); the paths written."""
+def write_outputs(plan, args: argparse.Namespace, report=None) -> dict[str, str]:
+    """Save the plan (``--out``) and its summary figure (``--plot``; with the verify report's RK4
+    re-simulation dotted, where the report carries one); the paths written."""
     written = {}
     if args.out is not None:
         written["out"] = str(plan.save(args.out))
     if args.plot is not None:
         from slung.plot import plot_plan
 
-        plot_plan(plan, args.plot)
+        replay = report if hasattr(report, "times") and hasattr(report, "states") else None
+        plot_plan(plan, args.plot, replay=replay)
         written["plot"] = str(args.plot)
     return written
 
