@@ -59,7 +59,7 @@ class Reference:
 
     def index(self, k: np.ndarray | int) -> np.ndarray:
         """Step indices clipped to [0, K] (the final state is held beyond the table)."""
-        return np.clip(np.asarray(k, dtype=int), 0, self.steps)
+        return _clip(np.asarray(k, dtype=int), 0, self.steps)
 
     def payload_pos(self, k: np.ndarray | int) -> np.ndarray:
         """Planned payload positions (..., 3) m at steps k (...)."""
@@ -74,3 +74,8 @@ class Reference:
         """Planned UAV positions and velocities, each (..., n, 3), at steps k (...)."""
         i = self.index(k)
         return self.uav_pos[i], self.uav_vel[i]
+
+
+def _clip(x, lo, hi):
+    # np.clip on small arrays costs ~10 us of dtype checks; two ufuncs cost ~1 us
+    return np.minimum(np.maximum(x, lo), hi)

@@ -155,16 +155,18 @@ class TransportCore:
             uv = np.concatenate([s.uav_velocities() for s in self.sims])
             tension = np.concatenate([s.tension for s in self.sims])
             slack = np.concatenate([slack_cables(s) for s in self.sims])
+            clearance = np.concatenate([s.clearance for s in self.sims])
         rel = u - p[:, None, :]
         r = np.linalg.norm(rel, axis=-1)
         alpha = np.arctan2(rel[..., 1], rel[..., 0])
-        beta = np.arcsin(np.clip(rel[..., 2] / np.maximum(r, 1e-12), -1.0, 1.0))
-        clearance = cable_obstacle_clearance(p, u, self.scenario.obstacles)
+        beta = np.arcsin(_clip(rel[..., 2] / np.maximum(r, 1e-12), -1.0, 1.0))
+        if self.backend == "analytic":
+            clearance = cable_obstacle_clearance(p, u, self.scenario.obstacles)
+        collided, reason = self._collisions(p, u, clearance)
         clearance = clearance.min(axis=(1, 2)) if clearance.size else np.full(self.num, np.inf)
-        collided, reason = self._collisions(p, u)
         return Snapshot(p, pv, u, uv, tension, slack, alpha, beta, clearance, min_separation(u), collided, reason)
 
-    def _collisions(self, p: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, list]:
+    def _collisions(self, p: np.ndarray, u: np.ndarray, clearance: np.ndarray) -> tuple[np.ndarray, list]:
         if self.backend == "mujoco":
             return (np.array([bool(s.collided[0]) for s in self.sims]),
                     [s.collision_reason for s in self.sims])
@@ -173,7 +175,7 @@ class TransportCore:
         obstacles = self.scenario.obstacles
         kinds = []  # (name, (B,) hit) in the order a reason is reported
         if obstacles:
-            kinds += [("cable-obstacle", cable_obstacle_clearance(p, u, obstacles).min(axis=(1, 2)) < CABLE_RADIUS),
+            kinds += [("cable-obstacle", clearance.min(axis=(1, 2)) < CABLE_RADIUS),
                       ("uav-obstacle", point_obstacle_distance(u, obstacles).min(axis=(1, 2)) < UAV_RADIUS),
                       ("payload-obstacle", point_obstacle_distance(p, obstacles).min(axis=1) < PAYLOAD_RADIUS)]
         kinds += [("uav-uav", min_separation(u) < 2 * UAV_RADIUS),
@@ -191,3 +193,8 @@ class TransportCore:
         if self.backend == "analytic":
             return self.sims[0].x.copy()
         return np.concatenate([s.x for s in self.sims])
+
+
+def _clip(x, lo, hi):
+    # np.clip on small arrays costs ~10 us of dtype checks; two ufuncs cost ~1 us
+    return np.minimum(np.maximum(x, lo), hi)

@@ -180,4 +180,6 @@ class Episodes:
 
 def _finite(obs: np.ndarray) -> np.ndarray:
     # a diverging episode ends at once; its last observation must still lie in the Box
-    return np.nan_to_num(obs, nan=0.0, posinf=1e6, neginf=-1e6).clip(-1e6, 1e6)
+    if np.all(np.isfinite(obs)):
+        return obs
+    return np.nan_to_num(obs, nan=0.0, posinf=1e6, neginf=-1e6)

@@ -24,23 +24,37 @@ from slung.geometry import Box, Cylinder
 
 def closest_points(points: np.ndarray, obstacles) -> np.ndarray:
     """Vectors (..., k, 3) from points (..., 3) to the closest surface point of each obstacle
-    (zero inside one)."""
+    (zero inside one). Vertical cylinders are handled together (one array operation)."""
     points = np.asarray(points, dtype=float)
     out = np.zeros((*points.shape[:-1], len(obstacles), 3))
+    cyl = [j for j, o in enumerate(obstacles) if isinstance(o, Cylinder)]
+    if cyl:
+        table = _cylinders(tuple(obstacles[j] for j in cyl))  # (5, kc): cx, cy, r, base, top
+        d = points[..., None, :2] - table[:2].T  # (..., kc, 2)
+        r = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
+        shrink = np.minimum(1.0, table[2] / np.maximum(r, 1e-12)) - 1.0  # move onto the wall
+        vec = np.empty((*points.shape[:-1], len(cyl), 3))
+        vec[..., :2] = d * shrink[..., None]
+        vec[..., 2] = _clip(points[..., None, 2], table[3], table[4]) - points[..., None, 2]
+        out[..., cyl, :] = vec
     for j, obs in enumerate(obstacles):
-        if isinstance(obs, Cylinder):
-            d = points[..., :2] - np.asarray(obs.center)
-            r = np.linalg.norm(d, axis=-1, keepdims=True)
-            near_xy = np.asarray(obs.center) + d * np.minimum(1.0, obs.radius / np.maximum(r, 1e-12))
-            near_z = np.clip(points[..., 2], obs.base, obs.base + obs.height)
-            near = np.concatenate([near_xy, near_z[..., None]], axis=-1)
-        elif isinstance(obs, Box):
+        if isinstance(obs, Box):
             c, h = np.asarray(obs.center), np.asarray(obs.half_size)
-            near = np.clip(points, c - h, c + h)
-        else:  # pragma: no cover - scenario validation admits only the two kinds
+            out[..., j, :] = np.clip(points, c - h, c + h) - points
+        elif not isinstance(obs, Cylinder):  # pragma: no cover - validation admits only the two kinds
             raise TypeError(f"unknown obstacle {obs!r}")
-        out[..., j, :] = near - points
     return out
+
+
+_TABLES: dict = {}
+
+
+def _cylinders(cylinders: tuple) -> np.ndarray:
+    table = _TABLES.get(cylinders)
+    if table is None:
+        table = np.array([[c.center[0], c.center[1], c.radius, c.base, c.base + c.height] for c in cylinders]).T
+        _TABLES[cylinders] = table
+    return table
 
 
 def nearest_obstacles(points: np.ndarray, obstacles, count: int) -> np.ndarray:
@@ -49,7 +63,7 @@ def nearest_obstacles(points: np.ndarray, obstacles, count: int) -> np.ndarray:
     out = np.zeros((*points.shape[:-1], count, 4))
     if count and obstacles:
         vec = closest_points(points, obstacles)
-        order = np.argsort(np.linalg.norm(vec, axis=-1), axis=-1)[..., :count]
+        order = np.argsort(np.einsum("...i,...i->...", vec, vec), axis=-1)[..., :count]
         chosen = np.take_along_axis(vec, order[..., None], axis=-2)
         m = chosen.shape[-2]
         out[..., :m, :3] = chosen
@@ -99,3 +113,8 @@ def centralised_size(n: int, count: int, lookahead: int, track: bool) -> int:
 def agent_size(n: int, count: int, lookahead: int, track: bool) -> int:
     """Length of one agent's observation."""
     return 13 + 6 * (n - 1) + 4 * count + 1 + ((6 + 3 * lookahead) if track else 0)
+
+
+def _clip(x, lo, hi):
+    # np.clip on small arrays costs ~10 us of dtype checks; two ufuncs cost ~1 us
+    return np.minimum(np.maximum(x, lo), hi)

@@ -94,5 +94,6 @@ def rewards(snap, scenario, config, action: np.ndarray, ended: list[str], ref: d
     terms["action"] = -config.w_action * np.mean(action.reshape(B, -1) ** 2, axis=-1) * dt
     terms["failure"] = np.array([-config.failure_penalty if e in FAILURES else 0.0 for e in ended])
     for key, value in terms.items():  # a diverged state must not poison the learner with NaN
-        terms[key] = np.nan_to_num(value, nan=-config.failure_penalty, posinf=0.0, neginf=-config.failure_penalty)
+        if not np.all(np.isfinite(value)):
+            terms[key] = np.nan_to_num(value, nan=-config.failure_penalty, posinf=0.0, neginf=-config.failure_penalty)
     return terms

@@ -57,12 +57,12 @@ def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, sa
         d = (uav - payload[:, None, :])[:, :, None, :]  # (B, n, 1, 3)
         cx, cy = table[0] - a[..., 0], table[1] - a[..., 1]
         dxy2 = d[..., 0] ** 2 + d[..., 1] ** 2
-        t_axis = np.clip((cx * d[..., 0] + cy * d[..., 1]) / np.maximum(dxy2, 1e-12), 0.0, 1.0)
+        t_axis = _clip((cx * d[..., 0] + cy * d[..., 1]) / np.maximum(dxy2, 1e-12), 0.0, 1.0)
         # the distance along a segment is convex in t: try the point nearest the axis and the
         # points where the segment crosses the top and bottom planes, keep the smallest
         dz = np.where(np.abs(d[..., 2]) > 1e-12, d[..., 2], 1e-12)
-        t_top = np.clip((table[4] - a[..., 2]) / dz, 0.0, 1.0)
-        t_base = np.clip((table[3] - a[..., 2]) / dz, 0.0, 1.0)
+        t_top = _clip((table[4] - a[..., 2]) / dz, 0.0, 1.0)
+        t_base = _clip((table[3] - a[..., 2]) / dz, 0.0, 1.0)
         dist = None
         for t in (t_axis, t_top, t_base):
             radial = np.hypot(t * d[..., 0] - cx, t * d[..., 1] - cy) - table[2]
@@ -88,3 +88,8 @@ def _cylinder_table(cylinders: tuple) -> np.ndarray:
         table = np.array([[c.center[0], c.center[1], c.radius, c.base, c.base + c.height] for c in cylinders]).T
         _TABLES[cylinders] = table
     return table
+
+
+def _clip(x, lo, hi):
+    # np.clip on small arrays costs ~10 us of dtype checks; two ufuncs cost ~1 us
+    return np.minimum(np.maximum(x, lo), hi)

@@ -217,6 +217,7 @@ class MujocoSim:
         self.tension = np.zeros((1, n))
         self.collided = np.zeros(1, dtype=bool)
         self.collision_reason = ""
+        self.clearance = np.zeros((1, n, 0))  # (1, n, k) cable-obstacle distances after the last step
         self.contact_ground = np.zeros(1, dtype=bool)
         self.set_state(np.concatenate([scenario.start.q(), np.zeros(self.system.nq)])[None])
 
@@ -256,6 +257,7 @@ class MujocoSim:
         self.collision_reason = ""
         self.contact_ground[:] = False
         self.tension = self._tensions()[None]
+        self.clearance = cable_obstacle_clearance(self.payload_position(), self.uav_positions(), self.scenario.obstacles)
 
     def step(self, force: np.ndarray) -> None:
         """Advance ``control_dt`` tracking desired thrust vectors force (1, n, 3) or (n, 3) in N.
@@ -285,6 +287,7 @@ class MujocoSim:
         self.time += self.control_dt
         self.tension = self._tensions()[None]
         clearance = cable_obstacle_clearance(self.payload_position(), self.uav_positions(), self.scenario.obstacles)
+        self.clearance = clearance
         if clearance.size and clearance.min() < CABLE_RADIUS:
             if not self.collided[0]:
                 self.collision_reason = "cable-obstacle"
