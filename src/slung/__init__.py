@@ -24,8 +24,8 @@ __version__ = "0.1.0"
 _LAZY = {
     "plan": "slung.planner",
     "Plan": "slung.planner",
-    "verify": "slung.verify",
-    "Report": "slung.verify",
+    "verify": "slung.verification",
+    "Report": "slung.verification",
 }
 
 

@@ -83,8 +83,11 @@ def add_dataset_commands(subparsers: Any) -> argparse.ArgumentParser:
     demos.add_argument("--task", choices=["track", "reach"], default="track")
     demos.add_argument("--backend", choices=["analytic", "mujoco"], default="mujoco",
                        help="simulation backend of the environment (default mujoco)")
+    demos.add_argument("--action", choices=["force", "setpoint"], default="force",
+                       help="action mode of the environment (default force)")
     demos.add_argument("--dataset-id", default=None,
-                       help="Minari id (default slung/<suite>-<task>-<backend>-<split>-v0)")
+                       help="Minari id (default slung/<suite>-<task>-<backend>-<split>-v0); "
+                            "stored under $MINARI_DATASETS_PATH (default ~/.minari/datasets)")
     demos.add_argument("--solutions", type=Path, default=None,
                        help="take the plans from this solutions folder instead of solving")
     _planner_options(demos)
@@ -129,9 +132,9 @@ def _demos(args: argparse.Namespace) -> int:
 
     summary = make_demos(
         args.suite, split=args.split, count=args.count, start=args.start, task=args.task,
-        backend=args.backend, dataset_id=args.dataset_id, solutions=args.solutions,
+        backend=args.backend, action=args.action, dataset_id=args.dataset_id, solutions=args.solutions,
         options=_options(args), time_limit=args.time_limit, workers=args.workers,
-        overwrite=args.overwrite, progress=not args.no_progress)
+        overwrite=args.overwrite, progress=not args.no_progress, expert=args.expert)
     print(summary.format())
     return 0
 

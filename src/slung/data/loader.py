@@ -7,6 +7,7 @@ arrays with NaN to a common shape (their true shapes are kept in ``shapes``).
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,6 +93,36 @@ class Solutions:
     def scenario(self, r: int) -> Scenario:
         """The exact scenario of record ``r`` (parsed from its stored TOML)."""
         return Scenario.from_toml(str(self.fields["scenario/toml"][r]))
+
+    def array(self, key: str, r: int) -> np.ndarray:
+        """Record ``r``'s array ``key`` with its true shape (the NaN padding cut off)."""
+        value = self.fields[key][r]
+        shape = self.shapes.get(key)
+        if shape is None:
+            return np.asarray(value)
+        return np.asarray(value)[tuple(slice(0, int(s)) for s in shape[r])]
+
+    def plan(self, r: int) -> Any:
+        """Record ``r`` as a :class:`slung.Plan` (for tracking, warm starts, ``Plan.save``).
+
+        Raises:
+            DatasetError: if the record holds no trajectory (a failed solve without a plan).
+        """
+        from slung.planner import Plan, PlanStatus
+
+        states = self.array("plan/states", r)
+        if states.size == 0 or not np.all(np.isfinite(states)):
+            raise DatasetError(f"record {r} (index {self.index[r]}, status {self.status[r]}) holds no plan")
+        prefix = "plan/multipliers/"
+        multipliers = {k[len(prefix):]: self.array(k, r) for k in self.fields if k.startswith(prefix)}
+        if "kept_obstacles" in multipliers:
+            multipliers["kept_obstacles"] = multipliers["kept_obstacles"].astype(np.int64)
+        stats = {k[len("stats/"):]: float(v[r]) for k, v in self.fields.items() if k.startswith("stats/")}
+        options = json.loads(str(self.fields["plan/options"][r])) or {}
+        return Plan(status=PlanStatus(str(self.status[r])), message=str(self.fields["message"][r]),
+                    t_final=float(self.t_final[r]), times=self.array("plan/times", r), states=states,
+                    controls=self.array("plan/controls", r), tensions=self.array("plan/tensions", r),
+                    scenario=self.scenario(r), options=options, stats=stats, multipliers=multipliers)
 
     def status_counts(self) -> dict[str, int]:
         names, counts = np.unique(self.status.astype(str), return_counts=True)

@@ -79,9 +79,13 @@ def planner_setup(solutions) -> PlannerSetup:
     if len(seen) > 1:
         raise SlungError(f"{solutions.directory}: records were planned with different options; "
                          "train on one planner configuration")
-    opts = json.loads(seen.pop())
+    return setup_from_options(json.loads(seen.pop()), str(solutions.directory))
+
+
+def setup_from_options(opts: dict[str, Any], where: str = "plan") -> PlannerSetup:
+    """The setup from a plan's recorded options (``Plan.options`` / ``plan/options``)."""
     if opts.get("collision") != "dual":
-        raise SlungError(f"{solutions.directory}: warm starts need solutions of the dual model, "
+        raise SlungError(f"{where}: warm starts need solutions of the dual model, "
                          f"got collision={opts.get('collision')!r}")
     keep = {k: v for k, v in opts.items() if k not in ("collision", "integrator", "nodes", "solver", "ipopt")}
     return PlannerSetup(int(opts["nodes"]), str(opts["integrator"]), int(opts.get("steps", 1)),
@@ -130,21 +134,43 @@ def canonical_of(solutions, r: int, layout: Layout) -> Canonical:
                         _vector(solutions, "lam_x", r), _vector(solutions, "kept_obstacles", r))
 
 
+def solved_items(solutions):
+    """``(scenario, x, lam_g, lam_x, kept, index)`` of every solved record of ``solutions``."""
+    for r in np.flatnonzero(solutions.success):
+        r = int(r)
+        yield (solutions.scenario(r), _vector(solutions, "x", r), _vector(solutions, "lam_g", r),
+               _vector(solutions, "lam_x", r), _vector(solutions, "kept_obstacles", r), int(solutions.index[r]))
+
+
+def plan_items(plans):
+    """The same items from successful :class:`~slung.planner.Plan` objects (index = position)."""
+    for j, p in enumerate(plans):
+        if p.success:
+            m = p.multipliers
+            yield p.scenario, m["x"], m["lam_g"], m["lam_x"], m["kept_obstacles"], j
+
+
 def build_targets(solutions, setup: PlannerSetup, progress: bool = False) -> tuple[Targets, Layout]:
     """Targets from every solved record of ``solutions`` (failed solves are skipped)."""
+    return targets_from_items(solved_items(solutions), setup, progress=progress,
+                              total=int(np.sum(solutions.success)), where=str(solutions.directory))
+
+
+def targets_from_items(items, setup: PlannerSetup, *, progress: bool = False, total: int | None = None,
+                       where: str = "data") -> tuple[Targets, Layout]:
+    """Targets from ``(scenario, x, lam_g, lam_x, kept, index)`` items (see :func:`solved_items`)."""
     from tqdm.auto import tqdm
 
-    rows = np.flatnonzero(solutions.success)
     gx, ox, fy, tx, ty, trow, ids = [], [], [], [], [], [], []
     layout = None
-    for j, r in enumerate(tqdm(rows, desc="targets", disable=not progress, leave=False)):
-        scenario = solutions.scenario(int(r))
+    for j, (scenario, x, lam_g, lam_x, kept, index) in enumerate(
+            tqdm(items, desc="targets", disable=not progress, leave=False, total=total)):
         lay = layout_for(scenario, setup)
         if layout is None:
             layout = lay
         elif lay != layout:
-            raise SlungError(f"{solutions.directory}: record {r} has another problem layout ({lay} vs {layout})")
-        canon = canonical_of(solutions, int(r), layout)
+            raise SlungError(f"{where}: scenario {index} has another problem layout ({lay} vs {layout})")
+        canon = layout.split(x, lam_g, lam_x, kept)
         gx.append(features.global_inputs(scenario))
         ox.append(features.obstacle_inputs(scenario))
         fy.append(np.concatenate([canon.x_fixed - cold_base(scenario, layout), canon.lam_g_fixed,
@@ -155,8 +181,8 @@ def build_targets(solutions, setup: PlannerSetup, progress: bool = False) -> tup
         tx.append(tri_in.reshape(-1, features.D_TRIPLE))
         ty.append(tri_out.reshape(-1, 2 * layout.per_triple + G_PER_TRIPLE))
         trow.append(np.full(len(tx[-1]), j))
-        ids.append(int(solutions.index[r]))
+        ids.append(int(index))
     if layout is None:
-        raise SlungError(f"{solutions.directory}: no solved records to learn from")
+        raise SlungError(f"{where}: no solved records to learn from")
     return Targets(np.stack(gx), np.stack(ox), np.stack(fy), np.concatenate(tx), np.concatenate(ty),
                    np.concatenate(trow), np.asarray(ids)), layout

@@ -1,0 +1,250 @@
+"""``verify(plan) -> Report``: an independent check of a plan that does not trust the solver.
+
+The plan's controls (zero-order hold, as the planner assumed) are re-simulated from the start
+state with classical RK4 at a fine step (``substeps`` per interval, 20 by default: ~0.01 s at
+the paper's step sizes), and every limit of the scenario is measured on that simulated
+trajectory at every fine step, not only at the nodes:
+
+* accuracy: payload distance to the planned node states, and to the goal at t_N;
+* obstacles: exact distance between each cable cuboid and each obstacle's *true* geometry (a
+  cylinder, not the planner's prism; MuJoCo's ``mj_geomDistance``) against d_s;
+* inter-UAV distances against d_u, cable tensions against T_min, swing angles against their
+  ranges, payload velocity against its per-axis limit;
+* thrusts (piecewise constant, so exact at the nodes): bounds and tilt from vertical.
+
+Limits are checked with small documented tolerances (``TOLERANCES``): between nodes a
+multiple-shooting plan is only constrained through its dynamics, and a figure 1 mm inside its
+margin is not a failure of the plan; what the tolerance hides is printed in the table.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from slung.dynamics import Model
+from slung.system import cable_directions
+
+# what a figure may miss its limit by and still pass (units of the figure)
+TOLERANCES: dict[str, float] = {
+    "distance_m": 0.005,    # clearance and separation: 5 mm
+    "tension_n": 0.05,      # tension below T_min (still >= T_min - 0.05 N > 0 for the defaults)
+    "angle_rad": 1e-3,
+    "velocity_mps": 0.01,
+    "thrust_n": 1e-6,
+}
+ACCURACY_M = 0.05  # the planner's accuracy bar: 5 cm at every node and at the goal
+
+
+@dataclass(frozen=True)
+class Check:
+    """One verified figure: ``value`` against ``limit`` (``sense`` ">=" or "<=")."""
+
+    name: str
+    value: float
+    limit: float
+    sense: str
+    unit: str
+    tolerance: float = 0.0
+    where: str = ""
+
+    @property
+    def ok(self) -> bool:
+        if not math.isfinite(self.value):
+            return False
+        if self.sense == ">=":
+            return self.value >= self.limit - self.tolerance
+        return self.value <= self.limit + self.tolerance
+
+    @property
+    def margin(self) -> float:
+        """How far inside the limit (positive) or outside it (negative)."""
+        return self.value - self.limit if self.sense == ">=" else self.limit - self.value
+
+
+@dataclass(frozen=True)
+class Report:
+    """What :func:`verify` measured. ``ok`` is True when every check passes.
+
+    Attributes:
+        checks: the figures, each against its limit.
+        times: (T,) dense sample times (s); ``states``: (T, nx) simulated states there.
+        planned: (T, nx) the plan's own states at the same times (:meth:`Plan.sample`).
+        clearance: (T, n, n_obs) cuboid-to-obstacle distances (m) along the simulation.
+        separation: (T, n(n-1)/2) inter-UAV distances (m); ``tensions``: (T, n) in N.
+    """
+
+    checks: tuple[Check, ...]
+    times: np.ndarray
+    states: np.ndarray
+    planned: np.ndarray
+    clearance: np.ndarray
+    separation: np.ndarray
+    tensions: np.ndarray
+    plan_status: str = ""
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return all(c.ok for c in self.checks)
+
+    @property
+    def failed(self) -> list[Check]:
+        return [c for c in self.checks if not c.ok]
+
+    def __getitem__(self, name: str) -> Check:
+        for check in self.checks:
+            if check.name == name:
+                return check
+        raise KeyError(f"no check named {name!r}; have {', '.join(c.name for c in self.checks)}")
+
+    def figures(self) -> dict[str, float]:
+        """``{check name: value}``: the measured figures, for datasets and JSON."""
+        return {c.name: float(c.value) for c in self.checks}
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"ok": self.ok, "plan_status": self.plan_status,
+                "checks": [{"name": c.name, "value": float(c.value), "limit": float(c.limit),
+                            "sense": c.sense, "unit": c.unit, "tolerance": c.tolerance,
+                            "ok": c.ok, "where": c.where} for c in self.checks]}
+
+    def table(self) -> str:
+        """A fixed-width table: one row per check, its value, limit, margin and verdict."""
+        head = f"{'check':<28} {'value':>10} {'':2} {'limit':>9} {'unit':<5} {'ok':<4} where"
+        lines = [head, "-" * len(head)]
+        for c in self.checks:
+            lines.append(f"{c.name:<28} {c.value:>10.4f} {c.sense:2} {c.limit:>9.4f} {c.unit:<5} "
+                         f"{'yes' if c.ok else 'NO':<4} {c.where}")
+        lines.append(f"verify: {'OK' if self.ok else 'FAILED (' + ', '.join(c.name for c in self.failed) + ')'}")
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.table()
+
+
+def simulate_controls(plan, substeps: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """Re-simulate the plan's zero-order-hold controls from its start state with RK4.
+
+    Returns:
+        times (N * substeps + 1,) in s and states (N * substeps + 1, nx).
+    """
+    model = Model(plan.scenario.system)
+    x = np.asarray(plan.states[0], dtype=float)
+    h = plan.t_final / plan.nodes / substeps
+    states = [x]
+    for u in np.asarray(plan.controls, dtype=float):
+        for _ in range(substeps):
+            x = model.rk4_step(x, u, h)
+            states.append(x)
+    times = np.linspace(0.0, plan.t_final, len(states))
+    return times, np.asarray(states)
+
+
+def verify(plan, *, substeps: int = 20, tolerances: dict[str, float] | None = None,
+           accuracy: float = ACCURACY_M) -> Report:
+    """Check ``plan`` against every limit of its scenario on a fine RK4 re-simulation.
+
+    Args:
+        plan: a :class:`slung.Plan` (any status: a failed plan gets its figures too).
+        substeps: RK4 steps per plan interval.
+        tolerances: overrides of :data:`TOLERANCES`.
+        accuracy: allowed payload error (m) at the nodes and at the goal.
+    """
+    tol = {**TOLERANCES, **(tolerances or {})}
+    sc, sys = plan.scenario, plan.scenario.system
+    model = Model(sys)
+    times, states = simulate_controls(plan, substeps)
+    controls = np.repeat(np.asarray(plan.controls, dtype=float), substeps, axis=0)
+    controls = np.concatenate([controls, controls[-1:]], axis=0)  # the last sample keeps u_{N-1}
+    q, qd = sys.split_x(states)
+    checks: list[Check] = []
+    checks += _accuracy_checks(plan, times, states, substeps, accuracy)
+    clearance = _clearance(sc, q)
+    separation, pairs = _separation(model, q)
+    tensions = model.tension(q, qd, controls)
+    checks += _safety_checks(sc, times, clearance, separation, pairs, tensions, tol)
+    checks += _state_checks(sc, times, q, qd, tol)
+    checks += _control_checks(sc, np.asarray(plan.controls, dtype=float), tol)
+    planned = plan.sample(times)
+    return Report(checks=tuple(checks), times=times, states=states, planned=planned,
+                  clearance=clearance, separation=separation, tensions=tensions,
+                  plan_status=getattr(plan.status, "value", str(plan.status)))
+
+
+def _accuracy_checks(plan, times, states, substeps, accuracy) -> list[Check]:
+    node_states = states[::substeps]
+    node_err = np.linalg.norm(node_states[:, :3] - plan.states[:, :3], axis=1)
+    k = int(np.argmax(node_err))
+    goal_err = float(np.linalg.norm(states[-1, :3] - np.asarray(plan.scenario.goal.payload)))
+    return [
+        Check("payload_node_error", float(node_err[k]), accuracy, "<=", "m", 0.0,
+              f"node {k}, t={times[k * substeps]:.2f} s"),
+        Check("payload_goal_error", goal_err, accuracy, "<=", "m", 0.0, f"t={times[-1]:.2f} s"),
+    ]
+
+
+def _clearance(scenario, q: np.ndarray) -> np.ndarray:
+    sys = scenario.system
+    payload, alpha, beta = sys.unpack_q(q)
+    if not scenario.obstacles:
+        return np.zeros((len(q), sys.n, 0))
+    return scenario.distance_engine().distances(payload, cable_directions(alpha, beta))
+
+
+def _separation(model: Model, q: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    xi = model.uav_positions(q)  # (T, n, 3)
+    n = xi.shape[1]
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    d = np.stack([np.linalg.norm(xi[:, i] - xi[:, j], axis=-1) for i, j in pairs], axis=1)
+    return d, pairs
+
+
+def _safety_checks(sc, times, clearance, separation, pairs, tensions, tol) -> list[Check]:
+    lim = sc.limits
+    out = []
+    if clearance.shape[-1]:
+        t, i, o = np.unravel_index(np.argmin(clearance), clearance.shape)
+        out.append(Check("obstacle_clearance_min", float(clearance[t, i, o]), lim.obstacle_clearance_min,
+                         ">=", "m", tol["distance_m"], f"cable {i}, obstacle {o}, t={times[t]:.2f} s"))
+    t, p = np.unravel_index(np.argmin(separation), separation.shape)
+    out.append(Check("uav_separation_min", float(separation[t, p]), lim.uav_separation_min, ">=", "m",
+                     tol["distance_m"], f"UAVs {pairs[p][0]}-{pairs[p][1]}, t={times[t]:.2f} s"))
+    t, i = np.unravel_index(np.argmin(tensions), tensions.shape)
+    out.append(Check("tension_min", float(tensions[t, i]), lim.tension_min, ">=", "N", tol["tension_n"],
+                     f"cable {i}, t={times[t]:.2f} s"))
+    return out
+
+
+def _state_checks(sc, times, q, qd, tol) -> list[Check]:
+    sys, lim = sc.system, sc.limits
+    lo, hi = sc.angle_bounds()
+    angles = q[:, 3:]
+    outside = np.maximum(lo - angles, angles - hi)  # > 0 outside the range
+    t, j = np.unravel_index(np.argmax(outside), outside.shape)
+    name = f"{'alpha' if j % 2 == 0 else 'beta'}_{j // 2}"
+    out = [Check("swing_range_excess", float(outside[t, j]), 0.0, "<=", "rad", tol["angle_rad"],
+                 f"{name}, t={times[t]:.2f} s")]
+    ratio = np.abs(qd[:, :3]) / np.asarray(lim.payload_velocity_max)
+    t, a = np.unravel_index(np.argmax(ratio), ratio.shape)
+    out.append(Check("payload_speed_max", float(abs(qd[t, a])), float(lim.payload_velocity_max[a]), "<=",
+                     "m/s", tol["velocity_mps"], f"axis {'xyz'[a]}, t={times[t]:.2f} s"))
+    del sys
+    return out
+
+
+def _control_checks(sc, controls: np.ndarray, tol) -> list[Check]:
+    lo, hi = sc.thrust_bounds()
+    excess = np.maximum(lo - controls, controls - hi)
+    k, j = np.unravel_index(np.argmax(excess), excess.shape)
+    u = controls.reshape(len(controls), -1, 3)
+    tilt = np.arctan2(np.linalg.norm(u[..., :2], axis=-1), u[..., 2])
+    kt, i = np.unravel_index(np.argmax(tilt), tilt.shape)
+    return [
+        Check("thrust_bound_excess", float(excess[k, j]), 0.0, "<=", "N", tol["thrust_n"],
+              f"UAV {j // 3} axis {'xyz'[j % 3]}, interval {k}"),
+        Check("tilt_max", float(tilt[kt, i]), sc.limits.tilt_max, "<=", "rad", tol["angle_rad"],
+              f"UAV {i}, interval {kt}"),
+    ]

@@ -1,0 +1,182 @@
+"""Learned warm starts: NLP layout against the planner, model output shapes, model files,
+training, and the evaluation harness end to end on 3 scenarios.
+
+Everything runs on a coarse planner setup (N = 5, explicit Euler) so that building and
+solving stay fast; the layout arithmetic is the same for any N and integrator.
+"""
+
+from __future__ import annotations
+
+import json
+
+import casadi as ca
+import numpy as np
+import pytest
+import torch
+
+import slung
+from slung.errors import SlungError, ValidationError
+from slung.families import Suite
+from slung.learn import evaluate as ev
+from slung.learn.layout import G_PER_TRIPLE, Layout
+from slung.learn.neighbour import neighbour_guess
+from slung.learn.targets import layout_for, plan_items, setup_from_options, targets_from_items
+from slung.learn.training import FitConfig
+from slung.learn.warmstart import WarmStartModel, train_warmstart
+from slung.planner import ProblemShape, get_planner
+
+torch.set_num_threads(1)
+NODES, INTEGRATOR = 5, "euler"
+
+
+@pytest.fixture(scope="module")
+def suite() -> Suite:
+    return Suite.load("forest-3uav")
+
+
+@pytest.fixture(scope="module")
+def trained(suite) -> WarmStartModel:
+    """A model trained (briefly) on 6 coarse expert solutions of the train split."""
+    plans = [slung.plan(suite.scenario("train", i), nodes=NODES, integrator=INTEGRATOR) for i in range(6)]
+    solved = [p for p in plans if p.success]
+    assert len(solved) >= 4, [p.message for p in plans]
+    setup = setup_from_options(solved[0].options)
+    targets, layout = targets_from_items(plan_items(solved), setup)
+    model, report = train_warmstart(targets, layout, setup, progress=False,
+                                    trajectory_fit=FitConfig(max_epochs=20, patience=5),
+                                    triple_fit=FitConfig(max_epochs=5, batch_size=256, patience=2),
+                                    hidden=32, rank=8)
+    assert report.n_train + report.n_val == len(solved)
+    return model
+
+
+def test_layout_matches_planner_sizes_and_sparsity():
+    shape = ProblemShape(3, 2, 10, NODES, "dual", INTEGRATOR)
+    planner = get_planner(shape)
+    lay = Layout.of(planner, n_obstacles=5)
+    assert lay.w_fixed == planner.iz
+    assert lay.nw(2) == planner.nw and lay.ng(2) == planner.g.numel()
+    jac = ca.jacobian(planner.g, planner.nlp["x"]).sparsity()
+    rows, cols = np.array(jac.get_triplet())
+    fixed, tri = lay.g_indices(2)
+    for k in range(NODES - 1):
+        for o in range(2):
+            for i in range(3):
+                z0 = planner.triple_index(k + 1, o, i)
+                used = cols[np.isin(rows, tri[k, o, i])]
+                x_node = range(planner.ix + (k + 1) * planner.nx, planner.ix + (k + 2) * planner.nx)
+                assert set(used) <= set(range(z0, z0 + lay.per_triple)) | set(x_node)
+                assert set(range(z0, z0 + lay.per_triple)) & set(used)
+    assert set(cols[np.isin(rows, fixed)]) <= set(range(planner.iz))  # fixed rows never touch z
+
+
+def test_split_assemble_round_trip(rng):
+    lay = Layout(3, NODES, 1, 10, 5)
+    kept = [4, 1, 2]
+    x, lam_x, lam_g = rng.normal(size=lay.nw(3)), rng.normal(size=lay.nw(3)), rng.normal(size=lay.ng(3))
+    canon = lay.split(x, lam_g, lam_x, kept)
+    assert canon.x_tri.shape == (NODES - 1, 5, 3, 16) and canon.lam_g_tri.shape[-1] == G_PER_TRIPLE
+    assert not canon.kept[0] and not canon.kept[3] and np.all(canon.x_tri[:, [0, 3]] == 0)
+    out = lay.assemble(canon, kept)
+    np.testing.assert_array_equal(out["x"], x)
+    np.testing.assert_array_equal(out["lam_x"], lam_x)
+    np.testing.assert_array_equal(out["lam_g"], lam_g)
+    with pytest.raises(ValidationError, match="lam_g"):
+        lay.split(x, lam_g[:-1], lam_x, kept)
+    with pytest.raises(ValidationError, match="kept_obstacles"):
+        lay.assemble(canon, [0, 0])
+
+
+def test_model_output_has_the_planners_shapes(trained, suite):
+    scenario = suite.scenario("test", 0)
+    guess = trained.guess(scenario)
+    lay = trained.layout
+    assert guess["states"].shape == (NODES + 1, lay.nx) and guess["controls"].shape == (NODES, lay.nu)
+    kept = guess["kept_obstacles"]
+    shape = ProblemShape(3, len(kept), lay.rows, NODES, "dual", INTEGRATOR)
+    planner = get_planner(shape)
+    assert guess["x"].shape == (planner.nw,) and guess["lam_x"].shape == (planner.nw,)
+    assert guess["lam_g"].shape == (planner.g.numel(),)
+    np.testing.assert_allclose(guess["states"][0, :lay.nq], scenario.start.q())
+    primal = trained.guess(scenario, duals=False)
+    assert set(primal) == {"t_final", "states", "controls"}
+    nn = neighbour_guess(trained, scenario)
+    assert nn["states"].shape == guess["states"].shape
+    plan = slung.plan(scenario, initial_guess=guess, **trained.planner_kwargs())
+    assert plan.stats["warm_start"]  # the planner took it as a full primal-dual point
+
+
+def test_save_load_round_trip(trained, suite, tmp_path):
+    path = trained.save(tmp_path / "m.pt")
+    back = WarmStartModel.load(path)
+    scenario = suite.scenario("test", 1)
+    a, b = trained.guess(scenario), back.guess(scenario)
+    np.testing.assert_allclose(a["x"], b["x"], rtol=2e-2, atol=2e-2)  # float16 weights on disk
+    assert back.layout == trained.layout and back.setup == trained.setup
+
+
+def test_corrupt_and_mismatched_model_files(trained, tmp_path):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"this is not a torch file")
+    with pytest.raises(SlungError, match="not a readable warm-start model"):
+        WarmStartModel.load(bad)
+    good = trained.save(tmp_path / "good.pt")
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes(good.read_bytes()[:2000])
+    with pytest.raises(SlungError, match="truncated.pt"):
+        WarmStartModel.load(truncated)
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"format": "something-else"}, foreign)
+    with pytest.raises(SlungError, match="not a slung warm-start model"):
+        WarmStartModel.load(foreign)
+    blob = torch.load(good, weights_only=True)
+    blob["layout"]["nodes"] = NODES + 3  # networks no longer fit the layout
+    wrong = tmp_path / "wrong.pt"
+    torch.save(blob, wrong)
+    with pytest.raises(SlungError, match="inconsistent"):
+        WarmStartModel.load(wrong)
+    with pytest.raises(SlungError, match="no such"):
+        WarmStartModel.load(tmp_path / "missing.pt")
+    with pytest.raises(ValidationError, match="n = 3"):
+        trained.guess(Suite.load("forest-2uav").scenario("test", 0))
+
+
+def test_policies_load_resolves_paths_and_names(trained, tmp_path):
+    from slung import policies
+
+    path = trained.save(tmp_path / "x.pt")
+    assert isinstance(policies.load(path), WarmStartModel)
+    with pytest.raises(SlungError, match="no policy named"):
+        policies.load("warmstart-no-such-suite")
+
+
+def test_evaluation_of_three_scenarios_end_to_end(trained, suite, tmp_path):
+    scenarios = [(i, suite.scenario("test", i)) for i in range(3)]
+    rows = ev.evaluate(trained, scenarios, time_limit=30.0, progress=False, do_prewarm=False)
+    methods = {r.method for r in rows}
+    assert {"cold", "nearest", "learned-primal", "learned-primal-dual"} <= methods
+    assert len([r for r in rows if r.method == "cold"]) == 3
+    for r in rows:
+        assert r.wall_s >= r.solve_s >= 0 and r.iterations >= 0
+        assert (np.isnan(r.t_gap) and not r.success) or r.t_gap >= -1e-12
+    summary = ev.summarise(rows)
+    assert "vs_cold" in summary["learned-primal-dual"]
+    text = ev.table(summary)
+    assert "learned-primal-dual" in text and "cold" in text
+    doc = json.loads(ev.write_json(tmp_path / "ev.json", rows, summary, {"test": True}).read_text())
+    assert len(doc["rows"]) == len(rows) and "bars" in doc
+    assert doc["summary"]["learned-primal-dual"]["ipopt"]["warm_start_init_point"] == "yes"
+    png = ev.plot_cdfs(tmp_path / "cdf.png", rows)
+    assert png.stat().st_size > 1000
+
+
+def test_layout_of_refuses_the_distance_model():
+    from types import SimpleNamespace
+
+    planner = SimpleNamespace(shape=ProblemShape(3, 1, 10, NODES, "distance", INTEGRATOR), stages=1)
+    with pytest.raises(ValidationError, match="dual"):
+        Layout.of(planner, 5)
+
+
+def test_layout_for_uses_suite_obstacles(trained, suite):
+    assert layout_for(suite.scenario("test", 2), trained.setup) == trained.layout
