@@ -71,6 +71,21 @@ def test_saved_plan_json_reverify_and_redraw(solved, tmp_path):
     assert png.read_bytes().startswith(PNG_MAGIC)
 
 
+def test_without_verify_module_the_table_is_skipped_with_a_note(solved, monkeypatch):
+    import slung
+
+    monkeypatch.setitem(sys.modules, "slung.verification", None)  # import of it now fails
+    try:
+        slung.verify  # noqa: B018 - probing the lazy attribute
+        pytest.skip("slung.verify still resolves without slung.verification")
+    except ImportError:
+        pass
+    rc, stdout, _ = run_main(["plan", str(solved["out"])])
+    assert rc == 0
+    assert "note: verify skipped: slung.verify is not available" in stdout
+    assert "t_N " in stdout
+
+
 def test_unsolved_plan_exits_1(solved):
     # the NLP of this shape is already built by the session's solve; 1 ms cannot finish it
     rc, stdout, _ = run_main(["plan", "paper-sim2", "--time-limit", "0.001", "--no-verify", "--json"])
