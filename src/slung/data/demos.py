@@ -27,6 +27,7 @@ import math
 import shutil
 import tempfile
 import time
+import warnings
 from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -199,7 +200,7 @@ def make_demos(suite: str, *, split: str = "train", count: int | None = None, st
             another suite/split or lacks requested records, or no scenario has a solved plan.
     """
     import minari
-    from minari import EpisodeBuffer
+    from minari.data_collector import EpisodeBuffer
     from minari.storage import get_dataset_path
     from tqdm import tqdm
 
@@ -240,11 +241,20 @@ def make_demos(suite: str, *, split: str = "train", count: int | None = None, st
         if overwrite and root.exists():
             minari.delete_dataset(dataset_id)
         env_kwargs = {"backend": backend, "action": action}
-        spec = _spec(task, root, metas[0], env_kwargs)
-        dataset = minari.create_dataset_from_buffers(
-            dataset_id, buffers, env=spec, algorithm_name=EXPERT, author="slung",
-            description=_description(sols, suite, split, task, backend, action), data_format="hdf5",
-            requirements=[f"slung=={_version()}"])
+        # Minari takes the env spec from an Env instance without making it again (from an
+        # EnvSpec it would make it, before episode 0's files are at their final place)
+        first = make_env(task, staging / metas[0]["scenario_file"], staging / metas[0]["plan_file"],
+                         backend, action).unwrapped
+        first.spec = _spec(task, root, metas[0], env_kwargs)
+        with warnings.catch_warnings():
+            # Minari asks for a code link, an e-mail and an eval env; the metadata says what there is
+            warnings.filterwarnings("ignore", message=r"`(code_permalink|author_email|eval_env)`",
+                                    category=UserWarning)
+            dataset = minari.create_dataset_from_buffers(
+                dataset_id, buffers, env=first, algorithm_name=EXPERT, author="slung",
+                description=_description(sols, suite, split, task, backend, action), data_format="hdf5",
+                requirements=[f"slung=={_version()}"])
+        first.close()
         shutil.move(str(staging / SIDECAR), str(root / SIDECAR))
         dataset.storage.update_metadata({"slung": _metadata(sols, suite, split, task, env_kwargs)})
         dataset.storage.update_episode_metadata(metas, range(len(metas)))

@@ -85,3 +85,32 @@ def fake_expert(options: dict[str, Any]) -> Solve:
         return plan, report
 
     return solve
+
+
+def hover_expert(options: dict[str, Any]) -> Solve:
+    """A physically consistent stand-in plan: hold the start configuration at rest.
+
+    States are the start state at every node, controls the thrusts that hold it
+    (:func:`slung.control.start_hover_force`), so a tracking controller can fly it; status
+    ``"solved"``. For demonstrations tests that must not wait for the planner. Options:
+    ``nodes`` (int, default 10), ``t_final`` (s, default 2.0).
+    """
+    from slung.control import start_hover_force
+
+    nodes = int(options.get("nodes", 10))
+    t_final = float(options.get("t_final", 2.0))
+
+    def solve(scenario: Scenario, time_limit: float | None) -> tuple[FakePlan, FakeReport]:
+        q = scenario.start.q()
+        x = np.concatenate([q, np.zeros_like(q)])
+        force = start_hover_force(scenario).reshape(-1)
+        n = scenario.system.n
+        plan = FakePlan(
+            status="solved", success=True, message="hover at the start", t_final=t_final,
+            times=np.linspace(0.0, t_final, nodes + 1), states=np.tile(x, (nodes + 1, 1)),
+            controls=np.tile(force, (nodes, 1)), tensions=np.zeros((nodes, n)), multipliers={},
+            stats={"iterations": 0, "solve_time_s": 0.0, "build_time_s": 0.0, "objective": t_final,
+                   "constraint_violation": 0.0})
+        return plan, FakeReport(ok=True, rows=[])
+
+    return solve
