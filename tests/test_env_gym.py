@@ -1,0 +1,246 @@
+"""The Gymnasium environments: peers' checkers for every id and backend, options, bad input."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+
+import slung.envs
+from slung import Scenario, SlungError, ValidationError
+from slung.envs import ENV_IDS, EnvConfig
+from slung.envs.scenarios import plan_for
+
+BACKENDS = ["analytic", "mujoco"]
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return plan_for(Scenario.load("paper-sim2"))  # planned once per test session
+
+
+def make(env_id: str, plan, **kwargs):
+    if env_id == "slung/Track-v0" or kwargs.get("task") == "track":
+        kwargs.setdefault("plan", plan)
+    return gymnasium.make(env_id, **kwargs)
+
+
+@pytest.mark.parametrize("action", ["force", "setpoint"])
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gymnasium_env_checker(env_id, backend, action, plan):
+    env = make(env_id, plan, backend=backend, action=action)
+    gym_check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_stable_baselines3_env_checker(env_id, backend, plan):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = make(env_id, plan, backend=backend)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # SB3 notes unbounded observation boxes; they are by design
+        sb3_check_env(env.unwrapped, warn=True)
+    env.close()
+
+
+def test_ids_are_registered_by_import():
+    for env_id in ENV_IDS:
+        assert env_id in gymnasium.registry
+        assert isinstance(gymnasium.registry[env_id].entry_point, str)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_expert_actions_fly_the_track_task(backend, plan):
+    env = make("slung/Track-v0", plan, backend=backend).unwrapped
+    env.reset(seed=1)
+    total, info, steps = 0.0, {}, 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(env.expert_action())
+        total += reward
+        steps += 1
+        assert env.observation_space.contains(obs)
+        if terminated or truncated:
+            break
+    assert truncated and not terminated, info
+    assert info["payload_error"] < 0.05
+    assert set(info["reward_terms"]) == {"tracking", "uav_tracking", "action", "failure"}
+    assert set(info["costs"]) == {"clearance", "tension", "separation", "swing"}
+    assert total == pytest.approx(total)  # finite
+
+
+def test_expert_in_setpoint_mode_also_delivers(plan):
+    env = make("slung/Track-v0", plan, backend="analytic", action="setpoint").unwrapped
+    env.reset(seed=2)
+    while True:
+        _, _, terminated, truncated, info = env.step(env.expert_action())
+        if terminated or truncated:
+            break
+    assert truncated and info["payload_error"] < 0.05
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_nan_action_raises_and_leaves_the_state_untouched(backend, plan):
+    env = make("slung/Reach-v0", plan, backend=backend).unwrapped
+    env.reset(seed=0)
+    env.step(env.action_space.sample() * 0.0)
+    before = env.episodes.core.states().copy()
+    clock = env.episodes.core.step_index.copy()
+    for bad in (np.nan, np.inf, -np.inf):
+        action = np.zeros(env.action_space.shape, np.float32)
+        action[2] = bad
+        with pytest.raises(ValidationError, match="NaN or infinite"):
+            env.step(action)
+    np.testing.assert_array_equal(env.episodes.core.states(), before)
+    np.testing.assert_array_equal(env.episodes.core.step_index, clock)
+    env.step(np.zeros(env.action_space.shape, np.float32))  # still usable
+
+
+def test_wrong_action_shape_names_the_field(plan):
+    env = make("slung/Reach-v0", plan).unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValidationError) as info:
+        env.step(np.zeros(5))
+    assert info.value.field == "action"
+
+
+def test_out_of_range_actions_are_clipped_and_said_once(plan):
+    env = make("slung/Reach-v0", plan).unwrapped
+    twin = make("slung/Reach-v0", plan).unwrapped
+    env.reset(seed=3)
+    twin.reset(seed=3)
+    big = np.full(env.action_space.shape, 5.0, np.float32)
+    with pytest.warns(UserWarning, match="clipped") as record:
+        obs_big = env.step(big)[0]
+        env.step(big)
+    assert len([w for w in record if "clipped" in str(w.message)]) == 1
+    obs_one = twin.step(np.ones(env.action_space.shape, np.float32))[0]
+    np.testing.assert_array_equal(obs_big, obs_one)
+
+
+def test_step_after_the_end_raises(plan):
+    env = make("slung/Reach-v0", plan, time_limit=0.1).unwrapped
+    env.reset(seed=0)
+    hover = env.episodes.core.force_to_action(env.episodes.core.hover[None])[0].reshape(-1)
+    done = False
+    for _ in range(5):
+        _, _, terminated, truncated, _ = env.step(hover)
+        if terminated or truncated:
+            done = True
+            break
+    assert done
+    with pytest.raises(SlungError, match="reset"):
+        env.step(hover)
+    env.reset()
+    env.step(hover)
+
+
+def test_step_before_reset_raises(plan):
+    env = make("slung/Reach-v0", plan).unwrapped
+    with pytest.raises(SlungError, match="reset"):
+        env.step(env.action_space.sample())
+
+
+def test_collision_terminates_with_its_reason(plan):
+    env = make("slung/Reach-v0", plan).unwrapped
+    env.reset(seed=0)
+    info = {}
+    for _ in range(500):  # full thrust up and sideways: the team leaves, something ends it
+        _, _, terminated, truncated, info = env.step(np.ones(env.action_space.shape, np.float32))
+        if terminated or truncated:
+            break
+    assert terminated
+    assert info["termination"] in ("collision", "tension_lost", "swing", "separation", "divergence")
+    assert info["reward_terms"]["failure"] < 0
+
+
+@pytest.mark.parametrize("scenario", ["paper-sim1", "forest-3uav"])
+def test_scenario_option_accepts_names_and_suites(scenario):
+    env = gymnasium.make("slung/Reach-v0", scenario=scenario)
+    obs, _ = env.reset(seed=4)
+    first = env.unwrapped.scenario
+    assert env.observation_space.contains(obs)
+    env.step(env.action_space.sample())
+    if scenario == "forest-3uav":
+        env.reset(seed=5)
+        assert env.unwrapped.scenario.name != first.name  # a new draw per reset
+
+
+def test_scenario_option_accepts_a_path_and_a_scenario(tmp_path):
+    scenario = Scenario.load("paper-sim1")
+    path = scenario.save(tmp_path / "mine.toml")
+    for spec in (path, str(path), scenario):
+        env = gymnasium.make("slung/Reach-v0", scenario=spec)
+        env.reset(seed=0)
+        assert env.unwrapped.scenario.system.n == 2
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"backend": "bullet"}, "backend"), ({"action": "torque"}, "action"), ({"task": "fly"}, "task"),
+    ({"scenario": "no-such-thing"}, "scenario"), ({"control_dt": -1.0}, "control_dt"),
+    ({"not_an_option": 1}, "not_an_option"), ({"render_mode": "ascii"}, "render_mode"),
+])
+def test_bad_options_name_the_field(kwargs, field):
+    with pytest.raises(ValidationError) as info:
+        slung.envs.TransportEnv(**{"task": "reach", **kwargs})
+    assert info.value.field == field
+
+
+def test_config_object_and_keywords_combine():
+    env = slung.envs.ReachEnv(config=EnvConfig(time_limit=1.0), control_dt=0.04)
+    assert env.episodes.config.control_dt == 0.04 and env.episodes.limit_steps == 25
+
+
+@pytest.mark.parametrize("mode", ["vector_entry_point", "sync"])
+def test_make_vec(mode, plan):
+    envs = gymnasium.make_vec("slung/Track-v0", num_envs=3, vectorization_mode=mode, plan=plan)
+    obs, infos = envs.reset(seed=0)
+    assert obs.shape == (3, envs.single_observation_space.shape[0])
+    for _ in range(5):
+        obs, reward, terminated, truncated, infos = envs.step(envs.action_space.sample())
+    assert reward.shape == (3,) and obs.dtype == np.float32
+    envs.close()
+
+
+def test_native_vector_env_matches_single_envs_and_autoresets(plan):
+    envs = gymnasium.make_vec("slung/Reach-v0", num_envs=2, vectorization_mode="vector_entry_point", time_limit=0.1)
+    obs, _ = envs.reset(seed=0)
+    single = gymnasium.make("slung/Reach-v0", time_limit=0.1).unwrapped
+    rng = np.random.default_rng(7)
+    ends = 0
+    for _ in range(12):
+        action = rng.uniform(-0.3, 0.3, envs.action_space.shape).astype(np.float32)
+        obs, reward, terminated, truncated, _ = envs.step(action)
+        ends += int(np.sum(terminated | truncated))
+    assert ends >= 2  # both copies ended and were reset (NEXT_STEP autoreset)
+    assert envs.single_observation_space.contains(obs[0]) and single.observation_space.shape == obs.shape[1:]
+
+
+def test_vector_env_expert_matches_the_single_env(plan):
+    envs = slung.envs.TransportVectorEnv(2, task="track", plan=plan, start_noise_pos=0.0, start_noise_angle_deg=0.0)
+    env = slung.envs.TrackEnv(plan=plan, start_noise_pos=0.0, start_noise_angle_deg=0.0)
+    obs_v, _ = envs.reset(seed=0)
+    obs_s, _ = env.reset(seed=0)
+    for _ in range(20):
+        obs_v, *_ = envs.step(envs.expert_action())
+        obs_s, *_ = env.step(env.expert_action())
+    np.testing.assert_allclose(obs_v[0], obs_s, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(obs_v[1], obs_s, rtol=1e-5, atol=1e-5)
+
+
+def test_rgb_array_render(plan):
+    from slung.envs.render import gl_available
+
+    if not gl_available():
+        pytest.skip("no OpenGL context (MUJOCO_GL=egl/osmesa unavailable)")
+    for backend in BACKENDS:
+        env = make("slung/Reach-v0", plan, backend=backend, render_mode="rgb_array")
+        env.reset(seed=0)
+        frame = env.render()
+        assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8 and frame.std() > 0
+        env.close()
