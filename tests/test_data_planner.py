@@ -95,3 +95,17 @@ def test_ray_matches_process_pool_with_the_real_planner(solved, tmp_path):
     assert pool.global_index.tolist() == ray.global_index.tolist()
     assert pool.status.tolist() == ray.status.tolist()
     np.testing.assert_allclose(ray.t_final, pool.t_final, rtol=0, atol=1e-9)
+
+
+def test_real_plans_fly_as_minari_demos(solved):
+    """Real plans flown by the expert controller replay exactly (analytic backend)."""
+    import minari
+
+    from slung.data.demos import make_demos, replay
+
+    out, _ = solved
+    summary = make_demos("forest-3uav", count=COUNT, solutions=out, backend="analytic", progress=False)
+    dataset = minari.load_dataset(summary.dataset_id)
+    solved_count = int(np.sum(load_solutions(out).status == "solved"))
+    assert dataset.total_episodes == solved_count == summary.episodes
+    assert all(r["max_obs_error"] <= 1e-6 and r["same_endings"] == 1.0 for r in replay(summary.dataset_id))
