@@ -1,0 +1,35 @@
+"""Shipped policies load by name and fit the planner of their suite."""
+
+from __future__ import annotations
+
+import pytest
+
+from slung import policies
+from slung.errors import SlungError
+from slung.families import Suite
+
+
+def test_unknown_name_lists_what_is_shipped():
+    with pytest.raises(SlungError, match="shipped"):
+        policies.load("no-such-policy")
+
+
+def test_missing_path_is_a_clear_error(tmp_path):
+    with pytest.raises(SlungError, match="does not exist"):
+        policies.load(tmp_path / "nothing.pt")
+
+
+@pytest.mark.skipif("warmstart-forest-3uav" not in policies.available(), reason="model not shipped")
+def test_shipped_warmstart_forest_3uav_predicts_planner_shapes():
+    import torch
+
+    torch.set_num_threads(1)
+    model = policies.load("warmstart-forest-3uav")
+    scenario = Suite.load("forest-3uav").scenario("test", 0)
+    guess = model.guess(scenario)
+    lay = model.layout
+    kept = len(guess["kept_obstacles"])
+    assert guess["states"].shape == (lay.nodes + 1, lay.nx)
+    assert guess["controls"].shape == (lay.nodes, lay.nu)
+    assert guess["x"].shape == (lay.nw(kept),) and guess["lam_x"].shape == (lay.nw(kept),)
+    assert guess["lam_g"].shape == (lay.ng(kept),)
