@@ -57,9 +57,11 @@ def test_plan_file_and_figure_written(solved):
 
 def test_saved_plan_json_reverify_and_redraw(solved, tmp_path):
     png = tmp_path / "again.png"
-    rc, stdout, stderr = run_main(["plan", str(solved["out"]), "--json", "--plot", str(png), "--nodes", "9"])
-    assert rc == 0
+    argv = ["plan", str(solved["out"]), "--json", "--strict", "--plot", str(png), "--nodes", "9"]
+    rc, stdout, stderr = run_main(argv)
     result = json.loads(stdout)  # stdout holds exactly one JSON object
+    verified = result["verify"] is None or result["verify"]["ok"]
+    assert rc == (0 if verified else 1)  # --strict: a solved plan that fails verify exits 1
     plan = Plan.load(solved["out"])
     assert result["status"] == "solved" and result["success"] is True
     assert result["t_final"] == pytest.approx(plan.t_final)
@@ -93,6 +95,11 @@ def test_unsolved_plan_exits_1(solved):
     assert rc == 1
     assert result["success"] is False and result["status"] != "solved"
     assert result["verify"] is None
+
+
+def test_strict_needs_verify(solved):
+    rc, _, stderr = run_main(["plan", str(solved["out"]), "--strict", "--no-verify"])
+    assert rc == 2 and "error: --strict:" in stderr
 
 
 def test_unknown_scenario_exits_2_naming_it():

@@ -5,7 +5,16 @@ state with classical RK4 at a fine step (``substeps`` per interval, 20 by defaul
 the paper's step sizes), and every limit of the scenario is measured on that simulated
 trajectory at every fine step, not only at the nodes:
 
-* accuracy: payload distance to the planned node states, and to the goal at t_N;
+* accuracy: payload distance to the planned node states, and to the goal at t_N, of the
+  open-loop rollout from the start; and the transcription's own defect, the largest payload
+  error at the end of one interval re-simulated from its planned node (this separates the
+  integration error of the transcription from its amplification by the swinging system: with
+  the thrusts held open loop, an error of 1e-4 m after the first interval grows to ~1 m by t_N
+  in paper-sim1, see DESIGN.md);
+The safety figures below are measured on the dense re-simulation of each interval from its
+planned node (what a tracking controller realises; the open-loop rollout would measure the
+instability instead of the plan):
+
 * obstacles: exact distance between each cable cuboid and each obstacle's *true* geometry (a
   cylinder, not the planner's prism; MuJoCo's ``mj_geomDistance``) against d_s;
 * inter-UAV distances against d_u, cable tensions against T_min, swing angles against their
@@ -71,8 +80,10 @@ class Report:
 
     Attributes:
         checks: the figures, each against its limit.
-        times: (T,) dense sample times (s); ``states``: (T, nx) simulated states there.
+        times: (T,) dense sample times (s); ``states``: (T, nx) the dense re-simulation, each
+            interval from its planned node (the safety figures are measured on it).
         planned: (T, nx) the plan's own states at the same times (:meth:`Plan.sample`).
+        open_loop: (T, nx) one open-loop rollout from the start (the accuracy figures).
         clearance: (T, n, n_obs) cuboid-to-obstacle distances (m) along the simulation.
         separation: (T, n(n-1)/2) inter-UAV distances (m); ``tensions``: (T, n) in N.
     """
@@ -81,6 +92,7 @@ class Report:
     times: np.ndarray
     states: np.ndarray
     planned: np.ndarray
+    open_loop: np.ndarray
     clearance: np.ndarray
     separation: np.ndarray
     tensions: np.ndarray
@@ -125,22 +137,44 @@ class Report:
         return self.table()
 
 
-def simulate_controls(plan, substeps: int = 20) -> tuple[np.ndarray, np.ndarray]:
-    """Re-simulate the plan's zero-order-hold controls from its start state with RK4.
+def simulate_controls(plan, substeps: int = 20, *, from_nodes: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Re-simulate the plan's zero-order-hold controls with RK4, ``substeps`` steps per interval.
 
+    Args:
+        from_nodes: restart every interval from its planned node (the dense trajectory the
+            transcription stands for) instead of one open-loop rollout from the start.
     Returns:
-        times (N * substeps + 1,) in s and states (N * substeps + 1, nx).
+        times (N * substeps + 1,) in s and states (N * substeps + 1, nx); an open-loop rollout
+        that diverges is NaN from there on.
     """
     model = Model(plan.scenario.system)
-    x = np.asarray(plan.states[0], dtype=float)
     h = plan.t_final / plan.nodes / substeps
-    states = [x]
-    for u in np.asarray(plan.controls, dtype=float):
+    controls = np.asarray(plan.controls, dtype=float)
+    if from_nodes:
+        x = np.asarray(plan.states[:-1], dtype=float)
+        pieces = [x]
         for _ in range(substeps):
-            x = model.rk4_step(x, u, h)
-            states.append(x)
-    times = np.linspace(0.0, plan.t_final, len(states))
-    return times, np.asarray(states)
+            x = model.rk4_step(x, controls, h)
+            pieces.append(x)
+        dense = np.stack(pieces[:-1], axis=1).reshape(-1, x.shape[-1])  # (N * substeps, nx)
+        states = np.concatenate([dense, pieces[-1][-1:]], axis=0)
+    else:
+        states = _open_loop(model, np.asarray(plan.states[0], dtype=float), controls, h, substeps)
+    return np.linspace(0.0, plan.t_final, len(states)), states
+
+
+def _open_loop(model: Model, x: np.ndarray, controls: np.ndarray, h: float, substeps: int) -> np.ndarray:
+    states = np.full((len(controls) * substeps + 1, x.size), np.nan)
+    states[0] = x
+    with np.errstate(all="ignore"):
+        for k, u in enumerate(controls):
+            for j in range(substeps):
+                x = model.rk4_step(x, u, h)
+                if not np.all(np.isfinite(x)) or np.abs(x).max() > 1e6:
+                    return states
+                states[k * substeps + j + 1] = x
+    return states
 
 
 def verify(plan, *, substeps: int = 20, tolerances: dict[str, float] | None = None,
@@ -156,12 +190,13 @@ def verify(plan, *, substeps: int = 20, tolerances: dict[str, float] | None = No
     tol = {**TOLERANCES, **(tolerances or {})}
     sc, sys = plan.scenario, plan.scenario.system
     model = Model(sys)
-    times, states = simulate_controls(plan, substeps)
+    _, open_loop = simulate_controls(plan, substeps)
+    times, states = simulate_controls(plan, substeps, from_nodes=True)
     controls = np.repeat(np.asarray(plan.controls, dtype=float), substeps, axis=0)
     controls = np.concatenate([controls, controls[-1:]], axis=0)  # the last sample keeps u_{N-1}
     q, qd = sys.split_x(states)
     checks: list[Check] = []
-    checks += _accuracy_checks(plan, times, states, substeps, accuracy)
+    checks += _accuracy_checks(plan, times, open_loop, substeps, accuracy)
     clearance = _clearance(sc, q)
     separation, pairs = _separation(model, q)
     tensions = model.tension(q, qd, controls)
@@ -170,20 +205,40 @@ def verify(plan, *, substeps: int = 20, tolerances: dict[str, float] | None = No
     checks += _control_checks(sc, np.asarray(plan.controls, dtype=float), tol)
     planned = plan.sample(times)
     return Report(checks=tuple(checks), times=times, states=states, planned=planned,
-                  clearance=clearance, separation=separation, tensions=tensions,
+                  open_loop=open_loop, clearance=clearance, separation=separation, tensions=tensions,
                   plan_status=getattr(plan.status, "value", str(plan.status)))
 
 
 def _accuracy_checks(plan, times, states, substeps, accuracy) -> list[Check]:
     node_states = states[::substeps]
-    node_err = np.linalg.norm(node_states[:, :3] - plan.states[:, :3], axis=1)
+    node_err = _nan_to_inf(np.linalg.norm(node_states[:, :3] - plan.states[:, :3], axis=1))
     k = int(np.argmax(node_err))
-    goal_err = float(np.linalg.norm(states[-1, :3] - np.asarray(plan.scenario.goal.payload)))
+    goal_err = float(_nan_to_inf(np.linalg.norm(states[-1, :3] - np.asarray(plan.scenario.goal.payload))))
+    defect = interval_defects(plan, substeps)
+    j = int(np.argmax(defect))
     return [
         Check("payload_node_error", float(node_err[k]), accuracy, "<=", "m", 0.0,
-              f"node {k}, t={times[k * substeps]:.2f} s"),
-        Check("payload_goal_error", goal_err, accuracy, "<=", "m", 0.0, f"t={times[-1]:.2f} s"),
+              f"node {k}, t={times[k * substeps]:.2f} s (open loop)"),
+        Check("payload_goal_error", goal_err, accuracy, "<=", "m", 0.0, f"t={times[-1]:.2f} s (open loop)"),
+        Check("interval_defect_max", float(defect[j]), accuracy, "<=", "m", 0.0,
+              f"interval {j} (from its node)"),
     ]
+
+
+def interval_defects(plan, substeps: int = 20) -> np.ndarray:
+    """(N,) payload error (m) at the end of each interval re-simulated from its planned node."""
+    model = Model(plan.scenario.system)
+    x = np.asarray(plan.states[:-1], dtype=float)
+    u = np.asarray(plan.controls, dtype=float)
+    h = plan.t_final / plan.nodes / substeps
+    for _ in range(substeps):
+        x = model.rk4_step(x, u, h)
+    return _nan_to_inf(np.linalg.norm(x[:, :3] - plan.states[1:, :3], axis=1))
+
+
+def _nan_to_inf(values: np.ndarray) -> np.ndarray:
+    """A diverged rollout (NaN) counts as an infinite error, not as a missing one."""
+    return np.where(np.isnan(values), np.inf, values)
 
 
 def _clearance(scenario, q: np.ndarray) -> np.ndarray:

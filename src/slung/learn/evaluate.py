@@ -93,10 +93,10 @@ def prewarm(model, scenario, methods: Sequence[str], time_limit: float | None) -
 
 
 def _verify_ok(plan) -> bool:
-    try:
-        from slung.verify import verify
+    import slung
 
-        return bool(verify(plan).ok)
+    try:
+        return bool(slung.verify(plan).ok)
     except Exception:  # noqa: BLE001 - a plan that cannot be verified is not ok
         return False
 

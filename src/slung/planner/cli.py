@@ -8,8 +8,8 @@
 Prints the status, t_N, build and solve time and :func:`slung.verify`'s table (``--json``: one
 JSON object on stdout instead). The figure (``--plot``) shows the plan and, dotted, verify's
 RK4 re-simulation of its controls. Exit status: 0 for a solved plan, 1 for any other status (the
-plan is still saved and drawn, for inspection), 2 for bad input (unknown scenario, invalid
-option, unsupported figure format).
+plan is still saved and drawn, for inspection) or, with ``--strict``, for a solved plan that
+fails verify; 2 for bad input (unknown scenario, invalid option, unsupported figure format).
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ def add_plan_commands(subparsers: argparse._SubParsersAction) -> None:
         "plan", help="plan a time-optimal, collision-free transport and verify it",
         description="Solve a scenario (time-optimal, collision-free), verify the plan, save it "
                     "and draw its figures.", formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="exit status: 0 solved, 1 not solved (see the status), 2 bad input")
+        epilog="exit status: 0 solved, 1 not solved (see the status; with --strict also a plan "
+               "that fails verify), 2 bad input")
     p.add_argument("scenario", metavar="PATH_OR_NAME",
                    help="scenario file (.toml), shipped scenario name (e.g. paper-sim2), or a plan "
                         f"file ({PLAN_SUFFIX}) written by --out to verify and draw again")
@@ -53,6 +54,7 @@ def add_plan_commands(subparsers: argparse._SubParsersAction) -> None:
                    help="draw the summary figure here (format from the suffix: png, pdf, svg, ...)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the text report")
     p.add_argument("--no-verify", action="store_true", help="skip slung.verify (faster)")
+    p.add_argument("--strict", action="store_true", help="exit 1 also when verify finds a violated limit")
     p.set_defaults(handler=run_plan)
 
 
@@ -60,6 +62,8 @@ def add_plan_commands(subparsers: argparse._SubParsersAction) -> None:
 def run_plan(args: argparse.Namespace) -> int:
     """Handler of ``slung plan``; returns the exit status (bad input raises a SlungError)."""
     check_arguments(args)
+    if args.strict and args.no_verify:
+        raise ValidationError("--strict", "needs verify; drop --no-verify")
     notes: list[str] = []
     plan = obtain_plan(args, notes)
     report, verify_s = (None, 0.0) if args.no_verify else run_verify(plan, notes)
@@ -70,7 +74,8 @@ def run_plan(args: argparse.Namespace) -> int:
             print(f"note: {note}", file=sys.stderr)
     else:
         print(text_report(plan, report, verify_s, written, notes))
-    return 0 if plan.success else 1
+    verified = report is None or bool(report.ok)
+    return 0 if plan.success and (verified or not args.strict) else 1
 
 
 def check_arguments(args: argparse.Namespace) -> None:
