@@ -121,6 +121,15 @@ def test_bad_options_exit_2_naming_the_option(argv, field, tmp_path, monkeypatch
     assert list(tmp_path.iterdir()) == []
 
 
+def test_invalid_scenario_file_exits_2_naming_the_field(tmp_path):
+    from slung.scenario import Scenario
+
+    text = Scenario.load("paper-sim2").to_toml().replace("payload_mass", "payload_weight")
+    (tmp_path / "bad.toml").write_text(text)
+    rc, _, stderr = run_main(["plan", str(tmp_path / "bad.toml")])
+    assert rc == 2 and "system.payload_weight" in stderr
+
+
 def test_missing_plan_file_exits_2(tmp_path):
     rc, _, stderr = run_main(["plan", str(tmp_path / "gone.npz")])
     assert rc == 2 and "gone.npz" in stderr
