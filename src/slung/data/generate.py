@@ -41,6 +41,7 @@ class Summary:
     removed_leftovers: list[str] = field(default_factory=list)
     dropped_corrupt: list[str] = field(default_factory=list)
     mean_solve_s: float = math.nan
+    verified: int = 0
 
     @property
     def rate_per_min(self) -> float:
@@ -54,7 +55,7 @@ class Summary:
         return {"requested": self.requested, "present_before": self.present_before,
                 "produced": self.produced, "statuses": self.statuses, "wall_s": round(self.wall_s, 3),
                 "rate_per_min": round(self.rate_per_min, 3) if self.produced else 0.0,
-                "mean_solve_s": self.mean_solve_s, "interrupted": self.interrupted,
+                "mean_solve_s": self.mean_solve_s, "verified": self.verified, "interrupted": self.interrupted,
                 "removed_leftovers": self.removed_leftovers, "dropped_corrupt": self.dropped_corrupt}
 
     def format(self) -> str:
@@ -66,6 +67,7 @@ class Summary:
                 k = self.statuses.get(status, 0)
                 if k:
                     lines.append(f"  {status:<11} {k:6d}  {100.0 * k / self.produced:5.1f} %")
+            lines.append(f"  {'verify ok':<11} {self.verified:6d}  {100.0 * self.verified / self.produced:5.1f} %")
             lines.append(f"  time {self.wall_s:.1f} s, {self.rate_per_min:.2f} solves/min, "
                          f"mean solve {self.mean_solve_s:.2f} s per problem in a worker")
         for name in self.dropped_corrupt:
@@ -179,6 +181,7 @@ def solve_dataset(suite: str, out: str | Path, *, split: str = "train", count: i
         run_entry = {"started": _now(), "backend": backend, "workers": workers, "requested": [start, start + count]}
         manifest.runs.append(run_entry)
         statuses: Counter[str] = Counter()
+        verified = 0
         solve_times: list[float] = []
         buffer: list[Record] = []
         last_flush = time.monotonic()
@@ -203,6 +206,7 @@ def solve_dataset(suite: str, out: str | Path, *, split: str = "train", count: i
                 for record in runner.run(missing):
                     buffer.append(record)
                     statuses[record["status"]] += 1
+                    verified += bool(record.get("verify/ok", False))
                     solve_times.append(record.get("stats/wall_time_s", math.nan))
                     bar.update(1)
                     bar.set_postfix(solved=statuses["solved"], failed=sum(statuses.values()) - statuses["solved"],
@@ -217,6 +221,7 @@ def solve_dataset(suite: str, out: str | Path, *, split: str = "train", count: i
             flush()  # what is finished is kept, also on Ctrl-C or a fatal error
             summary.produced = sum(statuses.values())
             summary.statuses = dict(statuses)
+            summary.verified = verified
             summary.wall_s = time.monotonic() - began
             finite = [t for t in solve_times if math.isfinite(t)]
             summary.mean_solve_s = sum(finite) / len(finite) if finite else math.nan
