@@ -47,6 +47,8 @@ def add_learn_commands(subparsers: Any) -> None:
     we.add_argument("--time-limit", type=float, default=60.0, help="IPOPT wall-time limit per solve (s)")
     we.add_argument("--json", type=Path, default=None, help="write rows + summary here")
     we.add_argument("--plots", type=Path, default=None, help="folder for the CDF plot (warmstart_cdf.png)")
+    we.add_argument("--workers", type=int, default=1,
+                    help="processes, one scenario at a time each (all methods of a scenario in one process)")
     we.add_argument("--no-verify", action="store_true", help="skip slung.verify on each plan")
     we.add_argument("--no-progress", action="store_true")
     we.set_defaults(handler=_evaluate)
@@ -128,10 +130,18 @@ def _evaluate(args: argparse.Namespace) -> int:
         suite = Suite.load(args.suite)
         methods = [m.strip() for m in args.methods.split(",") if m.strip()]
         count = min(args.count, len(suite.indices(args.split)) - args.start)
-        scenarios = [(i, suite.scenario(args.split, i)) for i in range(args.start, args.start + count)]
+        indices = range(args.start, args.start + count)
         t0 = time.perf_counter()
-        rows = ev.evaluate(model, scenarios, methods, time_limit=args.time_limit,
-                           progress=not args.no_progress, verify=not args.no_verify)
+        if args.workers > 1:
+            from slung.policies import resolve
+
+            rows = ev.evaluate_parallel(resolve(args.model), args.suite, args.split, indices, methods,
+                                        workers=args.workers, time_limit=args.time_limit,
+                                        verify=not args.no_verify, progress=not args.no_progress)
+        else:
+            scenarios = [(i, suite.scenario(args.split, i)) for i in indices]
+            rows = ev.evaluate(model, scenarios, methods, time_limit=args.time_limit,
+                               progress=not args.no_progress, verify=not args.no_verify)
     except SlungError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -144,7 +154,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         print(f"  bar {name}: {'PASS' if bar['ok'] else 'FAIL'} ({json.dumps(bar, default=float)})")
     if args.json:
         meta = {"model": str(args.model), "suite": args.suite, "split": args.split, "start": args.start,
-                "count": count, "methods": methods, "time_limit_s": args.time_limit,
+                "count": count, "methods": methods, "time_limit_s": args.time_limit, "workers": args.workers,
                 "planner": model.planner_kwargs(), "model_card": model.card.get("metrics", {})}
         print(f"wrote {ev.write_json(args.json, rows, summary, meta)}")
     if args.plots:

@@ -138,34 +138,95 @@ def evaluate(model, scenarios: Sequence[tuple[int, Any]], methods: Sequence[str]
     """Run every method on every ``(index, scenario)``; rows in scenario then method order."""
     from tqdm.auto import tqdm
 
+    _check_methods(methods)
+    if do_prewarm and scenarios:
+        prewarm(model, scenarios[0][1], methods, time_limit)
+    rows: list[Row] = []
+    for index, scenario in tqdm(scenarios, desc="evaluate", disable=not progress):
+        for row in _scenario_rows(model, index, scenario, methods, time_limit, verify):
+            rows.append(row)
+            if on_row is not None:
+                on_row(row)
+    return rows
+
+
+def _scenario_rows(model, index: int, scenario, methods: Sequence[str], time_limit: float | None,
+                   verify: bool) -> list[Row]:
+    """Every method on one scenario (cold first, so the oracle can use its solution)."""
+    results, cold_plan = {}, None
+    for method in methods:
+        plan, inference, solve = solve_method(model, scenario, method, cold_plan, time_limit)
+        if method == "cold":
+            cold_plan = plan
+        if plan is not None:
+            results[method] = (plan, inference, solve)
+    finite = [p.t_final for p, _, _ in results.values() if p.success]
+    best = min(finite) if finite else np.nan
+    rows = []
+    for method, (plan, inference, solve) in results.items():
+        ok = plan.success
+        rows.append(Row(int(index), method, plan.status.value, bool(ok), int(plan.stats.get("iterations", -1)),
+                        float(inference), float(solve), float(inference + solve), float(plan.t_final),
+                        float((plan.t_final - best) / best) if ok else float("nan"),
+                        _verify_ok(plan) if (verify and ok) else False,
+                        bool(plan.stats.get("warm_start", False))))
+    return rows
+
+
+# one model per worker process of evaluate_parallel
+_WORKER: dict[str, Any] = {}
+
+
+def _worker_init(model_path: str, suite: str, split: str, methods: tuple[str, ...],
+                 time_limit: float | None, verify: bool) -> None:
+    import torch
+
+    from slung.families import Suite
+    from slung.learn.warmstart import WarmStartModel
+
+    torch.set_num_threads(1)
+    model = WarmStartModel.load(model_path)
+    s = Suite.load(suite)
+    prewarm(model, s.scenario(split, 0), methods, time_limit)
+    _WORKER.update(model=model, suite=s, split=split, methods=methods, time_limit=time_limit, verify=verify)
+
+
+def _worker_task(index: int) -> list[Row]:
+    w = _WORKER
+    return _scenario_rows(w["model"], index, w["suite"].scenario(w["split"], index), w["methods"],
+                          w["time_limit"], w["verify"])
+
+
+def evaluate_parallel(model_path: str | Path, suite: str, split: str, indices: Sequence[int],
+                      methods: Sequence[str] = METHODS, *, workers: int = 2,
+                      time_limit: float | None = 60.0, verify: bool = True, progress: bool = True) -> list[Row]:
+    """:func:`evaluate` over ``workers`` processes, one scenario per task (each worker loads the
+    model and builds every NLP once before its first timed solve). All methods of a scenario
+    run in the same process one after another, so their times stay comparable."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from tqdm.auto import tqdm
+
+    _check_methods(methods)
+    rows: dict[int, list[Row]] = {}
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init,
+                             initargs=(str(model_path), suite, split, tuple(methods), time_limit, verify)) as pool:
+        futures = {pool.submit(_worker_task, int(i)): int(i) for i in indices}
+        for fut in tqdm(as_completed(futures), total=len(futures), desc="evaluate", disable=not progress):
+            rows[futures[fut]] = fut.result()
+    return [r for i in sorted(rows) for r in rows[i]]
+
+
+def _check_methods(methods: Sequence[str]) -> None:
     for m in methods:
         if m not in METHODS:
             raise ValidationError("methods", f"unknown method {m!r}; known: {', '.join(METHODS)}")
     if "oracle" in methods and "cold" not in methods:
         raise ValidationError("methods", "the oracle needs the cold solve: include 'cold'")
-    if do_prewarm and scenarios:
-        prewarm(model, scenarios[0][1], methods, time_limit)
-    rows: list[Row] = []
-    for index, scenario in tqdm(scenarios, desc="evaluate", disable=not progress):
-        results, cold_plan = {}, None
-        for method in methods:
-            plan, inference, solve = solve_method(model, scenario, method, cold_plan, time_limit)
-            if method == "cold":
-                cold_plan = plan
-            if plan is not None:
-                results[method] = (plan, inference, solve)
-        finite = [p.t_final for p, _, _ in results.values() if p.success]
-        best = min(finite) if finite else np.nan
-        for method, (plan, inference, solve) in results.items():
-            ok = plan.success
-            row = Row(int(index), method, plan.status.value, bool(ok), int(plan.stats.get("iterations", -1)),
-                      float(inference), float(solve), float(inference + solve), float(plan.t_final),
-                      float((plan.t_final - best) / best) if ok else float("nan"),
-                      _verify_ok(plan) if (verify and ok) else False, bool(plan.stats.get("warm_start", False)))
-            rows.append(row)
-            if on_row is not None:
-                on_row(row)
-    return rows
+    if "oracle" in methods and list(methods).index("oracle") < list(methods).index("cold"):
+        raise ValidationError("methods", "'cold' must come before 'oracle'")
 
 
 # ---- summary --------------------------------------------------------------------------------
