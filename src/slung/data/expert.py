@@ -77,17 +77,6 @@ def split_planner_options(options: dict[str, Any]) -> tuple[dict[str, Any], dict
     return keywords, rest
 
 
-def resolve_verify() -> Callable[[Any], Any] | None:
-    """:func:`slung.verify`, or None in a slung without the verifier (records keep ``verify/ok``
-    False and say why in ``verify/message``)."""
-    for module in ("slung.verify", "slung.verification"):
-        try:
-            return importlib.import_module(module).verify
-        except (ImportError, AttributeError):
-            continue
-    return None
-
-
 def planner_expert(options: dict[str, Any]) -> Solve:
     """The planner as expert: :func:`slung.plan` with ``options``, then :func:`slung.verify`.
 
@@ -97,17 +86,15 @@ def planner_expert(options: dict[str, Any]) -> Solve:
     The planner keeps built problems per shape in its own process-wide cache, so one worker
     builds the NLP of a problem shape once.
     """
+    from slung import verify
     from slung.planner import plan
     from slung.planner.solve import check_options
 
     keywords, planner_options = split_planner_options(options)
     check_options(planner_options)  # a typo in --option fails the job at once, not every record
-    verify = resolve_verify()
 
     def solve(scenario: Scenario, time_limit: float | None) -> tuple[Any, Any]:
         result = plan(scenario, time_limit=time_limit, options=planner_options, **keywords)
-        if verify is None:
-            return result, VerifyFailure("slung.verify is not available in this slung")
         states = np.asarray(result.states, dtype=float)
         if states.size == 0 or not np.all(np.isfinite(states)):
             return result, VerifyFailure("no finite trajectory to verify")
