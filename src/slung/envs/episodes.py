@@ -56,7 +56,7 @@ class Episodes:
         self.goal = np.asarray(scenario.goal.payload, dtype=float)
         self.weight = scenario.system.payload_mass * scenario.system.g
         self.obstacles = scenario.obstacles
-        self.ended = [""] * num
+        self.ended = np.zeros(num, dtype=np.int64)  # termination code of each copy's last step
 
     @property
     def track(self) -> bool:
@@ -94,19 +94,19 @@ class Episodes:
                 self.expert.reset(self.num)
             else:
                 self.expert.reset(self.num, index=index)
-        for i in index:
-            self.ended[i] = ""
+        self.ended[index] = 0
 
     # ---- step ---------------------------------------------------------------------------------
     def step(self, action: np.ndarray, active: np.ndarray | None = None):
-        """One control period. Returns reward (B,), terminated (B,), truncated (B,), infos (B dicts).
+        """One control period. Returns reward (B,), terminated (B,), truncated (B,) and the
+        batched info (:meth:`info_of` gives one copy's dict).
 
         Raises ValidationError (state untouched) for a NaN/inf or mis-shaped action."""
         a = self.core.check_action(action)
         snap = self.core.step(a, active)
         cfg = self.config
         ended = task.terminations(snap, self.scenario, cfg, self.core.slack_time, reach=not self.track)
-        truncated = np.array([(not e) and k >= self.limit_steps for e, k in zip(ended, self.core.step_index)])
+        truncated = (ended == 0) & (self.core.step_index >= self.limit_steps)
         ref = None
         if self.track:
             k = self.core.step_index
@@ -114,20 +114,27 @@ class Episodes:
         terms = task.rewards(snap, self.scenario, cfg, a, ended, ref)
         costs = task.costs(snap, self.scenario)
         reward = sum(terms.values())
-        infos = [self._info(b, terms, costs, ended[b], snap) for b in range(self.num)]
-        self.ended = [e or ("time_limit" if t else "") for e, t in zip(ended, truncated)]
-        return reward, np.array([bool(e) for e in ended]), truncated, infos
+        self.ended = ended
+        info = {"reward_terms": terms, "costs": costs, "cost": sum(costs.values()), "termination_code": ended,
+                "t": self.core.step_index * cfg.control_dt,
+                "payload_error": np.linalg.norm(snap.payload - self.goal, axis=-1)}
+        return reward, ended > 0, truncated, info
 
-    def _info(self, b: int, terms: dict, costs: dict, ended: str, snap) -> dict:
-        cost = {k: float(v[b]) for k, v in costs.items()}
+    def info_of(self, info: dict, b: int) -> dict:
+        """Copy b's info dict from the batched info of :meth:`step`: ``reward_terms`` and
+        ``costs`` (dicts of floats), ``cost``, ``termination`` (a name of
+        :data:`slung.envs.task.REASONS`, "" while going on), ``collision`` (what touched what),
+        ``t`` (s), ``payload_error`` (m)."""
+        snap = self.core.snapshot
+        code = int(info["termination_code"][b])
         return {
-            "reward_terms": {k: float(v[b]) for k, v in terms.items()},
-            "costs": cost,
-            "cost": float(sum(cost.values())),
-            "termination": ended,
+            "reward_terms": {k: float(v[b]) for k, v in info["reward_terms"].items()},
+            "costs": {k: float(v[b]) for k, v in info["costs"].items()},
+            "cost": float(info["cost"][b]),
+            "termination": task.REASONS[code],
             "collision": snap.reason[b] if snap.collided[b] else "",
-            "t": float(self.core.step_index[b] * self.config.control_dt),
-            "payload_error": float(np.linalg.norm(snap.payload[b] - self.goal)),
+            "t": float(info["t"][b]),
+            "payload_error": float(info["payload_error"][b]),
         }
 
     def reset_info(self, b: int) -> dict:

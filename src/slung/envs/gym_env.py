@@ -82,11 +82,12 @@ class TransportEnv(gym.Env):
     def step(self, action):
         if self._needs_reset:
             raise SlungError("step() called on an episode that has ended (or never started): call reset() first")
-        reward, terminated, truncated, infos = self.episodes.step(np.asarray(action)[None])
+        reward, terminated, truncated, info = self.episodes.step(np.asarray(action)[None])
         self._needs_reset = bool(terminated[0] or truncated[0])
         if self.render_mode == "human":
             self.render()
-        return self.episodes.observation()[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), infos[0]
+        return (self.episodes.observation()[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]),
+                self.episodes.info_of(info, 0))
 
     def expert_action(self) -> np.ndarray:
         """The expert's action (action_space shape) now; call once per step, before step()."""

@@ -76,13 +76,14 @@ class TransportParallelEnv(ParallelEnv):
         if missing:
             raise ValidationError("actions", f"needs one action per live agent; missing {missing}")
         joint = np.stack([np.asarray(actions[a], dtype=float).reshape(-1) for a in self.possible_agents])
-        reward, terminated, truncated, infos = self.episodes.step(joint[None])
+        reward, terminated, truncated, batch_info = self.episodes.step(joint[None])
+        one = self.episodes.info_of(batch_info, 0)
         obs = self._observations()
         agents = list(self.agents)
         rewards = {a: float(reward[0]) for a in agents}
         terms = {a: bool(terminated[0]) for a in agents}
         truncs = {a: bool(truncated[0]) for a in agents}
-        info = {a: dict(infos[0]) for a in agents}
+        info = {a: dict(one) for a in agents}
         if terminated[0] or truncated[0]:
             self.agents = []
         return obs, rewards, terms, truncs, info

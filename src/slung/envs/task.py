@@ -27,7 +27,9 @@ import math
 
 import numpy as np
 
-FAILURES = ("collision", "tension_lost", "swing", "separation", "divergence")
+# termination codes: REASONS[code]; 0 = the episode goes on
+REASONS = ("", "divergence", "collision", "tension_lost", "swing", "separation", "success")
+SUCCESS = REASONS.index("success")
 
 
 def angle_excess(snap, scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -53,33 +55,33 @@ def costs(snap, scenario) -> dict[str, np.ndarray]:
     }
 
 
-def terminations(snap, scenario, config, slack_time: np.ndarray, reach: bool) -> list[str]:
-    """Why each copy ends now ("" if it goes on), (B,) strings, first reason by priority."""
+def terminations(snap, scenario, config, slack_time: np.ndarray, reach: bool) -> np.ndarray:
+    """Why each copy ends now: codes (B,) into :data:`REASONS` (0 = it goes on; the first
+    reason in that order wins)."""
     start, goal = np.asarray(scenario.start.payload), np.asarray(scenario.goal.payload)
     finite = np.all(np.isfinite(snap.payload), axis=-1) & np.all(np.isfinite(snap.uav), axis=(-1, -2))
     far = np.minimum(np.linalg.norm(snap.payload - start, axis=-1), np.linalg.norm(snap.payload - goal, axis=-1))
     speed = np.linalg.norm(snap.payload_vel, axis=-1)
-    diverged = ~finite | ~(far <= config.divergence_distance) | ~(speed <= config.divergence_speed)
     _, swing = angle_excess(snap, scenario)
     checks = [
-        ("divergence", diverged),
-        ("collision", snap.collided),
-        ("tension_lost", np.any(slack_time > config.tension_lost_time, axis=-1)),
-        ("swing", swing > math.radians(config.swing_max_deg)),
-        ("separation", snap.separation < config.separation_min_factor * scenario.limits.uav_separation_min),
+        ~finite | ~(far <= config.divergence_distance) | ~(speed <= config.divergence_speed),
+        snap.collided,
+        np.any(slack_time > config.tension_lost_time, axis=-1),
+        swing > math.radians(config.swing_max_deg),
+        snap.separation < config.separation_min_factor * scenario.limits.uav_separation_min,
     ]
     if reach:
         dist = np.linalg.norm(snap.payload - goal, axis=-1)
-        checks.append(("success", (dist <= config.goal_tolerance) & (speed <= config.goal_speed)))
-    out = [""] * len(snap.payload)
-    for name, flags in checks:
-        for b in np.flatnonzero(flags):
-            out[b] = out[b] or name
-    return out
+        checks.append((dist <= config.goal_tolerance) & (speed <= config.goal_speed))
+    code = np.zeros(len(snap.payload), dtype=np.int64)
+    for value, flags in reversed(list(enumerate(checks, start=1))):
+        code = np.where(flags, value, code)
+    return code
 
 
-def rewards(snap, scenario, config, action: np.ndarray, ended: list[str], ref: dict | None) -> dict[str, np.ndarray]:
-    """Reward terms (B,) per name (see the module docstring); ``ref`` holds ``payload`` (B, 3)
+def rewards(snap, scenario, config, action: np.ndarray, ended: np.ndarray, ref: dict | None) -> dict[str, np.ndarray]:
+    """Reward terms (B,) per name (see the module docstring) given the termination codes
+    ``ended`` (B,) of :func:`terminations`; ``ref`` holds ``payload`` (B, 3)
     and ``uav`` (B, n, 3) of the plan now (track task) or is None (reach)."""
     dt = config.control_dt
     B = len(snap.payload)
@@ -90,9 +92,9 @@ def rewards(snap, scenario, config, action: np.ndarray, ended: list[str], ref: d
     else:
         goal = np.asarray(scenario.goal.payload)
         terms["goal"] = -config.w_goal * np.linalg.norm(snap.payload - goal, axis=-1) * dt
-        terms["success"] = np.array([config.success_bonus if e == "success" else 0.0 for e in ended])
+        terms["success"] = np.where(ended == SUCCESS, config.success_bonus, 0.0)
     terms["action"] = -config.w_action * np.mean(action.reshape(B, -1) ** 2, axis=-1) * dt
-    terms["failure"] = np.array([-config.failure_penalty if e in FAILURES else 0.0 for e in ended])
+    terms["failure"] = np.where((ended > 0) & (ended != SUCCESS), -config.failure_penalty, 0.0)
     for key, value in terms.items():  # a diverged state must not poison the learner with NaN
         if not np.all(np.isfinite(value)):
             terms[key] = np.nan_to_num(value, nan=-config.failure_penalty, posinf=0.0, neginf=-config.failure_penalty)

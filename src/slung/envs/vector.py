@@ -15,6 +15,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
+from slung.envs import task
 from slung.envs.config import EnvConfig
 from slung.envs.episodes import Episodes
 from slung.envs.gym_env import make_config
@@ -51,7 +52,7 @@ class TransportVectorEnv(gym.vector.VectorEnv):
         self.episodes.reset(self.np_random)
         self._done[:] = False
         self._started = True
-        return self.episodes.observation(), self._merge([self.episodes.reset_info(b) for b in range(self.num_envs)])
+        return self.episodes.observation(), self._masked(self._reset_info())
 
     def step(self, actions):
         if not self._started:
@@ -62,24 +63,53 @@ class TransportVectorEnv(gym.vector.VectorEnv):
         restart = self._done.copy()
         if restart.any():  # the ended copies' actions are ignored; keep them finite for the check
             actions = np.where(restart[:, None], 0.0, actions)
-        reward, terminated, truncated, infos = self.episodes.step(actions, active=~restart)
+        reward, terminated, truncated, info = self.episodes.step(actions, active=~restart)
         if restart.any():
             index = np.flatnonzero(restart)
             self.episodes.reset(self.np_random, index)
             reward[index] = 0.0
             terminated[index] = False
             truncated[index] = False
-            for b in index:
-                infos[b] = self.episodes.reset_info(b)
+            info = _blank_rows(info, index)
         self._done = terminated | truncated
-        return self.episodes.observation(), reward.astype(np.float64), terminated, truncated, self._merge(infos)
+        return self.episodes.observation(), reward.astype(np.float64), terminated, truncated, self._masked(info)
 
     def expert_action(self) -> np.ndarray:
         """The expert's actions (num_envs, action size); call once per step, before step()."""
         return self.episodes.expert_action()
 
-    def _merge(self, infos: list[dict]) -> dict:
+    def _reset_info(self) -> dict:
+        zeros = np.zeros(self.num_envs)
+        keys = self.episodes.reset_info(0)
+        return {"reward_terms": {k: zeros.copy() for k in keys["reward_terms"]},
+                "costs": {k: np.asarray(v, float) for k, v in task.costs(self.episodes.core.snapshot,
+                                                                          self.episodes.scenario).items()},
+                "cost": zeros.copy(), "termination_code": np.zeros(self.num_envs, np.int64), "t": zeros.copy(),
+                "payload_error": np.linalg.norm(self.episodes.core.snapshot.payload - self.episodes.goal, axis=-1)}
+
+    def _masked(self, info: dict) -> dict:
+        """Gymnasium's vector info layout: every array with an all-true ``_key`` mask, plus
+        ``termination`` names (:data:`slung.envs.task.REASONS`)."""
         out: dict = {}
-        for b, info in enumerate(infos):
-            out = self._add_info(out, info, b)
+        mask = np.ones(self.num_envs, dtype=bool)
+        for key, value in info.items():
+            out[key] = self._masked(value) if isinstance(value, dict) else value
+            out[f"_{key}"] = mask
+        if "termination_code" in info:
+            out["termination"] = np.asarray(task.REASONS, dtype=object)[info["termination_code"]]
+            out["_termination"] = mask
         return out
+
+
+def _blank_rows(info: dict, index: np.ndarray) -> dict:
+    """The info with rows ``index`` set as after a reset (zero rewards, costs and codes)."""
+    out = {}
+    for key, value in info.items():
+        if isinstance(value, dict):
+            out[key] = _blank_rows(value, index)
+        else:
+            value = np.array(value, copy=True)
+            if key != "payload_error":
+                value[index] = 0
+            out[key] = value
+    return out
