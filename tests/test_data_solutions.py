@@ -196,3 +196,36 @@ def test_ray_backend_matches_process_pool(tmp_path):
     summary = _solve(tmp_path / "ray", 6, backend="ray")
     assert summary.produced == 6
     assert _key(load_solutions(tmp_path / "ray")) == _key(load_solutions(tmp_path / "pool"))
+
+
+def test_ray_backend_stops_hangs_and_records_crashes(tmp_path):
+    pytest.importorskip("ray", reason="Ray is the optional 'distributed' extra: pip install 'slung[distributed]'")
+    faults = {"options": {"hang": [1], "crash": [2]}, "time_limit": 0.5, "guard_s": 10.0}
+    _solve(tmp_path / "ray", 4, backend="ray", **faults)
+    sols = load_solutions(tmp_path / "ray")
+    assert sols.index.tolist() == [0, 1, 2, 3]
+    assert (sols.status[1], sols.status[2]) == ("time_limit", "error")
+    assert "guard" in sols["message"][1] and "died" in sols["message"][2]
+    _solve(tmp_path / "pool", 4)
+    clean = load_solutions(tmp_path / "pool")
+    assert [sols.status[i] for i in (0, 3)] == [clean.status[i] for i in (0, 3)]
+
+
+def test_worker_that_cannot_start_is_a_setup_error(tmp_path):
+    """A worker dying before it is ready (e.g. an unguarded script re-run by spawn) stops the job
+    instead of storing 'error' records for problems that were never tried."""
+    from slung.data.pool import WorkerSetupError
+
+    broken = "slung.data.testing:broken_expert"
+    with pytest.raises(WorkerSetupError, match="could not prepare"):
+        _solve(tmp_path / "d", 2, expert=broken)
+    with pytest.raises(WorkerSetupError, match="before it was ready"):
+        _solve(tmp_path / "e", 2, expert=broken, options={"exit": True})
+    assert Manifest.load(tmp_path / "d").shards == Manifest.load(tmp_path / "e").shards == []
+
+
+def test_folder_in_use_is_refused(tmp_path):
+    from slung.data.manifest import locked
+
+    with locked(tmp_path / "d"), pytest.raises(DatasetError, match="another process"):
+        _solve(tmp_path / "d", 1)

@@ -119,7 +119,8 @@ class VerifyFailure:
 _CACHE: dict[tuple, tuple[Suite, Solve]] = {}
 
 
-def _prepare(spec: JobSpec) -> tuple[Suite, Solve]:
+def prepare(spec: JobSpec) -> tuple[Suite, Solve]:
+    """The job's suite and built expert, cached for the life of this process."""
     key = spec.key()
     if key not in _CACHE:
         _CACHE.clear()  # one job at a time per worker: drop the previous job's built problems
@@ -140,7 +141,7 @@ def solve_task(spec: JobSpec, index: int) -> Record:
     An exception inside the expert becomes a record with status ``"error"`` and the exception
     as message, so a buggy or failing solve is kept, not dropped.
     """
-    suite, solve = _prepare(spec)
+    suite, solve = prepare(spec)
     scenario = suite.scenario(spec.split, index)
     global_index = suite.indices(spec.split)[index]
     nodes = spec.options.get("nodes")

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
-from slung.data.expert import JobSpec, solve_task, stopped_record
+from slung.data.expert import JobSpec, prepare, solve_task, stopped_record
 from slung.data.records import Record
 from slung.errors import SlungError
 
@@ -42,13 +42,20 @@ def _die_with_parent() -> None:
 
 
 def _worker_main(spec: JobSpec, conn: Connection, quiet: bool) -> None:
-    """Loop: receive an index, send back ``("ok", index, record)`` or ``("fatal", index, text)``."""
+    """Prepare the job, send ``("ready", None, None)``; then loop: receive an index, send back
+    ``("ok", index, record)`` or ``("fatal", index, text)``."""
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     if quiet:
         # solvers print banners on the C level stdout; keep the parent's progress bar clean
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, 1)
+    try:
+        prepare(spec)  # build the expert once, before the first problem
+    except Exception as exc:
+        conn.send(("fatal", None, f"{type(exc).__name__}: {exc}"))
+        return
+    conn.send(("ready", None, None))
     while True:
         try:
             index = conn.recv()
@@ -70,6 +77,7 @@ class _Worker:
     conn: Connection
     index: int | None = None
     started: float = 0.0
+    ready: bool = False  # the job was prepared in this process (a later death is a crash, not a setup failure)
 
 
 class ProcessPool:
@@ -147,9 +155,13 @@ class ProcessPool:
                     kind, index, payload = conn.recv()
                 except (EOFError, OSError):
                     continue  # died: handled below with its exit code
-                worker.index = None
+                if kind == "ready":
+                    # the guard times the solve, not the start of a fresh process
+                    worker.ready, worker.started = True, time.monotonic()
+                    continue
                 if kind == "fatal":
                     raise WorkerSetupError(f"worker could not prepare the job: {payload}")
+                worker.index = None
                 yield payload
             now = time.monotonic()
             for k, worker in enumerate(self._pool):
@@ -158,6 +170,11 @@ class ProcessPool:
                 index, elapsed = worker.index, now - worker.started
                 if not worker.process.is_alive():
                     code = worker.process.exitcode
+                    if not worker.ready:
+                        raise WorkerSetupError(
+                            f"a worker process exited (code {code}) before it was ready: workers are "
+                            "spawned, so a script that starts generation must do it under "
+                            "`if __name__ == '__main__':`")
                     self._kill(worker)
                     self._pool[k] = self._start()
                     attempts[index] = attempts.get(index, 0) + 1

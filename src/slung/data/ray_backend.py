@@ -5,8 +5,8 @@ processes for tasks of one function, so the expert (and the planner's built prob
 once per Ray worker, as in the process pool. At most ``workers`` tasks are in flight, so a
 task's submission time is close to its start time and the same guard applies: a task over
 ``guard_s`` is cancelled with ``force=True`` (its worker process is killed) and recorded with
-status ``"time_limit"``. A task whose worker dies is retried ``retries`` times by Ray, then
-recorded with status ``"error"``.
+status ``"time_limit"``. A task whose worker dies is submitted again ``retries`` times (each
+attempt with a fresh guard clock), then recorded with status ``"error"``.
 
 Needs the optional ``distributed`` extra (``pip install "slung[distributed]"``); on a remote
 cluster every node needs slung installed.
@@ -15,6 +15,7 @@ cluster every node needs slung installed.
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Iterable, Iterator
 from typing import Any
 
@@ -49,7 +50,7 @@ class RayBackend:
         address: Ray cluster address (``"auto"``, ``"ray://host:10001"``); None starts a local
             instance with ``workers`` CPUs.
         guard_s: wall-time guard per task (s), or None.
-        retries: Ray retries of a task whose worker died.
+        retries: new attempts at a task whose worker died.
     """
 
     def __init__(self, spec: JobSpec, workers: int | None = None, *, address: str | None = None,
@@ -79,13 +80,16 @@ class RayBackend:
     def run(self, indices: Iterable[int]) -> Iterator[Record]:
         """Yield one record per index, in completion order."""
         ray = self.ray
-        remote = ray.remote(num_cpus=1, max_retries=self.retries)(_task)
-        pending = list(indices)[::-1]
+        # retries are ours, not Ray's, so that the guard clock restarts with each attempt (as in
+        # the process pool) and a crash is told apart from a hang
+        remote = ray.remote(num_cpus=1, max_retries=0)(_task)
+        pending = deque(indices)
+        attempts: dict[int, int] = {}
         in_flight: dict[Any, tuple[int, float]] = {}
         try:
             while pending or in_flight:
                 while pending and len(in_flight) < (self.workers or 1):
-                    index = pending.pop()
+                    index = pending.popleft()
                     in_flight[remote.remote(self.spec, index)] = (index, time.monotonic())
                 done, _ = ray.wait(list(in_flight), num_returns=1, timeout=0.2)
                 for ref in done:
@@ -96,8 +100,13 @@ class RayBackend:
                         continue
                     except (ray.exceptions.WorkerCrashedError, ray.exceptions.RayTaskError,
                             ray.exceptions.RaySystemError) as exc:
+                        attempts[index] = attempts.get(index, 0) + 1
+                        if attempts[index] <= self.retries:
+                            pending.appendleft(index)
+                            continue
                         yield stopped_record(self.spec, index, "error",
-                                             f"Ray worker failed: {type(exc).__name__}",
+                                             f"Ray worker died ({type(exc).__name__}) "
+                                             f"{attempts[index]} times on this problem",
                                              time.monotonic() - started)
                         continue
                     if kind == "fatal":

@@ -114,3 +114,15 @@ def hover_expert(options: dict[str, Any]) -> Solve:
         return plan, FakeReport(ok=True, rows=[])
 
     return solve
+
+
+def broken_expert(options: dict[str, Any]) -> Solve:
+    """An expert that cannot be built in a worker process (as with a package missing on a remote
+    node), though it builds in the parent: raises, or with ``options["exit"]`` kills the worker."""
+    import multiprocessing
+
+    if multiprocessing.parent_process() is not None:
+        if options.get("exit"):
+            os._exit(3)
+        raise RuntimeError("this expert cannot be built in a worker")
+    return fake_expert(options)
