@@ -229,3 +229,20 @@ def test_folder_in_use_is_refused(tmp_path):
 
     with locked(tmp_path / "d"), pytest.raises(DatasetError, match="another process"):
         _solve(tmp_path / "d", 1)
+
+
+def test_load_only_some_fields_and_plans_back(tmp_path):
+    out = tmp_path / "d"
+    _solve(out, 4, options={"hang": [3]}, time_limit=0.5, guard_s=3.0)
+    full = load_solutions(out)
+    part = load_solutions(out, only=["plan/states", "scenario/"])
+    assert set(part.keys()) == {"index", "global_index", "status", "success", "plan/states",
+                                "scenario/features", "scenario/toml"}
+    np.testing.assert_array_equal(part.states, full.states)
+    plan = full.plan(0)
+    np.testing.assert_array_equal(plan.states, full.states[0])
+    assert plan.status.value == full.status[0] and plan.scenario == full.scenario(0)
+    np.testing.assert_array_equal(plan.multipliers["dynamics"], full.multipliers()["dynamics"][0])
+    plan.save(tmp_path / "p.npz")
+    with pytest.raises(DatasetError, match="no plan"):
+        full.plan(3)  # stopped by the guard: nothing to fly or warm-start from

@@ -8,7 +8,7 @@ arrays with NaN to a common shape (their true shapes are kept in ``shapes``).
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -163,8 +163,10 @@ def _concat(parts: list[np.ndarray | None], rows: list[int]) -> np.ndarray:
     return out
 
 
-def iter_shards(directory: str | Path, *, check: bool = True) -> Iterator[tuple[str, dict, dict]]:
-    """Yield ``(file, fields, shapes)`` per shard listed in the manifest, checksums verified."""
+def iter_shards(directory: str | Path, *, check: bool = True,
+                only: tuple[str, ...] | None = None) -> Iterator[tuple[str, dict, dict]]:
+    """Yield ``(file, fields, shapes)`` per shard listed in the manifest, checksums verified;
+    ``only`` selects keys or key prefixes as in :func:`load_solutions`."""
     directory = Path(directory)
     manifest = Manifest.load(directory)
     for entry in manifest.shards:
@@ -174,26 +176,30 @@ def iter_shards(directory: str | Path, *, check: bool = True) -> Iterator[tuple[
         if check and sha256(path) != entry.sha256:
             raise DatasetError(f"{path}: checksum mismatch (file is corrupt or was changed); "
                                "rerun `slung dataset solve` with the same arguments to re-solve its records")
-        fields, shapes = read_shard(path)
+        fields, shapes = read_shard(path, only)
         stored = sorted(int(i) for i in fields["index"])
         if stored != sorted(entry.indices):
             raise DatasetError(f"{path}: holds indices that do not match the manifest")
         yield entry.file, fields, shapes
 
 
-def load_solutions(directory: str | Path, *, check: bool = True) -> Solutions:
+def load_solutions(directory: str | Path, *, check: bool = True, only: Iterable[str] | None = None) -> Solutions:
     """Load every record of a solutions folder.
 
     Args:
         directory: a folder made by ``slung dataset solve``.
         check: verify each shard's sha256 against the manifest (on by default).
+        only: load just these keys or key prefixes, e.g. ``["scenario/features", "plan/states",
+            "plan/controls", "plan/t_final"]`` (``index``, ``global_index``, ``status``, ``success``
+            always come along); None loads everything. The multipliers (``"plan/multipliers/"``)
+            are most of the bytes: ~0.2 MB per forest-3uav record at N = 25.
 
     Raises:
         DatasetError: missing/corrupt manifest or shard, checksum mismatch, duplicate records.
     """
     directory = Path(directory)
     manifest = Manifest.load(directory)
-    shards = list(iter_shards(directory, check=check))
+    shards = list(iter_shards(directory, check=check, only=tuple(only) if only is not None else None))
     if not shards:
         raise DatasetError(f"{directory}: the manifest lists no shards (nothing solved yet)")
     keys = sorted({k for _, f, _ in shards for k in f})

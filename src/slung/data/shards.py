@@ -139,8 +139,18 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
-def read_shard(path: Path) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+ALWAYS = ("index", "global_index", "status", "success")  # read even when ``only`` leaves them out
+
+
+def wanted(key: str, only: tuple[str, ...] | None) -> bool:
+    """Whether ``key`` is selected by ``only`` (keys or key prefixes such as ``"plan/"``)."""
+    return only is None or key in ALWAYS or any(key == k or key.startswith(k.rstrip("/") + "/") for k in only)
+
+
+def read_shard(path: Path, only: tuple[str, ...] | None = None) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Read a shard: ``(fields, true_shapes)``, each a dict key -> array with leading size R.
+
+    ``only``: read just these keys or key prefixes (plus :data:`ALWAYS`); None reads all.
 
     Raises:
         DatasetError: if the file is not a readable slung shard.
@@ -158,8 +168,11 @@ def read_shard(path: Path) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]
             def visit(name: str, obj: Any) -> None:
                 if not isinstance(obj, h5py.Dataset):
                     return
+                key = name[len(_SHAPES) + 1:] if name.startswith(f"{_SHAPES}/") else name
+                if not wanted(key, only):
+                    return
                 if name.startswith(f"{_SHAPES}/"):
-                    true_shapes[name[len(_SHAPES) + 1:]] = obj[()]
+                    true_shapes[key] = obj[()]
                 elif h5py.check_string_dtype(obj.dtype) is not None:
                     fields[name] = obj.asstr()[()]
                 else:
