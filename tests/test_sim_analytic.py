@@ -82,3 +82,26 @@ def test_bad_sim_arguments_name_the_field(kwargs, field):
     with pytest.raises(ValidationError) as info:
         AnalyticSim(Scenario.load("paper-sim1").system, **kwargs)
     assert info.value.field == field
+
+
+@pytest.mark.parametrize("name", ["paper-sim1", "paper-sim2"])
+def test_rk4_at_the_control_rate_is_accurate(name):
+    """The env integrates one RK4 step per 20 ms control period: against 1 ms steps over 2 s of
+    hover plus a varying input the payload differs by < 1e-6 m (measured ~5e-9 m)."""
+    from slung.sim.flight import ANALYTIC_STEP
+
+    scenario = Scenario.load(name)
+    system = scenario.system
+    x0 = np.concatenate([scenario.start.q(), np.zeros(system.nq)])[None]
+    hover = system.hover_control(np.array(scenario.start.alpha), np.array(scenario.start.beta)).reshape(system.n, 3)
+    coarse = AnalyticSim(system, 1, dt=ANALYTIC_STEP, substeps=1)
+    fine = AnalyticSim(system, 1, dt=0.001, substeps=20)
+    for sim in (coarse, fine):
+        sim.set_state(x0)
+    for k in range(100):
+        du = np.zeros_like(hover)
+        du[0] = [0.5 * np.sin(2 * np.pi * k * 0.02), 0.3, 0.5]
+        du[1, 2] = -0.3
+        for sim in (coarse, fine):
+            sim.step((hover + du).reshape(1, -1))
+    assert np.linalg.norm(coarse.payload_position() - fine.payload_position()) < 1e-6

@@ -7,6 +7,7 @@ the task needs (:class:`Snapshot`). Gymnasium, vector and PettingZoo environment
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 
@@ -15,7 +16,7 @@ import numpy as np
 from slung.control import make_pid, start_hover_force
 from slung.envs.config import EnvConfig
 from slung.errors import ValidationError
-from slung.sim.flight import min_separation, slack_cables
+from slung.sim.flight import ANALYTIC_STEP, min_separation, slack_cables
 from slung.sim.geometry_checks import cable_obstacle_clearance, point_obstacle_distance
 
 
@@ -57,7 +58,7 @@ class TransportCore:
         if backend == "analytic":
             from slung.sim.analytic import AnalyticSim
 
-            substeps = max(1, int(round(dt / 0.01)))
+            substeps = max(1, math.ceil(dt / ANALYTIC_STEP - 1e-9))
             self.sims = [AnalyticSim(sys, num, dt=dt / substeps, substeps=substeps)]
         else:
             from slung.sim.mujoco_backend import MujocoSim

@@ -118,11 +118,18 @@ class FastModel:
 
     def rk4_columns(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
         """RK4 step on the transposed layout: x (nx, ...), u (nu, ...)."""
-        k1 = self.f_columns(x, u)
+        return self.rk4_columns_with_tension(x, u, dt)[0]
+
+    def rk4_columns_with_tension(self, x: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """RK4 step on the transposed layout and the tensions (n, ...) at its start (from the
+        first stage, so they cost no extra model evaluation)."""
+        k1 = np.empty_like(x)
+        k1[: self.nq] = x[self.nq :]
+        k1[self.nq :], tension = self.columns(x, u)
         k2 = self.f_columns(x + (0.5 * dt) * k1, u)
         k3 = self.f_columns(x + (0.5 * dt) * k2, u)
         k4 = self.f_columns(x + dt * k3, u)
-        return x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        return x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4), tension
 
     def eta(self, x: np.ndarray) -> np.ndarray:
         """Cable unit vectors payload -> UAV (..., n, 3)."""
@@ -210,8 +217,8 @@ class AnalyticSim:
         """Advance every copy by ``control_dt`` with thrusts u (B, nu) (N, world frame) held."""
         ut = np.ascontiguousarray(np.asarray(u, dtype=float).T)
         for _ in range(self.substeps):
-            self.tension = self.model.columns(self._x, ut)[1].T
-            self._x = self.model.rk4_columns(self._x, ut, self.dt)
+            self._x, tension = self.model.rk4_columns_with_tension(self._x, ut, self.dt)
+            self.tension = tension.T
         self.time += self.control_dt
 
     # kinematics of the current state, (B, ...) layout

@@ -8,6 +8,7 @@ the control rate (:class:`slung.control.Reference`), the cascade PID with swing 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,6 +17,9 @@ from slung.control import ExpertController, PIDGains, Reference, SwingGains
 from slung.errors import ValidationError
 from slung.sim.geometry_checks import cable_obstacle_clearance, point_obstacle_distance
 
+# s: the analytic backend's RK4 step; at 20 ms RK4 is within 1e-8 m of a 1 ms step over 2 s of
+# hover plus input on the paper's scenarios (tests/test_sim_analytic.py)
+ANALYTIC_STEP = 0.02
 SLACK_TENSION = 1e-6  # N: an analytic cable whose tension is below this would have to push
 SLACK_LENGTH = 1e-3  # m: a MuJoCo cable this much shorter than its length is slack
 
@@ -61,7 +65,7 @@ def make_sim(scenario, backend: str, control_dt: float):
     if backend == "analytic":
         from slung.sim.analytic import AnalyticSim
 
-        substeps = max(1, int(round(control_dt / 0.01)))
+        substeps = max(1, math.ceil(control_dt / ANALYTIC_STEP - 1e-9))
         return AnalyticSim(scenario.system, 1, dt=control_dt / substeps, substeps=substeps)
     raise ValidationError("backend", f"must be 'analytic' or 'mujoco', got {backend!r}")
 
