@@ -246,3 +246,10 @@ def test_load_only_some_fields_and_plans_back(tmp_path):
     plan.save(tmp_path / "p.npz")
     with pytest.raises(DatasetError, match="no plan"):
         full.plan(3)  # stopped by the guard: nothing to fly or warm-start from
+
+
+def test_ray_backend_without_ray_says_how_to_install(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if the 'distributed' extra were missing
+    rc = cli_main(["solve", "forest-2uav", "--count", "1", "--out", str(tmp_path / "d"), "--expert", FAKE,
+                   "--backend", "ray", "--no-progress"])
+    assert rc == 2 and "slung[distributed]" in capsys.readouterr().err
