@@ -176,12 +176,13 @@ def test_kill_and_resume(tmp_path):
     assert _key(sols) == _key(load_solutions(reference))
 
 
-def test_ctrl_c_keeps_finished_records(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_keeps_finished_records(tmp_path, signum):
     out, count = tmp_path / "interrupted", 24
     proc = subprocess.Popen(_command(out, count), env=_env(), stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
     _wait_for_records(out, 3)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signum)
     _, err = proc.communicate(timeout=20)
     assert proc.returncode == 130 and "rerun the same command" in err
     stored = Manifest.load(out).indices

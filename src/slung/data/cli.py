@@ -8,7 +8,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -96,6 +100,24 @@ def add_dataset_commands(subparsers: Any) -> argparse.ArgumentParser:
     return dataset
 
 
+def _terminate(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """A scheduler's SIGTERM stops like Ctrl-C (finished records are flushed), then the old
+    handler comes back. Only the main thread can set handlers; elsewhere nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 def default_out(suite: str, split: str) -> Path:
     """``out/datasets/<suite name>-<split>`` (a suite given as a path is named by its file stem)."""
     return Path("out") / "datasets" / f"{Path(suite).stem}-{split}"
@@ -107,11 +129,12 @@ def _solve(args: argparse.Namespace) -> int:
 
     out = args.out if args.out is not None else default_out(args.suite, args.split)
     try:
-        summary = solve_dataset(
-            args.suite, out, split=args.split, count=args.count, start=args.start,
-            workers=args.workers, backend=args.backend, address=args.address, options=_options(args),
-            time_limit=args.time_limit, guard_s=args.guard, expert=args.expert or DEFAULT_EXPERT,
-            shard_size=args.shard_size, progress=not args.no_progress)
+        with _sigterm_as_interrupt():
+            summary = solve_dataset(
+                args.suite, out, split=args.split, count=args.count, start=args.start,
+                workers=args.workers, backend=args.backend, address=args.address, options=_options(args),
+                time_limit=args.time_limit, guard_s=args.guard, expert=args.expert or DEFAULT_EXPERT,
+                shard_size=args.shard_size, progress=not args.no_progress)
     except KeyboardInterrupt:
         print("interrupted: finished records are stored; rerun the same command to resume",
               file=sys.stderr)
