@@ -254,3 +254,15 @@ def test_ray_backend_without_ray_says_how_to_install(tmp_path, monkeypatch, caps
     rc = cli_main(["solve", "forest-2uav", "--count", "1", "--out", str(tmp_path / "d"), "--expert", FAKE,
                    "--backend", "ray", "--no-progress"])
     assert rc == 2 and "slung[distributed]" in capsys.readouterr().err
+
+
+def test_cli_info_checks_and_summarises(tmp_path, capsys):
+    _solve(tmp_path / "d", 4)
+    assert cli_main(["info", str(tmp_path / "d")]) == 0
+    printed = capsys.readouterr().out
+    assert "4 records of forest-2uav / train" in printed and "checksums ok" in printed
+    assert "solves/min" in printed
+    shard = tmp_path / "d" / Manifest.load(tmp_path / "d").shards[0].file
+    shard.write_bytes(shard.read_bytes()[:-10] + b"0123456789")
+    assert cli_main(["info", str(tmp_path / "d")]) == 2
+    assert "checksum" in capsys.readouterr().err

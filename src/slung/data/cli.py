@@ -97,6 +97,12 @@ def add_dataset_commands(subparsers: Any) -> argparse.ArgumentParser:
     _planner_options(demos)
     demos.add_argument("--overwrite", action="store_true", help="replace an existing Minari dataset")
     demos.set_defaults(handler=_demos)
+
+    info = sub.add_parser("info", help="check a solutions folder and summarise it",
+                          description="Verify every shard's checksum and print the job, the record "
+                                      "counts by status and the runs that made the folder.")
+    info.add_argument("folder", type=Path)
+    info.set_defaults(handler=_info)
     return dataset
 
 
@@ -159,6 +165,28 @@ def _demos(args: argparse.Namespace) -> int:
         options=_options(args), time_limit=args.time_limit, workers=args.workers,
         overwrite=args.overwrite, progress=not args.no_progress, expert=args.expert)
     print(summary.format())
+    return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    from slung.data.loader import load_solutions
+
+    sols = load_solutions(args.folder, only=["verify/ok", "plan/t_final"])  # checks every checksum
+    manifest = sols.manifest
+    job = manifest["job"]
+    print(f"{args.folder}: {len(sols)} records of {job['suite']} / {job['split']} in "
+          f"{len(manifest['shards'])} shards, checksums ok (slung {manifest['slung_version']})")
+    print(f"  expert {job['expert']}, options {json.dumps(job['options'])}, time limit {job['time_limit_s']} s")
+    for status, k in sorted(sols.status_counts().items()):
+        print(f"  {status:<11} {k:6d}  {100.0 * k / len(sols):5.1f} %")
+    verified = int(sols["verify/ok"].sum())
+    print(f"  {'verify ok':<11} {verified:6d}  {100.0 * verified / len(sols):5.1f} %")
+    for run in manifest["runs"]:
+        summary = run.get("summary", {})
+        print(f"  run {run['started']}: {run['backend']} x{run['workers']}, produced "
+              f"{summary.get('produced', run.get('produced', '?'))}"
+              + (f", {summary['rate_per_min']:.2f} solves/min" if summary.get("produced") else "")
+              + ("" if "finished" in run else " (did not finish: interrupted or killed)"))
     return 0
 
 
