@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario", default="paper-sim2")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--steps", type=int, default=500, help="env steps per timed run (single env)")
-    parser.add_argument("--batches", default="1,1024,16384", help="analytic batch sizes")
+    parser.add_argument("--batches", default="1,1024,4096,16384", help="analytic batch sizes")
     parser.add_argument("--mujoco-batch", type=int, default=8)
     parser.add_argument("--plan", default=None, help="a saved plan (.npz) to skip planning")
     parser.add_argument("--json", default=None, help="also write the rows here")

@@ -157,17 +157,25 @@ class TransportCore:
             tension = np.concatenate([s.tension for s in self.sims])
             slack = np.concatenate([slack_cables(s) for s in self.sims])
             clearance = np.concatenate([s.clearance for s in self.sims])
-        rel = u - p[:, None, :]
-        r = np.linalg.norm(rel, axis=-1)
-        alpha = np.arctan2(rel[..., 1], rel[..., 0])
-        beta = np.arcsin(_clip(rel[..., 2] / np.maximum(r, 1e-12), -1.0, 1.0))
-        if self.backend == "analytic":
+        if self.backend == "analytic":  # the angles are state variables; wrap the azimuths
+            x = self.sims[0].x
+            alpha = np.remainder(x[:, 3:self.scenario.system.nq:2] + np.pi, 2 * np.pi) - np.pi
+            beta = x[:, 4:self.scenario.system.nq:2]
             clearance = cable_obstacle_clearance(p, u, self.scenario.obstacles)
-        collided, reason = self._collisions(p, u, clearance)
+        else:
+            rel = u - p[:, None, :]
+            r = np.linalg.norm(rel, axis=-1)
+            alpha = np.arctan2(rel[..., 1], rel[..., 0])
+            beta = np.arcsin(_clip(rel[..., 2] / np.maximum(r, 1e-12), -1.0, 1.0))
         clearance = clearance.min(axis=(1, 2)) if clearance.size else np.full(self.num, np.inf)
-        return Snapshot(p, pv, u, uv, tension, slack, alpha, beta, clearance, min_separation(u), collided, reason)
+        separation = min_separation(u)
+        collided, reason = self._collisions(p, u, clearance, separation)
+        return Snapshot(p, pv, u, uv, tension, slack, alpha, beta, clearance, separation, collided, reason)
 
-    def _collisions(self, p: np.ndarray, u: np.ndarray, clearance: np.ndarray) -> tuple[np.ndarray, list]:
+    def _collisions(self, p: np.ndarray, u: np.ndarray, clearance: np.ndarray,
+                    separation: np.ndarray) -> tuple[np.ndarray, list]:
+        """Collision flags (B,) and reasons: MuJoCo's contacts, or for the analytic backend the
+        bodies' sizes of the MuJoCo model against the obstacles, each other and the floor."""
         if self.backend == "mujoco":
             return (np.array([bool(s.collided[0]) for s in self.sims]),
                     [s.collision_reason for s in self.sims])
@@ -176,10 +184,10 @@ class TransportCore:
         obstacles = self.scenario.obstacles
         kinds = []  # (name, (B,) hit) in the order a reason is reported
         if obstacles:
-            kinds += [("cable-obstacle", clearance.min(axis=(1, 2)) < CABLE_RADIUS),
+            kinds += [("cable-obstacle", clearance < CABLE_RADIUS),
                       ("uav-obstacle", point_obstacle_distance(u, obstacles).min(axis=(1, 2)) < UAV_RADIUS),
                       ("payload-obstacle", point_obstacle_distance(p, obstacles).min(axis=1) < PAYLOAD_RADIUS)]
-        kinds += [("uav-uav", min_separation(u) < 2 * UAV_RADIUS),
+        kinds += [("uav-uav", separation < 2 * UAV_RADIUS),
                   ("floor", (p[:, 2] < 0.0) | np.any(u[..., 2] < 0.0, axis=-1))]
         hit = np.zeros(self.num, dtype=bool)
         reason = [""] * self.num

@@ -138,11 +138,10 @@ def geometric_collision(scenario, payload: np.ndarray, uav: np.ndarray) -> tuple
 
 def min_separation(uav: np.ndarray) -> np.ndarray:
     """Smallest pairwise UAV distance (...,) in m from positions (..., n, 3)."""
-    diff = uav[..., :, None, :] - uav[..., None, :, :]
-    dist = np.linalg.norm(diff, axis=-1)
     n = uav.shape[-2]
-    dist[..., np.arange(n), np.arange(n)] = np.inf
-    return dist.min(axis=(-1, -2))
+    i, j = np.triu_indices(n, 1)
+    diff = uav[..., i, :] - uav[..., j, :]  # (..., pairs, 3)
+    return np.sqrt(np.einsum("...i,...i->...", diff, diff).min(axis=-1))
 
 
 def swing_deg(payload: np.ndarray, uav: np.ndarray, payload_ref: np.ndarray, uav_ref: np.ndarray) -> np.ndarray:

@@ -52,31 +52,40 @@ def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, sa
         return out
     cyl = [j for j, o in enumerate(obstacles) if isinstance(o, Cylinder)]
     if cyl:
-        table = _cylinder_table(tuple(obstacles[j] for j in cyl))  # (4, kc): cx, cy, r, base, top
-        a = payload[:, None, None, :]  # (B, 1, 1, 3)
-        d = (uav - payload[:, None, :])[:, :, None, :]  # (B, n, 1, 3)
-        cx, cy = table[0] - a[..., 0], table[1] - a[..., 1]
-        dxy2 = d[..., 0] ** 2 + d[..., 1] ** 2
-        t_axis = _clip((cx * d[..., 0] + cy * d[..., 1]) / np.maximum(dxy2, 1e-12), 0.0, 1.0)
-        # the distance along a segment is convex in t: try the point nearest the axis and the
-        # points where the segment crosses the top and bottom planes, keep the smallest
-        dz = np.where(np.abs(d[..., 2]) > 1e-12, d[..., 2], 1e-12)
-        t_top = _clip((table[4] - a[..., 2]) / dz, 0.0, 1.0)
-        t_base = _clip((table[3] - a[..., 2]) / dz, 0.0, 1.0)
-        dist = None
-        for t in (t_axis, t_top, t_base):
-            radial = np.hypot(t * d[..., 0] - cx, t * d[..., 1] - cy) - table[2]
-            z = a[..., 2] + t * d[..., 2]
-            vertical = np.maximum(table[3] - z, z - table[4])
-            value = np.where((radial > 0) & (vertical > 0), np.hypot(radial, vertical), np.maximum(radial, vertical))
-            dist = value if dist is None else np.minimum(dist, value)
-        out[..., cyl] = dist
+        out[..., cyl] = _cylinder_clearance(payload, uav, _cylinder_table(tuple(obstacles[j] for j in cyl)))
     boxes = [j for j, o in enumerate(obstacles) if not isinstance(o, Cylinder)]
     if boxes:
         s = np.linspace(0.0, 1.0, samples)
         points = payload[:, None, None, :] + s[None, None, :, None] * (uav - payload[:, None, :])[:, :, None, :]
         out[..., boxes] = point_obstacle_distance(points, [obstacles[j] for j in boxes]).min(axis=2)
     return out
+
+
+def _cylinder_clearance(payload: np.ndarray, uav: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """Segment-to-cylinder distances (B, n, kc) for the cylinder ``table`` (5, kc)."""
+    cx0, cy0, r, base, top = table
+    px, py, pz = (payload[:, None, None, i] for i in range(3))  # (B, 1, 1)
+    d = uav - payload[:, None, :]
+    dx, dy, dz = (d[:, :, None, i] for i in range(3))  # (B, n, 1)
+    cx, cy = cx0 - px, cy0 - py  # axis relative to the payload, (B, 1, kc)
+    inv = 1.0 / np.maximum(dx * dx + dy * dy, 1e-12)
+    t_axis = _clip((cx * dx + cy * dy) * inv, 0.0, 1.0)
+    inv_dz = 1.0 / np.where(np.abs(dz) > 1e-12, dz, 1e-12)
+    t_top = _clip((top - pz) * inv_dz, 0.0, 1.0)
+    t_base = _clip((base - pz) * inv_dz, 0.0, 1.0)
+    # the distance along a segment is convex in t: try the point nearest the axis and the
+    # points where the segment crosses the top and bottom planes, keep the smallest
+    best = None
+    for t in (t_axis, t_top, t_base):
+        ex, ey = t * dx - cx, t * dy - cy
+        radial = np.sqrt(ex * ex + ey * ey) - r
+        z = pz + t * dz
+        vertical = np.maximum(base - z, z - top)
+        ro, vo = np.maximum(radial, 0.0), np.maximum(vertical, 0.0)
+        # signed distance of a capped cylinder: |max(d, 0)| + min(max(d_r, d_z), 0)
+        value = np.sqrt(ro * ro + vo * vo) + np.minimum(np.maximum(radial, vertical), 0.0)
+        best = value if best is None else np.minimum(best, value)
+    return best
 
 
 _TABLES: dict = {}
