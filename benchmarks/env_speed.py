@@ -102,8 +102,9 @@ def bench_env(env, steps: int, repeats: int) -> dict:
 
 def bench_analytic_sim(scenario, batch: int, steps: int, repeats: int) -> dict:
     from slung.sim import AnalyticSim
+    from slung.sim.flight import ANALYTIC_STEP
 
-    sim = AnalyticSim(scenario.system, batch, dt=0.01, substeps=2)
+    sim = AnalyticSim(scenario.system, batch, dt=ANALYTIC_STEP, substeps=1)  # as the envs integrate
     x0 = np.concatenate([scenario.start.q(), np.zeros(scenario.system.nq)])
     u = np.tile(scenario.system.hover_control(np.array(scenario.start.alpha), np.array(scenario.start.beta)), (batch, 1))
 
