@@ -8,6 +8,7 @@ OpenGL context: ``MUJOCO_GL=egl`` (set by default here) or ``osmesa``; without o
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -21,17 +22,19 @@ class Renderer:
     Args:
         scenario: the task.
         width, height: picture size in pixels.
-        camera: a camera of the generated model ("overview" or "top").
+        camera: a camera of the generated model ("overview" or "top"), or None (default) for a
+            free camera looking at the middle of the task from the side, far enough to see the
+            start, the goal and the UAVs above them.
     """
 
-    def __init__(self, scenario, width: int = 640, height: int = 480, camera: str = "overview") -> None:
+    def __init__(self, scenario, width: int = 640, height: int = 480, camera: str | None = None) -> None:
         os.environ.setdefault("MUJOCO_GL", "egl")
         import mujoco
 
         from slung.sim.mujoco_backend import MujocoSim
 
         self.display = MujocoSim(scenario)
-        self.camera = camera
+        self.camera = camera if camera is not None else _free_camera(scenario)
         try:
             self.renderer = mujoco.Renderer(self.display.model, height, width)
         except Exception as exc:  # the GL back-ends raise several types
@@ -50,6 +53,20 @@ class Renderer:
 
     def close(self) -> None:
         self.renderer.close()
+
+
+def _free_camera(scenario):
+    import mujoco
+
+    start, goal = np.asarray(scenario.start.payload), np.asarray(scenario.goal.payload)
+    reach = max(scenario.system.cable_length)
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = [(start[0] + goal[0]) / 2, (start[1] + goal[1]) / 2, (start[2] + goal[2]) / 2 + 0.6 * reach]
+    cam.distance = 1.1 * float(np.linalg.norm(goal - start)) + 2.2 * reach
+    heading = math.degrees(math.atan2(goal[1] - start[1], goal[0] - start[0]))
+    cam.azimuth, cam.elevation = heading - 60.0, -25.0  # from the side of the path, slightly above
+    return cam
 
 
 def gl_available() -> bool:
