@@ -6,7 +6,8 @@ table: records per status with shares, verified share, wall time, solves per min
 solve time in a worker and median t_N of the solved plans. Writes JSON.
 
     .venv/bin/python benchmarks/datasets.py [--suite forest-3uav] [--count 20] [--workers 2]
-        [--nodes N] [--collision dual|distance] [--integrator rk4|euler] [--repeats 1]
+        [--backend process|ray] [--nodes N] [--collision dual|distance] [--integrator rk4|euler]
+        [--repeats 1]
         [--json out/bench/datasets.json]
 """
 
@@ -31,7 +32,8 @@ def one_run(args: argparse.Namespace, options: dict[str, Any]) -> dict[str, Any]
     with tempfile.TemporaryDirectory(prefix="slung-bench-") as tmp:
         out = Path(tmp) / "d"
         summary = solve_dataset(args.suite, out, split=args.split, count=args.count,
-                                workers=args.workers, options=options, time_limit=args.time_limit,
+                                workers=args.workers, backend=args.backend, options=options,
+                                time_limit=args.time_limit,
                                 progress=not args.no_progress)
         sols = load_solutions(out)
         solved = sols.status == "solved"
@@ -47,7 +49,8 @@ def table(runs: list[dict[str, Any]], args: argparse.Namespace) -> str:
     """Per status counts of the last run, and the medians of rate and times over runs."""
     last = runs[-1]
     produced = last["produced"]
-    lines = [f"suite {args.suite} split {args.split}: {args.count} problems, {args.workers} workers, "
+    lines = [f"suite {args.suite} split {args.split}: {args.count} problems, {args.workers} workers "
+             f"({args.backend}), "
              f"{len(runs)} run(s)", f"{'status':<12} {'count':>6} {'share':>8}", "-" * 28]
     for status in STATUSES:
         k = last["statuses"].get(status, 0)
@@ -69,6 +72,7 @@ def main() -> None:
     parser.add_argument("--split", default="train", choices=["train", "val", "test"])
     parser.add_argument("--count", type=int, default=20)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--backend", choices=["process", "ray"], default="process")
     parser.add_argument("--nodes", type=int, default=None)
     parser.add_argument("--collision", choices=["dual", "distance"], default=None)
     parser.add_argument("--integrator", choices=["rk4", "euler"], default=None)

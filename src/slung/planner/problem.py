@@ -96,14 +96,17 @@ class Planner:
         self.iu = self.ix + self.nx * (N + 1)
         self.stages = stages_per_interval(s.integrator, s.steps)
         self.ia = self.iu + self.nu * N
-        self.iz = self.ia + N * self.stages * self.nq
+        self.ie = self.ia + N * self.stages * self.nq  # accelerations at (x_{k+1}, u_k)
+        self.iz = self.ie + N * self.nq
         self.per_triple = s.rows + 6
         nz = (N - 1) * s.n_obstacles * s.n * self.per_triple if s.collision == "dual" else 0
         self.nw = self.iz + nz
         self.ntheta = 2 * s.n + 2
         self.n_scalar = 7  # d_s, d_u, T_min, tan^2(tilt), half_width, end_margin, regularisation
         self.per_obstacle = 4 * s.rows if s.collision == "dual" else 3
-        self.np = self.ntheta + self.n_scalar + s.n_obstacles * self.per_obstacle
+        self.np_core = self.ntheta + self.n_scalar + s.n_obstacles * self.per_obstacle
+        # bounds of x[3:] between the nodes (angles and velocities; +-1e3 for "none")
+        self.np = self.np_core + 2 * (self.nx - 3)
 
     def _build(self) -> None:
         s, N, n = self.shape, self.shape.nodes, self.shape.n
@@ -112,7 +115,7 @@ class Planner:
         theta = p[: self.ntheta]
         d_s, d_u, t_min, tan2, half_width, end_margin, reg = (
             p[self.ntheta + j] for j in range(self.n_scalar))
-        obs = p[self.ntheta + self.n_scalar:]
+        obs = p[self.ntheta + self.n_scalar: self.np_core]
         lengths = theta[1 + n: 1 + 2 * n]
         weight = ca.vertcat(*[ca.repmat(theta[1 + i] * theta[1 + 2 * n], 3, 1) for i in range(n)])
         t_final = w[0]
@@ -121,6 +124,7 @@ class Planner:
         U = [weight * u for u in Us]
         acc = [[w[self.ia + (k * self.stages + j) * self.nq: self.ia + (k * self.stages + j + 1) * self.nq]
                 for j in range(self.stages)] for k in range(N)]
+        acc_end = [w[self.ie + k * self.nq: self.ie + (k + 1) * self.nq] for k in range(N)]
         tension = tension_function(n)
         dt = t_final / N
 
@@ -129,23 +133,29 @@ class Planner:
         def add(expr, lo=0.0, hi=np.inf):
             groups.append((ca.vertcat(expr) if not isinstance(expr, ca.SX) else expr, lo, hi))
 
+        x_lo, x_hi = self._state_bound_parameters(p)
         for k in range(N):
-            x_next, residual = step_implicit(sm.mass_matrix, sm.bias, X[k], U[k], theta, dt, acc[k],
-                                             s.integrator, s.steps)
+            x_next, residual, substeps = step_implicit(sm.mass_matrix, sm.bias, X[k], U[k], theta, dt,
+                                                       acc[k], s.integrator, s.steps)
             add(residual, 0.0, 0.0)
             add(x_next - X[k + 1], 0.0, 0.0)
-            q, qd = X[k][: self.nq], X[k][self.nq:]
-            add(tension(q, qd, U[k], acc[k][0], theta) - t_min)  # stage 1 is at (x_k, u_k)
+            # the end of the interval under the same thrust: the cable must stay taut up to the switch
+            q1, qd1 = X[k + 1][: self.nq], X[k + 1][self.nq:]
+            add(sm.mass_matrix(q1, theta) @ acc_end[k] - sm.bias(q1, qd1, U[k], theta), 0.0, 0.0)
+            add(tension(q1, qd1, U[k], acc_end[k], theta) - t_min)
+            for j, (xs, a_s) in enumerate(substeps):
+                q, qd = xs[: self.nq], xs[self.nq:]
+                add(tension(q, qd, U[k], a_s, theta) - t_min)
+                if j > 0:  # between the nodes, where no variable bound applies
+                    add(xs[3:] - x_lo, 0.0, np.inf)
+                    add(x_hi - xs[3:], 0.0, np.inf)
+                    self._separation(add, sm, q, theta, d_u, n)
             for i in range(n):
                 ux, uy, uz = Us[k][3 * i], Us[k][3 * i + 1], Us[k][3 * i + 2]
                 add(tan2 * uz * uz - ux * ux - uy * uy)  # |u_xy| <= tan(tilt) u_z (u_z >= 0 by bounds)
         for k in range(1, N):
             q = X[k][: self.nq]
-            xi = sm.uav_pos(q, theta)
-            for i in range(n):
-                for j in range(i + 1, n):
-                    diff = xi[:, i] - xi[:, j]
-                    add(ca.dot(diff, diff) - d_u * d_u)
+            self._separation(add, sm, q, theta, d_u, n)
             self._collision(add, k, q, lengths, half_width, end_margin, obs, w, d_s)
         objective = t_final
         if N > 1:
@@ -154,6 +164,20 @@ class Planner:
         self.lbg = np.concatenate([np.full(e.numel(), lo) for e, lo, _ in groups])
         self.ubg = np.concatenate([np.full(e.numel(), hi) for e, _, hi in groups])
         self.nlp = {"x": w, "p": p, "f": objective, "g": self.g}
+
+    def _state_bound_parameters(self, p):
+        """Symbolic bounds on ``x[3:]`` (angles, velocities) for the points between nodes."""
+        m = self.nx - 3
+        lo = p[self.np_core: self.np_core + m]
+        return lo, p[self.np_core + m: self.np_core + 2 * m]
+
+    @staticmethod
+    def _separation(add, sm, q, theta, d_u, n) -> None:
+        xi = sm.uav_pos(q, theta)
+        for i in range(n):
+            for j in range(i + 1, n):
+                diff = xi[:, i] - xi[:, j]
+                add(ca.dot(diff, diff) - d_u * d_u)
 
     def _collision(self, add, k, q, lengths, half_width, end_margin, obs, w, d_s) -> None:
         s, n = self.shape, self.shape.n

@@ -184,7 +184,10 @@ def parameters(planner: Planner, scenario, kept: list[int], opts: dict[str, Any]
             obstacles.append(col.polytope_parameters(scenario.obstacles[k], opts["sides"], s.rows))
         else:
             obstacles.append(np.asarray(col.obstacle_cylinder(scenario.obstacles[k])[:3]))
-    return np.concatenate([scenario.system.parameters(), scalars, *obstacles])
+    lbx, ubx = bounds(planner, scenario, opts)
+    inner_lo = np.clip(lbx[planner.ix + planner.nx + 3: planner.ix + 2 * planner.nx], -1e3, 1e3)
+    inner_hi = np.clip(ubx[planner.ix + planner.nx + 3: planner.ix + 2 * planner.nx], -1e3, 1e3)
+    return np.concatenate([scenario.system.parameters(), scalars, *obstacles, inner_lo, inner_hi])
 
 
 def bounds(planner: Planner, scenario, opts: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -220,7 +223,8 @@ def initial_point(planner: Planner, scenario, kept: list[int], guess: dict[str, 
     weight = np.repeat(np.asarray(sys.uav_mass) * sys.g, 3)
     controls = np.asarray(guess["controls"], float)
     w0[planner.iu: planner.ia] = (controls / weight).reshape(-1)
-    w0[planner.ia: planner.iz] = guess_accelerations(planner, scenario, guess).reshape(-1)
+    w0[planner.ia: planner.ie] = guess_accelerations(planner, scenario, guess).reshape(-1)
+    w0[planner.ie: planner.iz] = end_accelerations(scenario, guess).reshape(-1)
     if s.collision == "dual" and s.n_obstacles and opts["multiplier_guess"] == "face":
         payload, alpha, beta = sys.unpack_q(states[1:-1, : sys.nq])
         from slung.system import cable_directions
@@ -246,6 +250,16 @@ def guess_accelerations(planner: Planner, scenario, guess: dict[str, Any]) -> np
     states = np.asarray(guess["states"], float)[:-1]
     return stage_accelerations(Model(scenario.system), states, np.asarray(guess["controls"], float),
                                float(guess["t_final"]) / s.nodes, s.integrator, s.steps)
+
+
+def end_accelerations(scenario, guess: dict[str, Any]) -> np.ndarray:
+    """Accelerations (N, nq) at each interval's end state under its control."""
+    from slung.dynamics import Model
+
+    sys = scenario.system
+    states = np.asarray(guess["states"], float)[1:]
+    q, qd = sys.split_x(states)
+    return Model(sys).qdd(q, qd, np.asarray(guess["controls"], float))
 
 
 # ---- solve and wrap ---------------------------------------------------------------------------

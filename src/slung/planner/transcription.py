@@ -83,7 +83,9 @@ def step_implicit(mass_matrix: ca.Function, bias: ca.Function, x, u, theta, dt, 
     Args:
         accelerations: ``stages_per_interval`` symbols (nq,) each.
     Returns:
-        ``(x_next, residuals)``; ``residuals`` (stages * nq) must vanish.
+        ``(x_next, residuals, substeps)``; ``residuals`` (stages * nq) must vanish;
+        ``substeps`` lists ``(x_s, a_s)`` for each sub-step s: its start state and the
+        acceleration there (the first stage's), for path constraints between the nodes.
     """
     nq = x.numel() // 2
     h = dt / steps
@@ -96,16 +98,20 @@ def step_implicit(mass_matrix: ca.Function, bias: ca.Function, x, u, theta, dt, 
         residuals.append(mass_matrix(q, theta) @ a - bias(q, qd, u, theta))
         return ca.vertcat(qd, a)
 
+    starts = []
     for _ in range(steps):
         if integrator == "euler":
-            x = x + h * rate(x)
+            k1 = rate(x)
+            starts.append((x, k1[nq:]))
+            x = x + h * k1
             continue
         k1 = rate(x)
+        starts.append((x, k1[nq:]))
         k2 = rate(x + 0.5 * h * k1)
         k3 = rate(x + 0.5 * h * k2)
         k4 = rate(x + h * k3)
         x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x, ca.vertcat(*residuals)
+    return x, ca.vertcat(*residuals), starts
 
 
 def stage_accelerations(model, x: np.ndarray, u: np.ndarray, dt: float, integrator: str,
