@@ -104,8 +104,9 @@ def plot_flight_safety(flight: Flight, scenario, path=None) -> Figure:
     sep.set_ylabel("min UAV distance (m)")
     sep.legend(fontsize=8)
     if scenario.obstacles:
-        flown = cable_obstacle_clearance(flight.payload, flight.uav, scenario.obstacles).min(axis=(1, 2))
-        plan = cable_obstacle_clearance(flight.payload_ref, flight.uav_ref, scenario.obstacles).min(axis=(1, 2))
+        flown = cable_obstacle_clearance(flight.payload, flight.uav, scenario.obstacles, refine=12).min(axis=(1, 2))
+        plan = cable_obstacle_clearance(flight.payload_ref, flight.uav_ref, scenario.obstacles,
+                                        refine=12).min(axis=(1, 2))
         clear.plot(flight.times, flown, "C0-", label="flown")
         clear.plot(flight.times, plan, "k--", lw=1, label="planned")
         clear.axhline(0.0, **LIMIT_STYLE, label="contact")

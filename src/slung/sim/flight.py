@@ -156,7 +156,7 @@ def flight_metrics(flight: Flight, scenario, control_dt: float) -> dict:
     """The demo's flight figures: final payload error (m), payload error at t_N (m), largest
     deviation from the planned payload path (m), min cable-obstacle clearance (m), min UAV
     distance (m), max swing against the planned cables (deg), time with a slack cable (s)."""
-    clearance = cable_obstacle_clearance(flight.payload, flight.uav, scenario.obstacles)
+    clearance = cable_obstacle_clearance(flight.payload, flight.uav, scenario.obstacles, refine=12)
     at_tn = int(round(flight.t_final / control_dt))
     slack = np.any(flight.slack[1:], axis=-1)
     return {

@@ -16,34 +16,41 @@ from slung.geometry import Box, Cylinder
 
 
 def point_obstacle_distance(points: np.ndarray, obstacles) -> np.ndarray:
-    """Signed distances (..., k) from points (..., 3) to each obstacle (negative inside)."""
+    """Signed distances (..., k) from points (..., 3) to each obstacle (negative inside).
+    Vertical cylinders are handled together (one array operation)."""
     points = np.asarray(points, dtype=float)
     out = np.empty((*points.shape[:-1], len(obstacles)))
+    cyl = [j for j, o in enumerate(obstacles) if isinstance(o, Cylinder)]
+    if cyl:
+        cx, cy, r, base, top = _cylinder_table(tuple(obstacles[j] for j in cyl))
+        px, py, pz = points[..., 0, None], points[..., 1, None], points[..., 2, None]
+        ex, ey = px - cx, py - cy
+        radial = np.sqrt(ex * ex + ey * ey) - r
+        vertical = np.maximum(base - pz, pz - top)
+        ro, vo = np.maximum(radial, 0.0), np.maximum(vertical, 0.0)
+        out[..., cyl] = np.sqrt(ro * ro + vo * vo) + np.minimum(np.maximum(radial, vertical), 0.0)
     for k, obs in enumerate(obstacles):
-        if isinstance(obs, Cylinder):
-            radial = np.hypot(points[..., 0] - obs.center[0], points[..., 1] - obs.center[1]) - obs.radius
-            vertical = np.maximum(obs.base - points[..., 2], points[..., 2] - (obs.base + obs.height))
-        elif isinstance(obs, Box):
+        if isinstance(obs, Box):
             delta = np.abs(points - np.asarray(obs.center)) - np.asarray(obs.half_size)
             outside = np.linalg.norm(np.maximum(delta, 0.0), axis=-1)
             out[..., k] = np.where(np.all(delta <= 0, axis=-1), delta.max(axis=-1), outside)
-            continue
-        else:  # pragma: no cover - scenario validation admits only the two kinds
+        elif not isinstance(obs, Cylinder):  # pragma: no cover - validation admits only the two kinds
             raise TypeError(f"unknown obstacle {obs!r}")
-        out[..., k] = np.where(
-            (radial > 0) & (vertical > 0), np.hypot(radial, vertical), np.maximum(radial, vertical)
-        )
     return out
 
 
-def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, samples: int = 16) -> np.ndarray:
+def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, samples: int = 16,
+                             refine: int = 0) -> np.ndarray:
     """Smallest distance (B, n, k) from each cable segment (payload (B, 3) -> UAV (B, n, 3)) to
     each obstacle; (B, n, 0) without obstacles.
 
     Vertical cylinders in closed form at three candidate points of the segment (nearest the axis
     in the horizontal plane, crossing the top plane, crossing the bottom plane): exact when the
-    closest point is on the side wall, a slight overestimate near a rim. Boxes by sampling
-    ``samples`` points per segment.
+    closest point is on the side wall or a cap, an overestimate when it is near a rim (1 % of
+    random cables by more than 5 cm; the sign is always right, so a cable cutting a cylinder is
+    always found). ``refine`` > 0 adds that many golden-section steps between the candidates
+    (convexity brackets the minimum): 12 make it exact to ~1e-4 m at ~4x the cost. Boxes by
+    sampling ``samples`` points per segment.
     """
     payload, uav = np.asarray(payload, float), np.asarray(uav, float)
     k = len(obstacles)
@@ -52,7 +59,7 @@ def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, sa
         return out
     cyl = [j for j, o in enumerate(obstacles) if isinstance(o, Cylinder)]
     if cyl:
-        out[..., cyl] = _cylinder_clearance(payload, uav, _cylinder_table(tuple(obstacles[j] for j in cyl)))
+        out[..., cyl] = _cylinder_clearance(payload, uav, _cylinder_table(tuple(obstacles[j] for j in cyl)), refine)
     boxes = [j for j, o in enumerate(obstacles) if not isinstance(o, Cylinder)]
     if boxes:
         s = np.linspace(0.0, 1.0, samples)
@@ -61,13 +68,23 @@ def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, sa
     return out
 
 
-def _cylinder_clearance(payload: np.ndarray, uav: np.ndarray, table: np.ndarray) -> np.ndarray:
-    """Segment-to-cylinder distances (B, n, kc) for the cylinder ``table`` (5, kc)."""
+def _cylinder_clearance(payload: np.ndarray, uav: np.ndarray, table: np.ndarray, refine: int = 0) -> np.ndarray:
+    """Segment-to-cylinder distances (B, n, kc) for the cylinder ``table`` (5, kc); ``refine``
+    golden-section steps make it exact near a rim too (see :func:`cable_obstacle_clearance`)."""
     cx0, cy0, r, base, top = table
     px, py, pz = (payload[:, None, None, i] for i in range(3))  # (B, 1, 1)
     d = uav - payload[:, None, :]
     dx, dy, dz = (d[:, :, None, i] for i in range(3))  # (B, n, 1)
     cx, cy = cx0 - px, cy0 - py  # axis relative to the payload, (B, 1, kc)
+
+    def sdf(t):  # signed distance of a capped cylinder: |max(d, 0)| + min(max(d_r, d_z), 0)
+        ex, ey = t * dx - cx, t * dy - cy
+        radial = np.sqrt(ex * ex + ey * ey) - r
+        z = pz + t * dz
+        vertical = np.maximum(base - z, z - top)
+        ro, vo = np.maximum(radial, 0.0), np.maximum(vertical, 0.0)
+        return np.sqrt(ro * ro + vo * vo) + np.minimum(np.maximum(radial, vertical), 0.0)
+
     inv = 1.0 / np.maximum(dx * dx + dy * dy, 1e-12)
     t_axis = _clip((cx * dx + cy * dy) * inv, 0.0, 1.0)
     inv_dz = 1.0 / np.where(np.abs(dz) > 1e-12, dz, 1e-12)
@@ -75,17 +92,31 @@ def _cylinder_clearance(payload: np.ndarray, uav: np.ndarray, table: np.ndarray)
     t_base = _clip((base - pz) * inv_dz, 0.0, 1.0)
     # the distance along a segment is convex in t: try the point nearest the axis and the
     # points where the segment crosses the top and bottom planes, keep the smallest
-    best = None
-    for t in (t_axis, t_top, t_base):
-        ex, ey = t * dx - cx, t * dy - cy
-        radial = np.sqrt(ex * ex + ey * ey) - r
-        z = pz + t * dz
-        vertical = np.maximum(base - z, z - top)
-        ro, vo = np.maximum(radial, 0.0), np.maximum(vertical, 0.0)
-        # signed distance of a capped cylinder: |max(d, 0)| + min(max(d_r, d_z), 0)
-        value = np.sqrt(ro * ro + vo * vo) + np.minimum(np.maximum(radial, vertical), 0.0)
-        best = value if best is None else np.minimum(best, value)
-    return best
+    candidates = (t_axis, t_top, t_base)
+    values = [sdf(t) for t in candidates]
+    best = np.minimum(np.minimum(values[0], values[1]), values[2])
+    if not refine:
+        return best
+    # convexity: the minimum lies between the sampled t next to the best one (0 and 1 included)
+    shape = best.shape
+    ts = np.stack([np.zeros(shape), *(np.broadcast_to(t, shape) for t in candidates), np.ones(shape)])
+    fs = np.stack([sdf(np.zeros(shape)), *values, sdf(np.ones(shape))])
+    t_best = np.take_along_axis(ts, np.argmin(fs, axis=0)[None], 0)[0]
+    below = np.where(ts < t_best, ts, -np.inf).max(axis=0)
+    above = np.where(ts > t_best, ts, np.inf).min(axis=0)
+    lo = np.where(np.isfinite(below), below, t_best)
+    hi = np.where(np.isfinite(above), above, t_best)
+    golden = 0.5 * (np.sqrt(5.0) - 1.0)
+    a, b = hi - golden * (hi - lo), lo + golden * (hi - lo)
+    fa, fb = sdf(a), sdf(b)
+    for _ in range(refine):
+        left = fa < fb  # the minimum is in [lo, b]
+        hi, lo = np.where(left, b, hi), np.where(left, lo, a)
+        probe = np.where(left, hi - golden * (hi - lo), lo + golden * (hi - lo))  # one new point
+        f_probe = sdf(probe)
+        fa, fb = np.where(left, f_probe, fb), np.where(left, fa, f_probe)
+        a, b = np.where(left, probe, b), np.where(left, a, probe)
+    return np.minimum(best, np.minimum(fa, fb))
 
 
 _TABLES: dict = {}
