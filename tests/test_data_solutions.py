@@ -266,3 +266,15 @@ def test_cli_info_checks_and_summarises(tmp_path, capsys):
     shard.write_bytes(shard.read_bytes()[:-10] + b"0123456789")
     assert cli_main(["info", str(tmp_path / "d")]) == 2
     assert "checksum" in capsys.readouterr().err
+
+
+def test_resume_with_changed_solver_code_warns(tmp_path, capsys, monkeypatch):
+    import slung.data.generate as generate
+
+    _solve(tmp_path / "d", 2)
+    assert "other planner code" not in capsys.readouterr().err
+    monkeypatch.setattr(generate, "code_fingerprint", lambda expert: "0123456789ab")
+    _solve(tmp_path / "d", 3)
+    assert "other planner code" in capsys.readouterr().err
+    runs = Manifest.load(tmp_path / "d").runs
+    assert runs[-1]["expert_code"] == "0123456789ab" and runs[0]["expert_code"] != runs[-1]["expert_code"]

@@ -183,7 +183,8 @@ def _info(args: argparse.Namespace) -> int:
     print(f"  {'verify ok':<11} {verified:6d}  {100.0 * verified / len(sols):5.1f} %")
     for run in manifest["runs"]:
         summary = run.get("summary", {})
-        print(f"  run {run['started']}: {run['backend']} x{run['workers']}, produced "
+        code = f" [expert code {run['expert_code']}]" if run.get("expert_code") else ""
+        print(f"  run {run['started']}{code}: {run['backend']} x{run['workers']}, produced "
               f"{summary.get('produced', run.get('produced', '?'))}"
               + (f", {summary['rate_per_min']:.2f} solves/min" if summary.get("produced") else "")
               + ("" if "finished" in run else " (did not finish: interrupted or killed)"))

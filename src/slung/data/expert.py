@@ -11,6 +11,7 @@ per problem.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import math
 import time
 import traceback
@@ -113,6 +114,31 @@ class VerifyFailure:
 
     message: str
     ok: bool = False
+
+
+def code_fingerprint(expert: str) -> str:
+    """Short sha256 of the source of the expert's package code (for the planner: slung.planner
+    and slung.verification), recorded per run so that a folder resumed after the solver changed
+    says so. Empty if the source cannot be read."""
+    import hashlib
+    from pathlib import Path
+
+    module = expert.partition(":")[0]
+    names = ["slung.planner", "slung.verification"] if module == "slung.data.expert" else [module]
+    digest = hashlib.sha256()
+    for name in names:
+        try:
+            spec = importlib.util.find_spec(name)
+        except (ImportError, ValueError):
+            return ""
+        if spec is None or spec.origin is None:
+            return ""
+        origin = Path(spec.origin)
+        files = sorted(origin.parent.glob("*.py")) if origin.name == "__init__.py" else [origin]
+        for path in files:
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:12]
 
 
 # per-process cache: job key -> (suite, solve); lives as long as the worker process

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from slung.data.expert import DEFAULT_EXPERT, JobSpec, load_factory
+from slung.data.expert import DEFAULT_EXPERT, JobSpec, code_fingerprint, load_factory
 from slung.data.manifest import MANIFEST, Manifest, ShardEntry, _now, check_job, locked
 from slung.data.records import STATUSES, Record
 from slung.data.shards import DatasetError, sha256, write_shard
@@ -178,7 +178,10 @@ def solve_dataset(suite: str, out: str | Path, *, split: str = "train", count: i
                           statuses={}, wall_s=0.0, removed_leftovers=removed, dropped_corrupt=dropped)
         if not missing:
             return summary
-        run_entry = {"started": _now(), "backend": backend, "workers": workers, "requested": [start, start + count]}
+        fingerprint = code_fingerprint(expert)
+        _warn_if_solver_changed(manifest, fingerprint, out)
+        run_entry = {"started": _now(), "backend": backend, "workers": workers, "requested": [start, start + count],
+                     "slung_version": __version__, "expert_code": fingerprint}
         manifest.runs.append(run_entry)
         statuses: Counter[str] = Counter()
         verified = 0
@@ -228,6 +231,16 @@ def solve_dataset(suite: str, out: str | Path, *, split: str = "train", count: i
             run_entry.update(finished=_now(), summary=summary.to_dict())
             manifest.save(out)
     return summary
+
+
+def _warn_if_solver_changed(manifest: Manifest, fingerprint: str, out: Path) -> None:
+    """Say so (stderr) when records already stored were made by other expert code."""
+    before = {run.get("expert_code") for run in manifest.runs if run.get("produced", 0) or run.get("summary", {}).get("produced")}
+    before.discard(None)
+    if manifest.shards and before and before != {fingerprint}:
+        print(f"warning: {out} holds records made by other planner code ({', '.join(sorted(before))}); "
+              f"new records use {fingerprint}. Use a new --out for a dataset from one solver.",
+              file=sys.stderr)
 
 
 def _backend(name: str, spec: JobSpec, workers: int, address: str | None, guard_s: float | None,
