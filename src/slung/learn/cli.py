@@ -38,8 +38,10 @@ def add_learn_commands(subparsers: Any) -> None:
     esub = ev.add_subparsers(dest="evaluate_command", required=True)
     we = esub.add_parser("warmstart", help="warm starts versus IPOPT cold solves on a suite split",
                          description="Solve every scenario with every method; print the table, write JSON and CDF plots.")
-    we.add_argument("--model", required=True, help="policy name (warmstart-forest-3uav) or .pt path")
-    we.add_argument("--suite", required=True, help="suite name or TOML path")
+    we.add_argument("--model", help="policy name (warmstart-forest-3uav) or .pt path")
+    we.add_argument("--suite", help="suite name or TOML path")
+    we.add_argument("--report", type=Path, default=None,
+                    help="no solving: print the table and draw the plots of an earlier (maybe partial) JSON")
     we.add_argument("--split", default="test", choices=["train", "val", "test"])
     we.add_argument("--count", type=int, default=200)
     we.add_argument("--start", type=int, default=0)
@@ -125,6 +127,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     from slung.policies import load
 
     torch.set_num_threads(1)
+    if args.report is not None:
+        rows, meta = ev.read_rows(args.report)
+        return _report(args, rows, meta, f"{args.report} ({'partial' if meta.get('partial') else 'complete'})")
+    if not args.model or not args.suite:
+        print("error: --model and --suite are needed (or --report JSON)", file=sys.stderr)
+        return 2
     try:
         model = load(args.model)
         suite = Suite.load(args.suite)
@@ -132,30 +140,44 @@ def _evaluate(args: argparse.Namespace) -> int:
         count = min(args.count, len(suite.indices(args.split)) - args.start)
         indices = range(args.start, args.start + count)
         t0 = time.perf_counter()
+        meta = {"model": str(args.model), "suite": args.suite, "split": args.split, "start": args.start,
+                "count": count, "methods": methods, "time_limit_s": args.time_limit, "workers": args.workers,
+                "planner": model.planner_kwargs()}
+
+        def checkpoint(rows_so_far) -> None:
+            # a partial result survives an interrupted run: the JSON always holds what is done
+            if args.json:
+                ev.write_json(args.json, rows_so_far, ev.summarise(rows_so_far), {**meta, "partial": True})
+
         if args.workers > 1:
             from slung.policies import resolve
 
             rows = ev.evaluate_parallel(resolve(args.model), args.suite, args.split, indices, methods,
                                         workers=args.workers, time_limit=args.time_limit,
-                                        verify=not args.no_verify, progress=not args.no_progress)
+                                        verify=not args.no_verify, progress=not args.no_progress,
+                                        on_scenario=checkpoint)
         else:
             scenarios = [(i, suite.scenario(args.split, i)) for i in indices]
             rows = ev.evaluate(model, scenarios, methods, time_limit=args.time_limit,
-                               progress=not args.no_progress, verify=not args.no_verify)
+                               progress=not args.no_progress, verify=not args.no_verify, on_scenario=checkpoint)
     except SlungError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    meta["seconds"] = time.perf_counter() - t0
+    return _report(args, rows, meta, f"{args.suite} / {args.split} scenarios {args.start}..{args.start + count - 1}: "
+                                     f"{count} scenarios x {len(methods)} methods in {meta['seconds']:.0f} s")
+
+
+def _report(args: argparse.Namespace, rows, meta: dict[str, Any], title: str) -> int:
+    """Print the table and the bars; write JSON (when solving) and the CDF plot."""
+    from slung.learn import evaluate as ev
+
     summary = ev.summarise(rows)
-    print(f"{args.suite} / {args.split} scenarios {args.start}..{args.start + count - 1}: "
-          f"{count} scenarios x {len(methods)} methods in {time.perf_counter() - t0:.0f} s")
+    print(title)
     print(ev.table(summary))
-    result = ev.bars(summary)
-    for name, bar in result.items():
+    for name, bar in ev.bars(summary).items():
         print(f"  bar {name}: {'PASS' if bar['ok'] else 'FAIL'} ({json.dumps(bar, default=float)})")
-    if args.json:
-        meta = {"model": str(args.model), "suite": args.suite, "split": args.split, "start": args.start,
-                "count": count, "methods": methods, "time_limit_s": args.time_limit, "workers": args.workers,
-                "planner": model.planner_kwargs(), "model_card": model.card.get("metrics", {})}
+    if args.json and args.report is None:
         print(f"wrote {ev.write_json(args.json, rows, summary, meta)}")
     if args.plots:
         print(f"wrote {ev.plot_cdfs(Path(args.plots) / 'warmstart_cdf.png', rows)}")

@@ -134,8 +134,9 @@ def solve_method(model, scenario, method: str, cold_plan, time_limit: float | No
 
 def evaluate(model, scenarios: Sequence[tuple[int, Any]], methods: Sequence[str] = METHODS, *,
              time_limit: float | None = 60.0, progress: bool = True, verify: bool = True,
-             do_prewarm: bool = True, on_row: Callable[[Row], None] | None = None) -> list[Row]:
-    """Run every method on every ``(index, scenario)``; rows in scenario then method order."""
+             do_prewarm: bool = True, on_scenario: Callable[[list[Row]], None] | None = None) -> list[Row]:
+    """Run every method on every ``(index, scenario)``; rows in scenario then method order;
+    ``on_scenario(rows so far)`` after each scenario."""
     from tqdm.auto import tqdm
 
     _check_methods(methods)
@@ -143,10 +144,9 @@ def evaluate(model, scenarios: Sequence[tuple[int, Any]], methods: Sequence[str]
         prewarm(model, scenarios[0][1], methods, time_limit)
     rows: list[Row] = []
     for index, scenario in tqdm(scenarios, desc="evaluate", disable=not progress):
-        for row in _scenario_rows(model, index, scenario, methods, time_limit, verify):
-            rows.append(row)
-            if on_row is not None:
-                on_row(row)
+        rows.extend(_scenario_rows(model, index, scenario, methods, time_limit, verify))
+        if on_scenario is not None:
+            on_scenario(rows)
     return rows
 
 
@@ -199,10 +199,12 @@ def _worker_task(index: int) -> list[Row]:
 
 def evaluate_parallel(model_path: str | Path, suite: str, split: str, indices: Sequence[int],
                       methods: Sequence[str] = METHODS, *, workers: int = 2,
-                      time_limit: float | None = 60.0, verify: bool = True, progress: bool = True) -> list[Row]:
+                      time_limit: float | None = 60.0, verify: bool = True, progress: bool = True,
+                      on_scenario: Callable[[list[Row]], None] | None = None) -> list[Row]:
     """:func:`evaluate` over ``workers`` processes, one scenario per task (each worker loads the
     model and builds every NLP once before its first timed solve). All methods of a scenario
-    run in the same process one after another, so their times stay comparable."""
+    run in the same process one after another, so their times stay comparable.
+    ``on_scenario(rows so far)`` is called after each finished scenario (e.g. to checkpoint)."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -216,6 +218,8 @@ def evaluate_parallel(model_path: str | Path, suite: str, split: str, indices: S
         futures = {pool.submit(_worker_task, int(i)): int(i) for i in indices}
         for fut in tqdm(as_completed(futures), total=len(futures), desc="evaluate", disable=not progress):
             rows[futures[fut]] = fut.result()
+            if on_scenario is not None:
+                on_scenario([r for i in sorted(rows) for r in rows[i]])
     return [r for i in sorted(rows) for r in rows[i]]
 
 
@@ -320,6 +324,12 @@ def write_json(path: str | Path, rows: Sequence[Row], summary: dict[str, Any], m
     doc = {"meta": meta, "summary": summary, "bars": bars(summary), "rows": [asdict(r) for r in rows]}
     atomic_write_text(path, json.dumps(doc, indent=1, default=float, allow_nan=True))
     return path
+
+
+def read_rows(path: str | Path) -> tuple[list[Row], dict[str, Any]]:
+    """Rows and metadata back from a JSON written by :func:`write_json` (possibly partial)."""
+    doc = json.loads(Path(path).read_text())
+    return [Row(**r) for r in doc["rows"]], doc.get("meta", {})
 
 
 def plot_cdfs(path: str | Path, rows: Sequence[Row]) -> Path:
