@@ -25,10 +25,19 @@ class Normaliser(nn.Module):
         self.register_buffer("mean", torch.zeros(size))
         self.register_buffer("std", torch.ones(size))
 
-    def fit(self, data: np.ndarray) -> Normaliser:
+    def fit(self, data: np.ndarray, blocks: list[int] | None = None, floor: float = 0.1) -> Normaliser:
+        """Statistics of ``data`` (..., size). Within each block of consecutive features
+        (``blocks``: their sizes; default one block) a feature's std is floored at ``floor``
+        times the block's RMS std, so nearly constant features (multipliers that are zero in
+        almost every training solution) are not blown up into the loss."""
         flat = np.asarray(data, np.float64).reshape(-1, self.mean.numel())
         mean, std = flat.mean(axis=0), flat.std(axis=0)
-        std = np.maximum(std, 1e-3 * max(float(std.max(initial=0.0)), 1e-12) + 1e-9)
+        at = 0
+        for size in blocks or [len(std)]:
+            part = std[at: at + size]
+            rms = float(np.sqrt(np.mean(part**2))) if size else 0.0
+            std[at: at + size] = np.maximum(part, floor * rms + 1e-9)
+            at += size
         self.mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
         self.std.copy_(torch.as_tensor(std, dtype=torch.float32))
         return self

@@ -202,7 +202,11 @@ def train_warmstart(targets: Targets, layout: Layout, setup: PlannerSetup, *, se
                          hidden=hidden, rank=rank)
     traj.in_global.fit(targets.global_x[train_rows])
     traj.in_obstacle.fit(targets.obstacle_x[train_rows].reshape(-1, targets.obstacle_x.shape[2]))
-    traj.out.fit(targets.fixed_y[train_rows])
+    F, G = layout.w_fixed, layout.g_fixed
+    nxf = layout.nx * (layout.nodes + 1)
+    nuf = layout.nu * layout.nodes
+    # blocks: t_N, states, controls, accelerations, lam_g, lam_x (each floored on its own scale)
+    traj.out.fit(targets.fixed_y[train_rows], blocks=[1, nxf, nuf, F - 1 - nxf - nuf, G, F])
     norm_y = traj.out(f32(targets.fixed_y))
     data = [f32(targets.global_x), f32(targets.obstacle_x), norm_y]
     r_traj = fit(traj, _mse, [d[train_rows] for d in data], [d[val_rows] for d in data],
@@ -211,7 +215,8 @@ def train_warmstart(targets: Targets, layout: Layout, setup: PlannerSetup, *, se
     in_val = np.isin(targets.triple_row, val_rows)
     tri = TripleNet(targets.triple_x.shape[1], targets.triple_y.shape[1])
     tri.inp.fit(targets.triple_x[~in_val])
-    tri.out.fit(targets.triple_y[~in_val])
+    P = layout.per_triple
+    tri.out.fit(targets.triple_y[~in_val], blocks=[P, P, G_PER_TRIPLE])
     tdata = [f32(targets.triple_x), tri.out(f32(targets.triple_y))]
     r_tri = fit(tri, _mse, [d[~in_val] for d in tdata], [d[in_val] for d in tdata],
                 triple_fit or FitConfig(max_epochs=150, batch_size=512, lr=2e-3, patience=15),
