@@ -150,13 +150,13 @@ class TransportCore:
             p, pv, u, uv = sim.payload_position(), sim.payload_velocity(), sim.uav_positions(), sim.uav_velocities()
             tension, slack = sim.tension.copy(), slack_cables(sim)
         else:
-            p = np.concatenate([s.payload_position() for s in self.sims])
-            pv = np.concatenate([s.payload_velocity() for s in self.sims])
-            u = np.concatenate([s.uav_positions() for s in self.sims])
-            uv = np.concatenate([s.uav_velocities() for s in self.sims])
-            tension = np.concatenate([s.tension for s in self.sims])
-            slack = np.concatenate([slack_cables(s) for s in self.sims])
-            clearance = np.concatenate([s.clearance for s in self.sims])
+            def gather(get):  # one copy (the common case) needs no concatenation
+                return get(self.sims[0]) if self.num == 1 else np.concatenate([get(s) for s in self.sims])
+
+            p, pv = gather(lambda s: s.payload_position()), gather(lambda s: s.payload_velocity())
+            u, uv = gather(lambda s: s.uav_positions()), gather(lambda s: s.uav_velocities())
+            tension, slack = gather(lambda s: s.tension), gather(slack_cables)
+            clearance = gather(lambda s: s.clearance)
         if self.backend == "analytic":  # the angles are state variables; wrap the azimuths
             x = self.sims[0].x
             alpha = np.remainder(x[:, 3:self.scenario.system.nq:2] + np.pi, 2 * np.pi) - np.pi

@@ -63,10 +63,11 @@ def nearest_obstacles(points: np.ndarray, obstacles, count: int) -> np.ndarray:
     out = np.zeros((*points.shape[:-1], count, 4))
     if count and obstacles:
         vec = closest_points(points, obstacles)
-        order = np.argsort(np.einsum("...i,...i->...", vec, vec), axis=-1)[..., :count]
-        chosen = np.take_along_axis(vec, order[..., None], axis=-2)
-        m = chosen.shape[-2]
-        out[..., :m, :3] = chosen
+        m = min(count, len(obstacles))
+        if len(obstacles) > 1:
+            order = np.argsort(np.einsum("...i,...i->...", vec, vec), axis=-1)[..., :m]
+            vec = np.take_along_axis(vec, order[..., None], axis=-2)
+        out[..., :m, :3] = vec
         out[..., :m, 3] = 1.0
     return out.reshape(*points.shape[:-1], 4 * count)
 

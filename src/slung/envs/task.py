@@ -23,6 +23,7 @@ payload beyond ``divergence_distance`` or faster than ``divergence_speed``), and
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -34,12 +35,26 @@ SUCCESS = REASONS.index("success")
 
 def angle_excess(snap, scenario) -> tuple[np.ndarray, np.ndarray]:
     """Deviation (B, n) of the cable angles from the start angles beyond the scenario's ranges
-    (rad, >= 0), and the largest deviation itself (B,) in rad."""
-    a0, b0 = np.asarray(scenario.start.alpha), np.asarray(scenario.start.beta)
+    (rad, >= 0), and the largest deviation itself (B,) in rad. Computed once per snapshot."""
+    cached = getattr(snap, "_angle_excess", None)
+    if cached is not None:
+        return cached
+    a0, b0, ar, br = _angles(scenario)
     da = np.abs(np.remainder(snap.alpha - a0 + math.pi, 2 * math.pi) - math.pi)
     db = np.abs(snap.beta - b0)
-    excess = np.maximum(da - np.asarray(scenario.alpha_range), 0) + np.maximum(db - np.asarray(scenario.beta_range), 0)
-    return excess, np.maximum(da, db).max(axis=-1)
+    result = (np.maximum(da - ar, 0) + np.maximum(db - br, 0), np.maximum(da, db).max(axis=-1))
+    snap._angle_excess = result
+    return result
+
+
+@functools.lru_cache(maxsize=64)
+def _angles(scenario) -> tuple[np.ndarray, ...]:
+    return (np.asarray(scenario.start.alpha), np.asarray(scenario.start.beta),
+            np.asarray(scenario.alpha_range), np.asarray(scenario.beta_range))
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("...i,...i->...", v, v))
 
 
 def costs(snap, scenario) -> dict[str, np.ndarray]:
@@ -59,23 +74,25 @@ def terminations(snap, scenario, config, slack_time: np.ndarray, reach: bool) ->
     """Why each copy ends now: codes (B,) into :data:`REASONS` (0 = it goes on; the first
     reason in that order wins)."""
     start, goal = np.asarray(scenario.start.payload), np.asarray(scenario.goal.payload)
-    finite = np.all(np.isfinite(snap.payload), axis=-1) & np.all(np.isfinite(snap.uav), axis=(-1, -2))
-    far = np.minimum(np.linalg.norm(snap.payload - start, axis=-1), np.linalg.norm(snap.payload - goal, axis=-1))
-    speed = np.linalg.norm(snap.payload_vel, axis=-1)
+    finite = np.isfinite(snap.payload).all(axis=-1) & np.isfinite(snap.uav).all(axis=(-1, -2))
+    dist_goal = _norm(snap.payload - goal)
+    far = np.minimum(_norm(snap.payload - start), dist_goal)
+    speed = _norm(snap.payload_vel)
     _, swing = angle_excess(snap, scenario)
     checks = [
         ~finite | ~(far <= config.divergence_distance) | ~(speed <= config.divergence_speed),
         snap.collided,
-        np.any(slack_time > config.tension_lost_time, axis=-1),
+        (slack_time > config.tension_lost_time).any(axis=-1),
         swing > math.radians(config.swing_max_deg),
         snap.separation < config.separation_min_factor * scenario.limits.uav_separation_min,
     ]
     if reach:
-        dist = np.linalg.norm(snap.payload - goal, axis=-1)
-        checks.append((dist <= config.goal_tolerance) & (speed <= config.goal_speed))
+        checks.append((dist_goal <= config.goal_tolerance) & (speed <= config.goal_speed))
     code = np.zeros(len(snap.payload), dtype=np.int64)
-    for value, flags in reversed(list(enumerate(checks, start=1))):
-        code = np.where(flags, value, code)
+    for value in range(len(checks), 0, -1):  # the lowest code wins
+        flags = checks[value - 1]
+        if flags.any():
+            code[flags] = value
     return code
 
 
@@ -87,15 +104,16 @@ def rewards(snap, scenario, config, action: np.ndarray, ended: np.ndarray, ref: 
     B = len(snap.payload)
     terms: dict[str, np.ndarray] = {}
     if ref is not None:
-        terms["tracking"] = -config.w_track * np.linalg.norm(snap.payload - ref["payload"], axis=-1) * dt
-        terms["uav_tracking"] = -config.w_uav * np.linalg.norm(snap.uav - ref["uav"], axis=-1).mean(axis=-1) * dt
+        terms["tracking"] = -config.w_track * dt * _norm(snap.payload - ref["payload"])
+        terms["uav_tracking"] = -config.w_uav * dt * _norm(snap.uav - ref["uav"]).mean(axis=-1)
     else:
         goal = np.asarray(scenario.goal.payload)
-        terms["goal"] = -config.w_goal * np.linalg.norm(snap.payload - goal, axis=-1) * dt
+        terms["goal"] = -config.w_goal * dt * _norm(snap.payload - goal)
         terms["success"] = np.where(ended == SUCCESS, config.success_bonus, 0.0)
-    terms["action"] = -config.w_action * np.mean(action.reshape(B, -1) ** 2, axis=-1) * dt
+    flat = action.reshape(B, -1)
+    terms["action"] = -config.w_action * dt / flat.shape[1] * np.einsum("bi,bi->b", flat, flat)
     terms["failure"] = np.where((ended > 0) & (ended != SUCCESS), -config.failure_penalty, 0.0)
-    for key, value in terms.items():  # a diverged state must not poison the learner with NaN
-        if not np.all(np.isfinite(value)):
+    if not np.isfinite(sum(terms.values())).all():  # a diverged state must not poison the learner
+        for key, value in terms.items():
             terms[key] = np.nan_to_num(value, nan=-config.failure_penalty, posinf=0.0, neginf=-config.failure_penalty)
     return terms
