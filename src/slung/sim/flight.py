@@ -8,6 +8,7 @@ the control rate (:class:`slung.control.Reference`), the cascade PID with swing 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -138,10 +139,14 @@ def geometric_collision(scenario, payload: np.ndarray, uav: np.ndarray) -> tuple
 
 def min_separation(uav: np.ndarray) -> np.ndarray:
     """Smallest pairwise UAV distance (...,) in m from positions (..., n, 3)."""
-    n = uav.shape[-2]
-    i, j = np.triu_indices(n, 1)
+    i, j = _pairs(uav.shape[-2])
     diff = uav[..., i, :] - uav[..., j, :]  # (..., pairs, 3)
     return np.sqrt(np.einsum("...i,...i->...", diff, diff).min(axis=-1))
+
+
+@functools.cache
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.triu_indices(n, 1)
 
 
 def swing_deg(payload: np.ndarray, uav: np.ndarray, payload_ref: np.ndarray, uav_ref: np.ndarray) -> np.ndarray:
