@@ -244,3 +244,15 @@ def test_rgb_array_render(plan):
         frame = env.render()
         assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8 and frame.std() > 0
         env.close()
+
+
+def test_make_without_importing_slung_first():
+    """Gymnasium 1.x dropped plugin entry points; its ``module:id`` form imports the module."""
+    import subprocess
+    import sys
+
+    code = ("import gymnasium, sys; assert 'slung' not in sys.modules; "
+            "env = gymnasium.make('slung.envs:slung/Reach-v0'); env.reset(seed=0); print(type(env.unwrapped).__name__)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "ReachEnv"

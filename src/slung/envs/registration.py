@@ -1,8 +1,10 @@
 """Gymnasium registration of the ``slung`` environments.
 
-Called by ``import slung.envs`` (and ``import slung``) and by Gymnasium's entry point
-``gymnasium.envs: slung`` (pyproject.toml), so ``gymnasium.make("slung/Track-v0")`` works
-without importing slung first. Entry points are strings so that Minari can record them.
+Called by ``import slung.envs`` (and ``import slung``). Gymnasium 1.x no longer loads the
+``gymnasium.envs`` plugin entry point that pyproject.toml declares (older Gymnasium did), so
+without importing slung use Gymnasium's ``module:id`` form, which imports the module first:
+``gymnasium.make("slung.envs:slung/Track-v0")``. Entry points are strings so that Minari can
+record and re-create the environments.
 """
 
 from __future__ import annotations
