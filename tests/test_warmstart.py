@@ -18,7 +18,7 @@ import slung
 from slung.errors import SlungError, ValidationError
 from slung.families import Suite
 from slung.learn import evaluate as ev
-from slung.learn.layout import G_PER_TRIPLE, Layout
+from slung.learn.layout import Layout
 from slung.learn.neighbour import neighbour_guess
 from slung.learn.targets import layout_for, plan_items, setup_from_options, targets_from_items
 from slung.learn.training import FitConfig
@@ -54,11 +54,13 @@ def test_layout_matches_planner_sizes_and_sparsity():
     shape = ProblemShape(3, 2, 10, NODES, "dual", INTEGRATOR)
     planner = get_planner(shape)
     lay = Layout.of(planner, n_obstacles=5)
-    assert lay.w_fixed == planner.iz
+    assert lay.w_fixed == planner.iz and lay.per_triple == planner.per_triple == 16
     assert lay.nw(2) == planner.nw and lay.ng(2) == planner.g.numel()
+    assert lay.g_per_triple == 5  # OBCA clearance (1), equality (3), norm (1)
     jac = ca.jacobian(planner.g, planner.nlp["x"]).sparsity()
     rows, cols = np.array(jac.get_triplet())
     fixed, tri = lay.g_indices(2)
+    assert len(fixed) + tri.size == planner.g.numel()
     for k in range(NODES - 1):
         for o in range(2):
             for i in range(3):
@@ -71,11 +73,11 @@ def test_layout_matches_planner_sizes_and_sparsity():
 
 
 def test_split_assemble_round_trip(rng):
-    lay = Layout(3, NODES, 1, 10, 5)
+    lay = Layout.for_problem(3, NODES, 10, 5, INTEGRATOR)
     kept = [4, 1, 2]
     x, lam_x, lam_g = rng.normal(size=lay.nw(3)), rng.normal(size=lay.nw(3)), rng.normal(size=lay.ng(3))
     canon = lay.split(x, lam_g, lam_x, kept)
-    assert canon.x_tri.shape == (NODES - 1, 5, 3, 16) and canon.lam_g_tri.shape[-1] == G_PER_TRIPLE
+    assert canon.x_tri.shape == (NODES - 1, 5, 3, 16) and canon.lam_g_tri.shape[-1] == lay.g_per_triple
     assert not canon.kept[0] and not canon.kept[3] and np.all(canon.x_tri[:, [0, 3]] == 0)
     out = lay.assemble(canon, kept)
     np.testing.assert_array_equal(out["x"], x)
@@ -130,7 +132,7 @@ def test_corrupt_and_mismatched_model_files(trained, tmp_path):
     with pytest.raises(SlungError, match="not a slung warm-start model"):
         WarmStartModel.load(foreign)
     blob = torch.load(good, weights_only=True)
-    blob["layout"]["nodes"] = NODES + 3  # networks no longer fit the layout
+    blob["layout"]["w_fixed"] += 3  # networks no longer fit the layout
     wrong = tmp_path / "wrong.pt"
     torch.save(blob, wrong)
     with pytest.raises(SlungError, match="inconsistent"):

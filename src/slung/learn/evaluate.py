@@ -71,17 +71,14 @@ def effective_ipopt(method: str) -> dict[str, Any]:
 def prewarm(model, scenario, methods: Sequence[str], time_limit: float | None) -> float:
     """Build the NLP for every kept-obstacle count and the IPOPT instance of every method, so
     that no timed solve pays for building; returns the seconds spent."""
-    from slung.planner import ProblemShape, get_planner
+    from slung.planner import get_planner
     from slung.planner.guess import WARM_START_OPTIONS
 
     t0 = time.perf_counter()
-    kw = model.planner_kwargs()
-    opts = kw["options"]
     lay = model.layout
     for count in range(lay.n_obstacles + 1):
-        shape = ProblemShape(lay.n, count, lay.rows, lay.nodes, "dual", kw["integrator"],
-                             int(opts.get("steps", 1)), int(opts.get("cable_samples", 1)))
-        planner = get_planner(shape)
+        planner = get_planner(lay.shape(count))
+        lay.g_indices(count)  # the constraint map of this shape, read once
         for method in methods:
             ipopt = dict(METHOD_IPOPT[method])
             if method in PRIMAL_DUAL:

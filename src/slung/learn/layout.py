@@ -2,32 +2,30 @@
 
 The planner's decision vector ``w``, its constraints ``g`` and IPOPT's multipliers ``lam_g`` /
 ``lam_x`` depend on which obstacles the NLP keeps (``kept_obstacles``, a subset of the
-scenario's K obstacles chosen from the guess). To learn them across scenarios we split each
-vector into
+scenario's K obstacles chosen from the guess). To learn them across scenarios each vector is
+split into
 
 * a **fixed** part, the same for every kept set: ``w[:iz]`` (``t_N``, states, scaled controls,
-  stage accelerations; see :mod:`slung.planner.problem`), the matching ``lam_x[:iz]``, and the
-  constraints that do not involve an obstacle (per interval: implicit dynamics residual
-  ``stages * nq``, continuity ``nx``, tension ``n``, tilt ``n``; per interior node: the
-  ``n (n-1) / 2`` UAV separations);
+  accelerations, whatever else the planner puts before its multiplier block ``iz``), the
+  matching ``lam_x[:iz]``, and every constraint that involves no OBCA multiplier;
 * a **triple** part per (interior node ``k`` in 1..N-1, scenario obstacle ``o`` in 0..K-1,
-  cuboid ``i``): the OBCA multipliers ``z = [lambda (rows), mu (6)]`` in ``w``, their bound
-  multipliers in ``lam_x``, and the 5 constraints (clearance 1, equality 3, norm 1) in ``lam_g``.
+  cuboid ``i``): the OBCA multipliers ``z = [lambda (rows), mu (6)]`` in ``w``
+  (:meth:`slung.planner.Planner.triple_index`), their bound multipliers in ``lam_x``, and the
+  constraints that involve them in ``lam_g``.
 
-:class:`Layout` builds the index maps from the problem shape alone; ``tests/test_warmstart.py``
-checks them against the sizes and the Jacobian sparsity of a built :class:`~slung.planner.Planner`.
+The constraint map is read from the built NLP itself (the sparsity of ``d g / d w``: a row
+belongs to the triple whose multipliers it touches), so it follows the planner when its
+transcription changes; a model trained on another layout is refused with a clear error.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from functools import lru_cache
 
 import numpy as np
 
-from slung.errors import ValidationError
-
-G_PER_TRIPLE = 5  # OBCA clearance (1), equality G^T mu + R^T A^T lambda = 0 (3), ||A^T lambda|| <= 1 (1)
+from slung.errors import SlungError, ValidationError
 
 
 @dataclass(frozen=True)
@@ -37,8 +35,8 @@ class Canonical:
     Attributes:
         x_fixed, lam_x_fixed: (F,) with ``F = Layout.w_fixed``.
         lam_g_fixed: (G,) with ``G = Layout.g_fixed``.
-        x_tri, lam_x_tri: (T, K, n, rows + 6).
-        lam_g_tri: (T, K, n, 5).
+        x_tri, lam_x_tri: (T, K, n, P) with ``P = Layout.per_triple``.
+        lam_g_tri: (T, K, n, Layout.g_per_triple).
         kept: (K,) bool, which obstacles the NLP held (triples of the others are zero).
     """
 
@@ -53,23 +51,42 @@ class Canonical:
 
 @dataclass(frozen=True)
 class Layout:
-    """Index arithmetic of the planner's dual-model NLP for ``n`` UAVs, ``nodes`` intervals,
-    ``stages`` acceleration stages per interval, ``rows`` half-spaces per obstacle and
-    ``n_obstacles`` obstacles in the scenario."""
+    """Index arithmetic of the planner's dual-model NLP for one problem family: ``n`` UAVs,
+    ``nodes`` intervals, ``rows`` half-spaces per obstacle, ``n_obstacles`` obstacles in the
+    scenario, and the sizes read from the built planner (``w_fixed = iz``, ``per_triple``,
+    ``g_fixed``, ``g_per_triple``)."""
 
     n: int
     nodes: int
-    stages: int
     rows: int
     n_obstacles: int
+    integrator: str
+    steps: int
+    cable_samples: int
+    ix: int
+    iu: int
+    w_fixed: int
+    per_triple: int
+    g_fixed: int
+    g_per_triple: int
+
+    @classmethod
+    def for_problem(cls, n: int, nodes: int, rows: int, n_obstacles: int, integrator: str,
+                    steps: int = 1, cable_samples: int = 1) -> Layout:
+        """Read the layout off the planner built for one kept obstacle (cached)."""
+        return _for_problem(int(n), int(nodes), int(rows), int(n_obstacles), str(integrator), int(steps),
+                            int(cable_samples))
 
     @classmethod
     def of(cls, planner, n_obstacles: int) -> Layout:
-        """The layout of ``planner`` (any kept count) for scenarios with ``n_obstacles``."""
+        """The layout of ``planner``'s problem family for scenarios with ``n_obstacles``."""
         s = planner.shape
         if s.collision != "dual":
             raise ValidationError("collision", f"warm starts need the dual model, got {s.collision!r}")
-        return cls(s.n, s.nodes, planner.stages, s.rows, int(n_obstacles))
+        return cls.for_problem(s.n, s.nodes, s.rows, n_obstacles, s.integrator, s.steps, s.cable_samples)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
 
     # ---- sizes ----------------------------------------------------------------------------------
     @property
@@ -84,40 +101,30 @@ class Layout:
     def nu(self) -> int:
         return 3 * self.n
 
-    @property
-    def per_triple(self) -> int:
-        return self.rows + 6
-
-    @property
-    def w_fixed(self) -> int:
-        N = self.nodes
-        return 1 + self.nx * (N + 1) + self.nu * N + N * self.stages * self.nq
-
-    @property
-    def g_interval(self) -> int:
-        return self.stages * self.nq + self.nx + 2 * self.n
-
-    @property
-    def g_pairs(self) -> int:
-        return self.n * (self.n - 1) // 2
-
-    @property
-    def g_fixed(self) -> int:
-        return self.nodes * self.g_interval + (self.nodes - 1) * self.g_pairs
-
     def nw(self, kept_count: int) -> int:
         """Length of ``w`` / ``lam_x`` with ``kept_count`` obstacles in the NLP."""
         return self.w_fixed + (self.nodes - 1) * kept_count * self.n * self.per_triple
 
     def ng(self, kept_count: int) -> int:
         """Length of ``g`` / ``lam_g`` with ``kept_count`` obstacles in the NLP."""
-        return self.g_fixed + (self.nodes - 1) * kept_count * self.n * G_PER_TRIPLE
+        return self.g_fixed + (self.nodes - 1) * kept_count * self.n * self.g_per_triple
 
-    # ---- index maps -------------------------------------------------------------------------------
+    def shape(self, kept_count: int):
+        """The planner's :class:`~slung.planner.ProblemShape` with ``kept_count`` obstacles."""
+        from slung.planner import ProblemShape
+
+        return ProblemShape(self.n, int(kept_count), self.rows, self.nodes, "dual", self.integrator,
+                            self.steps, self.cable_samples)
+
     def g_indices(self, kept_count: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(fixed (G,), triple (N-1, kept_count, n, 5))``: positions in ``g`` of the fixed
-        constraints and of each kept triple's constraints (kept obstacles in NLP order)."""
-        return _g_indices(self.nodes, self.g_interval, self.g_pairs, self.n, kept_count)
+        """``(fixed (G,), triple (N-1, kept_count, n, g_per_triple))``: positions in ``g`` of the
+        fixed constraints and of each kept triple's constraints (kept obstacles in NLP order).
+        Builds (or takes from the planner's cache) the NLP of that shape."""
+        fixed, tri = _g_map(self.shape(kept_count))
+        if len(fixed) != self.g_fixed or (kept_count and tri.shape[-1] != self.g_per_triple):
+            raise SlungError(f"the planner's NLP layout changed since this warm-start model was trained "
+                             f"(fixed constraints {len(fixed)} vs {self.g_fixed}); retrain the model")
+        return fixed, tri
 
     # ---- conversions ------------------------------------------------------------------------------
     def split(self, x: np.ndarray, lam_g: np.ndarray, lam_x: np.ndarray, kept) -> Canonical:
@@ -131,7 +138,7 @@ class Layout:
                 raise ValidationError(name, f"has {vec.size} entries, the NLP with {c} kept obstacles has {size}")
         T, K, n, P = self.nodes - 1, self.n_obstacles, self.n, self.per_triple
         x_tri, lam_x_tri = np.zeros((T, K, n, P)), np.zeros((T, K, n, P))
-        lam_g_tri = np.zeros((T, K, n, G_PER_TRIPLE))
+        lam_g_tri = np.zeros((T, K, n, self.g_per_triple))
         x_tri[:, kept] = x[self.w_fixed:].reshape(T, c, n, P)
         lam_x_tri[:, kept] = lam_x[self.w_fixed:].reshape(T, c, n, P)
         g_fix, g_tri = self.g_indices(c)
@@ -163,16 +170,41 @@ class Layout:
         return kept
 
 
+@lru_cache(maxsize=16)
+def _for_problem(n, nodes, rows, n_obstacles, integrator, steps, cable_samples) -> Layout:
+    from slung.planner import ProblemShape, get_planner
+
+    planner = get_planner(ProblemShape(n, 1, rows, nodes, "dual", integrator, steps, cable_samples))
+    fixed, tri = _g_map(planner.shape)
+    return Layout(n, nodes, rows, n_obstacles, integrator, steps, cable_samples, int(planner.ix),
+                  int(planner.iu), int(planner.iz), int(planner.per_triple), len(fixed), int(tri.shape[-1]))
+
+
 @lru_cache(maxsize=64)
-def _g_indices(nodes: int, g_interval: int, g_pairs: int, n: int, kept_count: int
-               ) -> tuple[np.ndarray, np.ndarray]:
-    # g = [interval blocks k = 0..N-1] then, per interior node, [pairs, kept triples (o, i)]
-    per_node = g_pairs + kept_count * n * G_PER_TRIPLE
-    base = nodes * g_interval + np.arange(nodes - 1) * per_node  # start of each node block
-    pairs = (base[:, None] + np.arange(g_pairs)).reshape(-1)
-    fixed = np.concatenate([np.arange(nodes * g_interval), pairs])
-    tri = (base[:, None] + g_pairs + np.arange(kept_count * n * G_PER_TRIPLE)).reshape(
-        nodes - 1, kept_count, n, G_PER_TRIPLE)
+def _g_map(shape) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of ``g`` per triple, from the sparsity of ``d g / d w`` of the built NLP."""
+    import casadi as ca
+
+    from slung.planner import get_planner
+
+    planner = get_planner(shape)
+    N, c, n, P = shape.nodes, shape.n_obstacles, shape.n, planner.per_triple
+    if c and planner.triple_index(1, 0, 0) != planner.iz:
+        raise SlungError("unexpected planner layout: the first multiplier triple is not at iz")
+    rows, cols = (np.asarray(v) for v in ca.jacobian_sparsity(planner.g, planner.nlp["x"]).get_triplet())
+    owner = np.full(planner.g.numel(), -1)
+    in_z = cols >= planner.iz
+    owner[rows[in_z]] = (cols[in_z] - planner.iz) // P  # linear triple id ((k-1) c + o) n + i
+    fixed = np.flatnonzero(owner < 0)
+    n_tri = (N - 1) * c * n
+    if n_tri == 0:
+        tri = np.zeros((N - 1, 0, n, 0), int)
+    else:
+        per = np.bincount(owner[owner >= 0], minlength=n_tri)
+        if per.min() != per.max():
+            raise SlungError("unexpected planner layout: triples own different numbers of constraints")
+        order = np.argsort(owner * planner.g.numel() + np.arange(len(owner)), kind="stable")
+        tri = order[len(fixed):].reshape(N - 1, c, n, int(per[0]))
     fixed.setflags(write=False)
     tri.setflags(write=False)
     return fixed, tri

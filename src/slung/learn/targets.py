@@ -16,7 +16,7 @@ import numpy as np
 
 from slung.errors import SlungError
 from slung.learn import features
-from slung.learn.layout import G_PER_TRIPLE, Canonical, Layout
+from slung.learn.layout import Canonical, Layout
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,7 @@ def cold_base(scenario, layout: Layout) -> np.ndarray:
     guess = straight_line_guess(scenario, layout.nodes)
     out = np.zeros(layout.w_fixed)
     out[0] = guess["t_final"]
-    ix, iu = 1, 1 + layout.nx * (layout.nodes + 1)
+    ix, iu = layout.ix, layout.iu
     ia = iu + layout.nu * layout.nodes
     out[ix:iu] = np.asarray(guess["states"]).reshape(-1)
     out[iu:ia] = (np.asarray(guess["controls"]) / control_weight(scenario)).reshape(-1)
@@ -61,8 +61,8 @@ def primal_guess(scenario, layout: Layout, x_fixed: np.ndarray) -> dict[str, Any
     from slung.planner.guess import time_lower_bound
 
     N, nx, nu, nq = layout.nodes, layout.nx, layout.nu, layout.nq
-    iu = 1 + nx * (N + 1)
-    states = x_fixed[1:iu].reshape(N + 1, nx).copy()
+    iu = layout.iu
+    states = x_fixed[layout.ix:iu].reshape(N + 1, nx).copy()
     for node, cfg in ((0, scenario.start), (N, scenario.goal)):
         states[node] = np.concatenate([cfg.q(), np.zeros(nq)])
     controls = x_fixed[iu: iu + nu * N].reshape(N, nu) * control_weight(scenario)
@@ -93,11 +93,12 @@ def setup_from_options(opts: dict[str, Any], where: str = "plan") -> PlannerSetu
 
 
 def layout_for(scenario, setup: PlannerSetup) -> Layout:
+    """The NLP layout of ``scenario``'s problem family under ``setup`` (reads the built planner)."""
     from slung.planner.collision import obstacle_rows
-    from slung.planner.transcription import stages_per_interval
 
-    return Layout(scenario.system.n, setup.nodes, stages_per_interval(setup.integrator, setup.steps),
-                  obstacle_rows(scenario.obstacles, setup.sides), len(scenario.obstacles))
+    return Layout.for_problem(scenario.system.n, setup.nodes, obstacle_rows(scenario.obstacles, setup.sides),
+                              len(scenario.obstacles), setup.integrator, setup.steps,
+                              int(setup.options.get("cable_samples", 1)))
 
 
 @dataclass(frozen=True)
@@ -107,7 +108,7 @@ class Targets:
     Attributes:
         global_x: (R, D_G); obstacle_x: (R, K, D_O).
         fixed_y: (R, F + G + F): ``[x_fixed - cold base, lam_g_fixed, lam_x_fixed]``.
-        triple_x: (M, D_T); triple_y: (M, 2 P + 5): ``[z, lam_x_tri, lam_g_tri]``.
+        triple_x: (M, D_T); triple_y: (M, 2 P + g_per_triple): ``[z, lam_x_tri, lam_g_tri]``.
         triple_row: (M,) the scenario row of each triple.
         scenario_ids: (R,) dataset scenario index of each row.
     """
@@ -175,11 +176,11 @@ def targets_from_items(items, setup: PlannerSetup, *, progress: bool = False, to
         ox.append(features.obstacle_inputs(scenario))
         fy.append(np.concatenate([canon.x_fixed - cold_base(scenario, layout), canon.lam_g_fixed,
                                   canon.lam_x_fixed]))
-        states = canon.x_fixed[1: 1 + layout.nx * (layout.nodes + 1)].reshape(layout.nodes + 1, layout.nx)
+        states = canon.x_fixed[layout.ix: layout.iu].reshape(layout.nodes + 1, layout.nx)
         tri_in = features.triple_inputs(scenario, states)[:, canon.kept]  # (T, kept, n, D_T)
         tri_out = np.concatenate([canon.x_tri, canon.lam_x_tri, canon.lam_g_tri], axis=-1)[:, canon.kept]
         tx.append(tri_in.reshape(-1, features.D_TRIPLE))
-        ty.append(tri_out.reshape(-1, 2 * layout.per_triple + G_PER_TRIPLE))
+        ty.append(tri_out.reshape(-1, 2 * layout.per_triple + layout.g_per_triple))
         trow.append(np.full(len(tx[-1]), j))
         ids.append(int(index))
     if layout is None:

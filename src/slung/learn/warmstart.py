@@ -29,7 +29,7 @@ import torch
 
 from slung.errors import SlungError, ValidationError
 from slung.learn import features
-from slung.learn.layout import G_PER_TRIPLE, Canonical, Layout
+from slung.learn.layout import Canonical, Layout
 from slung.learn.nets import TrajectoryNet, TripleNet
 from slung.learn.targets import PlannerSetup, Targets, cold_base, layout_for, primal_guess
 from slung.learn.training import FitConfig, FitResult, evaluate_loss, fit
@@ -78,7 +78,7 @@ class WarmStartModel:
         x_fixed = cold_base(scenario, lay) + y[:F]
         primal = primal_guess(scenario, lay, x_fixed)
         x_fixed[0] = primal["t_final"]
-        x_fixed[1: 1 + lay.nx * (lay.nodes + 1)] = primal["states"].reshape(-1)
+        x_fixed[lay.ix: lay.iu] = primal["states"].reshape(-1)
         tri = features.triple_inputs(scenario, primal["states"])
         T, K, n = tri.shape[:3]
         with torch.no_grad():
@@ -112,7 +112,7 @@ class WarmStartModel:
         path = Path(path)
         blob = {
             "format": FORMAT, "version": FORMAT_VERSION,
-            "layout": {k: getattr(self.layout, k) for k in ("n", "nodes", "stages", "rows", "n_obstacles")},
+            "layout": self.layout.to_dict(),
             "setup": self.setup.to_dict(),
             "trajectory": {"config": self.trajectory.config, "state": _half(self.trajectory.state_dict())},
             "triple": {"config": self.triple.config, "state": _half(self.triple.state_dict())},
@@ -150,7 +150,7 @@ class WarmStartModel:
             tri = TripleNet(**blob["triple"]["config"])
             tri.load_state_dict(_full(blob["triple"]["state"]))
             expected = layout.w_fixed * 2 + layout.g_fixed
-            if traj.config["d_out"] != expected or tri.config["d_out"] != 2 * layout.per_triple + G_PER_TRIPLE:
+            if traj.config["d_out"] != expected or tri.config["d_out"] != 2 * layout.per_triple + layout.g_per_triple:
                 raise SlungError("network output sizes do not match the stored NLP layout")
         except (KeyError, TypeError, RuntimeError, SlungError) as exc:
             raise SlungError(f"{path}: inconsistent warm-start model ({type(exc).__name__}: {exc})") from exc
@@ -203,10 +203,11 @@ def train_warmstart(targets: Targets, layout: Layout, setup: PlannerSetup, *, se
     traj.in_global.fit(targets.global_x[train_rows])
     traj.in_obstacle.fit(targets.obstacle_x[train_rows].reshape(-1, targets.obstacle_x.shape[2]))
     F, G = layout.w_fixed, layout.g_fixed
-    nxf = layout.nx * (layout.nodes + 1)
+    nxf = layout.iu - layout.ix
     nuf = layout.nu * layout.nodes
-    # blocks: t_N, states, controls, accelerations, lam_g, lam_x (each floored on its own scale)
-    traj.out.fit(targets.fixed_y[train_rows], blocks=[1, nxf, nuf, F - 1 - nxf - nuf, G, F])
+    # blocks: t_N, states, controls, the rest of w (accelerations), lam_g, lam_x, each floored
+    # on its own scale
+    traj.out.fit(targets.fixed_y[train_rows], blocks=[layout.ix, nxf, nuf, F - layout.iu - nuf, G, F])
     norm_y = traj.out(f32(targets.fixed_y))
     data = [f32(targets.global_x), f32(targets.obstacle_x), norm_y]
     r_traj = fit(traj, _mse, [d[train_rows] for d in data], [d[val_rows] for d in data],
@@ -216,7 +217,7 @@ def train_warmstart(targets: Targets, layout: Layout, setup: PlannerSetup, *, se
     tri = TripleNet(targets.triple_x.shape[1], targets.triple_y.shape[1])
     tri.inp.fit(targets.triple_x[~in_val])
     P = layout.per_triple
-    tri.out.fit(targets.triple_y[~in_val], blocks=[P, P, G_PER_TRIPLE])
+    tri.out.fit(targets.triple_y[~in_val], blocks=[P, P, layout.g_per_triple])
     tdata = [f32(targets.triple_x), tri.out(f32(targets.triple_y))]
     r_tri = fit(tri, _mse, [d[~in_val] for d in tdata], [d[in_val] for d in tdata],
                 triple_fit or FitConfig(max_epochs=150, batch_size=512, lr=2e-3, patience=15),
@@ -234,7 +235,7 @@ def neighbour_bank(targets: Targets, layout: Layout) -> dict[str, torch.Tensor]:
     """Retrieval keys and primal residuals of the training scenarios (for the NN baseline)."""
     from slung.learn.neighbour import retrieval_keys
 
-    F = 1 + layout.nx * (layout.nodes + 1) + layout.nu * layout.nodes  # t_N, states, controls
+    F = layout.iu + layout.nu * layout.nodes  # t_N, states, controls
     keys = retrieval_keys(targets.global_x, targets.obstacle_x)
     return {"keys": torch.as_tensor(keys, dtype=torch.float32),
             "residual": torch.as_tensor(targets.fixed_y[:, :F], dtype=torch.float16),
