@@ -161,15 +161,18 @@ class TransportCore:
             x = self.sims[0].x
             alpha = np.remainder(x[:, 3:self.scenario.system.nq:2] + np.pi, 2 * np.pi) - np.pi
             beta = x[:, 4:self.scenario.system.nq:2]
-            clearance = cable_obstacle_clearance(p, u, self.scenario.obstacles)
+            # float32 geometry: ~1e-7 m of rounding against mm-scale contact thresholds, half the cost
+            p32, u32 = p.astype(np.float32), u.astype(np.float32)
+            clearance = cable_obstacle_clearance(p32, u32, self.scenario.obstacles)
         else:
+            p32, u32 = p, u
             rel = u - p[:, None, :]
             r = np.linalg.norm(rel, axis=-1)
             alpha = np.arctan2(rel[..., 1], rel[..., 0])
             beta = np.arcsin(_clip(rel[..., 2] / np.maximum(r, 1e-12), -1.0, 1.0))
-        clearance = clearance.min(axis=(1, 2)) if clearance.size else np.full(self.num, np.inf)
+        clearance = clearance.min(axis=(1, 2)).astype(float) if clearance.size else np.full(self.num, np.inf)
         separation = min_separation(u)
-        collided, reason = self._collisions(p, u, clearance, separation)
+        collided, reason = self._collisions(p32, u32, clearance, separation)
         return Snapshot(p, pv, u, uv, tension, slack, alpha, beta, clearance, separation, collided, reason)
 
     def _collisions(self, p: np.ndarray, u: np.ndarray, clearance: np.ndarray,

@@ -20,20 +20,21 @@ from __future__ import annotations
 import numpy as np
 
 from slung.geometry import Box, Cylinder
+from slung.sim.geometry_checks import _cylinder_table
 
 
 def closest_points(points: np.ndarray, obstacles) -> np.ndarray:
     """Vectors (..., k, 3) from points (..., 3) to the closest surface point of each obstacle
     (zero inside one). Vertical cylinders are handled together (one array operation)."""
-    points = np.asarray(points, dtype=float)
-    out = np.zeros((*points.shape[:-1], len(obstacles), 3))
+    points = np.asarray(points)
+    out = np.zeros((*points.shape[:-1], len(obstacles), 3), dtype=points.dtype)
     cyl = [j for j, o in enumerate(obstacles) if isinstance(o, Cylinder)]
     if cyl:
-        table = _cylinders(tuple(obstacles[j] for j in cyl))  # (5, kc): cx, cy, r, base, top
+        table = _cylinder_table(tuple(obstacles[j] for j in cyl), points.dtype)  # (5, kc): cx, cy, r, base, top
         d = points[..., None, :2] - table[:2].T  # (..., kc, 2)
         r = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
         shrink = np.minimum(1.0, table[2] / np.maximum(r, 1e-12)) - 1.0  # move onto the wall
-        vec = np.empty((*points.shape[:-1], len(cyl), 3))
+        vec = np.empty((*points.shape[:-1], len(cyl), 3), dtype=points.dtype)
         vec[..., :2] = d * shrink[..., None]
         vec[..., 2] = _clip(points[..., None, 2], table[3], table[4]) - points[..., None, 2]
         out[..., cyl, :] = vec
@@ -46,21 +47,10 @@ def closest_points(points: np.ndarray, obstacles) -> np.ndarray:
     return out
 
 
-_TABLES: dict = {}
-
-
-def _cylinders(cylinders: tuple) -> np.ndarray:
-    table = _TABLES.get(cylinders)
-    if table is None:
-        table = np.array([[c.center[0], c.center[1], c.radius, c.base, c.base + c.height] for c in cylinders]).T
-        _TABLES[cylinders] = table
-    return table
-
-
 def nearest_obstacles(points: np.ndarray, obstacles, count: int) -> np.ndarray:
     """The ``count`` nearest obstacles of each point (..., 3) as (..., 4 count): vector to the
     closest surface point and a present flag, nearest first, zero-padded."""
-    out = np.zeros((*points.shape[:-1], count, 4))
+    out = np.zeros((*points.shape[:-1], count, 4), dtype=np.float32)
     if count and obstacles:
         vec = closest_points(points, obstacles)
         m = min(count, len(obstacles))
@@ -81,7 +71,7 @@ def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, el
     B = snap.payload.shape[0]
     parts = [snap.payload - goal, snap.payload_vel, (snap.uav - snap.payload[:, None]).reshape(B, -1),
              snap.uav_vel.reshape(B, -1), snap.tension / weight,
-             nearest_obstacles(snap.payload, obstacles, count), elapsed[:, None]]
+             nearest_obstacles(snap.payload.astype(np.float32), obstacles, count), elapsed[:, None]]
     if track is not None:
         parts += [(track["payload_ahead"] - snap.payload[:, None]).reshape(B, -1),
                   (track["uav_pos"] - snap.uav).reshape(B, -1), track["uav_vel"].reshape(B, -1)]
@@ -98,7 +88,7 @@ def per_agent(snap, goal: np.ndarray, weight: float, obstacles, count: int, elap
         parts = [snap.uav[:, i] - snap.payload, snap.uav_vel[:, i], snap.payload - goal, snap.payload_vel,
                  snap.tension[:, i:i + 1] / weight,
                  (snap.uav[:, others] - snap.uav[:, i:i + 1]).reshape(B, -1), snap.uav_vel[:, others].reshape(B, -1),
-                 nearest_obstacles(snap.uav[:, i], obstacles, count), elapsed[:, None]]
+                 nearest_obstacles(snap.uav[:, i].astype(np.float32), obstacles, count), elapsed[:, None]]
         if track is not None:
             parts += [track["uav_pos"][:, i] - snap.uav[:, i], track["uav_vel"][:, i],
                       (track["payload_ahead"] - snap.payload[:, None]).reshape(B, -1)]

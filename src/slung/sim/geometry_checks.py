@@ -18,11 +18,11 @@ from slung.geometry import Box, Cylinder
 def point_obstacle_distance(points: np.ndarray, obstacles) -> np.ndarray:
     """Signed distances (..., k) from points (..., 3) to each obstacle (negative inside).
     Vertical cylinders are handled together (one array operation)."""
-    points = np.asarray(points, dtype=float)
-    out = np.empty((*points.shape[:-1], len(obstacles)))
+    points = _as_float(points)
+    out = np.empty((*points.shape[:-1], len(obstacles)), dtype=points.dtype)
     cyl = [j for j, o in enumerate(obstacles) if isinstance(o, Cylinder)]
     if cyl:
-        cx, cy, r, base, top = _cylinder_table(tuple(obstacles[j] for j in cyl))
+        cx, cy, r, base, top = _cylinder_table(tuple(obstacles[j] for j in cyl), points.dtype)
         px, py, pz = points[..., 0, None], points[..., 1, None], points[..., 2, None]
         ex, ey = px - cx, py - cy
         radial = np.sqrt(ex * ex + ey * ey) - r
@@ -52,14 +52,15 @@ def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, sa
     (convexity brackets the minimum): 12 make it exact to ~1e-4 m at ~4x the cost. Boxes by
     sampling ``samples`` points per segment.
     """
-    payload, uav = np.asarray(payload, float), np.asarray(uav, float)
+    payload, uav = _as_float(payload), _as_float(uav)
     k = len(obstacles)
-    out = np.empty((*uav.shape[:-1], k))
+    out = np.empty((*uav.shape[:-1], k), dtype=uav.dtype)
     if not k:
         return out
     cyl = [j for j, o in enumerate(obstacles) if isinstance(o, Cylinder)]
     if cyl:
-        out[..., cyl] = _cylinder_clearance(payload, uav, _cylinder_table(tuple(obstacles[j] for j in cyl)), refine)
+        out[..., cyl] = _cylinder_clearance(payload, uav, _cylinder_table(tuple(obstacles[j] for j in cyl), uav.dtype),
+                                            refine)
     boxes = [j for j, o in enumerate(obstacles) if not isinstance(o, Cylinder)]
     if boxes:
         s = np.linspace(0.0, 1.0, samples)
@@ -122,12 +123,21 @@ def _cylinder_clearance(payload: np.ndarray, uav: np.ndarray, table: np.ndarray,
 _TABLES: dict = {}
 
 
-def _cylinder_table(cylinders: tuple) -> np.ndarray:
-    table = _TABLES.get(cylinders)
+def _cylinder_table(cylinders: tuple, dtype=np.float64) -> np.ndarray:
+    """Rows cx, cy, r, base, top (5, kc) of the cylinders, cached per obstacle set and dtype."""
+    key = (cylinders, np.dtype(dtype).str)
+    table = _TABLES.get(key)
     if table is None:
-        table = np.array([[c.center[0], c.center[1], c.radius, c.base, c.base + c.height] for c in cylinders]).T
-        _TABLES[cylinders] = table
+        table = np.array([[c.center[0], c.center[1], c.radius, c.base, c.base + c.height] for c in cylinders],
+                         dtype=dtype).T.copy()
+        _TABLES[key] = table
     return table
+
+
+def _as_float(a) -> np.ndarray:
+    # float32 inputs stay float32 (half the memory traffic for the batched env checks)
+    a = np.asarray(a)
+    return a if a.dtype in (np.float32, np.float64) else a.astype(np.float64)
 
 
 def _clip(x, lo, hi):
