@@ -10,6 +10,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import slung.envs
+import slung.sim.flight
+import slung.sim.geometry_checks
 from slung import Scenario, SlungError, ValidationError
 from slung.envs import ENV_IDS, EnvConfig
 from slung.envs.scenarios import plan_for
@@ -256,3 +258,27 @@ def test_make_without_importing_slung_first():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "ReachEnv"
+
+
+def test_analytic_collision_checks_find_each_kind():
+    env = slung.envs.ReachEnv(scenario="paper-sim2")
+    core = env.episodes.core
+    obstacle = env.scenario.obstacles[0]
+    cx, cy = obstacle.center
+    wall = cx + obstacle.radius
+    # UAV 0 hovers 0.1 m beside the wall (inside its rotor disc), its cable leads away
+    p = np.array([[wall + 1.0, cy, 0.5]])
+    u = np.array([[[wall + 0.1, cy, 1.0], [wall + 2.0, cy + 1.0, 1.5], [wall + 2.0, cy - 1.0, 1.5]]])
+    clearance = slung.sim.geometry_checks.cable_obstacle_clearance(p, u, env.scenario.obstacles).min(axis=(1, 2))
+    hit, reason = core._collisions(p, u, clearance, slung.sim.flight.min_separation(u))
+    assert hit[0] and reason[0] == "uav-obstacle"
+    u2 = u.copy()
+    u2[0, 0] = [cx - 1.0, cy, 1.0]  # cable 0 now passes through the cylinder
+    clearance = slung.sim.geometry_checks.cable_obstacle_clearance(p, u2, env.scenario.obstacles).min(axis=(1, 2))
+    hit, reason = core._collisions(p, u2, clearance, slung.sim.flight.min_separation(u2))
+    assert hit[0] and reason[0] == "cable-obstacle"
+    far = u + np.array([0.0, 0.0, 5.0])
+    p_far = p + np.array([0.0, 0.0, 5.0])
+    clearance = slung.sim.geometry_checks.cable_obstacle_clearance(p_far, far, env.scenario.obstacles).min(axis=(1, 2))
+    hit, reason = core._collisions(p_far, far, clearance, slung.sim.flight.min_separation(far))
+    assert not hit[0] and reason[0] == ""

@@ -187,9 +187,16 @@ class TransportCore:
         obstacles = self.scenario.obstacles
         kinds = []  # (name, (B,) hit) in the order a reason is reported
         if obstacles:
-            kinds += [("cable-obstacle", clearance < CABLE_RADIUS),
-                      ("uav-obstacle", point_obstacle_distance(u, obstacles).min(axis=(1, 2)) < UAV_RADIUS),
-                      ("payload-obstacle", point_obstacle_distance(p, obstacles).min(axis=1) < PAYLOAD_RADIUS)]
+            # a cable's clearance bounds its end points' distances from below: only copies with a
+            # cable closer than a UAV radius can have a UAV or payload contact
+            near = np.flatnonzero(clearance < max(UAV_RADIUS, PAYLOAD_RADIUS))
+            uav_hit = np.zeros(self.num, dtype=bool)
+            payload_hit = np.zeros(self.num, dtype=bool)
+            if near.size:
+                uav_hit[near] = point_obstacle_distance(u[near], obstacles).min(axis=(1, 2)) < UAV_RADIUS
+                payload_hit[near] = point_obstacle_distance(p[near], obstacles).min(axis=1) < PAYLOAD_RADIUS
+            kinds += [("cable-obstacle", clearance < CABLE_RADIUS), ("uav-obstacle", uav_hit),
+                      ("payload-obstacle", payload_hit)]
         kinds += [("uav-uav", separation < 2 * UAV_RADIUS),
                   ("floor", (p[:, 2] < 0.0) | np.any(u[..., 2] < 0.0, axis=-1))]
         hit = np.zeros(self.num, dtype=bool)
