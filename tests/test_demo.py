@@ -47,3 +47,18 @@ def test_cli_demo_with_gif(tmp_path):
 
     assert main(["demo", "paper-sim1", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "metrics.json").exists()
+
+
+def test_flight_gif(plan, tmp_path):
+    from PIL import Image
+
+    from slung.envs.render import gl_available
+    from slung.plot_flight import write_flight_gif
+    from slung.sim.flight import fly_plan
+
+    if not gl_available():
+        pytest.skip("no OpenGL context (MUJOCO_GL=egl/osmesa unavailable)")
+    flight = fly_plan(plan, "mujoco", hold=0.0)
+    path = write_flight_gif(flight, plan.scenario, tmp_path / "f.gif", fps=5, width=160, height=120)
+    with Image.open(path) as gif:
+        assert gif.size == (160, 120) and gif.n_frames == len(range(0, len(flight.times), 10))

@@ -8,7 +8,7 @@ and a GIF of it.
 * :func:`plot_flight_safety` — cable tensions, smallest UAV distance (d_u) and smallest
   cable-obstacle distance against time (Fig. 8 / 13);
 * :func:`plot_backend_drift` — how far the MuJoCo and analytic flights of one plan drift apart;
-* :func:`write_flight_gif` — a GIF through MuJoCo's offscreen renderer; :func:`choose_gl_backend`
+* :func:`write_flight_gif` — a GIF (Pillow) through MuJoCo's offscreen renderer; :func:`choose_gl_backend`
   picks ``MUJOCO_GL`` (egl, then osmesa) before MuJoCo loads; without OpenGL the GIF is skipped
   with a message instead of failing.
 
@@ -160,7 +160,7 @@ def write_flight_gif(flight: Flight, scenario, path, fps: int = 10, width: int =
     except SlungError as exc:
         print(f"no GIF written: {exc}")
         return None
-    import imageio.v2 as imageio
+    from PIL import Image  # a dependency of matplotlib: no extra requirement for GIFs
 
     dt = float(flight.times[1] - flight.times[0])
     stride = max(1, int(round(1.0 / (fps * dt))))
@@ -170,10 +170,10 @@ def write_flight_gif(flight: Flight, scenario, path, fps: int = 10, width: int =
         x = state_from_bodies(flight.payload[k:k + 1], zeros, flight.uav[k:k + 1], np.zeros_like(flight.uav[k:k + 1]))
         force = flight.force[min(k, len(flight.force) - 1)]
         renderer.display.set_state(x, force=force)
-        frames.append(renderer.draw_data(renderer.display.data))
+        frames.append(Image.fromarray(renderer.draw_data(renderer.display.data)))
     renderer.close()
     buffer = io.BytesIO()
-    imageio.mimsave(buffer, frames, format="GIF", duration=1000.0 / fps, loop=0)
+    frames[0].save(buffer, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
     return _write_bytes(Path(path), buffer.getvalue())
 
 
