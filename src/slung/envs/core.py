@@ -147,7 +147,8 @@ class TransportCore:
         """The :class:`Snapshot` of the current states."""
         if self.backend == "analytic":
             sim = self.sims[0]
-            p, pv, u, uv = sim.payload_position(), sim.payload_velocity(), sim.uav_positions(), sim.uav_velocities()
+            p, pv = sim.payload_position(), sim.payload_velocity()
+            u, uv = sim.uav_kinematics()
             tension, slack = sim.tension.copy(), slack_cables(sim)
         else:
             def gather(get):  # one copy (the common case) needs no concatenation

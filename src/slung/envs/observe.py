@@ -68,14 +68,25 @@ def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, el
 
     ``track`` holds the reference pieces: ``payload_ahead`` (B, L, 3), ``uav_pos`` and
     ``uav_vel`` (B, n, 3)."""
-    B = snap.payload.shape[0]
-    parts = [snap.payload - goal, snap.payload_vel, (snap.uav - snap.payload[:, None]).reshape(B, -1),
-             snap.uav_vel.reshape(B, -1), snap.tension / weight,
-             nearest_obstacles(snap.payload.astype(np.float32), obstacles, count), elapsed[:, None]]
+    B, n = snap.uav.shape[:2]
+    L = 0 if track is None else track["payload_ahead"].shape[1]
+    out = np.empty((B, centralised_size(n, count, L, track is not None)), dtype=np.float32)
+    rel = snap.uav - snap.payload[:, None]
+    k = 6 + 6 * n
+    out[:, 0:3], out[:, 3:6] = snap.payload - goal, snap.payload_vel  # one pass each, into float32
+    out[:, 6:6 + 3 * n], out[:, 6 + 3 * n:k] = rel.reshape(B, -1), snap.uav_vel.reshape(B, -1)
+    out[:, k:k + n] = snap.tension / weight
+    k += n
+    out[:, k:k + 4 * count] = nearest_obstacles(snap.payload.astype(np.float32), obstacles, count)
+    k += 4 * count
+    out[:, k] = elapsed
+    k += 1
     if track is not None:
-        parts += [(track["payload_ahead"] - snap.payload[:, None]).reshape(B, -1),
-                  (track["uav_pos"] - snap.uav).reshape(B, -1), track["uav_vel"].reshape(B, -1)]
-    return np.concatenate(parts, axis=-1).astype(np.float32)
+        out[:, k:k + 3 * L] = (track["payload_ahead"] - snap.payload[:, None]).reshape(B, -1)
+        k += 3 * L
+        out[:, k:k + 3 * n] = (track["uav_pos"] - snap.uav).reshape(B, -1)
+        out[:, k + 3 * n:] = track["uav_vel"].reshape(B, -1)
+    return out
 
 
 def per_agent(snap, goal: np.ndarray, weight: float, obstacles, count: int, elapsed: np.ndarray,

@@ -238,3 +238,20 @@ class AnalyticSim:
     def uav_velocities(self) -> np.ndarray:
         """(B, n, 3) m/s."""
         return self.model.uav_velocities(self.x)
+
+    def uav_kinematics(self) -> tuple[np.ndarray, np.ndarray]:
+        """UAV positions (B, n, 3) m and velocities (B, n, 3) m/s in one pass over the
+        contiguous state rows (what the environments read every step)."""
+        nq, x = self.system.nq, self._x
+        al, be = x[3:nq:2], x[4:nq:2]  # (n, B)
+        ald, bed = x[nq + 3::2], x[nq + 4::2]
+        ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
+        l = self.model.l_col
+        pos = np.empty((self.num, self.system.n, 3))
+        vel = np.empty_like(pos)
+        pos[..., 0], pos[..., 1], pos[..., 2] = (x[0] + l * ca * cb).T, (x[1] + l * sa * cb).T, (x[2] + l * sb).T
+        sbd = sb * bed
+        vel[..., 0] = (x[nq] - l * (sa * cb * ald + ca * sbd)).T
+        vel[..., 1] = (x[nq + 1] + l * (ca * cb * ald - sa * sbd)).T
+        vel[..., 2] = (x[nq + 2] + l * cb * bed).T
+        return pos, vel
