@@ -41,7 +41,8 @@ from slung.system import cable_directions
 TOLERANCES: dict[str, float] = {
     "distance_m": 0.005,    # clearance and separation: 5 mm
     "tension_n": 0.05,      # tension below T_min (still >= T_min - 0.05 N > 0 for the defaults)
-    "angle_rad": 1e-3,
+    "angle_rad": 5e-3,      # 0.3 deg past a swing range (the planner bounds the angles at nodes
+                            # and at Hermite points between them, whose error is about 2e-3 rad)
     "velocity_mps": 0.01,
     "thrust_n": 1e-6,
 }

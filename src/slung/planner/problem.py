@@ -25,16 +25,23 @@ from slung.dynamics import symbolic_model
 from slung.planner import collision as col
 from slung.planner.transcription import stages_per_interval, step_implicit
 
-# IPOPT settings measured on the paper scenarios (benchmarks/planner.py): adaptive mu cut the
-# iterations of the minimum-time problem, tol 1e-6 is far below the 5 cm accuracy bar
+# IPOPT settings measured on the paper scenarios (benchmarks/planner.py). The minimum-time
+# problem is degenerate (many multipliers certify one clearance), so after the objective has
+# settled IPOPT crawls for 100+ iterations at mu = 1e-11 improving t_N by < 1e-4 s: the
+# acceptable-level test stops it there (objective change < 1e-4 relative on two iterations,
+# constraints within 1e-5). QAMD ordering halves MUMPS' factorisation time against its default.
 DEFAULT_IPOPT: dict[str, Any] = {
     "print_level": 0,
     "sb": "yes",
     "tol": 1e-6,
-    "acceptable_tol": 1e-4,
+    "acceptable_tol": 1e-2,
+    "acceptable_iter": 2,
+    "acceptable_constr_viol_tol": 1e-5,
+    "acceptable_obj_change_tol": 1e-4,
     "max_iter": 3000,
     "mu_strategy": "adaptive",
     "linear_solver": "mumps",
+    "mumps_pivot_order": 6,
 }
 
 
@@ -50,6 +57,7 @@ class ProblemShape:
     integrator: str
     steps: int = 1
     cable_samples: int = 1  # distance model: body cylinders inside each cable
+    interior_points: int = 3  # Hermite points per interval where path constraints are also imposed
 
 
 def tension_function(n: int) -> ca.Function:
@@ -71,6 +79,27 @@ def tension_function(n: int) -> ca.Function:
         force = u[3 * i: 3 * i + 3] - m[i] * xidd - ca.vertcat(0, 0, m[i] * g)
         out.append(ca.dot(eta, force))
     return ca.Function("tension_from_qdd", [q, qd, u, qdd, theta], [ca.vertcat(*out)])
+
+
+def interior_taus(points: int, steps: int) -> list[float]:
+    """Fractions of an interval (0, 1) where the Hermite interior points lie, avoiding the
+    sub-step boundaries (which are constrained exactly)."""
+    grid = [(j + 1) / (points + 1) for j in range(points)]
+    return [t for t in grid if abs(t * steps - round(t * steps)) > 1e-9]
+
+
+def hermite_state(x0, x1, a0, a1, h, tau: float):
+    """Cubic Hermite estimate of the state at ``t_k + tau h``: positions from (q, qd) at both
+    ends, velocities from (qd, qdd) at both ends (``a0``: qdd at (x_k, u_k), ``a1``: at
+    (x_{k+1}, u_k)). Linear in its arguments; its error is O(h^4), far below the limits' margins
+    at the planner's step sizes, and verify measures the exact trajectory anyway."""
+    nq = x0.numel() // 2
+    h00, h10 = 2 * tau**3 - 3 * tau**2 + 1, tau**3 - 2 * tau**2 + tau
+    h01, h11 = -2 * tau**3 + 3 * tau**2, tau**3 - tau**2
+    q0, v0, q1, v1 = x0[:nq], x0[nq:], x1[:nq], x1[nq:]
+    q = h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
+    v = h00 * v0 + h10 * h * a0 + h01 * v1 + h11 * h * a1
+    return ca.vertcat(q, v)
 
 
 class Planner:
@@ -147,9 +176,12 @@ class Planner:
                 q, qd = xs[: self.nq], xs[self.nq:]
                 add(tension(q, qd, U[k], a_s, theta) - t_min)
                 if j > 0:  # between the nodes, where no variable bound applies
-                    add(xs[3:] - x_lo, 0.0, np.inf)
-                    add(x_hi - xs[3:], 0.0, np.inf)
-                    self._separation(add, sm, q, theta, d_u, n)
+                    self._interior(add, sm, xs, theta, x_lo, x_hi, d_u, n)
+            if s.interior_points:
+                a0 = substeps[0][1]
+                for tau in interior_taus(s.interior_points, s.steps):
+                    xs = hermite_state(X[k], X[k + 1], a0, acc_end[k], dt, tau)
+                    self._interior(add, sm, xs, theta, x_lo, x_hi, d_u, n)
             for i in range(n):
                 ux, uy, uz = Us[k][3 * i], Us[k][3 * i + 1], Us[k][3 * i + 2]
                 add(tan2 * uz * uz - ux * ux - uy * uy)  # |u_xy| <= tan(tilt) u_z (u_z >= 0 by bounds)
@@ -170,6 +202,12 @@ class Planner:
         m = self.nx - 3
         lo = p[self.np_core: self.np_core + m]
         return lo, p[self.np_core + m: self.np_core + 2 * m]
+
+    def _interior(self, add, sm, xs, theta, x_lo, x_hi, d_u, n) -> None:
+        """Swing-angle and velocity ranges and UAV separation at a point between the nodes."""
+        add(xs[3:] - x_lo, 0.0, np.inf)
+        add(x_hi - xs[3:], 0.0, np.inf)
+        self._separation(add, sm, xs[: self.nq], theta, d_u, n)
 
     @staticmethod
     def _separation(add, sm, q, theta, d_u, n) -> None:

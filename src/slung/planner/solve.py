@@ -31,11 +31,17 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "sides": 8,               # prism sides standing for a cylinder obstacle (dual model)
     "prune_margin": 1.0,      # m; obstacles farther than this from the guess are left out (None: keep all)
     "multiplier_guess": "face",  # dual model: "face" (closed-form certificate) or "zero"
-    "regularization": 1e-3,   # weight of sum |u_{k+1} - u_k|^2 / N (thrusts in weights)
+    "regularization": 0.1,    # weight of sum |u_{k+1} - u_k|^2 / N (thrusts in weights); see below
     "t_final_max_factor": 4.0,  # t_N <= factor x the straight-line lower bound
     "cable_samples": 1,       # distance model: cylinders inside each cable
+    "interior_points": 3,     # Hermite points per interval with angle/velocity/separation limits
     "ipopt": {},
 }
+
+# Why regularization 0.1 (benchmarks/planner.py): at 1e-3 the thrusts chatter between their
+# bounds, IPOPT needs ~150 iterations and paper-sim2 lands in a local minimum with t_N = 5.54 s;
+# at 0.1 it takes 48-60 iterations and finds t_N = 3.69 s (the distance baseline's 3.65 s).
+# The smoothing term is at most ~1 % of the objective at the solution.
 
 _CACHE: dict[ProblemShape, Planner] = {}
 
@@ -74,7 +80,8 @@ def plan(scenario, *, collision: str = DEFAULT_COLLISION, integrator: str = DEFA
     guess = prepare_guess(scenario, nodes, initial_guess)
     kept = choose_obstacles(scenario, guess, opts, collision)
     shape = ProblemShape(scenario.system.n, len(kept), col.obstacle_rows(scenario.obstacles, opts["sides"]),
-                         nodes, collision, integrator, int(opts["steps"]), int(opts["cable_samples"]))
+                         nodes, collision, integrator, int(opts["steps"]), int(opts["cable_samples"]),
+                         int(opts["interior_points"]))
     prepare = time.perf_counter() - t0
     try:
         planner = get_planner(shape)
