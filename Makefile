@@ -27,6 +27,8 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/model_speed.py
+	$(PY) benchmarks/planner.py --plot out/bench/planner.png
+	$(PY) benchmarks/env_speed.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks

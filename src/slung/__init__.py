@@ -10,8 +10,13 @@ Quick tour::
 
 from __future__ import annotations
 
+import os
 from importlib import import_module
 from typing import Any
+
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    # offscreen rendering needs the GL backend chosen before mujoco is first imported
+    os.environ["MUJOCO_GL"] = "egl"
 
 from slung.dynamics import Model
 from slung.errors import SlungError, ValidationError
@@ -19,6 +24,10 @@ from slung.scenario import Scenario
 from slung.system import System
 
 __version__ = "0.1.0"
+
+from slung.envs.registration import register_envs  # noqa: E402
+
+register_envs()  # gymnasium.make("slung/Track-v0") after `import slung` (Gymnasium 1.x has no plugins)
 
 # heavier parts load on first use, so `import slung` stays fast
 _LAZY = {

@@ -1,0 +1,226 @@
+"""The planner: OBCA algebra against direct distances, plans that pass verify, failures as
+statuses, persistence, and verify catching corrupted plans."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import slung
+from slung.dynamics import Model
+from slung.geometry import Cylinder, cable_box_halfspaces, cable_rotation
+from slung.planner import PlanStatus, collision as col
+from slung.planner.problem import hermite_state, tension_function
+from slung.system import cable_directions
+
+
+@pytest.fixture(scope="session")
+def sim2():
+    return slung.Scenario.load("paper-sim2")
+
+
+@pytest.fixture(scope="session")
+def sim2_plan(sim2):
+    return slung.plan(sim2)
+
+
+@pytest.fixture(scope="session")
+def sim1_plan():
+    return slung.plan(slung.Scenario.load("paper-sim1"))
+
+
+# ---- OBCA algebra ------------------------------------------------------------------------------
+def _polytope_distance(A, b, G, g, R, p) -> float:
+    """min |y - (R z + p)| over A y <= b, G z <= g (a small QP solved by IPOPT)."""
+    y, z = ca.SX.sym("y", 3), ca.SX.sym("z", 3)
+    d = y - (ca.DM(R) @ z + ca.DM(p))
+    nlp = {"x": ca.vertcat(y, z), "f": ca.dot(d, d),
+           "g": ca.vertcat(ca.DM(A) @ y - ca.DM(b), ca.DM(G) @ z - ca.DM(g))}
+    solver = ca.nlpsol("dist", "ipopt", nlp, {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12},
+                                              "print_time": False})
+    out = solver(x0=np.zeros(6), lbg=-np.inf, ubg=0.0)
+    return float(np.sqrt(max(float(out["f"]), 0.0)))
+
+
+def _dual_bound(A, b, p, eta, length, w, e) -> float:
+    """max over (lam, mu) of the OBCA bound subject to its own constraints (eq. (20)-(22))."""
+    m = A.shape[0]
+    lam, mu = ca.SX.sym("lam", m), ca.SX.sym("mu", 6)
+    bound, eq, norm = col.obca_constraints(ca.DM(p), ca.DM(eta), length, w, e, ca.DM(A), ca.DM(b),
+                                           lam, mu, 0.0)
+    nlp = {"x": ca.vertcat(lam, mu), "f": -bound, "g": ca.vertcat(eq, norm)}
+    solver = ca.nlpsol("dual", "ipopt", nlp, {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12},
+                                              "print_time": False})
+    lbg = np.concatenate([np.zeros(3), [0.0]])
+    ubg = np.concatenate([np.zeros(3), [np.inf]])
+    out = solver(x0=np.full(m + 6, 0.1), lbx=0.0, lbg=lbg, ubg=ubg)
+    return -float(out["f"])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_obca_dual_bound_equals_polytope_distance(seed):
+    """Strong duality: the best multipliers certify exactly the cuboid-prism distance."""
+    rng = np.random.default_rng(seed)
+    obstacle = Cylinder(center=(0.0, 0.0), radius=0.3, height=2.0)
+    poly = obstacle.polytope(8)
+    alpha, beta = rng.uniform(-np.pi, np.pi), rng.uniform(0.6, 1.4)
+    eta = cable_directions(np.array([alpha]), np.array([beta]))[0]
+    length, w, e = 1.0, 0.2, 0.1
+    direction = rng.normal(size=2)
+    p = np.array([*(rng.uniform(0.6, 1.5) * direction / np.linalg.norm(direction)), rng.uniform(0.2, 1.0)])
+    body = cable_box_halfspaces(length, w, e)
+    direct = _polytope_distance(poly.A, poly.b, body.A, body.b, cable_rotation(eta), p)
+    dual = _dual_bound(np.asarray(poly.A), np.asarray(poly.b), p, eta, length, w, e)
+    assert direct > 0.0
+    assert dual == pytest.approx(direct, abs=1e-5)
+
+
+def test_face_certificate_is_feasible_and_a_lower_bound():
+    rng = np.random.default_rng(7)
+    obstacle = Cylinder(center=(0.0, 0.0), radius=0.3, height=2.0)
+    par = col.polytope_parameters(obstacle, 8, 10)
+    A, b = par[:30].reshape(10, 3), par[30:]
+    K, n = 20, 3
+    angles = rng.uniform(0.8, 1.3, size=(K, n)), rng.uniform(0.8, 1.3, size=(K, n))
+    eta = cable_directions(rng.uniform(-3, 3, size=(K, n)), angles[1])
+    payload = np.column_stack([rng.uniform(1.0, 2.0, K), rng.uniform(-1, 1, K), rng.uniform(0, 1, K)])
+    lengths = np.full(n, 1.0)
+    lam, mu, bound = col.obca_multiplier_guess(payload, eta, lengths, 0.2, 0.1, A[None], b[None])
+    R = cable_rotation(eta)
+    for k in range(K):
+        for i in range(n):
+            l_, m_ = lam[k, 0, i], mu[k, 0, i]
+            assert np.all(l_ >= 0) and np.all(m_ >= 0)
+            assert np.linalg.norm(A.T @ l_) <= 1 + 1e-12
+            eq = m_[:3] - m_[3:] + R[k, i].T @ A.T @ l_
+            np.testing.assert_allclose(eq, 0.0, atol=1e-12)
+            body = cable_box_halfspaces(1.0, 0.2, 0.1)
+            direct = _polytope_distance(A, b, body.A, body.b, R[k, i], payload[k])
+            assert bound[k, 0, i] <= direct + 1e-6
+
+
+def test_tension_from_acceleration_matches_model():
+    sc = slung.Scenario.load("paper-sim2")
+    sys, model = sc.system, Model(sc.system)
+    rng = np.random.default_rng(3)
+    fn = tension_function(sys.n)
+    for _ in range(5):
+        x = np.concatenate([sc.start.q() + rng.normal(scale=0.05, size=sys.nq), rng.normal(scale=0.3, size=sys.nq)])
+        u = np.tile([0.5, -0.3, 12.0], sys.n) + rng.normal(scale=0.5, size=sys.nu)
+        q, qd = sys.split_x(x)
+        qdd = model.qdd(q, qd, u)
+        ours = np.asarray(fn(q, qd, u, qdd, sys.parameters())).ravel()
+        np.testing.assert_allclose(ours, model.tension(q, qd, u), atol=1e-9)
+
+
+def test_hermite_state_is_exact_for_cubic_positions():
+    t = ca.SX.sym("t")
+    c = np.array([0.3, -1.0, 0.5, 2.0])
+    qf = ca.Function("q", [t], [c[0] + c[1] * t + c[2] * t**2 + c[3] * t**3])
+    vf = ca.Function("v", [t], [ca.jacobian(qf(t), t)])
+    af = ca.Function("a", [t], [ca.jacobian(vf(t), t)])
+    h = 0.3
+    x0 = ca.vertcat(qf(0.0), vf(0.0))
+    x1 = ca.vertcat(qf(h), vf(h))
+    mid = np.asarray(ca.evalf(hermite_state(x0, x1, af(0.0), af(h), h, 0.4))).ravel()
+    assert mid[0] == pytest.approx(float(qf(0.4 * h)), abs=1e-12)
+    assert mid[1] == pytest.approx(float(vf(0.4 * h)), abs=1e-3)  # velocity: cubic Hermite of a quadratic-in-a
+
+
+# ---- plans -------------------------------------------------------------------------------------
+def test_default_plans_pass_verify(sim2_plan, sim1_plan):
+    for plan in (sim2_plan, sim1_plan):
+        assert plan.success, plan.message
+        report = slung.verify(plan)
+        assert report.ok, report.table()
+        assert report["payload_goal_error"].value <= 0.05
+
+
+def test_plan_is_consistent_with_its_transcription(sim2_plan):
+    np.testing.assert_allclose(sim2_plan.sample(sim2_plan.times), sim2_plan.states, atol=1e-9)
+    np.testing.assert_allclose(sim2_plan.states[0, :sim2_plan.scenario.system.nq], sim2_plan.scenario.start.q())
+    np.testing.assert_allclose(sim2_plan.states[-1, :sim2_plan.scenario.system.nq], sim2_plan.scenario.goal.q(),
+                               atol=1e-9)
+    pos, vel = sim2_plan.uav_setpoints(np.linspace(0, sim2_plan.t_final, 7))
+    assert pos.shape == vel.shape == (7, 3, 3)
+    assert sim2_plan.t_final >= 2.8 / 0.8 - 1e-6  # 2.8 m in y at 0.8 m/s per axis
+
+
+def test_distance_baseline_solves(sim2):
+    plan = slung.plan(sim2, collision="distance")
+    assert plan.success, plan.message
+    assert "obca_lambda" not in plan.multipliers
+
+
+def test_save_load_identical(sim2_plan, tmp_path):
+    path = sim2_plan.save(tmp_path / "plan.npz")
+    loaded = slung.Plan.load(path)
+    for field in ("times", "states", "controls", "tensions"):
+        np.testing.assert_array_equal(getattr(loaded, field), getattr(sim2_plan, field))
+    assert loaded.t_final == sim2_plan.t_final and loaded.status is sim2_plan.status
+    assert loaded.scenario.to_toml() == sim2_plan.scenario.to_toml()
+    assert loaded.options == sim2_plan.options
+    for key, value in sim2_plan.multipliers.items():
+        np.testing.assert_array_equal(loaded.multipliers[key], value)
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_corrupt_plan_file_is_a_clear_error(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(slung.SlungError, match="not a slung plan"):
+        slung.Plan.load(bad)
+
+
+# ---- verify catches what it must ----------------------------------------------------------------
+def test_verify_catches_perturbed_controls(sim2_plan):
+    rng = np.random.default_rng(0)
+    noisy = dataclasses.replace(sim2_plan, controls=sim2_plan.controls + rng.normal(scale=1.0, size=sim2_plan.controls.shape))
+    report = slung.verify(noisy)
+    assert not report.ok
+    assert not report["payload_node_error"].ok
+
+
+def test_verify_catches_obstacle_in_the_path(sim2_plan):
+    mid = sim2_plan.states[len(sim2_plan.states) // 2, :3]
+    blocked = sim2_plan.scenario.replace(obstacles=(*sim2_plan.scenario.obstacles,
+                                                    Cylinder(center=(mid[0], mid[1]), radius=0.2, height=3.0)))
+    report = slung.verify(dataclasses.replace(sim2_plan, scenario=blocked))
+    assert not report["obstacle_clearance_min"].ok
+    assert report["obstacle_clearance_min"].value < 0  # the payload passes through it
+    assert "obstacle_clearance_min" in report.table()
+
+
+# ---- failures are statuses ----------------------------------------------------------------------
+def test_goal_inside_obstacle_is_infeasible_not_raised(sim2):
+    goal = sim2.goal.payload
+    trapped = sim2.replace(obstacles=(*sim2.obstacles, Cylinder(center=(goal[0], goal[1]), radius=0.3, height=3.0)))
+    plan = slung.plan(trapped, time_limit=5.0)
+    assert plan.status is PlanStatus.INFEASIBLE
+    assert "goal" in plan.message and "obstacle" in plan.message
+
+
+def test_time_limit_gives_time_limit_status(sim2):
+    plan = slung.plan(sim2, time_limit=0.05)
+    assert plan.status is PlanStatus.TIME_LIMIT
+    assert not plan.success
+
+
+def test_limits_too_tight_to_move_fail_with_a_status(sim2):
+    stuck = sim2.replace(limits=dataclasses.replace(sim2.limits, thrust_z_max_weight=0.5))
+    plan = slung.plan(stuck, time_limit=4.0)
+    assert not plan.success
+    assert plan.status in (PlanStatus.INFEASIBLE, PlanStatus.MAX_ITER, PlanStatus.TIME_LIMIT, PlanStatus.ERROR)
+    assert plan.message
+
+
+def test_bad_arguments_raise_validation_errors(sim2):
+    with pytest.raises(slung.ValidationError, match="collision"):
+        slung.plan(sim2, collision="magic")
+    with pytest.raises(slung.ValidationError, match="nodes"):
+        slung.plan(sim2, nodes=1)
+    with pytest.raises(slung.ValidationError, match="options.bogus"):
+        slung.plan(sim2, options={"bogus": 1})
