@@ -60,6 +60,7 @@ def test_real_expert_records(solved):
     assert all(m == "" for m in sols["verify/message"][solved_mask])
 
 
+@pytest.mark.slow
 def test_real_expert_is_deterministic(solved):
     """A record solved again in this process equals the stored one (same problem, same solver)."""
     out, _ = solved
