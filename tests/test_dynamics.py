@@ -59,19 +59,48 @@ def test_leading_batch_dimensions_and_broadcasting(rng):
     np.testing.assert_allclose(out.reshape(12, -1)[5], model.qdd(q[5], qd[5], u[0]))
 
 
-@pytest.mark.parametrize("n", [2, 3, 5])
+def rk4_rollout(system, x0: np.ndarray, u: np.ndarray, dt: float, steps: int) -> np.ndarray:
+    """Final state of ``steps`` RK4 steps of the symbolic model, run inside CasADi's VM
+    (mapaccum) so that 5 s at 1e-3 s costs a fraction of a second for any n."""
+    import casadi as ca
+
+    from slung.dynamics import symbolic_model
+
+    f = symbolic_model(system.n).f
+    x = ca.SX.sym("x", system.nx)
+    theta = ca.DM(system.parameters())
+    k1 = f(x, u, theta)
+    k2 = f(x + 0.5 * dt * k1, u, theta)
+    k3 = f(x + 0.5 * dt * k2, u, theta)
+    k4 = f(x + dt * k3, u, theta)
+    step = ca.Function("step", [x], [x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    return np.asarray(step.mapaccum(steps)(x0))[:, -1]
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 6])
 def test_energy_conserved_without_input(n, rng):
     system = random_system(n, rng)
     model = Model(system)
-    q, qd, _ = random_state(system, rng, 4)
+    q, qd, _ = random_state(system, rng, 3)
     q[:, 2] += 5.0  # keep U away from zero so a relative figure means something
     x = np.concatenate([q, 0.5 * qd], axis=-1)
-    u = np.zeros((4, system.nu))
     e0 = model.energy(*system.split_x(x))
-    for _ in range(5000):  # 5 s at 1e-3 s
-        x = model.rk4_step(x, u, 1e-3)
-    e1 = model.energy(*system.split_x(x))
+    x1 = np.stack([rk4_rollout(system, xi, np.zeros(system.nu), 1e-3, 5000) for xi in x])  # 5 s
+    e1 = model.energy(*system.split_x(x1))
+    assert np.all(np.isfinite(e1))
     assert np.all(np.abs(e1 - e0) <= 1e-6 * np.abs(e0))
+
+
+def test_numpy_rk4_step_matches_the_casadi_rollout(rng):
+    system = random_system(3, rng)
+    model = Model(system)
+    q, qd, _ = random_state(system, rng, 1)
+    x = np.concatenate([q[0], 0.5 * qd[0]])
+    u = np.tile([0.2, -0.1, 12.0], 3)
+    xn = x.copy()
+    for _ in range(50):
+        xn = model.rk4_step(xn, u, 1e-3)
+    np.testing.assert_allclose(xn, rk4_rollout(system, x, u, 1e-3, 50), atol=1e-10)
 
 
 def test_energy_with_constant_thrust_is_conserved_as_work(rng):
@@ -87,8 +116,7 @@ def test_energy_with_constant_thrust_is_conserved_as_work(rng):
         return model.energy(q, qd) - np.sum(u.reshape(-1, 3) * model.uav_positions(q))
 
     e0 = total(x)
-    for _ in range(2000):
-        x = model.rk4_step(x, u, 1e-3)
+    x = rk4_rollout(system, x, u, 1e-3, 2000)
     assert abs(total(x) - e0) <= 1e-8 * max(1.0, abs(e0))
 
 
