@@ -23,7 +23,7 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import slung  # noqa: E402
-from slung.scenario import atomic_write_text  # noqa: E402
+from slung.atomic import atomic_write_text  # noqa: E402
 
 PAPER = {  # (computation time s, t_N s) from the paper's Tables 1-2 (i7-8700)
     ("paper-sim1", "dual"): (4.68, 5.56), ("paper-sim1", "distance"): (95.84, 5.14),

@@ -164,6 +164,6 @@ def _figures(plan, flown, analytic, sc, out: Path, gif: bool, echo) -> list[Path
 
 
 def _write_json(path: Path, data: dict) -> None:
-    from slung.scenario import atomic_write_text
+    from slung.atomic import atomic_write_text
 
     atomic_write_text(path, json.dumps(data, indent=2, default=float) + "\n")

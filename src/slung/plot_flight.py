@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import io
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
+from slung.atomic import atomic_write_bytes
 from slung.geometry import Box, Cylinder
 from slung.plot import LIMIT_STYLE, OBSTACLE_COLOR, save_figure
 from slung.sim.flight import Flight, min_separation
@@ -206,13 +206,5 @@ def _save(fig: Figure, path) -> None:
 
 
 def _write_bytes(path: Path, data: bytes) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write_bytes(path, data)
+

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
@@ -35,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from slung.atomic import atomic_write_text
 from slung.errors import SlungError, ValidationError
 from slung.geometry import Box, Cylinder, DistanceEngine, Obstacle
 from slung.system import System, cable_directions
@@ -484,18 +484,3 @@ def scenario_dirs() -> list[Path]:
 def shipped_scenarios() -> list[str]:
     """Names of the shipped scenario files."""
     return sorted({p.stem for d in scenario_dirs() for p in d.glob("*.toml")})
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
