@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	# torch pinned explicitly so no other package can pull a different (CUDA) build
-	$(PY) -m pip install -q "torch==2.13.*" -e ".[dev,learn]"
+	$(PY) -m pip install -q "torch==2.13.*" -e ".[dev,learn,distributed]"
 	touch $(STAMP)
 
 test: $(STAMP)
