@@ -30,6 +30,8 @@ from slung.planner.transcription import stages_per_interval, step_implicit
 # settled IPOPT crawls for 100+ iterations at mu = 1e-11 improving t_N by < 1e-4 s: the
 # acceptable-level test stops it there (objective change < 1e-4 relative on two iterations,
 # constraints within 1e-5). QAMD ordering halves MUMPS' factorisation time against its default.
+# Bound multipliers initialised from mu (not 1) cut iterations 93 -> 53 (sim2), 125 -> 78 (sim1),
+# same t_N; monotone mu, the loqo and probing oracles found worse local minima or took longer.
 DEFAULT_IPOPT: dict[str, Any] = {
     "print_level": 0,
     "sb": "yes",
@@ -42,6 +44,7 @@ DEFAULT_IPOPT: dict[str, Any] = {
     "mu_strategy": "adaptive",
     "linear_solver": "mumps",
     "mumps_pivot_order": 6,
+    "bound_mult_init_method": "mu-based",
 }
 
 
