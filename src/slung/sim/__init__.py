@@ -5,13 +5,14 @@
 * :class:`MujocoSim` — rigid-body quadrotors in MuJoCo, cables as tendons that go slack,
   obstacles and contacts (imported lazily: it needs ``mujoco``).
 
-How far the two agree (measured 2026-12-14; ``tests/test_sim_mujoco.py``, ``slung demo``):
-from one state with taut cables, hover thrust plus a small varying input for 1 s, the payloads
-stay within 3 mm (paper-sim2) and 4 mm (paper-sim1). Under the expert's full flight of a plan
-(``slung.sim.flight.fly_plan`` in both, figure ``backend_drift.png`` of ``slung demo``) they
-drift apart most while the team accelerates, where the MuJoCo quadrotors' attitude lag and
-slack cables matter: paper-sim2 max 0.11 m (t = 3.0 s), 3.4 cm at t_N, 7 mm after the hover;
-paper-sim1 max 0.08 m (t = 3.9 s), 5.7 cm at t_N, 5 mm after the hover.
+How far the two agree (``tests/test_sim_mujoco.py``, ``slung demo``): from one state with taut
+cables, hover thrust plus a small varying input for 1 s, the payloads stay within 3 mm
+(paper-sim2) and 4 mm (paper-sim1). Under the expert's full flight of the default plan
+(``slung.sim.flight.fly_plan`` in both, figure ``backend_drift.png`` of ``slung demo``, measured
+2026-12-14): paper-sim2 max 2.3 cm (t = 3.9 s), 1.5 cm at t_N, 0.4 mm after the hover;
+paper-sim1 max 2.9 cm (t = 6.4 s), 0.5 cm at t_N, 3.9 mm after the hover. (Plans made before
+the planner bounded tensions and swing between its nodes drifted 8-11 cm: their cables went
+slack in MuJoCo.)
 """
 
 from __future__ import annotations
