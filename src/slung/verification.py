@@ -275,7 +275,7 @@ def _safety_checks(sc, times, clearance, separation, pairs, tensions, tol) -> li
 
 
 def _state_checks(sc, times, q, qd, tol) -> list[Check]:
-    sys, lim = sc.system, sc.limits
+    lim = sc.limits
     lo, hi = sc.angle_bounds()
     angles = q[:, 3:]
     outside = np.maximum(lo - angles, angles - hi)  # > 0 outside the range
@@ -287,7 +287,6 @@ def _state_checks(sc, times, q, qd, tol) -> list[Check]:
     t, a = np.unravel_index(np.argmax(ratio), ratio.shape)
     out.append(Check("payload_speed_max", float(abs(qd[t, a])), float(lim.payload_velocity_max[a]), "<=",
                      "m/s", tol["velocity_mps"], f"axis {'xyz'[a]}, t={times[t]:.2f} s"))
-    del sys
     return out
 
 

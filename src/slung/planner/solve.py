@@ -191,22 +191,28 @@ def parameters(planner: Planner, scenario, kept: list[int], opts: dict[str, Any]
             obstacles.append(col.polytope_parameters(scenario.obstacles[k], opts["sides"], s.rows))
         else:
             obstacles.append(np.asarray(col.obstacle_cylinder(scenario.obstacles[k])[:3]))
-    lbx, ubx = bounds(planner, scenario, opts)
-    inner_lo = np.clip(lbx[planner.ix + planner.nx + 3: planner.ix + 2 * planner.nx], -1e3, 1e3)
-    inner_hi = np.clip(ubx[planner.ix + planner.nx + 3: planner.ix + 2 * planner.nx], -1e3, 1e3)
-    return np.concatenate([scenario.system.parameters(), scalars, *obstacles, inner_lo, inner_hi])
+    # the same ranges bound x[3:] between the nodes, as parameters (+-1e3 standing for none)
+    x_lo, x_hi = (np.clip(b[3:], -1e3, 1e3) for b in state_bounds(scenario))
+    return np.concatenate([scenario.system.parameters(), scalars, *obstacles, x_lo, x_hi])
+
+
+def state_bounds(scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds (nx,) of a state away from the ends: swing ranges and payload velocity."""
+    nq = scenario.system.nq
+    a_lo, a_hi = scenario.angle_bounds()
+    v = np.asarray(scenario.limits.payload_velocity_max)
+    free = np.full(nq - 3, np.inf)
+    return (np.concatenate([np.full(3, -np.inf), a_lo, -v, -free]),
+            np.concatenate([np.full(3, np.inf), a_hi, v, free]))
 
 
 def bounds(planner: Planner, scenario, opts: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
-    sys, lim, N, nx, nq = scenario.system, scenario.limits, planner.shape.nodes, planner.nx, planner.nq
+    sys, N, nq = scenario.system, planner.shape.nodes, planner.nq
     lbw, ubw = np.full(planner.nw, -np.inf), np.full(planner.nw, np.inf)
     t_lb = time_lower_bound(scenario)
     lbw[0] = max(t_lb, 1e-2)
     ubw[0] = max(opts["t_final_max_factor"] * t_lb, 2.0)
-    a_lo, a_hi = scenario.angle_bounds()
-    v = np.asarray(lim.payload_velocity_max)
-    x_lo = np.concatenate([np.full(3, -np.inf), a_lo, -v, np.full(nq - 3, -np.inf)])
-    x_hi = np.concatenate([np.full(3, np.inf), a_hi, v, np.full(nq - 3, np.inf)])
+    x_lo, x_hi = state_bounds(scenario)
     X_lo, X_hi = np.tile(x_lo, (N + 1, 1)), np.tile(x_hi, (N + 1, 1))
     for node, cfg in ((0, scenario.start), (N, scenario.goal)):
         X_lo[node] = X_hi[node] = np.concatenate([cfg.q(), np.zeros(nq)])
@@ -216,7 +222,6 @@ def bounds(planner: Planner, scenario, opts: dict[str, Any]) -> tuple[np.ndarray
     u_lo[2::3] = np.maximum(u_lo[2::3], 0.0)  # the tilt constraint needs u_z >= 0
     lbw[planner.iu: planner.ia], ubw[planner.iu: planner.ia] = np.tile(u_lo, N), np.tile(u_hi, N)
     lbw[planner.iz:] = 0.0
-    del nx
     return lbw, ubw
 
 
@@ -236,11 +241,9 @@ def initial_point(planner: Planner, scenario, kept: list[int], guess: dict[str, 
         payload, alpha, beta = sys.unpack_q(states[1:-1, : sys.nq])
         from slung.system import cable_directions
 
-        polys = [scenario.obstacles[k].polytope(opts["sides"]) for k in kept]
         par = [col.polytope_parameters(scenario.obstacles[k], opts["sides"], s.rows) for k in kept]
         A = np.stack([p[: 3 * s.rows].reshape(s.rows, 3) for p in par])
         b = np.stack([p[3 * s.rows:] for p in par])
-        del polys
         lam, mu, _ = col.obca_multiplier_guess(payload, cable_directions(alpha, beta),
                                                np.asarray(sys.cable_length), scenario.body.half_width,
                                                scenario.body.end_margin, A, b)
