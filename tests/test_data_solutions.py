@@ -138,7 +138,7 @@ def test_cli_solve_in_process(tmp_path, capsys):
 def _command(out: Path, count: int) -> list[str]:
     return [sys.executable, "-m", "slung.data", "solve", "forest-2uav", "--count", str(count),
             "--out", str(out), "--workers", "2", "--shard-size", "3", "--expert", FAKE,
-            "--option", "sleep=0.15", "--no-progress"]
+            "--option", "sleep=0.3", "--no-progress"]  # 40 records take ~6 s: a signal lands mid-run
 
 
 def _env() -> dict[str, str]:
@@ -159,7 +159,7 @@ def _wait_for_records(out: Path, at_least: int, timeout: float = 60.0) -> None:
 
 def test_kill_and_resume(tmp_path):
     """SIGKILL the generator mid-run, rerun: every requested record exactly once, all valid."""
-    out, count = tmp_path / "killed", 24
+    out, count = tmp_path / "killed", 40
     proc = subprocess.Popen(_command(out, count), env=_env(), stdout=subprocess.DEVNULL)
     _wait_for_records(out, 3)
     proc.send_signal(signal.SIGKILL)
@@ -178,7 +178,7 @@ def test_kill_and_resume(tmp_path):
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_ctrl_c_keeps_finished_records(tmp_path, signum):
-    out, count = tmp_path / "interrupted", 24
+    out, count = tmp_path / "interrupted", 40
     proc = subprocess.Popen(_command(out, count), env=_env(), stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
     _wait_for_records(out, 3)

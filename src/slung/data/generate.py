@@ -194,13 +194,16 @@ def solve_dataset(suite: str, out: str | Path, *, split: str = "train", count: i
             nonlocal last_flush
             if not buffer:
                 return
+            # take the records out first: a Ctrl-C landing inside this function reaches the
+            # ``finally`` flush below, which must not write the same records into a second shard
+            records = list(buffer)
+            buffer.clear()
             name = manifest.next_shard_name()
-            digest = write_shard(out / name, buffer, attrs={"suite": suite_obj.name, "split": split})
-            manifest.shards.append(ShardEntry(name, digest, sorted(r["index"] for r in buffer),
-                                              dict(Counter(r["status"] for r in buffer))))
+            digest = write_shard(out / name, records, attrs={"suite": suite_obj.name, "split": split})
+            manifest.shards.append(ShardEntry(name, digest, sorted(r["index"] for r in records),
+                                              dict(Counter(r["status"] for r in records))))
             run_entry.update(produced=sum(statuses.values()), updated=_now())
             manifest.save(out)
-            buffer.clear()
             last_flush = time.monotonic()
 
         bar = _progress(count, count - len(missing), progress)
