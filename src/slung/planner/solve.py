@@ -34,6 +34,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "regularization": 0.1,    # weight of sum |u_{k+1} - u_k|^2 / N (thrusts in weights); see below
     "t_final_max_factor": 4.0,  # t_N <= factor x the straight-line lower bound
     "cable_samples": 1,       # distance model: cylinders inside each cable
+    "clearance_margin": 0.04,  # m added to d_s at the nodes (clearance is held only there); see below
     "interior_points": 3,     # Hermite points per interval with angle/velocity/separation limits
     "ipopt": {},
 }
@@ -42,6 +43,13 @@ DEFAULT_OPTIONS: dict[str, Any] = {
 # bounds, IPOPT needs ~150 iterations and paper-sim2 lands in a local minimum with t_N = 5.54 s;
 # at 0.1 it takes 48-60 iterations and finds t_N = 3.69 s (the distance baseline's 3.65 s).
 # The smoothing term is at most ~1 % of the objective at the solution.
+
+# Why clearance_margin 0.04 m: obstacle clearance is imposed at the nodes only (multipliers per
+# interior point would double the NLP), and between two nodes ~0.2 s apart a cable cuboid
+# passing an obstacle's corner comes closer than at either node. Without the margin 0 of
+# forest-3uav train 0-5 passed verify (dense clearance 0.017-0.037 m < d_s = 0.05 m; 159 of the
+# 200-scenario bar run failed it); with 0.04 m all 6 pass (0.054-0.099 m), and the paper
+# scenarios keep their t_N (3.695 s, 5.982 s).
 
 _CACHE: dict[ProblemShape, Planner] = {}
 
@@ -183,7 +191,7 @@ def _vertical_overlap(obstacle, z_lo: float, z_hi: float) -> bool:
 # ---- parameters, bounds, initial point ---------------------------------------------------------
 def parameters(planner: Planner, scenario, kept: list[int], opts: dict[str, Any]) -> np.ndarray:
     lim, body, s = scenario.limits, scenario.body, planner.shape
-    scalars = [lim.obstacle_clearance_min, lim.uav_separation_min, lim.tension_min,
+    scalars = [lim.obstacle_clearance_min + opts["clearance_margin"], lim.uav_separation_min, lim.tension_min,
                math.tan(lim.tilt_max) ** 2, body.half_width, body.end_margin, opts["regularization"]]
     obstacles = []
     for k in kept:
