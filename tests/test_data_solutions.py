@@ -145,6 +145,10 @@ def _env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", "")}
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _wait_for_records(out: Path, at_least: int, timeout: float = 60.0) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -179,8 +183,10 @@ def test_kill_and_resume(tmp_path):
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_ctrl_c_keeps_finished_records(tmp_path, signum):
     out, count = tmp_path / "interrupted", 40
+    # a shell that runs the suite in the background makes its children ignore SIGINT (POSIX),
+    # and Python keeps an inherited SIG_IGN: give the child the terminal's default back
     proc = subprocess.Popen(_command(out, count), env=_env(), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
     _wait_for_records(out, 3)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=20)

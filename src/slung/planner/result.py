@@ -96,8 +96,15 @@ class Plan:
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.t_final)
         flat = t.reshape(-1)
         dt = self.t_final / self.nodes
-        k = np.minimum((flat / dt).astype(int), self.nodes - 1) if dt > 0 else np.zeros(len(flat), int)
-        tau = flat - k * dt
+        if dt > 0:
+            pos = flat / dt
+            near = np.round(pos)
+            # a time within rounding of a node is that node (tau = 0), not the end of the interval before
+            pos = np.where(np.abs(pos - near) < 1e-9, near, pos)
+            k = np.minimum(np.floor(pos).astype(int), self.nodes - 1)
+        else:
+            k = np.zeros(len(flat), int)
+        tau = np.maximum(flat - k * dt, 0.0)
         model = Model(self.scenario.system)
         x = step_numeric(model.f, self.states[k], self.controls[k], tau,
                          self.options.get("integrator", "rk4"), int(self.options.get("steps", 1)))
