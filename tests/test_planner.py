@@ -12,7 +12,8 @@ import pytest
 import slung
 from slung.dynamics import Model
 from slung.geometry import Cylinder, cable_box_halfspaces, cable_rotation
-from slung.planner import PlanStatus, collision as col
+from slung.planner import PlanStatus
+from slung.planner import collision as col
 from slung.planner.problem import hermite_state, tension_function
 from slung.system import cable_directions
 
