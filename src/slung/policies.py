@@ -6,25 +6,15 @@ source tree's ``policies/``; a path to a file is loaded as it is.
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 
 from slung.errors import SlungError
+from slung.resources import shipped_dirs
 
 
 def policy_dirs() -> list[Path]:
     """Folders that hold named policies (the wheel's copy, then the repository's)."""
-    dirs = []
-    try:
-        shipped = Path(str(resources.files("slung") / "_policies"))
-        if shipped.is_dir():
-            dirs.append(shipped)
-    except (ModuleNotFoundError, TypeError):
-        pass
-    repo = Path(__file__).resolve().parents[2] / "policies"
-    if repo.is_dir():
-        dirs.append(repo)
-    return dirs
+    return shipped_dirs("_policies", "policies")
 
 
 def available() -> list[str]:

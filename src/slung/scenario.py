@@ -28,7 +28,6 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +36,7 @@ import numpy as np
 from slung.atomic import atomic_write_text
 from slung.errors import SlungError, ValidationError
 from slung.geometry import Box, Cylinder, DistanceEngine, Obstacle
+from slung.resources import shipped_dirs
 from slung.system import System, cable_directions
 
 try:
@@ -468,17 +468,7 @@ def _resolve(name_or_path: str | os.PathLike) -> Path:
 
 def scenario_dirs() -> list[Path]:
     """Where named scenarios live: the wheel's copy, and the source tree's ``envs/``."""
-    dirs = []
-    try:
-        shipped = Path(str(resources.files("slung") / "_scenarios"))
-        if shipped.is_dir():
-            dirs.append(shipped)
-    except (ModuleNotFoundError, TypeError):
-        pass
-    repo = Path(__file__).resolve().parents[2] / "envs"
-    if repo.is_dir():
-        dirs.append(repo)
-    return dirs
+    return shipped_dirs("_scenarios", "envs")
 
 
 def shipped_scenarios() -> list[str]:
