@@ -71,7 +71,7 @@ def test_expert_actions_fly_the_track_task(backend, plan):
             break
     assert truncated and not terminated, info
     assert info["payload_error"] < 0.05
-    assert set(info["reward_terms"]) == {"tracking", "uav_tracking", "action", "failure"}
+    assert set(info["reward_terms"]) == {"tracking", "uav_tracking", "swing", "action", "failure"}
     assert set(info["costs"]) == {"clearance", "tension", "separation", "swing"}
     assert total == pytest.approx(total)  # finite
 

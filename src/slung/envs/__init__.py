@@ -10,7 +10,7 @@ import os
 # MuJoCo picks its OpenGL back-end when first imported; without a display only EGL/OSMesa work
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from slung.envs.config import EnvConfig
+from slung.envs.config import DISTURBANCES, EnvConfig
 from slung.envs.gym_env import ReachEnv, TrackEnv, TransportEnv
 from slung.envs.pettingzoo_env import TransportParallelEnv, parallel_env
 from slung.envs.registration import ENV_IDS, register_envs
@@ -18,5 +18,5 @@ from slung.envs.vector import TransportVectorEnv
 
 register_envs()
 
-__all__ = ["ENV_IDS", "EnvConfig", "ReachEnv", "TrackEnv", "TransportEnv", "TransportParallelEnv",
+__all__ = ["DISTURBANCES", "ENV_IDS", "EnvConfig", "ReachEnv", "TrackEnv", "TransportEnv", "TransportParallelEnv",
            "TransportVectorEnv", "parallel_env", "register_envs"]

@@ -9,7 +9,7 @@ from slung.errors import ValidationError
 
 TASKS = ("track", "reach")
 BACKENDS = ("analytic", "mujoco")
-ACTIONS = ("force", "setpoint")
+ACTIONS = ("force", "setpoint", "residual")
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,24 @@ class EnvConfig:
             and this slow (m/s).
         w_track, w_uav, w_goal, w_action: reward weights per second of the tracking error
             (1/m), UAV tracking error (1/m), goal distance (1/m) and mean squared action.
+        w_swing: track task: reward weight per second of the swing (1/rad): the largest angle
+            between a flown cable and its planned direction.
         success_bonus, failure_penalty: one-off rewards at success and at a failure ending.
+        residual_scale: residual actions: the share of the setpoint range that an action of 1
+            adds to the expert's setpoint action (zero action = the expert).
+
+    Disturbances (all 0 = none; :data:`DISTURBANCES` is the preset used for evaluation). What
+    the simulator flies differs from what the plan, the expert and the PID assume:
+
+        wind_gust: standard deviation (N) of the horizontal gust force on each UAV and on the
+            payload, an Ornstein-Uhlenbeck process per body and axis.
+        wind_tau: correlation time (s) of the gusts.
+        payload_mass_error: the flown payload mass is the scenario's times a factor drawn
+            uniformly from [1 - e, 1 + e] at every reset.
+        cable_length_error: each flown cable length likewise (fraction).
+        sensor_noise_pos, sensor_noise_vel: standard deviation of white Gaussian noise (m, m/s)
+            on every UAV and payload position / velocity that the policy observes and the
+            controllers use (rewards, costs and terminations see the true state).
     """
 
     control_dt: float = 0.02
@@ -58,8 +75,16 @@ class EnvConfig:
     w_uav: float = 0.5
     w_goal: float = 1.0
     w_action: float = 0.1
+    w_swing: float = 0.0
     success_bonus: float = 10.0
     failure_penalty: float = 10.0
+    residual_scale: float = 0.25
+    wind_gust: float = 0.0
+    wind_tau: float = 1.0
+    payload_mass_error: float = 0.0
+    cable_length_error: float = 0.0
+    sensor_noise_pos: float = 0.0
+    sensor_noise_vel: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -76,11 +101,29 @@ class EnvConfig:
             elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValidationError(f.name, f"must be a finite number >= 0, got {value!r}")
         for name in ("control_dt", "setpoint_pos_range", "setpoint_vel_range", "divergence_distance",
-                     "divergence_speed", "swing_max_deg"):
+                     "divergence_speed", "swing_max_deg", "residual_scale", "wind_tau"):
             if not getattr(self, name) > 0:
                 raise ValidationError(name, f"must be > 0, got {getattr(self, name)!r}")
         if self.time_limit is not None and not self.time_limit > 0:
             raise ValidationError("time_limit", f"must be > 0 or None, got {self.time_limit!r}")
+        for name in ("payload_mass_error", "cable_length_error"):
+            if not getattr(self, name) < 1:
+                raise ValidationError(name, f"must be a fraction in [0, 1), got {getattr(self, name)!r}")
+
+    @property
+    def disturbed(self) -> bool:
+        """Whether any disturbance is on."""
+        return any(getattr(self, name) > 0 for name in DISTURBANCES)
+
+
+# the disturbances of the tracking evaluation (``slung evaluate tracking --disturbances default``)
+DISTURBANCES: dict[str, float] = {
+    "wind_gust": 0.15,  # N: ~0.05 g sideways on a 0.3 kg payload
+    "payload_mass_error": 0.2,
+    "cable_length_error": 0.02,  # 3 cm on a 1.5 m cable
+    "sensor_noise_pos": 0.01,  # m: motion-capture-grade position
+    "sensor_noise_vel": 0.05,  # m/s
+}
 
 
 def check_choice(field: str, value: str, allowed: tuple[str, ...]) -> str:

@@ -15,6 +15,7 @@ import numpy as np
 
 from slung.control import make_pid, start_hover_force
 from slung.envs.config import EnvConfig
+from slung.envs.disturbances import Disturbances
 from slung.errors import ValidationError
 from slung.sim.flight import ANALYTIC_STEP, min_separation, slack_cables
 from slung.sim.geometry_checks import cable_obstacle_clearance, point_obstacle_distance
@@ -73,21 +74,31 @@ class TransportCore:
         self.step_index = np.zeros(num, dtype=int)
         self.slack_time = np.zeros((num, self.n))
         self._warned_clip = False
-        self.snapshot: Snapshot | None = None
+        self.disturbances = Disturbances(scenario, config, num)
+        self.snapshot: Snapshot | None = None  # the true state after the last step
+        self.observed: Snapshot | None = None  # the same as the sensors report it (noise)
 
     # ---- state --------------------------------------------------------------------------------
-    def reset(self, x: np.ndarray, index: np.ndarray) -> None:
-        """Place copies ``index`` (k,) at model states x (k, nx), at rest in rotation, clocks 0."""
+    def reset(self, x: np.ndarray, index: np.ndarray, rng: np.random.Generator | None = None) -> None:
+        """Place copies ``index`` (k,) at model states x (k, nx), at rest in rotation, clocks 0;
+        with disturbances on, draw their flown parameters from ``rng`` first."""
         index = np.asarray(index, dtype=int)
+        dist = self.disturbances
+        if self.config.disturbed:
+            dist.reset(np.random.default_rng() if rng is None else rng, index)
         if self.backend == "analytic":
+            if dist.mismatch:
+                self.sims[0].set_parameters(dist.payload_mass, dist.cable_length)
             self.sims[0].set_state(x, index)
         else:
             for row, i in enumerate(index):
+                if dist.mismatch:
+                    self.sims[i].set_parameters(dist.payload_mass[i], dist.cable_length[i])
                 self.sims[i].set_state(x[row][None])
         self.pid.reset(self.num, force_bias=np.broadcast_to(self.hover, (len(index), self.n, 3)), index=index)
         self.step_index[index] = 0
         self.slack_time[index] = 0.0
-        self.snapshot = self.measure()
+        self._measure()
 
     # ---- actions ------------------------------------------------------------------------------
     def check_action(self, action: np.ndarray, where: str = "action") -> np.ndarray:
@@ -111,7 +122,7 @@ class TransportCore:
         """Thrust vectors (B, n, 3) N from checked actions (B, n, per_uav); advances the PID."""
         if self.action == "force":
             return self.u_lo + 0.5 * (a + 1.0) * (self.u_hi - self.u_lo)
-        s = self.snapshot
+        s = self.observed  # the PID acts on what the sensors report
         pos_sp = s.uav + self.config.setpoint_pos_range * a[..., :3]
         vel_sp = self.config.setpoint_vel_range * a[..., 3:]
         return self.pid(s.uav, s.uav_vel, pos_sp, vel_sp)
@@ -122,7 +133,7 @@ class TransportCore:
 
     def setpoint_to_action(self, pos_sp: np.ndarray, vel_sp: np.ndarray) -> np.ndarray:
         """Setpoints (B, n, 3) -> setpoint actions (B, n, 6), clipped to [-1, 1]."""
-        s, c = self.snapshot, self.config
+        s, c = self.observed, self.config
         a = np.concatenate([(pos_sp - s.uav) / c.setpoint_pos_range, vel_sp / c.setpoint_vel_range], axis=-1)
         return np.clip(a, -1.0, 1.0)
 
@@ -130,19 +141,30 @@ class TransportCore:
         """Advance every copy one control period with checked actions a (B, n, per_uav).
         ``active`` (B,) bool limits the MuJoCo copies stepped (the analytic batch steps all)."""
         force = self.forces(a)
+        dist = self.disturbances
+        dist.advance_wind(self.config.control_dt)
         if self.backend == "analytic":
-            self.sims[0].step(force.reshape(self.num, -1))
+            if dist.windy:  # a force on a UAV adds to its thrust
+                self.sims[0].step((force + dist.uav_wind).reshape(self.num, -1), payload_force=dist.payload_wind)
+            else:
+                self.sims[0].step(force.reshape(self.num, -1))
         else:
             for i, sim in enumerate(self.sims):
                 if active is None or active[i]:
+                    if dist.windy:
+                        sim.set_wind(dist.uav_wind[i], dist.payload_wind[i])
                     sim.step(force[i])
         self.step_index += 1
-        self.snapshot = self.measure()
+        self._measure()
         slack = self.snapshot.slack
         self.slack_time = np.where(slack, self.slack_time + self.config.control_dt, 0.0)
         return self.snapshot
 
     # ---- measurements -------------------------------------------------------------------------
+    def _measure(self) -> None:
+        self.snapshot = self.measure()
+        self.observed = self.disturbances.observe(self.snapshot)
+
     def measure(self) -> Snapshot:
         """The :class:`Snapshot` of the current states."""
         if self.backend == "analytic":

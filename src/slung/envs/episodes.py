@@ -7,6 +7,7 @@ terminations and the expert's action.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -16,7 +17,7 @@ from slung.envs import observe, task
 from slung.envs.config import ACTIONS, BACKENDS, TASKS, EnvConfig, check_choice
 from slung.envs.core import TransportCore
 from slung.envs.scenarios import plan_for
-from slung.errors import SlungError
+from slung.errors import SlungError, ValidationError
 
 REACH_TIME_LIMIT = 20.0  # s: default episode length of the reach task
 
@@ -28,7 +29,8 @@ class Episodes:
         scenario: the :class:`~slung.Scenario`.
         task: "track" (follow the plan, observe its look-ahead) or "reach" (deliver to the goal).
         backend: "analytic" | "mujoco".
-        action: "force" | "setpoint".
+        action: "force" | "setpoint" | "residual" (a correction to the expert's setpoint action,
+            times ``config.residual_scale``; zero is the expert; needs a plan).
         num: B.
         config: :class:`EnvConfig`.
         plan: track task: the Plan (or a path to one) to follow; planned (and cached) if None.
@@ -44,6 +46,10 @@ class Episodes:
         self.scenario = scenario
         self.core = TransportCore(scenario, backend, action, num, config)
         self.num, self.n = num, scenario.system.n
+        self.action = action
+        if action == "residual" and task != "track" and plan is None:
+            raise ValidationError("action", "'residual' corrects the expert, which needs a plan: use the track "
+                                  "task or pass plan= to the reach task")
         self.plan = plan_for(scenario, plan) if (task == "track" or plan is not None) else None
         self.reference = Reference.from_plan(self.plan, config.control_dt, config.hold) if self.plan else None
         self.expert = ExpertController(self.reference, scenario) if self.reference else None
@@ -88,7 +94,7 @@ class Episodes:
     def reset(self, rng: np.random.Generator, index=None) -> None:
         """Restart copies ``index`` (all if None) from noisy start states drawn from ``rng``."""
         index = np.arange(self.num) if index is None else np.asarray(index, dtype=int)
-        self.core.reset(self.start_states(rng, len(index)), index)
+        self.core.reset(self.start_states(rng, len(index)), index, rng)
         if self.expert is not None:
             if len(index) == self.num:
                 self.expert.reset(self.num)
@@ -103,7 +109,11 @@ class Episodes:
 
         Raises ValidationError (state untouched) for a NaN/inf or mis-shaped action."""
         a = self.core.check_action(action)
-        snap = self.core.step(a, active)
+        if self.action == "residual":
+            flown = np.clip(self._expert_setpoint_action() + self.config.residual_scale * a, -1.0, 1.0)
+        else:
+            flown = a
+        snap = self.core.step(flown, active)
         cfg = self.config
         ended = task.terminations(snap, self.scenario, cfg, self.core.slack_time, reach=not self.track)
         truncated = (ended == 0) & (self.core.step_index >= self.limit_steps)
@@ -111,6 +121,7 @@ class Episodes:
         if self.track:
             k = self.core.step_index
             ref = {"payload": self.reference.payload_pos(k), "uav": self.reference.uav(k)[0]}
+            ref["swing"] = task.swing_from_plan(snap, ref)
         terms = task.rewards(snap, self.scenario, cfg, a, ended, ref)
         costs = task.costs(snap, self.scenario)
         reward = sum(terms.values())
@@ -118,16 +129,20 @@ class Episodes:
         info = {"reward_terms": terms, "costs": costs, "cost": sum(costs.values()), "termination_code": ended,
                 "t": self.core.step_index * cfg.control_dt,
                 "payload_error": np.linalg.norm(snap.payload - self.goal, axis=-1)}
+        if ref is not None:
+            info["tracking_error"] = np.linalg.norm(snap.payload - ref["payload"], axis=-1)
+            info["swing_deg"] = np.degrees(ref["swing"])
         return reward, ended > 0, truncated, info
 
     def info_of(self, info: dict, b: int) -> dict:
         """Copy b's info dict from the batched info of :meth:`step`: ``reward_terms`` and
         ``costs`` (dicts of floats), ``cost``, ``termination`` (a name of
         :data:`slung.envs.task.REASONS`, "" while going on), ``collision`` (what touched what),
-        ``t`` (s), ``payload_error`` (m)."""
+        ``t`` (s), ``payload_error`` (m); track task: ``tracking_error`` (m, payload to its planned
+        place now) and ``swing_deg`` (the largest angle between a cable and its planned direction)."""
         snap = self.core.snapshot
         code = int(info["termination_code"][b])
-        return {
+        out = {
             "reward_terms": {k: float(v[b]) for k, v in info["reward_terms"].items()},
             "costs": {k: float(v[b]) for k, v in info["costs"].items()},
             "cost": float(info["cost"][b]),
@@ -136,15 +151,26 @@ class Episodes:
             "t": float(info["t"][b]),
             "payload_error": float(info["payload_error"][b]),
         }
+        for key in ("tracking_error", "swing_deg"):
+            if key in info:
+                out[key] = float(info[key][b])
+        return out
 
     def reset_info(self, b: int) -> dict:
         """An info dict with the step infos' keys, for reset."""
         snap = self.core.snapshot
-        zeros = {k: 0.0 for k in (("tracking", "uav_tracking") if self.track else ("goal", "success"))}
-        return {"reward_terms": {**zeros, "action": 0.0, "failure": 0.0},
+        zeros = {k: 0.0 for k in (("tracking", "uav_tracking", "swing") if self.track else ("goal", "success"))}
+        info = {"reward_terms": {**zeros, "action": 0.0, "failure": 0.0},
                 "costs": {k: float(v[b]) for k, v in task.costs(snap, self.scenario).items()},
                 "cost": 0.0, "termination": "", "collision": "", "t": 0.0,
                 "payload_error": float(np.linalg.norm(snap.payload[b] - self.goal))}
+        if self.track:
+            k = self.core.step_index[b:b + 1]
+            ref = {"payload": self.reference.payload_pos(k), "uav": self.reference.uav(k)[0]}
+            one = _row(snap, b)
+            info["tracking_error"] = float(np.linalg.norm(one.payload[0] - ref["payload"][0]))
+            info["swing_deg"] = float(np.degrees(task.swing_from_plan(one, ref)[0]))
+        return info
 
     # ---- observations -------------------------------------------------------------------------
     def _track_pieces(self) -> dict | None:
@@ -160,29 +186,43 @@ class Episodes:
 
     def observation(self) -> np.ndarray:
         """Centralised observations (B, obs_size) float32, finite."""
-        obs = observe.centralised(self.core.snapshot, self.goal, self.weight, self.obstacles,
+        obs = observe.centralised(self.core.observed, self.goal, self.weight, self.obstacles,
                                   self.config.obstacles_observed, self._elapsed(), self._track_pieces())
         return _finite(obs)
 
     def agent_observations(self) -> np.ndarray:
         """Per-agent observations (B, n, agent_obs_size) float32, finite."""
-        obs = observe.per_agent(self.core.snapshot, self.goal, self.weight, self.obstacles,
+        obs = observe.per_agent(self.core.observed, self.goal, self.weight, self.obstacles,
                                 self.config.obstacles_observed, self._elapsed(), self._track_pieces())
         return _finite(obs)
 
     # ---- expert -------------------------------------------------------------------------------
     def expert_action(self) -> np.ndarray:
-        """The expert's action (B, n * per_uav) in [-1, 1] for the current states. Call it once
-        per step, before :meth:`step` (in force mode it advances the expert's PID)."""
+        """The expert's action (B, n * per_uav) in [-1, 1] for the sensed states (zero in
+        residual mode: no correction). Call it once per step, before :meth:`step` (in force
+        mode it advances the expert's PID)."""
         if self.expert is None:
             raise SlungError("expert_action needs a plan: use the track task or pass plan= to the reach task")
-        s, k = self.core.snapshot, self.core.step_index
+        if self.action == "residual":
+            return np.zeros((self.num, self.n * self.action_size), dtype=np.float32)
+        s, k = self.core.observed, self.core.step_index
         if self.core.action == "force":
             a = self.core.force_to_action(self.expert(k, s.uav, s.uav_vel, s.payload, s.payload_vel))
         else:
-            pos_sp, vel_sp = self.expert.setpoints(k, s.uav, s.uav_vel, s.payload, s.payload_vel)
-            a = self.core.setpoint_to_action(pos_sp, vel_sp)
+            a = self._expert_setpoint_action()
         return a.reshape(self.num, -1).astype(np.float32)
+
+    def _expert_setpoint_action(self) -> np.ndarray:
+        """The expert's setpoint action (B, n, 6) for the sensed states."""
+        s, k = self.core.observed, self.core.step_index
+        pos_sp, vel_sp = self.expert.setpoints(k, s.uav, s.uav_vel, s.payload, s.payload_vel)
+        return self.core.setpoint_to_action(pos_sp, vel_sp)
+
+
+def _row(snap, b: int):
+    """Copy b of a snapshot as a batch of one (the arrays the task functions read)."""
+    return dataclasses.replace(snap, payload=snap.payload[b:b + 1], payload_vel=snap.payload_vel[b:b + 1],
+                               uav=snap.uav[b:b + 1], uav_vel=snap.uav_vel[b:b + 1])
 
 
 def _finite(obs: np.ndarray) -> np.ndarray:

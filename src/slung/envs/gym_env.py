@@ -6,7 +6,8 @@
 Options: ``scenario`` (a Scenario, a shipped name, a TOML path, or a suite name such as
 "forest-3uav" to draw a new scenario at each reset; ``split`` picks the suite split), ``task``
 ("track" | "reach"), ``backend`` ("analytic" | "mujoco"), ``action`` ("force" | "setpoint"),
-``plan`` (track: a Plan or a path; planned and cached if omitted), ``config``
+``plan`` (track: a Plan or a path; planned and cached if omitted), ``solutions`` (a solutions
+folder: each reset draws one of its solved scenarios with its plan), ``config``
 (:class:`EnvConfig`) or any EnvConfig field as a keyword, ``render_mode`` ("rgb_array" |
 "human"). Observations: :mod:`slung.envs.observe`; rewards, costs and terminations:
 :mod:`slung.envs.task`. Actions lie in [-1, 1]: force mode, 3 per UAV, the thrust vector
@@ -48,13 +49,13 @@ class TransportEnv(gym.Env):
 
     def __init__(self, scenario="paper-sim2", task: str = "track", backend: str = "analytic",
                  action: str = "force", plan=None, split: str = "train", config: EnvConfig | None = None,
-                 render_mode: str | None = None, **overrides) -> None:
+                 render_mode: str | None = None, solutions=None, **overrides) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValidationError("render_mode", f"must be one of {RENDER_MODES} or None, got {render_mode!r}")
-        self.source = ScenarioSource(scenario, split)
+        self.source = ScenarioSource(scenario, split, solutions)
         self.options = {"task": task, "backend": backend, "action": action, "config": make_config(config, overrides)}
-        self._plan = plan
-        self.episodes = Episodes(self.source.first, plan=plan, **self.options)
+        first, first_plan = self.source.first
+        self.episodes = Episodes(first, plan=plan if first_plan is None else first_plan, **self.options)
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.episodes.config.control_dt))}
         high = np.inf
@@ -71,9 +72,10 @@ class TransportEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        scenario = self.source.draw(self.np_random) if self.source.suite is not None else self.episodes.scenario
-        if scenario is not self.episodes.scenario:
-            self.episodes = Episodes(scenario, plan=None, **self.options)
+        if self.source.varies:
+            scenario, plan = self.source.draw(self.np_random)
+            if scenario is not self.episodes.scenario:
+                self.episodes = Episodes(scenario, plan=plan, **self.options)
             self._close_renderer()
         self.episodes.reset(self.np_random)
         self._needs_reset = False

@@ -32,12 +32,13 @@ class TransportParallelEnv(ParallelEnv):
 
     def __init__(self, scenario="paper-sim2", task: str = "track", backend: str = "analytic",
                  action: str = "force", plan=None, split: str = "train", config: EnvConfig | None = None,
-                 render_mode: str | None = None, **overrides) -> None:
+                 render_mode: str | None = None, solutions=None, **overrides) -> None:
         if render_mode is not None and render_mode not in ("rgb_array",):
             raise ValidationError("render_mode", f"must be 'rgb_array' or None, got {render_mode!r}")
-        self.source = ScenarioSource(scenario, split)
+        self.source = ScenarioSource(scenario, split, solutions)
         self.options = {"task": task, "backend": backend, "action": action, "config": make_config(config, overrides)}
-        self.episodes = Episodes(self.source.first, plan=plan, **self.options)
+        first, first_plan = self.source.first
+        self.episodes = Episodes(first, plan=plan if first_plan is None else first_plan, **self.options)
         self.render_mode = render_mode
         n = self.episodes.n
         self.possible_agents = [f"uav_{i}" for i in range(n)]
@@ -63,8 +64,10 @@ class TransportParallelEnv(ParallelEnv):
         if seed is not None or not hasattr(self, "_seeded"):
             self._rng = np.random.default_rng(seed)
             self._seeded = True
-        if self.source.suite is not None:
-            self.episodes = Episodes(self.source.draw(self._rng), plan=None, **self.options)
+        if self.source.varies:
+            scenario, plan = self.source.draw(self._rng)
+            if scenario is not self.episodes.scenario:
+                self.episodes = Episodes(scenario, plan=plan, **self.options)
         self.episodes.reset(self._rng)
         self.agents = list(self.possible_agents)
         return self._observations(), {a: self.episodes.reset_info(0) for a in self.agents}

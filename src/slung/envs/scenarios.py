@@ -4,6 +4,10 @@
 TOML file, or a suite name (``"forest-3uav"``): a suite draws a new scenario of its ``split``
 at every reset from the environment's seeded RNG. Track tasks need a plan for each scenario;
 plans are computed on first use and kept in a process-wide cache keyed by the scenario.
+
+``solutions`` (a ``slung dataset solve`` folder) instead draws one of its solved records at
+every reset, scenario and plan together: training a tracking policy on many scenarios then
+costs no planning.
 """
 
 from __future__ import annotations
@@ -23,14 +27,20 @@ class ScenarioSource:
     """A fixed scenario or a suite to draw from.
 
     Args:
-        scenario: see the module docstring.
+        scenario: see the module docstring (ignored when ``solutions`` is given).
         split: the suite split to draw from ("train", "val", "test").
+        solutions: a solutions folder to draw solved (scenario, plan) records from.
     """
 
-    def __init__(self, scenario: Scenario | str | os.PathLike = "paper-sim2", split: str = "train") -> None:
+    def __init__(self, scenario: Scenario | str | os.PathLike = "paper-sim2", split: str = "train",
+                 solutions: str | os.PathLike | None = None) -> None:
         self.suite = None
         self.split = split
-        if isinstance(scenario, Scenario):
+        self.records: list[tuple[Scenario, object]] | None = None
+        if solutions is not None:
+            self.fixed = None
+            self.records = _solved_records(solutions)
+        elif isinstance(scenario, Scenario):
             self.fixed: Scenario | None = scenario
         elif isinstance(scenario, (str, os.PathLike)):
             self.fixed = None
@@ -50,16 +60,42 @@ class ScenarioSource:
             raise ValidationError("scenario", f"must be a Scenario, a name or a path, got {type(scenario).__name__}")
 
     @property
-    def first(self) -> Scenario:
-        """The scenario the spaces are built from (a suite's first of the split)."""
-        return self.fixed if self.fixed is not None else self.suite.scenario(self.split, 0)
+    def varies(self) -> bool:
+        """Whether every reset draws a new scenario."""
+        return self.fixed is None
 
-    def draw(self, rng: np.random.Generator) -> Scenario:
-        """The fixed scenario, or a suite scenario picked by ``rng``."""
+    @property
+    def first(self) -> tuple[Scenario, object]:
+        """The scenario the spaces are built from (a suite's first of the split, the first
+        record) and its plan (None: plan it, or the one the caller gave)."""
+        if self.records is not None:
+            return self.records[0]
+        return (self.fixed if self.fixed is not None else self.suite.scenario(self.split, 0)), None
+
+    def draw(self, rng: np.random.Generator) -> tuple[Scenario, object]:
+        """The fixed scenario, a suite scenario or a solved record picked by ``rng``, and its
+        plan (None where the environment plans it)."""
+        if self.records is not None:
+            return self.records[int(rng.integers(len(self.records)))]
         if self.fixed is not None:
-            return self.fixed
+            return self.fixed, None
         count = len(self.suite.indices(self.split))
-        return self.suite.scenario(self.split, int(rng.integers(count)))
+        return self.suite.scenario(self.split, int(rng.integers(count))), None
+
+
+def _solved_records(directory: str | os.PathLike) -> list[tuple[Scenario, object]]:
+    """Every solved record of a solutions folder as (scenario, plan)."""
+    from slung.data import load_solutions
+    from slung.data.shards import DatasetError
+
+    try:
+        sols = load_solutions(directory)
+    except (DatasetError, OSError) as exc:
+        raise ValidationError("solutions", f"{directory}: {exc}") from exc
+    records = [(sols.scenario(r), sols.plan(r)) for r in np.flatnonzero(sols.success)]
+    if not records:
+        raise ValidationError("solutions", f"{directory} holds no solved record")
+    return records
 
 
 def plan_for(scenario: Scenario, plan=None):

@@ -2,7 +2,8 @@
 
 Reward terms (per step, in ``info["reward_terms"]``; their sum is the reward):
 
-* track: ``tracking = -w_track |p - p_ref| dt``, ``uav_tracking = -w_uav mean_i |xi_i - xi_ref_i| dt``;
+* track: ``tracking = -w_track |p - p_ref| dt``, ``uav_tracking = -w_uav mean_i |xi_i - xi_ref_i| dt``,
+  ``swing = -w_swing max_i angle(eta_i, eta_ref_i) dt`` (the cable directions against the plan's);
 * reach: ``goal = -w_goal |p - goal| dt`` and ``success = success_bonus`` on arrival;
 * both: ``action = -w_action mean(a^2) dt`` and ``failure = -failure_penalty`` when a failure
   (any termination but success) ends the episode.
@@ -57,6 +58,15 @@ def _norm(v: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("...i,...i->...", v, v))
 
 
+def swing_from_plan(snap, ref: dict) -> np.ndarray:
+    """The largest angle (B,) rad between a flown cable direction (payload -> UAV) and the
+    planned one; ``ref`` holds the planned ``payload`` (B, 3) and ``uav`` (B, n, 3) now."""
+    flown = snap.uav - snap.payload[:, None]
+    planned = ref["uav"] - ref["payload"][:, None]
+    cos = np.einsum("bni,bni->bn", flown, planned) / np.maximum(_norm(flown) * _norm(planned), 1e-12)
+    return np.arccos(np.clip(cos, -1.0, 1.0)).max(axis=-1)
+
+
 def costs(snap, scenario) -> dict[str, np.ndarray]:
     """Constraint costs (B,) per term (see the module docstring)."""
     lim, body = scenario.limits, scenario.body
@@ -99,13 +109,15 @@ def terminations(snap, scenario, config, slack_time: np.ndarray, reach: bool) ->
 def rewards(snap, scenario, config, action: np.ndarray, ended: np.ndarray, ref: dict | None) -> dict[str, np.ndarray]:
     """Reward terms (B,) per name (see the module docstring) given the termination codes
     ``ended`` (B,) of :func:`terminations`; ``ref`` holds ``payload`` (B, 3)
-    and ``uav`` (B, n, 3) of the plan now (track task) or is None (reach)."""
+    and ``uav`` (B, n, 3) of the plan now (and optionally their ``swing`` (B,) rad) (track
+    task) or is None (reach)."""
     dt = config.control_dt
     B = len(snap.payload)
     terms: dict[str, np.ndarray] = {}
     if ref is not None:
         terms["tracking"] = -config.w_track * dt * _norm(snap.payload - ref["payload"])
         terms["uav_tracking"] = -config.w_uav * dt * _norm(snap.uav - ref["uav"]).mean(axis=-1)
+        terms["swing"] = -config.w_swing * dt * (ref["swing"] if "swing" in ref else swing_from_plan(snap, ref))
     else:
         goal = np.asarray(scenario.goal.payload)
         terms["goal"] = -config.w_goal * dt * _norm(snap.payload - goal)

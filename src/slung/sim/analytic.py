@@ -46,10 +46,13 @@ class FastModel:
         qdd, tension = np.moveaxis(qdd, 0, -1), np.moveaxis(tension, 0, -1)
         return (qdd[0], tension[0]) if single else (qdd, tension)
 
-    def columns(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def columns(self, x: np.ndarray, u: np.ndarray,
+                payload_force: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The same on the transposed layout: x (nx, ...), u (nu, ...) -> qdd (nq, ...), T (n, ...).
 
         Rows of one quantity are contiguous here, which is what makes the batch fast.
+        ``payload_force`` (3, ...) N is an external force on the payload (wind); an external
+        force on a UAV is simply added to its thrust u.
         """
         nq = self.nq
         al, be = x[3:nq:2], x[4:nq:2]
@@ -64,6 +67,8 @@ class FastModel:
         # Woodbury: (D^-1 + H H^T / m_p)^-1 with D = diag(m), H = eta (n x 3)
         y = (ex * ux + ey * uy + ez * uz) + (m * l) * (edx * edx + edy * edy + edz * edz)
         wx, wy, wz = (y * ex).sum(0), (y * ey).sum(0), (y * ez).sum(0)
+        if payload_force is not None:  # it enters the payload's equation beside the tensions
+            wx, wy, wz = wx + payload_force[0], wy + payload_force[1], wz + payload_force[2]
         me_x, me_y, me_z = m * ex, m * ey, m * ez
         s00 = m_p + (me_x * ex).sum(0)
         s11 = m_p + (me_y * ey).sum(0)
@@ -81,7 +86,8 @@ class FastModel:
         zz = (c02 * wx + c12 * wy + c22 * wz) * inv_det
         tension = y - (me_x * zx + me_y * zy + me_z * zz)
         tx, ty, tz = tension * ex, tension * ey, tension * ez
-        pddx, pddy, pddz = tx.sum(0) / m_p, ty.sum(0) / m_p, tz.sum(0) / m_p - g
+        fx, fy, fz = (0.0, 0.0, 0.0) if payload_force is None else payload_force
+        pddx, pddy, pddz = (tx.sum(0) + fx) / m_p, (ty.sum(0) + fy) / m_p, (tz.sum(0) + fz) / m_p - g
         # eta'' = (xi'' - p'') / l; remove its velocity-product terms and project onto the
         # orthogonal partials of eta (|d eta/d alpha| = cos b, |d eta/d beta| = 1)
         inv_l = 1.0 / l
@@ -103,11 +109,11 @@ class FastModel:
         out[..., self.nq :] = self.accelerations_and_tensions(x, u)[0]
         return out
 
-    def f_columns(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def f_columns(self, x: np.ndarray, u: np.ndarray, payload_force: np.ndarray | None = None) -> np.ndarray:
         """State derivative on the transposed layout, x (nx, ...) -> (nx, ...)."""
         out = np.empty_like(x)
         out[: self.nq] = x[self.nq :]
-        out[self.nq :] = self.columns(x, u)[0]
+        out[self.nq :] = self.columns(x, u, payload_force)[0]
         return out
 
     def rk4_step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
@@ -120,15 +126,17 @@ class FastModel:
         """RK4 step on the transposed layout: x (nx, ...), u (nu, ...)."""
         return self.rk4_columns_with_tension(x, u, dt)[0]
 
-    def rk4_columns_with_tension(self, x: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def rk4_columns_with_tension(self, x: np.ndarray, u: np.ndarray, dt: float,
+                                 payload_force: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """RK4 step on the transposed layout and the tensions (n, ...) at its start (from the
-        first stage, so they cost no extra model evaluation)."""
+        first stage, so they cost no extra model evaluation); ``payload_force`` (3, ...) N held."""
+        f = payload_force
         k1 = np.empty_like(x)
         k1[: self.nq] = x[self.nq :]
-        k1[self.nq :], tension = self.columns(x, u)
-        k2 = self.f_columns(x + (0.5 * dt) * k1, u)
-        k3 = self.f_columns(x + (0.5 * dt) * k2, u)
-        k4 = self.f_columns(x + dt * k3, u)
+        k1[self.nq :], tension = self.columns(x, u, f)
+        k2 = self.f_columns(x + (0.5 * dt) * k1, u, f)
+        k3 = self.f_columns(x + (0.5 * dt) * k2, u, f)
+        k4 = self.f_columns(x + dt * k3, u, f)
         return x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4), tension
 
     def eta(self, x: np.ndarray) -> np.ndarray:
@@ -139,7 +147,7 @@ class FastModel:
 
     def uav_positions(self, x: np.ndarray) -> np.ndarray:
         """UAV positions (..., n, 3) in m."""
-        return x[..., None, :3] + self.l[:, None] * self.eta(x)
+        return x[..., None, :3] + self.l[..., None] * self.eta(x)
 
     def uav_velocities(self, x: np.ndarray) -> np.ndarray:
         """UAV velocities (..., n, 3) in m/s."""
@@ -148,7 +156,7 @@ class FastModel:
         ald, bed = x[..., nq + 3 :: 2], x[..., nq + 4 :: 2]
         ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
         eta_dot = np.stack([-sa * cb * ald - ca * sb * bed, ca * cb * ald - sa * sb * bed, cb * bed], axis=-1)
-        return x[..., None, nq : nq + 3] + self.l[:, None] * eta_dot
+        return x[..., None, nq : nq + 3] + self.l[..., None] * eta_dot
 
 
 def _columns_of(x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -213,11 +221,24 @@ class AnalyticSim:
         self.time[index] = 0.0
         self.tension[index] = 0.0
 
-    def step(self, u: np.ndarray) -> None:
-        """Advance every copy by ``control_dt`` with thrusts u (B, nu) (N, world frame) held."""
+    def set_parameters(self, payload_mass: np.ndarray, cable_length: np.ndarray) -> None:
+        """Fly other physical parameters than the system's, per copy: payload masses (B,) kg and
+        cable lengths (B, n) m (the disturbances "payload mass / cable length mismatch").
+        Set the states afterwards: a UAV's position depends on its cable's length."""
+        m_p = np.asarray(payload_mass, dtype=float).reshape(self.num)
+        length = np.asarray(cable_length, dtype=float).reshape(self.num, self.system.n)
+        if not (np.all(m_p > 0) and np.all(length > 0)):
+            raise ValidationError("payload_mass" if not np.all(m_p > 0) else "cable_length", "must be > 0")
+        model = self.model
+        model.m_p, model.l, model.l_col = m_p, length, np.ascontiguousarray(length.T)
+
+    def step(self, u: np.ndarray, payload_force: np.ndarray | None = None) -> None:
+        """Advance every copy by ``control_dt`` with thrusts u (B, nu) (N, world frame) and an
+        optional external payload force (B, 3) N held."""
         ut = np.ascontiguousarray(np.asarray(u, dtype=float).T)
+        ft = None if payload_force is None else np.ascontiguousarray(np.asarray(payload_force, dtype=float).T)
         for _ in range(self.substeps):
-            self._x, tension = self.model.rk4_columns_with_tension(self._x, ut, self.dt)
+            self._x, tension = self.model.rk4_columns_with_tension(self._x, ut, self.dt, ft)
             self.tension = tension.T
         self.time += self.control_dt
 

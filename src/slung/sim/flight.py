@@ -115,7 +115,7 @@ def slack_cables(sim) -> np.ndarray:
     by :data:`SLACK_LENGTH`; an analytic cable whose rigid-model tension is below
     :data:`SLACK_TENSION` (the model keeps it straight, a real cable would go slack)."""
     if sim.backend == "mujoco":
-        return sim.cable_lengths() < np.asarray(sim.system.cable_length) - SLACK_LENGTH
+        return sim.cable_lengths() < sim.lengths - SLACK_LENGTH
     return sim.tension < SLACK_TENSION
 
 

@@ -259,6 +259,29 @@ class MujocoSim:
         self.tension = self._tensions()[None]
         self.clearance = cable_obstacle_clearance(self.payload_position(), self.uav_positions(), self.scenario.obstacles)
 
+    def set_parameters(self, payload_mass: float | np.ndarray, cable_length: np.ndarray) -> None:
+        """Fly another payload mass (kg) and cable lengths (n,) m than the scenario's (the
+        disturbances "payload mass / cable length mismatch"); set the state afterwards."""
+        m_p = float(np.asarray(payload_mass).reshape(-1)[0])
+        length = np.asarray(cable_length, dtype=float).reshape(self.system.n)
+        if not m_p > 0:
+            raise ValidationError("payload_mass", f"must be > 0, got {m_p!r}")
+        if not np.all(length > 0):
+            raise ValidationError("cable_length", f"must be > 0, got {length!r}")
+        m, b = self.model, self.payload_body
+        m.body_inertia[b] *= m_p / m.body_mass[b]  # a sphere of the same size
+        m.body_mass[b] = m_p
+        m.tendon_range[self.tendon, 1] = length
+        self.lengths = length
+        self.fast.l, self.fast.l_col = length, length[:, None]
+
+    def set_wind(self, uav_force: np.ndarray | None, payload_force: np.ndarray | None) -> None:
+        """External forces (N, world frame) held until changed: (n, 3) on the UAVs, (3,) on the
+        payload (None = none)."""
+        xfrc = self.data.xfrc_applied
+        xfrc[self.uav_body, :3] = 0.0 if uav_force is None else np.asarray(uav_force).reshape(-1, 3)
+        xfrc[self.payload_body, :3] = 0.0 if payload_force is None else np.asarray(payload_force).reshape(3)
+
     def step(self, force: np.ndarray) -> None:
         """Advance ``control_dt`` tracking desired thrust vectors force (1, n, 3) or (n, 3) in N.
 
