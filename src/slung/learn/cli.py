@@ -33,6 +33,9 @@ def add_learn_commands(subparsers: Any) -> None:
     ws.add_argument("--patience", type=int, default=40, help="epochs without validation gain before stopping")
     ws.add_argument("--no-progress", action="store_true")
     ws.set_defaults(handler=_train)
+    from slung.learn.tracking_train_cli import add_train_commands
+
+    add_train_commands(tsub)  # train bc, train ppo (tracking policies)
 
     ev = subparsers.add_parser("evaluate", help="evaluate learned components against the planner")
     esub = ev.add_subparsers(dest="evaluate_command", required=True)
@@ -54,6 +57,9 @@ def add_learn_commands(subparsers: Any) -> None:
     we.add_argument("--no-verify", action="store_true", help="skip slung.verify on each plan")
     we.add_argument("--no-progress", action="store_true")
     we.set_defaults(handler=_evaluate)
+    from slung.learn.tracking_eval_cli import add_evaluate_commands
+
+    add_evaluate_commands(esub)  # evaluate tracking
 
 
 def _methods() -> tuple[str, ...]:

@@ -1,0 +1,256 @@
+"""Tracking policies judged against the expert on held-out scenarios (``slung evaluate tracking``).
+
+Every controller flies the same episodes: the same scenarios and plans (solved records of a
+suite split, never seen in training), the same reset seeds and therefore the same start noise
+and disturbances (they are drawn from the env's seeded RNG whatever the policy does; see
+:mod:`slung.envs.disturbances`). The controllers are the expert (the plan flown by the cascade
+PID + swing damper, in setpoint mode) and any learned :class:`TrackingPolicy`, each in the action
+mode and observation setup it was trained with (a multiagent policy in the PettingZoo env).
+
+Per episode (:class:`EpisodeResult`, SI units, angles in degrees):
+
+* ``delivered``: the episode ran to its time limit and the payload's mean distance to the goal
+  (the plan's end point, which the planner puts on the goal) over its last ``settle`` seconds
+  is within ``goal_tolerance`` (5 cm); the mean over a second keeps gusts from deciding it in
+  one sample;
+* ``success``: delivered, no contact, no lost tension (no other termination);
+* ``rmse``: root mean square of the payload's distance to its planned place over the episode;
+* ``peak_swing``: the largest angle between a flown cable and its planned direction;
+  ``residual_swing``: the same over the hold after the plan's t_N (what is left on arrival);
+* ``time_to_deliver``: for a delivered episode, the time after which the payload stays within
+  ``goal_tolerance`` of the goal (NaN if not delivered);
+* ``contact``: the episode ended in a collision (``collision`` names what touched what).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slung.atomic import atomic_write_text
+from slung.errors import ValidationError
+
+METRICS = ("rmse", "peak_swing", "residual_swing", "time_to_deliver", "final_error")
+EXPERT = "expert"
+
+
+@dataclass
+class EpisodeResult:
+    """One controller's flight of one scenario with one seed (see the module docstring)."""
+
+    controller: str
+    scenario: str
+    index: int
+    seed: int
+    steps: int
+    termination: str
+    collision: str
+    delivered: bool
+    success: bool
+    contact: bool
+    tension_lost: bool
+    rmse: float
+    peak_swing: float
+    residual_swing: float
+    time_to_deliver: float
+    final_error: float
+    wall_s: float
+
+
+@dataclass
+class Controller:
+    """A named way to fly an episode: ``make_env(scenario, plan, options)`` builds its env,
+    ``act(env, obs)`` gives the action (a dict per agent for a PettingZoo env)."""
+
+    name: str
+    make_env: Callable[..., Any]
+    act: Callable[[Any, Any], Any]
+    multiagent: bool = False
+    meta: dict[str, Any] = field(default_factory=dict)
+
+
+def expert_controller(backend: str = "mujoco") -> Controller:
+    """The expert: the plan's setpoints (+ swing damper) for the built-in cascade PID."""
+    import gymnasium
+
+    import slung.envs  # noqa: F401 - registers the ids
+
+    def make_env(scenario, plan, options):
+        return gymnasium.make("slung/Track-v0", scenario=scenario, plan=plan, backend=backend,
+                              action="setpoint", **options)
+
+    return Controller(EXPERT, make_env, lambda env, obs: env.unwrapped.expert_action(),
+                      meta={"kind": "expert", "action": "setpoint"})
+
+
+def policy_controller(name: str, policy, backend: str = "mujoco") -> Controller:
+    """A learned :class:`~slung.learn.tracking_policy.TrackingPolicy` in its own action mode."""
+    if policy.env_kwargs.get("task", "track") != "track":
+        raise ValidationError("policy", f"{name}: trained on the {policy.env_kwargs.get('task')!r} task, not track")
+
+    def make_env(scenario, plan, options):
+        return policy.make_env(scenario=scenario, plan=plan, backend=backend, **options)
+
+    act = (lambda env, obs: policy.act(obs)) if policy.multiagent else (lambda env, obs: policy.predict(obs))
+    return Controller(name, make_env, act, multiagent=policy.multiagent,
+                      meta={"kind": policy.algo, "multiagent": policy.multiagent,
+                            "action": policy.env_kwargs.get("action"), "card": policy.card.get("command", "")})
+
+
+# ---- flying ----------------------------------------------------------------------------------
+def fly(controller: Controller, scenario, plan, seed: int, options: dict[str, Any], *, index: int = 0,
+        goal_tolerance: float = 0.05, settle: float = 1.0) -> EpisodeResult:
+    """One episode of ``controller`` on (scenario, plan) reset with ``seed``; ``options`` are
+    env options (disturbances, hold, ...)."""
+    t0 = time.perf_counter()
+    env = controller.make_env(scenario, plan, options)
+    try:
+        episodes = env.unwrapped.episodes
+        goal = np.asarray(episodes.plan.states[-1, :3])
+        trace = _run(env, controller, seed, lambda: float(np.linalg.norm(episodes.core.snapshot.payload[0] - goal)))
+        t_final = float(episodes.plan.t_final)
+        dt = float(episodes.config.control_dt)
+    finally:
+        env.close()
+    return _result(controller.name, scenario.name, index, seed, trace, t_final, dt, goal_tolerance, settle,
+                   time.perf_counter() - t0)
+
+
+def _run(env, controller: Controller, seed: int, goal_distance: Callable[[], float]) -> dict[str, list]:
+    """Per-step figures of one episode; ``payload_error`` is ``goal_distance()`` after each step."""
+    trace: dict[str, list] = {"tracking_error": [], "swing_deg": [], "payload_error": [], "t": []}
+    if controller.multiagent:
+        obs, _ = env.reset(seed=seed)
+        while env.agents:
+            obs, _, terms, truncs, infos = env.step(controller.act(env, obs))
+            info = next(iter(infos.values()))
+            _record(trace, info, goal_distance())
+            ended = any(terms.values()), any(truncs.values())
+    else:
+        obs, _ = env.reset(seed=seed)
+        while True:
+            obs, _, terminated, truncated, info = env.step(controller.act(env, obs))
+            _record(trace, info, goal_distance())
+            ended = terminated, truncated
+            if terminated or truncated:
+                break
+    trace["terminated"], trace["truncated"] = [bool(ended[0])], [bool(ended[1])]
+    trace["termination"], trace["collision"] = [info["termination"]], [info["collision"]]
+    return trace
+
+
+def _record(trace: dict[str, list], info: dict[str, Any], goal_distance: float) -> None:
+    for key in ("tracking_error", "swing_deg", "t"):
+        trace[key].append(float(info[key]))
+    trace["payload_error"].append(goal_distance)
+
+
+def _result(name: str, scenario: str, index: int, seed: int, trace: dict[str, list], t_final: float, dt: float,
+            tol: float, settle: float, wall: float) -> EpisodeResult:
+    err = np.asarray(trace["tracking_error"])
+    swing = np.asarray(trace["swing_deg"])
+    goal = np.asarray(trace["payload_error"])
+    t = np.asarray(trace["t"])
+    tail = max(1, int(round(settle / dt)))
+    final = float(goal[-tail:].mean())
+    termination = trace["termination"][0]
+    delivered = bool(trace["truncated"][0] and not trace["terminated"][0] and final <= tol)
+    contact = termination == "collision"
+    tension_lost = termination == "tension_lost"
+    away = np.flatnonzero(goal > tol)
+    settled_at = (0.0 if away.size == 0 else float(t[away[-1]])) if delivered else math.nan
+    hold = swing[t > t_final]
+    return EpisodeResult(name, scenario, index, seed, len(t), termination, trace["collision"][0], delivered,
+                         delivered and termination == "", contact, tension_lost,
+                         float(np.sqrt(np.mean(err ** 2))), float(swing.max()),
+                         float(hold.max()) if hold.size else math.nan, settled_at, final, wall)
+
+
+def evaluate(controllers: Sequence[Controller], cases: Sequence[tuple[int, Any, Any]], seeds: Sequence[int],
+             options: dict[str, Any], *, progress: bool = True) -> list[EpisodeResult]:
+    """Every controller on every (index, scenario, plan) case and reset seed. The seed of case
+    i and seed s is ``1000 * i + s`` so that every controller meets the same disturbances."""
+    from tqdm import tqdm
+
+    jobs = [(c, case, s) for case in cases for s in seeds for c in controllers]
+    results = []
+    for controller, (index, scenario, plan), s in tqdm(jobs, desc="episodes", unit="episode", disable=not progress):
+        results.append(fly(controller, scenario, plan, 1000 * index + s, options, index=index))
+    return results
+
+
+# ---- summary ---------------------------------------------------------------------------------
+def _stats(values: np.ndarray) -> dict[str, float]:
+    v = values[np.isfinite(values)]
+    if not v.size:
+        return {"median": math.nan, "p90": math.nan, "max": math.nan, "mean": math.nan, "n": 0}
+    return {"median": float(np.median(v)), "p90": float(np.percentile(v, 90)), "max": float(v.max()),
+            "mean": float(v.mean()), "n": int(v.size)}
+
+
+def summarise(results: Sequence[EpisodeResult]) -> dict[str, dict[str, Any]]:
+    """Per controller: episodes, success/delivery/contact rates, and the statistics of
+    :data:`METRICS` (median, p90, max, mean over episodes; NaNs left out)."""
+    out: dict[str, dict[str, Any]] = {}
+    for name in dict.fromkeys(r.controller for r in results):
+        rows = [r for r in results if r.controller == name]
+        entry: dict[str, Any] = {"episodes": len(rows),
+                                 "success_rate": float(np.mean([r.success for r in rows])),
+                                 "delivered_rate": float(np.mean([r.delivered for r in rows])),
+                                 "contacts": int(sum(r.contact for r in rows)),
+                                 "tension_lost": int(sum(r.tension_lost for r in rows))}
+        for metric in METRICS:
+            entry[metric] = _stats(np.array([getattr(r, metric) for r in rows], dtype=float))
+        out[name] = entry
+    return out
+
+
+def bars(summary: dict[str, dict[str, Any]], policy: str, reduction: float = 0.2) -> dict[str, Any]:
+    """Issue 7's bars for ``policy`` against the expert: success rate >= the expert's, median
+    peak swing and median RMSE each >= ``reduction`` lower."""
+    e, p = summary[EXPERT], summary[policy]
+
+    def lower(metric: str) -> dict[str, Any]:
+        value = 1.0 - p[metric]["median"] / e[metric]["median"]
+        return {"ok": bool(value >= reduction), "reduction": value}
+
+    return {"success_at_least_expert": {"ok": p["success_rate"] >= e["success_rate"],
+                                        "value": p["success_rate"], "expert": e["success_rate"]},
+            "peak_swing_20pct_lower": lower("peak_swing"), "rmse_20pct_lower": lower("rmse")}
+
+
+def table(summary: dict[str, dict[str, Any]]) -> str:
+    """Markdown table: one row per controller."""
+    head = ("| controller | episodes | success | delivered | contacts | tension lost | RMSE m med / p90 | "
+            "peak swing deg med / p90 | residual swing deg med / p90 | time to deliver s med / p90 | "
+            "final error m med |")
+    lines = [head, "|" + "---|" * 11]
+    def mp(s: dict[str, Any], metric: str, digits: int) -> str:
+        return f"{s[metric]['median']:.{digits}f} / {s[metric]['p90']:.{digits}f}"
+
+    for name, s in summary.items():
+        lines.append(f"| {name} | {s['episodes']} | {100 * s['success_rate']:.0f}% | {100 * s['delivered_rate']:.0f}% | "
+                     f"{s['contacts']} | {s['tension_lost']} | {mp(s, 'rmse', 3)} | {mp(s, 'peak_swing', 2)} | "
+                     f"{mp(s, 'residual_swing', 2)} | {mp(s, 'time_to_deliver', 2)} | {s['final_error']['median']:.3f} |")
+    return "\n".join(lines)
+
+
+def write_json(path: str | Path, results: Sequence[EpisodeResult], summary: dict[str, Any],
+               meta: dict[str, Any]) -> Path:
+    """Rows, summary and run metadata as one JSON file (written atomically)."""
+    text = json.dumps({"meta": meta, "summary": summary, "rows": [asdict(r) for r in results]}, indent=1,
+                      default=float)
+    return atomic_write_text(path, text)
+
+
+def read_json(path: str | Path) -> tuple[list[EpisodeResult], dict[str, Any]]:
+    """The rows and metadata of :func:`write_json`."""
+    data = json.loads(Path(path).read_text())
+    return [EpisodeResult(**row) for row in data["rows"]], data["meta"]

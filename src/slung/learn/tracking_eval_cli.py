@@ -1,0 +1,164 @@
+"""``slung evaluate tracking``: the expert and learned tracking policies on held-out scenarios.
+
+    slung evaluate tracking --policy track-bc-forest-3uav --policy track-ppo-forest-3uav \
+        --suite forest-3uav --split test --count 20 --seeds 2 --disturbances default \
+        --json benchmarks/results/tracking.json --plots benchmarks/results
+
+Scenarios and plans come from a solutions folder of the split (``--solutions``, default
+``out/datasets/<suite>-<split>``, made by ``slung dataset solve SUITE --split test``); without
+one the planner plans the first ``--count`` scenarios and leaves out those it cannot solve.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from slung.errors import SlungError, ValidationError
+
+
+def add_evaluate_commands(subparsers: Any) -> None:
+    """Register ``slung evaluate tracking``."""
+    p = subparsers.add_parser("tracking", help="tracking policies versus the expert on held-out scenarios",
+                              description="Fly the expert and every --policy on the same scenarios, seeds and "
+                                          "disturbances; print the table, write JSON and box plots.")
+    p.add_argument("--policy", action="append", default=[], help="policy name or .pt path (repeatable)")
+    p.add_argument("--suite", default="forest-3uav", help="suite name or TOML path")
+    p.add_argument("--split", default="test", choices=["train", "val", "test"])
+    p.add_argument("--solutions", type=Path, default=None, help="solutions folder of the split (scenarios + plans)")
+    p.add_argument("--count", type=int, default=20, help="scenarios")
+    p.add_argument("--seeds", type=int, default=2, help="disturbance/start-noise seeds per scenario")
+    p.add_argument("--backend", choices=["analytic", "mujoco"], default="mujoco")
+    p.add_argument("--disturbances", choices=["default", "none"], default="default",
+                   help="default: slung.envs.DISTURBANCES (wind, mass and cable mismatch, sensor noise)")
+    p.add_argument("--hold", type=float, default=None, help="hover time after the plan's t_N (s)")
+    p.add_argument("--no-expert", action="store_true", help="leave the expert out")
+    p.add_argument("--json", type=Path, default=None, help="write rows + summary here")
+    p.add_argument("--plots", type=Path, default=None, help="folder for tracking_boxes.png and tracking_curves.png")
+    p.add_argument("--report", type=Path, default=None, help="no flying: table and plots of an earlier JSON")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(handler=_evaluate)
+
+
+def _options(args: argparse.Namespace) -> dict[str, Any]:
+    from slung.envs import DISTURBANCES
+
+    options: dict[str, Any] = dict(DISTURBANCES) if args.disturbances == "default" else {}
+    if args.hold is not None:
+        options["hold"] = args.hold
+    return options
+
+
+def cases_from_solutions(directory: Path, suite: str, split: str, count: int) -> list[tuple[int, Any, Any]]:
+    """The first ``count`` solved records of a solutions folder as (index, scenario, plan)."""
+    import numpy as np
+
+    from slung.data import load_solutions
+
+    sols = load_solutions(directory)
+    job = sols.manifest.get("job", {})
+    if job.get("split") not in (None, split) or Path(str(job.get("suite", suite))).stem != Path(suite).stem:
+        raise ValidationError("solutions", f"{directory} holds {job.get('suite')}/{job.get('split')}, not {suite}/{split}")
+    rows = np.flatnonzero(sols.success)[:count]
+    return [(int(sols.index[r]), sols.scenario(r), sols.plan(r)) for r in rows]
+
+
+def cases_from_planner(suite: str, split: str, count: int, progress: bool) -> tuple[list, dict[str, int]]:
+    """Plan the first ``count`` scenarios of the split; failures are left out and counted."""
+    from collections import Counter
+
+    from tqdm import tqdm
+
+    from slung.families import Suite
+    from slung.planner import plan as make_plan
+
+    s = Suite.load(suite)
+    cases, failed = [], Counter()
+    for i in tqdm(range(count), desc="planning", unit="scenario", disable=not progress):
+        scenario = s.scenario(split, i)
+        result = make_plan(scenario)
+        if result.success:
+            cases.append((i, scenario, result))
+        else:
+            failed[str(result.status.value)] += 1
+    return cases, dict(failed)
+
+
+def _controllers(args: argparse.Namespace) -> tuple[list, dict[str, dict]]:
+    from slung import policies
+    from slung.learn.tracking_eval import expert_controller, policy_controller
+
+    controllers = [] if args.no_expert else [expert_controller(args.backend)]
+    curves = {}
+    for name in args.policy:
+        policy = policies.load(name)
+        if not hasattr(policy, "predict") or not hasattr(policy, "env_kwargs"):
+            raise ValidationError("policy", f"{name} is not a tracking policy")
+        label = Path(name).stem
+        controllers.append(policy_controller(label, policy, args.backend))
+        curves[label] = policy.card.get("curves") or {}
+    if not controllers:
+        raise ValidationError("policy", "nothing to evaluate: give --policy or drop --no-expert")
+    return controllers, curves
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    import torch
+
+    from slung.learn import tracking_eval as te
+
+    torch.set_num_threads(1)
+    try:
+        if args.report is not None:
+            results, meta = te.read_json(args.report)
+            curves = meta.get("curves", {})
+        else:
+            results, meta, curves = _run(args, te)
+    except SlungError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    summary = te.summarise(results)
+    print(te.table(summary))
+    learned = [name for name in summary if name != te.EXPERT]
+    if te.EXPERT in summary:
+        for name in learned:
+            print(f"bars for {name}: " + json.dumps(te.bars(summary, name)))
+    if args.json is not None and args.report is None:
+        meta["curves"] = curves
+        print(f"wrote {te.write_json(args.json, results, summary, meta)}")
+    if args.plots is not None:
+        from slung.plot_tracking import plot_tracking_boxes, plot_training_curves
+
+        plot_tracking_boxes(results, args.plots / "tracking_boxes.png")
+        figure = plot_training_curves(curves, args.plots / "tracking_curves.png")
+        print(f"wrote {args.plots / 'tracking_boxes.png'}" + (f" and {args.plots / 'tracking_curves.png'}" if figure else ""))
+    return 0
+
+
+def _run(args: argparse.Namespace, te) -> tuple[list, dict[str, Any], dict[str, dict]]:
+    if args.count < 1 or args.seeds < 1:
+        raise ValidationError("count" if args.count < 1 else "seeds", "must be >= 1")
+    controllers, curves = _controllers(args)
+    folder = args.solutions or Path("out/datasets") / f"{Path(args.suite).stem}-{args.split}"
+    failed: dict[str, int] = {}
+    if folder.exists():
+        cases = cases_from_solutions(folder, args.suite, args.split, args.count)
+    elif args.solutions is not None:
+        raise ValidationError("solutions", f"{folder} does not exist")
+    else:
+        cases, failed = cases_from_planner(args.suite, args.split, args.count, not args.no_progress)
+    if not cases:
+        raise SlungError("no solved scenario to fly")
+    options = _options(args)
+    t0 = time.perf_counter()
+    results = te.evaluate(controllers, cases, range(args.seeds), options, progress=not args.no_progress)
+    meta = {"command": "slung " + " ".join(sys.argv[1:]), "suite": args.suite, "split": args.split,
+            "scenarios": [int(i) for i, _, _ in cases], "seeds": args.seeds, "backend": args.backend,
+            "options": options, "plans_from": str(folder) if folder.exists() else "slung.plan",
+            "planner_failures": failed, "controllers": {c.name: c.meta for c in controllers},
+            "wall_s": time.perf_counter() - t0}
+    return results, meta, curves
