@@ -56,3 +56,22 @@ def test_segment_clearance_matches_dense_sampling(rng):
 
 def test_no_obstacles_gives_an_empty_table():
     assert cable_obstacle_clearance(np.zeros((4, 3)), np.ones((4, 3, 3)), ()).shape == (4, 3, 0)
+
+
+def test_broad_phase_is_exact_below_far_and_a_lower_bound_above():
+    rng = np.random.default_rng(3)
+    obstacles = [Cylinder(center=(float(x), float(y)), radius=0.15, base=0.0, height=2.0)
+                 for x, y in rng.uniform(-4, 4, (6, 2))]
+    payload = rng.uniform(-3, 3, (500, 3)) * [1, 1, 0.3] + [0, 0, 1]
+    uav = payload[:, None] + rng.normal(0, 1, (500, 3, 3)) * [1, 1, 0.2] + [0, 0, 1.2]
+    exact = cable_obstacle_clearance(payload, uav, obstacles)
+    for far in (0.3, 1.0):
+        pruned = cable_obstacle_clearance(payload, uav, obstacles, far=far)
+        close = exact <= far
+        np.testing.assert_allclose(pruned[close], exact[close], atol=1e-12)
+        assert np.all(pruned <= exact + 1e-12)
+        assert np.all((pruned[~close] > far) | (pruned[~close] == exact[~close]))
+    # one copy alone near each obstacle: nothing is pruned for it
+    few = cable_obstacle_clearance(payload[:1], uav[:1], obstacles, far=0.3)
+    near = exact[:1] <= 0.3
+    np.testing.assert_allclose(few[near], exact[:1][near], atol=1e-12)

@@ -75,6 +75,11 @@ class TransportCore:
         self.slack_time = np.zeros((num, self.n))
         self._warned_clip = False
         self.disturbances = Disturbances(scenario, config, num)
+        from slung.sim.mujoco_backend import CABLE_RADIUS, PAYLOAD_RADIUS, UAV_RADIUS
+
+        # clearances beyond every threshold the task compares them with need not be exact
+        self._far = 0.1 + max(CABLE_RADIUS, UAV_RADIUS, PAYLOAD_RADIUS,
+                              scenario.body.half_width + scenario.limits.obstacle_clearance_min)
         self.snapshot: Snapshot | None = None  # the true state after the last step
         self.observed: Snapshot | None = None  # the same as the sensors report it (noise)
 
@@ -186,7 +191,7 @@ class TransportCore:
             beta = x[:, 4:self.scenario.system.nq:2]
             # float32 geometry: ~1e-7 m of rounding against mm-scale contact thresholds, half the cost
             p32, u32 = p.astype(np.float32), u.astype(np.float32)
-            clearance = cable_obstacle_clearance(p32, u32, self.scenario.obstacles)
+            clearance = cable_obstacle_clearance(p32, u32, self.scenario.obstacles, far=self._far)
         else:
             p32, u32 = p, u
             rel = u - p[:, None, :]

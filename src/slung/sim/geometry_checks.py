@@ -40,7 +40,7 @@ def point_obstacle_distance(points: np.ndarray, obstacles) -> np.ndarray:
 
 
 def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, samples: int = 16,
-                             refine: int = 0) -> np.ndarray:
+                             refine: int = 0, far: float | None = None) -> np.ndarray:
     """Smallest distance (B, n, k) from each cable segment (payload (B, 3) -> UAV (B, n, 3)) to
     each obstacle; (B, n, 0) without obstacles.
 
@@ -51,6 +51,12 @@ def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, sa
     always found). ``refine`` > 0 adds that many golden-section steps between the candidates
     (convexity brackets the minimum): 12 make it exact to ~1e-4 m at ~4x the cost. Boxes by
     sampling ``samples`` points per segment.
+
+    ``far`` (m) is a broad phase for many copies: a cylinder that every copy's team is
+    certainly further than ``far`` from (by the payload's horizontal distance to its axis less
+    the longest cable) is not measured, and that lower bound (> ``far``) is returned for it.
+    Distances below ``far`` stay exact; callers that only compare clearances with thresholds
+    below ``far`` (contacts, constraint costs) lose nothing.
     """
     payload, uav = _as_float(payload), _as_float(uav)
     k = len(obstacles)
@@ -59,14 +65,33 @@ def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, sa
         return out
     cyl = [j for j, o in enumerate(obstacles) if isinstance(o, Cylinder)]
     if cyl:
-        out[..., cyl] = _cylinder_clearance(payload, uav, _cylinder_table(tuple(obstacles[j] for j in cyl), uav.dtype),
-                                            refine)
+        table = _cylinder_table(tuple(obstacles[j] for j in cyl), uav.dtype)
+        if far is None:
+            out[..., cyl] = _cylinder_clearance(payload, uav, table, refine)
+        else:
+            _broad_phase_cylinders(out, payload, uav, table, np.asarray(cyl), refine, far)
     boxes = [j for j, o in enumerate(obstacles) if not isinstance(o, Cylinder)]
     if boxes:
         s = np.linspace(0.0, 1.0, samples)
         points = payload[:, None, None, :] + s[None, None, :, None] * (uav - payload[:, None, :])[:, :, None, :]
         out[..., boxes] = point_obstacle_distance(points, [obstacles[j] for j in boxes]).min(axis=2)
     return out
+
+
+def _broad_phase_cylinders(out: np.ndarray, payload: np.ndarray, uav: np.ndarray, table: np.ndarray,
+                           columns: np.ndarray, refine: int, far: float) -> None:
+    """Fill ``out[..., columns]`` (B, n, kc): exact distances for the cylinders some copy may be
+    within ``far`` of, the lower bound for the others (see :func:`cable_obstacle_clearance`)."""
+    rel = uav - payload[:, None, :]
+    reach = np.sqrt(np.einsum("bni,bni->bn", rel, rel).max(axis=1))  # (B,) longest cable now
+    ex, ey = payload[:, 0, None] - table[0], payload[:, 1, None] - table[1]
+    bound = np.sqrt(ex * ex + ey * ey) - table[2] - reach[:, None]  # (B, kc) <= every cable's distance
+    near = np.flatnonzero((bound <= far).any(axis=0))
+    far_cols = np.setdiff1d(np.arange(len(columns)), near)
+    if far_cols.size:
+        out[..., columns[far_cols]] = bound[:, None, far_cols]
+    if near.size:
+        out[..., columns[near]] = _cylinder_clearance(payload, uav, np.ascontiguousarray(table[:, near]), refine)
 
 
 def _cylinder_clearance(payload: np.ndarray, uav: np.ndarray, table: np.ndarray, refine: int = 0) -> np.ndarray:
