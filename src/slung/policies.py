@@ -1,7 +1,10 @@
 """Trained policies by name: ``slung.policies.load("warmstart-forest-3uav")``.
 
 A name is looked up as ``NAME.pt`` in the wheel's ``slung/_policies`` folder, then in the
-source tree's ``policies/``; a path to a file is loaded as it is.
+source tree's ``policies/``; a path to a file is loaded as it is. What comes back follows the
+``format`` key inside the file: warm-start models (``slung-warmstart``) as
+:class:`slung.learn.warmstart.WarmStartModel`, tracking policies (``slung-tracking-policy``) as
+:class:`slung.learn.tracking_policy.TrackingPolicy`.
 """
 
 from __future__ import annotations
@@ -37,8 +40,16 @@ def resolve(name_or_path: str | Path) -> Path:
 
 
 def load(name_or_path: str | Path):
-    """Load a policy by name or path. Warm-start models (``warmstart-*``) come back as
-    :class:`slung.learn.warmstart.WarmStartModel`."""
-    from slung.learn.warmstart import WarmStartModel
+    """Load a policy by name or path, as the class its file's ``format`` names (see the module
+    docstring); :class:`SlungError` for an unreadable file or an unknown format."""
+    from slung.learn import tracking_policy, warmstart
 
-    return WarmStartModel.load(resolve(name_or_path))
+    path = resolve(name_or_path)
+    blob = tracking_policy.read_blob(path)
+    fmt = blob.get("format") if isinstance(blob, dict) else None
+    if fmt == warmstart.FORMAT:
+        return warmstart.WarmStartModel.load(path)
+    if fmt == tracking_policy.FORMAT:
+        return tracking_policy.TrackingPolicy.load(path)
+    raise SlungError(f"{path}: unknown policy format {fmt!r}; this slung reads "
+                     f"{warmstart.FORMAT!r} and {tracking_policy.FORMAT!r}")

@@ -1,0 +1,109 @@
+"""Model cards of tracking policies: ``NAME.md`` (and ``NAME-curves.png``) beside ``NAME.pt``.
+
+The card says what the policy is and acts in, the data or environment it was trained on, the
+command, seed and hyperparameters, the training time on this 2-core machine, the training
+curve (from ``card["curves"]``) and the metrics (``card["metrics_markdown"]`` written by the
+evaluation, else ``card["metrics"]``, else a note on how to evaluate it).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from slung.atomic import atomic_write_text
+
+CURVE_ROWS = 12  # rows of the curve table in the card (the plot has every point)
+
+
+def write_tracking_card(tp, path: str | Path, plot: bool = True) -> Path:
+    """Write ``<path stem>.md`` (and, with ``plot`` and a curve, ``<stem>-curves.png``) for the
+    :class:`~slung.learn.tracking_policy.TrackingPolicy` ``tp`` saved at ``path``."""
+    path = Path(path)
+    c = tp.card
+    figure = _plot_curves(c.get("curves") or {}, path.with_name(f"{path.stem}-curves.png")) if plot else None
+    kind = "one shared per-UAV policy (PettingZoo env, each UAV its own observation)" if tp.multiagent \
+        else "centralised (Gymnasium env, one policy flies all UAVs)"
+    lines = [f"# {path.stem}", "",
+             f"Learned tracking policy ({_ALGO_NAMES.get(tp.algo, tp.algo)}), {kind}: "
+             f"observation {tp.obs_size}, action {tp.act_size} in [-1, 1]. "
+             "Load with `slung.policies.load(\"" + path.stem + "\")` (a `slung.learn.tracking_policy.TrackingPolicy`).",
+             "", "## Environment",
+             f"- acts in: `{json.dumps(tp.env_kwargs, sort_keys=True)}`",
+             f"- network: `{json.dumps(tp.net, sort_keys=True)}` (input normalised by fixed statistics)"]
+    if c.get("train_env"):
+        lines.append(f"- trained with env options: `{json.dumps(c['train_env'], sort_keys=True, default=str)}`")
+    lines += ["", "## Data", _bullets(c.get("data", {})), "", "## Command", f"`{c.get('command', '')}`", "",
+              "## Training (2-core machine, CPU torch, 1 thread)",
+              f"- seed {c.get('seed', '?')}, train time {_seconds(c.get('train_seconds'))}"]
+    if c.get("speed"):
+        lines.append(f"- speed: {c['speed']}")
+    lines += [_bullets(c.get("hyperparameters", {}), prefix="hyperparameter "), "", "## Training curve",
+              _curve_table(c.get("curves") or {})]
+    if figure is not None:
+        lines.append(f"\n![training curve]({figure.name})")
+    lines += ["", "## Metrics", _metrics(c, path.stem), ""]
+    out = path.with_suffix(".md")
+    atomic_write_text(out, "\n".join(lines))
+    return out
+
+
+_ALGO_NAMES = {"bc": "behaviour cloning of the expert", "ppo": "PPO fine-tuning (stable-baselines3)"}
+
+
+def _seconds(value: Any) -> str:
+    return "?" if value is None else f"{float(value):.0f} s ({float(value) / 60:.1f} min)"
+
+
+def _bullets(d: dict[str, Any], prefix: str = "") -> str:
+    if not d:
+        return "- (none recorded)"
+    return "\n".join(f"- {prefix}{k}: `{json.dumps(v, default=str)}`" for k, v in d.items())
+
+
+def _curve_table(curves: dict[str, list]) -> str:
+    """The curve as a Markdown table, at most :data:`CURVE_ROWS` evenly spaced rows."""
+    keys = [k for k, v in curves.items() if isinstance(v, list) and v]
+    if not keys:
+        return "(no curve recorded)"
+    length = min(len(curves[k]) for k in keys)
+    rows = sorted({round(i * (length - 1) / max(CURVE_ROWS - 1, 1)) for i in range(CURVE_ROWS)}) if length > 1 else [0]
+    head = "| " + " | ".join(keys) + " |\n|" + "---|" * len(keys)
+    body = ["| " + " | ".join(_fmt(curves[k][r]) for k in keys) + " |" for r in rows]
+    return "\n".join([head, *body])
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def _metrics(c: dict[str, Any], stem: str) -> str:
+    if c.get("metrics_markdown"):
+        return c["metrics_markdown"]
+    text = _bullets(c["metrics"]) if c.get("metrics") else ""
+    note = (f"Held-out evaluation: `slung evaluate tracking --policy {stem} --suite forest-3uav "
+            "--split test` (not run yet).")
+    return f"{text}\n\n{note}" if text else note
+
+
+def _plot_curves(curves: dict[str, list], path: Path) -> Path | None:
+    """Training curve figure: every curve against the first key (steps or epochs)."""
+    keys = [k for k, v in curves.items() if isinstance(v, list) and len(v) > 1]
+    if len(keys) < 2:
+        return None
+    from matplotlib.figure import Figure
+
+    from slung.plot import save_figure
+
+    x_key, ys = keys[0], keys[1:]
+    fig = Figure(figsize=(3.2 * len(ys), 2.8), layout="constrained")
+    for ax, key in zip(fig.subplots(1, len(ys), squeeze=False)[0], ys):
+        n = min(len(curves[x_key]), len(curves[key]))
+        ax.plot(curves[x_key][:n], curves[key][:n], marker=".", markersize=3)
+        ax.set_xlabel(x_key)
+        ax.set_title(key, fontsize=9)
+        ax.grid(alpha=0.3)
+    return save_figure(fig, path)

@@ -1,0 +1,256 @@
+"""The one file format of every learned tracking policy (behaviour cloning, PPO; centralised or
+one shared per-UAV policy).
+
+    tp = TrackingPolicy.load("policies/ppo-forest-3uav.pt")   # or slung.policies.load(name)
+    env = tp.make_env(scenario=..., plan=...)                 # the env it acts in (+ options)
+    action = tp.predict(obs)                                  # (dim,) -> (act,) float32 in [-1, 1]
+    model = PPO("MlpPolicy", env, policy_kwargs=tp.policy_kwargs())
+    model.policy.load_state_dict(tp.policy.state_dict())      # PPO starts from this policy
+
+A :class:`TrackingPolicy` is a stable-baselines3 ``ActorCriticPolicy`` (whose features
+extractor is a fixed observation normaliser, :class:`ObsNormaliser`, so the statistics travel
+in the state dict) plus what is needed to act with it again: ``env_kwargs`` (task, backend,
+action mode and the EnvConfig fields that fix the observation layout and the action meaning),
+``multiagent`` (the policy acts per UAV in the PettingZoo env), sizes, and the model ``card``
+(command, seed, data, hyperparameters, train_seconds, curves, metrics).
+
+The file is one ``.pt`` (torch, ``weights_only`` loadable) written atomically, tagged with
+:data:`FORMAT` and :data:`FORMAT_VERSION`.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+from slung.atomic import atomic_write
+from slung.errors import SlungError, ValidationError
+
+FORMAT = "slung-tracking-policy"
+FORMAT_VERSION = 1
+ALGOS = ("bc", "ppo")
+ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}
+# EnvConfig fields that fix the observation layout or what an action means: a policy records
+# them so that the env it acts in is the env it was trained in
+ENV_CONFIG_KEYS = ("control_dt", "lookahead", "obstacles_observed", "setpoint_pos_range",
+                   "setpoint_vel_range", "residual_scale")
+DEFAULT_NET = {"net_arch": {"pi": [128, 128], "vf": [128, 128]}, "activation": "tanh", "log_std_init": -1.0}
+
+
+class ObsNormaliser(BaseFeaturesExtractor):
+    """Features = (obs - mean) / std, clipped to +-10; mean and std (dim,) are buffers, set
+    from data by :meth:`fit` and kept in the state dict (zeros / ones until then)."""
+
+    def __init__(self, observation_space: spaces.Box) -> None:
+        dim = int(np.prod(observation_space.shape))
+        super().__init__(observation_space, features_dim=dim)
+        self.register_buffer("mean", torch.zeros(dim))
+        self.register_buffer("std", torch.ones(dim))
+
+    def fit(self, obs: np.ndarray, floor: float = 1e-3) -> None:
+        """Statistics from observations (N, dim); a constant feature keeps scale ``floor``."""
+        obs = np.asarray(obs, dtype=np.float64).reshape(-1, self.features_dim)
+        self.mean.copy_(torch.as_tensor(obs.mean(axis=0), dtype=torch.float32))
+        self.std.copy_(torch.as_tensor(np.maximum(obs.std(axis=0), floor), dtype=torch.float32))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.clamp((obs.flatten(1) - self.mean) / self.std, -10.0, 10.0)
+
+
+def check_net(net: dict[str, Any]) -> dict[str, Any]:
+    """A network spec ``{"net_arch": {"pi": [..], "vf": [..]}, "activation", "log_std_init"}``
+    (missing keys from :data:`DEFAULT_NET`), validated, JSON-safe."""
+    net = {**DEFAULT_NET, **net}
+    arch = net["net_arch"]
+    if isinstance(arch, list):
+        arch = {"pi": list(arch), "vf": list(arch)}
+    if not (isinstance(arch, dict) and set(arch) == {"pi", "vf"}
+            and all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for k in arch for h in arch[k])):
+        raise ValidationError("net_arch", f"needs positive layer sizes, a list or {{'pi': [..], 'vf': [..]}}, got {arch!r}")
+    if net["activation"] not in ACTIVATIONS:
+        raise ValidationError("activation", f"must be one of {', '.join(ACTIVATIONS)}, got {net['activation']!r}")
+    return {"net_arch": {k: [int(h) for h in arch[k]] for k in ("pi", "vf")}, "activation": net["activation"],
+            "log_std_init": float(net["log_std_init"])}
+
+
+def policy_kwargs(net: dict[str, Any]) -> dict[str, Any]:
+    """SB3 ``policy_kwargs`` of a network spec (for ``PPO("MlpPolicy", env, policy_kwargs=...)``)."""
+    net = check_net(net)
+    return {"net_arch": net["net_arch"], "activation_fn": ACTIVATIONS[net["activation"]],
+            "log_std_init": net["log_std_init"], "features_extractor_class": ObsNormaliser}
+
+
+def build_policy(obs_size: int, act_size: int, net: dict[str, Any]) -> ActorCriticPolicy:
+    """A fresh SB3 policy on Box(obs_size) -> Box(-1, 1, act_size)."""
+    obs_space = spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
+    act_space = spaces.Box(-1.0, 1.0, (act_size,), np.float32)
+    return ActorCriticPolicy(obs_space, act_space, lambda _: 0.0, **policy_kwargs(net))
+
+
+def env_kwargs_of(task: str, backend: str, action: str, config) -> dict[str, Any]:
+    """The ``env_kwargs`` a policy records: task, backend, action and :data:`ENV_CONFIG_KEYS`
+    of the EnvConfig ``config`` it was trained with (JSON-safe)."""
+    out: dict[str, Any] = {"task": task, "backend": backend, "action": action}
+    for key in ENV_CONFIG_KEYS:
+        if hasattr(config, key):
+            value = getattr(config, key)
+            out[key] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+@dataclass
+class TrackingPolicy:
+    """A learned tracking policy (see the module docstring).
+
+    Attributes:
+        policy: the SB3 ``ActorCriticPolicy`` (observation Box(obs_size), action Box(-1, 1, act_size)).
+        algo: "bc" or "ppo".
+        multiagent: True: one shared policy per UAV on the PettingZoo env (obs per agent).
+        env_kwargs: keywords to make the env again (task, backend, action, EnvConfig fields).
+        net: the network spec (:func:`check_net`) the policy was built from.
+        card: model card fields (command, seed, data, hyperparameters, train_seconds, curves, metrics).
+    """
+
+    policy: ActorCriticPolicy
+    algo: str
+    multiagent: bool
+    env_kwargs: dict[str, Any]
+    net: dict[str, Any]
+    card: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValidationError("algo", f"must be one of {', '.join(ALGOS)}, got {self.algo!r}")
+        self.net = check_net(self.net)
+        self.policy.set_training_mode(False)
+
+    @property
+    def obs_size(self) -> int:
+        """Observation length (per agent when ``multiagent``)."""
+        return int(self.policy.observation_space.shape[0])
+
+    @property
+    def act_size(self) -> int:
+        """Action length (per agent when ``multiagent``)."""
+        return int(self.policy.action_space.shape[0])
+
+    def policy_kwargs(self) -> dict[str, Any]:
+        """SB3 ``policy_kwargs`` that build this policy's architecture."""
+        return policy_kwargs(self.net)
+
+    # ---- acting -------------------------------------------------------------------------------
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """Actions for observations: (obs_size,) -> (act_size,), (B, obs_size) -> (B, act_size)
+        (multiagent: B = n agents), float32 clipped to [-1, 1]. ``deterministic``: the mean
+        action, else a sample of the Gaussian."""
+        x = np.asarray(obs, dtype=np.float32)
+        if x.ndim not in (1, 2) or x.shape[-1] != self.obs_size:
+            raise ValidationError("obs", f"needs shape ({self.obs_size},) or (B, {self.obs_size}), got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValidationError("obs", "contains NaN or inf")
+        with torch.no_grad():
+            actions = self.policy._predict(torch.as_tensor(x.reshape(-1, self.obs_size)), deterministic=deterministic)
+        out = np.clip(actions.numpy().astype(np.float32), -1.0, 1.0)
+        return out[0] if x.ndim == 1 else out
+
+    def act(self, observations: dict[str, np.ndarray], deterministic: bool = True) -> dict[str, np.ndarray]:
+        """Multiagent: PettingZoo observations {agent: (obs_size,)} -> actions {agent: (act_size,)}."""
+        agents = list(observations)
+        actions = self.predict(np.stack([observations[a] for a in agents]), deterministic)
+        return dict(zip(agents, actions))
+
+    def make_env(self, **options: Any):
+        """The env this policy acts in: ``gymnasium.make("slung/Track-v0" | "slung/Reach-v0")``, or
+        for a multiagent policy ``slung.envs.parallel_env``, with :attr:`env_kwargs` and
+        ``options`` (scenario, plan, disturbances, ...; they win over env_kwargs)."""
+        kwargs = {**self.env_kwargs, **options}
+        if self.multiagent:
+            from slung.envs import parallel_env
+
+            return parallel_env(**kwargs)
+        import gymnasium
+
+        import slung.envs  # noqa: F401 - registers the ids
+
+        task = kwargs.pop("task", "track")
+        return gymnasium.make("slung/Track-v0" if task == "track" else "slung/Reach-v0", **kwargs)
+
+    # ---- persistence --------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the policy to one ``.pt`` file atomically; returns the path."""
+        blob = {"format": FORMAT, "version": FORMAT_VERSION, "algo": self.algo, "multiagent": bool(self.multiagent),
+                "env_kwargs": _plain(self.env_kwargs), "obs_size": self.obs_size, "act_size": self.act_size,
+                "net": self.net, "state": {k: v.detach().cpu().clone() for k, v in self.policy.state_dict().items()},
+                "card": _plain(self.card)}
+        buf = io.BytesIO()
+        torch.save(blob, buf)  # serialise first: a failure leaves no file behind
+        return atomic_write(path, lambda handle: handle.write(buf.getvalue()))
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> TrackingPolicy:
+        """Read a policy file. A missing, corrupt, truncated, foreign or newer-format file raises
+        :class:`SlungError` naming the file and what is wrong."""
+        blob = read_blob(path)
+        check_blob(path, blob)
+        try:
+            policy = build_policy(int(blob["obs_size"]), int(blob["act_size"]), blob["net"])
+            policy.load_state_dict(blob["state"])
+            return cls(policy, blob["algo"], bool(blob["multiagent"]), dict(blob["env_kwargs"]), blob["net"],
+                       dict(blob.get("card", {})))
+        except (KeyError, TypeError, RuntimeError, ValueError) as exc:
+            raise SlungError(f"{path}: inconsistent tracking policy file ({type(exc).__name__}: {exc})") from exc
+
+
+def read_blob(path: str | os.PathLike) -> Any:
+    """The unpickled content of a ``.pt`` file (tensors and plain types only);
+    :class:`SlungError` if it is missing or unreadable."""
+    path = Path(path)
+    if not path.is_file():
+        raise SlungError(f"{path}: no such policy file")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unpickling failure means a corrupt or truncated file
+        raise SlungError(f"{path}: not a readable policy file, corrupt or truncated "
+                         f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from exc
+
+
+def check_blob(path: str | os.PathLike, blob: Any) -> None:
+    """Raise :class:`SlungError` unless ``blob`` is a tracking policy of this format version."""
+    fmt = blob.get("format") if isinstance(blob, dict) else None
+    if fmt != FORMAT:
+        what = f"format {fmt!r}" if isinstance(blob, dict) else f"a {type(blob).__name__}"
+        raise SlungError(f"{path}: not a slung tracking policy ({what}; expected format {FORMAT!r})")
+    if blob.get("version") != FORMAT_VERSION:
+        raise SlungError(f"{path}: tracking policy format version {blob.get('version')!r}; "
+                         f"this slung reads version {FORMAT_VERSION}")
+    missing = [k for k in ("algo", "multiagent", "env_kwargs", "obs_size", "act_size", "net", "state") if k not in blob]
+    if missing:
+        raise SlungError(f"{path}: tracking policy file lacks {', '.join(missing)}")
+
+
+def _plain(value: Any) -> Any:
+    """Tuples -> lists, numpy scalars/arrays -> Python numbers/lists (what weights_only loads)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "ObsNormaliser", "TrackingPolicy", "build_policy", "check_net",
+           "env_kwargs_of", "policy_kwargs"]
