@@ -100,3 +100,10 @@ def test_cli_demos_solves_then_flies(tmp_path, capsys, monkeypatch):
     assert "2 episodes" in capsys.readouterr().out
     assert (tmp_path / "out" / "datasets" / "forest-2uav-train" / "manifest.json").exists()
     assert minari.load_dataset("slung/forest-2uav-track-analytic-train-v0").total_episodes == 2
+
+
+def test_a_relative_minari_path_works(solutions, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", "rel/minari")
+    summary = make_demos("forest-3uav", count=1, solutions=solutions, progress=False, backend="analytic")
+    assert summary.episodes == 1 and (tmp_path / "rel" / "minari").is_dir()

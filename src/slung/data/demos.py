@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import shutil
 import tempfile
 import time
@@ -71,6 +72,14 @@ class DemoSummary:
 def default_dataset_id(suite: str, task: str, backend: str, split: str) -> str:
     """``slung/<suite>-<task>-<backend>-<split>-v0`` (a suite path is named by its file stem)."""
     return f"slung/{Path(suite).stem}-{task}-{backend}-{split}-v0"
+
+
+def _absolute_datasets_path() -> None:
+    """Make ``$MINARI_DATASETS_PATH`` absolute: Minari 0.5.4 joins a relative one onto itself
+    when it measures the new dataset (``out/minari/.../data/out/minari/...``: FileNotFoundError)."""
+    root = os.environ.get("MINARI_DATASETS_PATH")
+    if root and not os.path.isabs(root):
+        os.environ["MINARI_DATASETS_PATH"] = os.path.abspath(root)
 
 
 def _check(task: str, backend: str, action: str) -> None:
@@ -205,6 +214,7 @@ def make_demos(suite: str, *, split: str = "train", count: int | None = None, st
     from tqdm import tqdm
 
     _check(task, backend, action)
+    _absolute_datasets_path()
     dataset_id = dataset_id or default_dataset_id(suite, task, backend, split)
     root = Path(get_dataset_path(dataset_id))
     if root.exists() and not overwrite:
