@@ -24,7 +24,8 @@ from slung.learn.tracking_policy import FORMAT, FORMAT_VERSION, TrackingPolicy, 
 torch.set_num_threads(1)
 HOVER = "slung.data.testing:hover_expert"
 DATASET = "slung/forest-3uav-track-analytic-train-v0"
-TINY_PPO = PPOConfig(steps=256, n_envs=2, n_steps=64, batch_size=64, n_epochs=2, stats_steps=60)
+TINY_PPO = PPOConfig(steps=256, n_envs=2, n_steps=64, batch_size=64, n_epochs=2, stats_steps=60, critic_warmup=128,
+                     eval_every=128, eval_episodes=1)
 
 
 @pytest.fixture
@@ -154,12 +155,14 @@ def test_a_replay_that_parts_from_its_recording_is_an_error(demos):
 def test_ppo_residual_starts_as_the_expert_and_learns(scenario_files, tmp_path):
     from stable_baselines3 import PPO
 
-    from slung.learn import rl
+    from slung.learn.rl import start_policy
+    from slung.learn.rl_envs import make_vec_env
+    from slung.learn.tracking_policy import policy_kwargs
 
     options = {**scenario_files, "action": "residual"}
-    vec = rl.make_vec_env(options, 1, False, seed=0)
-    model = PPO("MlpPolicy", vec, policy_kwargs=rl.policy_kwargs({"net_arch": [16]}), device="cpu")
-    rl._start(model.policy, None, options, False, "residual", TINY_PPO, 0)
+    vec = make_vec_env(options, 1, False, seed=0)
+    model = PPO("MlpPolicy", vec, policy_kwargs=policy_kwargs({"net_arch": [16]}), device="cpu")
+    start_policy(model.policy, None, options, False, TINY_PPO, 0)
     vec.close()
     assert float(model.policy.log_std.detach().mean()) == pytest.approx(-1.5)
     start = TrackingPolicy(model.policy, "ppo", False, {"action": "residual"}, {"net_arch": [16]})
@@ -168,11 +171,25 @@ def test_ppo_residual_starts_as_the_expert_and_learns(scenario_files, tmp_path):
     tp = train_ppo(options, net={"net_arch": [32, 32]}, config=TINY_PPO, seed=2, progress=False)
     assert float(tp.policy.action_net.weight.detach().abs().sum()) > 0  # PPO updated the zeroed layer
     assert tp.card["curves"]["steps"][-1] >= TINY_PPO.steps and "steps/s" in tp.card["speed"]
+    # evaluations at 0 (= the expert), after 128 steps and at the end, on the same episode
+    evals, expert = tp.card["eval_curves"], tp.card["metrics"]["expert_eval"]
+    assert evals["steps"][0] == 0 and len(evals["steps"]) >= 3
+    assert evals["return"][0] == pytest.approx(expert["return"]) and expert["rmse"] > 0
     assert tp.env_kwargs["action"] == "residual" and tp.env_kwargs["residual_scale"] > 0
     back = policies.load(tp.save(tmp_path / "ppo.pt"))
     obs = np.random.default_rng(1).normal(size=(5, back.obs_size))
     np.testing.assert_array_equal(back.predict(obs), tp.predict(obs))
     assert back.predict(obs[0]).shape == (18,) and back.algo == "ppo"
+
+
+def test_ppo_critic_warmup_trains_only_the_value_function(scenario_files):
+    from dataclasses import replace
+
+    config = replace(TINY_PPO, steps=128, n_envs=1, critic_warmup=1000, eval_every=0)
+    tp = train_ppo({**scenario_files, "action": "residual"}, net={"net_arch": [16]}, config=config, progress=False)
+    assert float(tp.policy.action_net.weight.detach().abs().sum()) == 0.0  # still the expert
+    assert float(tp.policy.log_std.detach().mean()) == pytest.approx(-1.5)
+    assert all(p.requires_grad for p in tp.policy.parameters())  # unfrozen for whoever trains it next
 
 
 def test_ppo_multiagent_on_the_pettingzoo_env(scenario_files, tmp_path):

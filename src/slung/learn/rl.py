@@ -1,16 +1,13 @@
 """PPO (stable-baselines3) training of tracking policies, centralised or parameter-shared.
 
-    env_options = {"scenario": "forest-3uav", "solutions": "out/datasets/forest-3uav-train",
-                   "backend": "mujoco", "action": "residual", **slung.envs.DISTURBANCES}
+    env_options = {"solutions": "out/datasets/forest-3uav-train", "backend": "mujoco",
+                   "action": "residual", **slung.envs.DISTURBANCES}
     tp = train_ppo(env_options, config=PPOConfig(steps=200_000), seed=0)
     tp.save("policies/ppo-forest-3uav.pt")
 
-Centralised: SB3 ``PPO("MlpPolicy", ...)`` on ``gymnasium.make("slung/Track-v0", **env_options)``
-copies (each in a :class:`~stable_baselines3.common.monitor.Monitor`, in a ``DummyVecEnv``: one
-process, the machine has 2 cores). Multi-agent (``multiagent=True``): one policy shared by all
-UAVs on the PettingZoo env, through SuperSuit's ``MarkovVectorEnv`` (each agent one slot of the
-vector env) and ``ConcatVecEnv`` (several env copies), wrapped for SB3 and in a ``VecMonitor``.
-The env copies are built here, not cloudpickled from one env as ``concat_vec_envs_v1`` does.
+Centralised: SB3 ``PPO("MlpPolicy", ...)`` on ``gymnasium.make("slung/Track-v0", **env_options)``;
+multi-agent (``multiagent=True``): one policy shared by all UAVs on the PettingZoo env through
+SuperSuit (:mod:`slung.learn.rl_envs`).
 
 Starting points: ``init`` (a :class:`TrackingPolicy`, e.g. from behaviour cloning, same action
 mode: its weights and normaliser are loaded), or from scratch. In ``action="residual"`` mode
@@ -18,13 +15,17 @@ mode: its weights and normaliser are loaded), or from scratch. In ``action="resi
 scratch starts as the expert: the last layer of the action net is zeroed and log_std set small
 (:attr:`PPOConfig.residual_log_std`), so the first rollouts fly at the expert's performance.
 Without ``init`` the observation normaliser is fitted on :attr:`PPOConfig.stats_steps` steps
-flown by the expert.
+flown by the expert. For :attr:`PPOConfig.critic_warmup` steps only the value function learns
+(the policy's parameters are frozen): PPO's first updates then follow advantages of a fitted
+critic instead of a random one, which would pull a good starting policy anywhere.
 
-The training curve (per rollout: steps, mean episode reward and length from SB3's
-``ep_info_buffer``, failure rate, tracking RMSE and peak swing of the episodes that ended when
-the env's infos carry ``tracking_error`` / ``swing_deg``) goes into the policy's card with the
-hyperparameters, seed, train seconds and steps/s. SB3's logger writes CSV into ``log_dir`` if
-given, else nowhere (SB3 would otherwise leave a ``SB3-<date>`` folder in the temp dir).
+Curves in the card: ``curves`` per rollout (steps, mean episode reward and length from SB3's
+``ep_info_buffer``, failure rate, tracking RMSE and peak swing of the last 100 episodes that
+ended: a moving window over random scenarios) and ``eval_curves`` every
+:attr:`PPOConfig.eval_every` steps: the deterministic policy on :attr:`PPOConfig.eval_episodes`
+fixed (scenario, seed) episodes, with the expert's figures on the same episodes in
+``metrics["expert_eval"]``. SB3's logger writes CSV into ``log_dir`` if given, else nowhere (SB3
+would otherwise leave a ``SB3-<date>`` folder in the temp dir).
 """
 
 from __future__ import annotations
@@ -32,22 +33,25 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from slung.envs.config import EnvConfig
 from slung.errors import ValidationError
+from slung.learn.flights import expert_act, expert_observations, fly_many, policy_act
+from slung.learn.rl_envs import ENV_IDS, make_single_env, make_vec_env, split_options
 from slung.learn.tracking_policy import TrackingPolicy, check_net, env_kwargs_of, policy_kwargs
 
-ENV_IDS = {"track": "slung/Track-v0", "reach": "slung/Reach-v0"}
+EVAL_SEED = 1_000_000  # the fixed evaluation episodes reset with EVAL_SEED + i
 
 
 @dataclass(frozen=True)
 class PPOConfig:
-    """PPO hyperparameters (SB3 names) and the residual start.
+    """PPO hyperparameters (SB3 names), the residual start and the in-training evaluation.
 
     Attributes:
         steps: total env steps (agent steps for the multi-agent env: n per env step).
@@ -57,6 +61,9 @@ class PPOConfig:
             max_grad_norm, target_kl: as in ``stable_baselines3.PPO``.
         residual_log_std: residual mode from scratch: initial log_std of the Gaussian.
         stats_steps: expert steps the observation normaliser is fitted on (no ``init``).
+        critic_warmup: first steps in which only the value function is trained.
+        eval_every: steps between evaluations on the fixed episodes (0: none).
+        eval_episodes: fixed (scenario, seed) episodes of each evaluation.
     """
 
     steps: int = 200_000
@@ -64,7 +71,7 @@ class PPOConfig:
     n_steps: int = 512
     batch_size: int = 256
     n_epochs: int = 10
-    lr: float = 3e-4
+    lr: float = 1e-4
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
@@ -74,141 +81,54 @@ class PPOConfig:
     target_kl: float | None = 0.05
     residual_log_std: float = -1.5
     stats_steps: int = 2000
+    critic_warmup: int = 10_000
+    eval_every: int = 25_000
+    eval_episodes: int = 8
 
     def __post_init__(self) -> None:
-        for name in ("steps", "n_envs", "n_steps", "batch_size", "n_epochs", "stats_steps"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValidationError(name, f"must be an integer >= 1, got {value!r}")
+        for name in ("steps", "n_envs", "n_steps", "batch_size", "n_epochs", "stats_steps", "eval_episodes"):
+            _check_int(name, getattr(self, name), 1)
+        for name in ("critic_warmup", "eval_every"):
+            _check_int(name, getattr(self, name), 0)
         for name in ("lr", "gamma", "gae_lambda", "clip_range", "max_grad_norm"):
             if not (isinstance(getattr(self, name), (int, float)) and getattr(self, name) > 0):
                 raise ValidationError(name, f"must be > 0, got {getattr(self, name)!r}")
 
 
-# ---- environments -------------------------------------------------------------------------------
-def _split_options(env_options: dict[str, Any]) -> tuple[str, dict[str, Any]]:
-    options = dict(env_options)
-    task = options.pop("task", "track")
-    if task not in ENV_IDS:
-        raise ValidationError("task", f"must be one of {', '.join(ENV_IDS)}, got {task!r}")
-    return task, options
+def _check_int(name: str, value: Any, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValidationError(name, f"must be an integer >= {low}, got {value!r}")
 
 
-def make_single_env(env_options: dict[str, Any], multiagent: bool):
-    """One env of the options: the Gymnasium env, or the PettingZoo env (``multiagent``)."""
-    task, options = _split_options(env_options)
-    if multiagent:
-        from slung.envs import parallel_env
-
-        return parallel_env(task=task, **options)
-    import gymnasium
-
-    import slung.envs  # noqa: F401 - registers the ids
-
-    return gymnasium.make(ENV_IDS[task], **options)
-
-
-def make_vec_env(env_options: dict[str, Any], n_envs: int, multiagent: bool, seed: int):
-    """The SB3 VecEnv PPO trains on (see the module docstring), seeded with ``seed``."""
-    if multiagent:
-        from stable_baselines3.common.vec_env import VecMonitor
-        from supersuit.vector import ConcatVecEnv, MarkovVectorEnv
-
-        def one():
-            return MarkovVectorEnv(make_single_env(env_options, True))
-
-        vec = VecMonitor(_sb3_wrapper()(ConcatVecEnv([one] * n_envs)))
-        vec.seed(seed)
-        return vec
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    vec = DummyVecEnv([lambda: Monitor(make_single_env(env_options, False))] * n_envs)
-    vec.seed(seed)  # copy i resets with seed + i first
-    return vec
-
-
-def _sb3_wrapper():
-    """SuperSuit's SB3 wrapper with what SB3's PPO expects of a VecEnv: ``seed`` (SuperSuit's
-    has none: copy i then resets with seed + i, later resets go on from there) and
-    ``TimeLimit.truncated`` in the infos (so PPO bootstraps the value at the time limit)."""
-    from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
-
-    class SeededSB3VecEnv(SB3VecEnvWrapper):
-        def seed(self, seed: int | None = None) -> list[None]:
-            if seed is not None:
-                self.venv.reset(seed=seed)
-            return [None] * self.num_envs
-
-        def get_attr(self, attr_name: str, indices=None) -> list:
-            if attr_name == "render_mode":  # SuperSuit's ConcatVecEnv has no get_attr
-                return [None] * self.num_envs
-            return super().get_attr(attr_name, indices)
-
-        def step_wait(self):
-            obs, rewards, terminations, truncations, infos = self.venv.step_wait()
-            for info, term, trunc in zip(infos, terminations, truncations):
-                if trunc and not term:
-                    info["TimeLimit.truncated"] = True
-            return obs, rewards, np.logical_or(terminations, truncations), infos
-
-    return SeededSB3VecEnv
-
-
-def expert_observations(env_options: dict[str, Any], multiagent: bool, steps: int, seed: int) -> np.ndarray:
-    """Observations (>= steps rows; per agent when ``multiagent``) of the expert flying the
-    env: zero actions in residual mode, the env's expert action otherwise."""
-    env = make_single_env(env_options, multiagent)
-    residual = env_options.get("action") == "residual"
-    rows: list[np.ndarray] = []
-    episode = 0
-    try:
-        while sum(len(r) for r in rows) < steps:
-            obs, _ = env.reset(seed=seed + episode)
-            episode += 1
-            done = False
-            while not done and sum(len(r) for r in rows) < steps:
-                if multiagent:
-                    rows.append(np.stack(list(obs.values())))
-                    acts = ({a: np.zeros(env.action_space(a).shape, np.float32) for a in env.agents} if residual
-                            else env.expert_actions())
-                    obs, _, terms, truncs, _ = env.step(acts)
-                    done = not env.agents
-                else:
-                    rows.append(obs[None])
-                    act = np.zeros(env.action_space.shape, np.float32) if residual else env.unwrapped.expert_action()
-                    obs, _, term, trunc, _ = env.step(act)
-                    done = term or trunc
-    finally:
-        env.close()
-    return np.concatenate(rows).astype(np.float32)
-
-
-# ---- training curve -----------------------------------------------------------------------------
-def _curve_callback(total: int, progress: bool):
+# ---- curves and evaluation ----------------------------------------------------------------------
+def _callback(config: PPOConfig, env_options: dict[str, Any], multiagent: bool, progress: bool):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Curves(BaseCallback):
-        """Per rollout: steps, episode reward/length (SB3's ep_info_buffer), failure rate,
-        tracking RMSE and peak swing of the episodes that ended; a progress bar."""
+        """Rollout curves, fixed-episode evaluations, the critic warm-up and a progress bar."""
 
         def __init__(self) -> None:
             super().__init__()
             self.curves: dict[str, list] = {k: [] for k in ("steps", "ep_rew_mean", "ep_len_mean", "failure_rate",
                                                             "tracking_rmse", "peak_swing_deg", "seconds")}
+            self.eval_curves: dict[str, list] = {k: [] for k in ("steps", "return", "rmse", "peak_swing_deg",
+                                                                 "failed", "steps_per_episode")}
+            self.expert_eval: dict[str, float] | None = None
             self.ended: deque = deque(maxlen=100)
             self.t0 = time.perf_counter()
             self.bar = None
+            self.next_eval = config.eval_every
 
         def _on_training_start(self) -> None:
             self.acc = [_blank() for _ in range(self.training_env.num_envs)]
-            if progress:
-                try:
-                    from tqdm.auto import tqdm
-
-                    self.bar = tqdm(total=total, desc="ppo", unit="step")
-                except ImportError:
-                    self.bar = None
+            self.bar = _bar(config.steps) if progress else None
+            _freeze_actor(self.model.policy, config.critic_warmup > 0)
+            if config.eval_every:
+                self.eval_env = make_single_env(env_options, multiagent)
+                self.seeds = [EVAL_SEED + i for i in range(config.eval_episodes)]
+                self.expert_eval = fly_many(self.eval_env, multiagent,
+                                            expert_act(env_options.get("action", "force"), multiagent), self.seeds)
+                self._evaluate()
 
         def _on_step(self) -> bool:
             for acc, info, done in zip(self.acc, self.locals["infos"], self.locals["dones"]):
@@ -220,29 +140,50 @@ def _curve_callback(total: int, progress: bool):
                 if done:
                     self.ended.append({"failed": info.get("termination", "") not in ("", "success"),
                                        "rmse": math.sqrt(acc["se"] / acc["n"]) if acc["n"] else math.nan,
-                                       "swing": acc["swing"] if acc["n"] or acc["swing"] else math.nan})
+                                       "swing": acc["swing"] if acc["swing"] > -math.inf else math.nan})
                     acc.update(_blank())
             return True
 
         def _on_rollout_end(self) -> None:
-            buf = list(self.model.ep_info_buffer)
-            ended = list(self.ended)
+            buf, ended = list(self.model.ep_info_buffer), list(self.ended)
             row = {"steps": int(self.num_timesteps),
                    "ep_rew_mean": _mean([e["r"] for e in buf]), "ep_len_mean": _mean([e["l"] for e in buf]),
                    "failure_rate": _mean([float(e["failed"]) for e in ended]),
                    "tracking_rmse": _mean([e["rmse"] for e in ended]),
-                   "peak_swing_deg": _mean([e["swing"] for e in ended]),
-                   "seconds": time.perf_counter() - self.t0}
+                   "peak_swing_deg": _mean([e["swing"] for e in ended]), "seconds": time.perf_counter() - self.t0}
             for key, value in row.items():
                 self.curves[key].append(value)
+            if self.num_timesteps >= config.critic_warmup:
+                _freeze_actor(self.model.policy, False)  # the next update trains the actor too
+            if config.eval_every and self.num_timesteps >= self.next_eval:
+                self._evaluate()
+                self.next_eval += config.eval_every
+            self._report(row)
+
+        def _evaluate(self) -> None:
+            def predict(x: np.ndarray) -> np.ndarray:
+                return np.clip(self.model.policy.predict(x, deterministic=True)[0], -1.0, 1.0)
+
+            result = fly_many(self.eval_env, multiagent, policy_act(predict, multiagent), self.seeds)
+            self.eval_curves["steps"].append(int(self.num_timesteps))
+            for key in ("return", "rmse", "peak_swing_deg", "failed"):
+                self.eval_curves[key].append(result[key])
+            self.eval_curves["steps_per_episode"].append(result["steps"])
+
+        def _report(self, row: dict[str, float]) -> None:
+            ev = {k: v[-1] for k, v in self.eval_curves.items() if v}
             if self.bar is not None:
                 self.bar.update(self.num_timesteps - self.bar.n)
-                self.bar.set_postfix(rew=f"{row['ep_rew_mean']:.3g}", fail=f"{row['failure_rate']:.2f}")
+                self.bar.set_postfix(rew=f"{row['ep_rew_mean']:.3g}", eval_rmse=f"{ev.get('rmse', math.nan):.3g}")
             elif progress:
-                print(f"ppo: {self.num_timesteps}/{total} steps, ep_rew_mean {row['ep_rew_mean']:.4g}, "
-                      f"failure rate {row['failure_rate']:.2f}", flush=True)
+                print(f"ppo: {self.num_timesteps}/{config.steps} steps, ep_rew_mean {row['ep_rew_mean']:.4g}, "
+                      f"failure rate {row['failure_rate']:.2f}, eval rmse {ev.get('rmse', math.nan):.4g}", flush=True)
 
         def _on_training_end(self) -> None:
+            if config.eval_every:
+                if self.eval_curves["steps"][-1] != self.num_timesteps:
+                    self._evaluate()
+                self.eval_env.close()
             if self.bar is not None:
                 self.bar.close()
 
@@ -250,12 +191,27 @@ def _curve_callback(total: int, progress: bool):
 
 
 def _blank() -> dict[str, float]:
-    return {"se": 0.0, "n": 0, "swing": 0.0}
+    return {"se": 0.0, "n": 0, "swing": -math.inf}  # squared error sum, steps, peak swing (deg)
 
 
 def _mean(values: list[float]) -> float:
     values = [v for v in values if v is not None and not math.isnan(v)]
     return float(np.mean(values)) if values else math.nan
+
+
+def _bar(total: int):
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, desc="ppo", unit="step")
+
+
+def _freeze_actor(policy, frozen: bool) -> None:
+    """Stop (or restart) gradients into the actor: its MLP, action net and log_std (Adam skips
+    parameters without gradients, so only the critic learns meanwhile)."""
+    for p in [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]:
+        p.requires_grad_(not frozen)
 
 
 # ---- PPO ----------------------------------------------------------------------------------------
@@ -282,7 +238,7 @@ def train_ppo(env_options: dict[str, Any], *, multiagent: bool = False, init: Tr
 
     config = config or PPOConfig()
     torch.set_num_threads(1)
-    task, rest = _split_options(env_options)
+    task, rest = split_options(env_options)
     action = rest.get("action", "force")
     net = check_net(init.net if init is not None else (net or {}))
     t0 = time.perf_counter()
@@ -296,47 +252,50 @@ def train_ppo(env_options: dict[str, Any], *, multiagent: bool = False, init: Tr
                     learning_rate=config.lr, gamma=config.gamma, gae_lambda=config.gae_lambda,
                     clip_range=config.clip_range, ent_coef=config.ent_coef, vf_coef=config.vf_coef,
                     max_grad_norm=config.max_grad_norm, target_kl=config.target_kl)
-        _start(model.policy, init, env_options, multiagent, action, config, seed)
+        start_policy(model.policy, init, env_options, multiagent, config, seed)
         model.set_logger(_logger(log_dir))
-        callback = _curve_callback(config.steps, progress)
+        callback = _callback(config, env_options, multiagent, progress)
         learn_t0 = time.perf_counter()
         model.learn(total_timesteps=config.steps, callback=callback, progress_bar=False)
         learn_s = time.perf_counter() - learn_t0
     finally:
         vec.close()
-    seconds = time.perf_counter() - t0
-    from slung.envs.gym_env import make_config
-
-    env_config = make_config(None, {k: v for k, v in rest.items() if k in _config_fields()})
-    card = {"seed": seed, "hyperparameters": {**asdict(config), "net": net},
-            "data": {"env": ENV_IDS[task] if not multiagent else "slung.envs.parallel_env", "task": task},
-            "train_env": {**env_options}, "init": {"algo": init.algo, "command": init.card.get("command")} if init is not None else None,
-            "train_seconds": seconds, "curves": callback.curves,
-            "speed": f"{model.num_timesteps / max(learn_s, 1e-9):.0f} steps/s ({model.num_timesteps} "
-                     f"{'agent ' if multiagent else ''}steps in {learn_s:.0f} s)",
-            "metrics": {"final_ep_rew_mean": callback.curves["ep_rew_mean"][-1] if callback.curves["ep_rew_mean"] else None,
-                        "first_ep_rew_mean": callback.curves["ep_rew_mean"][0] if callback.curves["ep_rew_mean"] else None}}
-    return TrackingPolicy(model.policy, "ppo", multiagent, env_kwargs_of(task, rest.get("backend", "analytic"),
-                                                                           action, env_config), net, card)
+    _freeze_actor(model.policy, False)
+    card = _card(config, net, env_options, task, multiagent, init, seed, callback, time.perf_counter() - t0,
+                 model.num_timesteps, learn_s)
+    env_config = EnvConfig(**{k: v for k, v in rest.items() if k in {f.name for f in fields(EnvConfig)}})
+    kwargs = env_kwargs_of(task, rest.get("backend", "analytic"), action, env_config)
+    return TrackingPolicy(model.policy, "ppo", multiagent, kwargs, net, card)
 
 
-def _config_fields() -> set[str]:
-    from dataclasses import fields
+def _card(config: PPOConfig, net: dict[str, Any], env_options: dict[str, Any], task: str, multiagent: bool,
+          init: TrackingPolicy | None, seed: int, callback, seconds: float, steps: int, learn_s: float) -> dict:
+    curves, evals = callback.curves, callback.eval_curves
+    metrics: dict[str, Any] = {"first_ep_rew_mean": curves["ep_rew_mean"][0] if curves["ep_rew_mean"] else None,
+                               "final_ep_rew_mean": curves["ep_rew_mean"][-1] if curves["ep_rew_mean"] else None}
+    if callback.expert_eval is not None:
+        metrics["expert_eval"] = callback.expert_eval
+        metrics["final_eval"] = {k: v[-1] for k, v in evals.items() if k != "steps"}
+    return {"seed": seed, "hyperparameters": {**asdict(config), "net": net},
+            "data": {"env": "slung.envs.parallel_env (PettingZoo, SuperSuit)" if multiagent else ENV_IDS[task],
+                     "task": task, "solutions": env_options.get("solutions"), "scenario": env_options.get("scenario")},
+            "train_env": dict(env_options),
+            "init": {"algo": init.algo, "command": init.card.get("command")} if init is not None else None,
+            "train_seconds": seconds, "curves": curves, "eval_curves": evals if evals["steps"] else {},
+            "speed": f"{steps / max(learn_s, 1e-9):.0f} {'agent ' if multiagent else ''}steps/s "
+                     f"({steps} steps in {learn_s:.0f} s, evaluations included)",
+            "metrics": metrics}
 
-    from slung.envs.config import EnvConfig
 
-    return {f.name for f in fields(EnvConfig)}
-
-
-def _start(policy, init: TrackingPolicy | None, env_options: dict[str, Any], multiagent: bool, action: str,
-           config: PPOConfig, seed: int) -> None:
+def start_policy(policy, init: TrackingPolicy | None, env_options: dict[str, Any], multiagent: bool,
+                 config: PPOConfig, seed: int) -> None:
     """Load ``init``, or fit the normaliser on expert flights (and in residual mode start as
     the expert: zero action-net output, small log_std)."""
     if init is not None:
         policy.load_state_dict(init.policy.state_dict())
         return
     policy.features_extractor.fit(expert_observations(env_options, multiagent, config.stats_steps, seed + 10_000))
-    if action == "residual":
+    if env_options.get("action") == "residual":
         with torch.no_grad():
             policy.action_net.weight.zero_()
             policy.action_net.bias.zero_()
@@ -351,4 +310,4 @@ def _logger(log_dir: str | Path | None):
     return configure(str(log_dir), ["csv"])
 
 
-__all__ = ["PPOConfig", "check_init", "expert_observations", "make_single_env", "make_vec_env", "train_ppo"]
+__all__ = ["EVAL_SEED", "PPOConfig", "check_init", "start_policy", "train_ppo"]

@@ -12,6 +12,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from slung.atomic import atomic_write_text
 
 CURVE_ROWS = 12  # rows of the curve table in the card (the plot has every point)
@@ -43,6 +45,15 @@ def write_tracking_card(tp, path: str | Path, plot: bool = True) -> Path:
               _curve_table(c.get("curves") or {})]
     if figure is not None:
         lines.append(f"\n![training curve]({figure.name})")
+    if c.get("eval_curves"):
+        expert = (c.get("metrics") or {}).get("expert_eval")
+        lines += ["", "## Evaluation during training",
+                  "The deterministic policy on the same fixed (scenario, seed) episodes of the training env "
+                  "at each point" + (f"; the expert on them: `{json.dumps(expert)}`." if expert else "."),
+                  "", _curve_table(c["eval_curves"])]
+        eval_figure = _plot_curves(c["eval_curves"], path.with_name(f"{path.stem}-eval.png")) if plot else None
+        if eval_figure is not None:
+            lines.append(f"\n![evaluation during training]({eval_figure.name})")
     lines += ["", "## Metrics", _metrics(c, path.stem), ""]
     out = path.with_suffix(".md")
     atomic_write_text(out, "\n".join(lines))
@@ -102,7 +113,11 @@ def _plot_curves(curves: dict[str, list], path: Path) -> Path | None:
     fig = Figure(figsize=(3.2 * len(ys), 2.8), layout="constrained")
     for ax, key in zip(fig.subplots(1, len(ys), squeeze=False)[0], ys):
         n = min(len(curves[x_key]), len(curves[key]))
-        ax.plot(curves[x_key][:n], curves[key][:n], marker=".", markersize=3)
+        y = np.asarray(curves[key][:n], dtype=float)
+        ax.plot(curves[x_key][:n], y, marker=".", markersize=3)
+        finite = y[np.isfinite(y)]
+        if finite.size and finite.min() > 0 and finite.max() > 10 * finite.min():
+            ax.set_yscale("log")  # losses fall by decades
         ax.set_xlabel(x_key)
         ax.set_title(key, fontsize=9)
         ax.grid(alpha=0.3)

@@ -69,12 +69,17 @@ def add_train_commands(subparsers: Any) -> None:
     ppo.add_argument("--n-steps", type=int, default=512, help="rollout steps per env copy (per agent slot)")
     ppo.add_argument("--batch-size", type=int, default=256)
     ppo.add_argument("--n-epochs", type=int, default=10)
-    ppo.add_argument("--lr", type=float, default=3e-4)
+    ppo.add_argument("--lr", type=float, default=1e-4)
     ppo.add_argument("--gamma", type=float, default=0.99)
     ppo.add_argument("--ent-coef", type=float, default=0.0)
     ppo.add_argument("--target-kl", type=float, default=0.05)
     ppo.add_argument("--residual-log-std", type=float, default=-1.5,
                      help="residual mode without --init: initial log std of the policy")
+    ppo.add_argument("--critic-warmup", type=int, default=10_000,
+                     help="first steps in which only the value function learns (the policy is frozen)")
+    ppo.add_argument("--eval-every", type=int, default=25_000,
+                     help="steps between evaluations of the deterministic policy on fixed episodes (0: none)")
+    ppo.add_argument("--eval-episodes", type=int, default=8)
     _net_args(ppo)
     ppo.add_argument("--log-dir", type=Path, default=None, help="SB3 CSV log folder (default: none written)")
     ppo.add_argument("--no-progress", action="store_true")
@@ -184,7 +189,9 @@ def _train_ppo(args: argparse.Namespace) -> int:
             raise ValidationError("init", f"{args.init} is not a tracking policy")
         config = PPOConfig(steps=args.steps, n_envs=args.n_envs, n_steps=args.n_steps, batch_size=args.batch_size,
                            n_epochs=args.n_epochs, lr=args.lr, gamma=args.gamma, ent_coef=args.ent_coef,
-                           target_kl=args.target_kl, residual_log_std=args.residual_log_std)
+                           target_kl=args.target_kl, residual_log_std=args.residual_log_std,
+                           critic_warmup=args.critic_warmup, eval_every=args.eval_every,
+                           eval_episodes=args.eval_episodes)
         options = _env_options(args)
         t0 = time.perf_counter()
         tp = train_ppo(options, multiagent=args.multiagent, init=init, net=_net(args), config=config,
@@ -199,5 +206,12 @@ def _train_ppo(args: argparse.Namespace) -> int:
           f"({tp.card['speed']})")
     if curves["ep_rew_mean"]:
         print(f"episode reward mean: first rollout {curves['ep_rew_mean'][0]:.4g}, last {curves['ep_rew_mean'][-1]:.4g}")
+    metrics = tp.card["metrics"]
+    if "expert_eval" in metrics:
+        ex, fin = metrics["expert_eval"], metrics["final_eval"]
+        print(f"{args.eval_episodes} fixed episodes: return {fin['return']:.4g} (expert {ex['return']:.4g}), "
+              f"tracking RMSE {fin['rmse']:.4g} m (expert {ex['rmse']:.4g}), peak swing "
+              f"{fin['peak_swing_deg']:.3g} deg (expert {ex['peak_swing_deg']:.3g}), failures {fin['failed']:.2f} "
+              f"(expert {ex['failed']:.2f})")
     print(done)
     return 0
