@@ -51,16 +51,18 @@ def scenario_files(solutions, tmp_path):
     return {"scenario": str(scenario), "plan": str(plan), "backend": "analytic", "time_limit": 0.5}
 
 
-def _policy(obs=20, act=6, multiagent=False) -> TrackingPolicy:
-    policy = build_policy(obs, act, {"net_arch": [16, 16]})
+def _policy(obs=20, act=6, multiagent=False, sde=False) -> TrackingPolicy:
+    net = {"net_arch": [16, 16], "use_sde": sde}
+    policy = build_policy(obs, act, net)
     policy.features_extractor.fit(np.random.default_rng(0).normal(2.0, 3.0, (50, obs)))
     return TrackingPolicy(policy, "bc", multiagent, {"task": "track", "backend": "analytic", "action": "setpoint"},
-                          {"net_arch": [16, 16]}, {"seed": 3, "curves": {"epoch": [1, 2], "val_mse": [0.5, 0.25]}})
+                          net, {"seed": 3, "curves": {"epoch": [1, 2], "val_mse": [0.5, 0.25]}})
 
 
 # ---- file format --------------------------------------------------------------------------------
-def test_save_load_round_trip_gives_identical_predictions(tmp_path):
-    tp = _policy()
+@pytest.mark.parametrize("sde", [False, True])
+def test_save_load_round_trip_gives_identical_predictions(tmp_path, sde):
+    tp = _policy(sde=sde)
     obs = np.random.default_rng(1).normal(0.0, 5.0, (7, 20)).astype(np.float32)
     path = tp.save(tmp_path / "p.pt")
     back = policies.load(path)

@@ -250,10 +250,12 @@ def train_bc(demos: Demos, *, net: dict[str, Any] | None = None, loss: str = "ms
         raise ValidationError("lr", f"must be > 0, got {lr!r}")
     if len(demos.obs) == 0:
         raise SlungError("demos: no rows to train on")
+    net = check_net(net or {})
+    if net["use_sde"] and loss == "nll":
+        raise ValidationError("loss", "'nll' needs a diagonal Gaussian; use 'mse' with use_sde")
     torch.set_num_threads(1)
     torch.manual_seed(seed)
     t0 = time.perf_counter()
-    net = check_net(net or {})
     policy = build_policy(demos.obs.shape[1], demos.actions.shape[1], net)
     train, val = split_episodes(demos.episode, val_fraction, seed)
     policy.features_extractor.fit(demos.obs[train])
@@ -279,7 +281,7 @@ def train_bc(demos: Demos, *, net: dict[str, Any] | None = None, loss: str = "ms
             break
     bar.close()
     policy.load_state_dict(best_state)
-    if loss == "mse":
+    if loss == "mse" and not net["use_sde"]:
         _set_log_std(policy, tr)
     seconds = time.perf_counter() - t0
     report = BCReport(epoch, best_epoch, _evaluate(policy, tr)[0], best,

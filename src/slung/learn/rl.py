@@ -58,7 +58,9 @@ class PPOConfig:
         n_envs: env copies stepped in turn (one process).
         n_steps: steps per copy (and per agent slot) in each rollout.
         batch_size, n_epochs, lr, gamma, gae_lambda, clip_range, ent_coef, vf_coef,
-            max_grad_norm, target_kl: as in ``stable_baselines3.PPO``.
+            max_grad_norm, target_kl, sde_sample_freq: as in ``stable_baselines3.PPO``
+            (``sde_sample_freq`` with a ``use_sde`` network: steps between noise matrices; -1:
+            one per rollout).
         residual_log_std: residual mode from scratch: initial log_std of the Gaussian.
         stats_steps: expert steps the observation normaliser is fitted on (no ``init``).
         critic_warmup: first steps in which only the value function is trained.
@@ -79,6 +81,7 @@ class PPOConfig:
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
     target_kl: float | None = 0.05
+    sde_sample_freq: int = 16
     residual_log_std: float = -1.5
     stats_steps: int = 2000
     critic_warmup: int = 10_000
@@ -90,6 +93,7 @@ class PPOConfig:
             _check_int(name, getattr(self, name), 1)
         for name in ("critic_warmup", "eval_every"):
             _check_int(name, getattr(self, name), 0)
+        _check_int("sde_sample_freq", self.sde_sample_freq, -1)
         for name in ("lr", "gamma", "gae_lambda", "clip_range", "max_grad_norm"):
             if not (isinstance(getattr(self, name), (int, float)) and getattr(self, name) > 0):
                 raise ValidationError(name, f"must be > 0, got {getattr(self, name)!r}")
@@ -251,7 +255,8 @@ def train_ppo(env_options: dict[str, Any], *, multiagent: bool = False, init: Tr
                     n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs,
                     learning_rate=config.lr, gamma=config.gamma, gae_lambda=config.gae_lambda,
                     clip_range=config.clip_range, ent_coef=config.ent_coef, vf_coef=config.vf_coef,
-                    max_grad_norm=config.max_grad_norm, target_kl=config.target_kl)
+                    max_grad_norm=config.max_grad_norm, target_kl=config.target_kl, use_sde=net["use_sde"],
+                    sde_sample_freq=config.sde_sample_freq)
         start_policy(model.policy, init, env_options, multiagent, config, seed)
         model.set_logger(_logger(log_dir))
         callback = _callback(config, env_options, multiagent, progress)

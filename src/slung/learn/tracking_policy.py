@@ -43,7 +43,8 @@ ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU
 # them so that the env it acts in is the env it was trained in
 ENV_CONFIG_KEYS = ("control_dt", "lookahead", "obstacles_observed", "setpoint_pos_range",
                    "setpoint_vel_range", "residual_scale")
-DEFAULT_NET = {"net_arch": {"pi": [128, 128], "vf": [128, 128]}, "activation": "tanh", "log_std_init": -1.0}
+DEFAULT_NET = {"net_arch": {"pi": [128, 128], "vf": [128, 128]}, "activation": "tanh", "log_std_init": -1.0,
+               "use_sde": False}
 
 
 class ObsNormaliser(BaseFeaturesExtractor):
@@ -67,8 +68,10 @@ class ObsNormaliser(BaseFeaturesExtractor):
 
 
 def check_net(net: dict[str, Any]) -> dict[str, Any]:
-    """A network spec ``{"net_arch": {"pi": [..], "vf": [..]}, "activation", "log_std_init"}``
-    (missing keys from :data:`DEFAULT_NET`), validated, JSON-safe."""
+    """A network spec ``{"net_arch": {"pi": [..], "vf": [..]}, "activation", "log_std_init",
+    "use_sde"}`` (missing keys from :data:`DEFAULT_NET`), validated, JSON-safe. ``use_sde``:
+    SB3's generalised state-dependent exploration (noise from the actor's last hidden layer
+    times a noise matrix resampled every few steps: smooth in time)."""
     net = {**DEFAULT_NET, **net}
     arch = net["net_arch"]
     if isinstance(arch, list):
@@ -79,11 +82,12 @@ def check_net(net: dict[str, Any]) -> dict[str, Any]:
     if net["activation"] not in ACTIVATIONS:
         raise ValidationError("activation", f"must be one of {', '.join(ACTIVATIONS)}, got {net['activation']!r}")
     return {"net_arch": {k: [int(h) for h in arch[k]] for k in ("pi", "vf")}, "activation": net["activation"],
-            "log_std_init": float(net["log_std_init"])}
+            "log_std_init": float(net["log_std_init"]), "use_sde": bool(net["use_sde"])}
 
 
 def policy_kwargs(net: dict[str, Any]) -> dict[str, Any]:
-    """SB3 ``policy_kwargs`` of a network spec (for ``PPO("MlpPolicy", env, policy_kwargs=...)``)."""
+    """SB3 ``policy_kwargs`` of a network spec (for ``PPO("MlpPolicy", env, policy_kwargs=...,
+    use_sde=net["use_sde"])``: SB3 passes ``use_sde`` to the policy itself)."""
     net = check_net(net)
     return {"net_arch": net["net_arch"], "activation_fn": ACTIVATIONS[net["activation"]],
             "log_std_init": net["log_std_init"], "features_extractor_class": ObsNormaliser}
@@ -93,7 +97,7 @@ def build_policy(obs_size: int, act_size: int, net: dict[str, Any]) -> ActorCrit
     """A fresh SB3 policy on Box(obs_size) -> Box(-1, 1, act_size)."""
     obs_space = spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
     act_space = spaces.Box(-1.0, 1.0, (act_size,), np.float32)
-    return ActorCriticPolicy(obs_space, act_space, lambda _: 0.0, **policy_kwargs(net))
+    return ActorCriticPolicy(obs_space, act_space, lambda _: 0.0, use_sde=check_net(net)["use_sde"], **policy_kwargs(net))
 
 
 def env_kwargs_of(task: str, backend: str, action: str, config) -> dict[str, Any]:
@@ -144,7 +148,7 @@ class TrackingPolicy:
         return int(self.policy.action_space.shape[0])
 
     def policy_kwargs(self) -> dict[str, Any]:
-        """SB3 ``policy_kwargs`` that build this policy's architecture."""
+        """SB3 ``policy_kwargs`` that build this policy's architecture (with ``use_sde=self.net["use_sde"]``)."""
         return policy_kwargs(self.net)
 
     # ---- acting -------------------------------------------------------------------------------

@@ -75,6 +75,7 @@ def add_train_commands(subparsers: Any) -> None:
     ppo.add_argument("--target-kl", type=float, default=0.05)
     ppo.add_argument("--residual-log-std", type=float, default=-1.5,
                      help="residual mode without --init: initial log std of the policy")
+    ppo.add_argument("--sde-sample-freq", type=int, default=16, help="with --sde: steps between noise draws (-1: per rollout)")
     ppo.add_argument("--critic-warmup", type=int, default=10_000,
                      help="first steps in which only the value function learns (the policy is frozen)")
     ppo.add_argument("--eval-every", type=int, default=25_000,
@@ -89,6 +90,8 @@ def add_train_commands(subparsers: Any) -> None:
 def _net_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--net", default="128,128", help="hidden layer sizes of the policy and value MLPs")
     p.add_argument("--activation", default="tanh", choices=["tanh", "relu", "elu"])
+    p.add_argument("--sde", action="store_true",
+                   help="generalised state-dependent exploration (SB3 use_sde: noise smooth in time)")
 
 
 def _key_value(text: str) -> tuple[str, Any]:
@@ -102,7 +105,7 @@ def _net(args: argparse.Namespace) -> dict[str, Any]:
         sizes = [int(s) for s in args.net.split(",") if s.strip()]
     except ValueError as exc:
         raise ValidationError("net", f"needs comma-separated layer sizes, got {args.net!r}") from exc
-    return {"net_arch": sizes, "activation": args.activation}
+    return {"net_arch": sizes, "activation": args.activation, "use_sde": args.sde}
 
 
 def _command(args: argparse.Namespace, name: str) -> str:
@@ -190,7 +193,7 @@ def _train_ppo(args: argparse.Namespace) -> int:
         config = PPOConfig(steps=args.steps, n_envs=args.n_envs, n_steps=args.n_steps, batch_size=args.batch_size,
                            n_epochs=args.n_epochs, lr=args.lr, gamma=args.gamma, ent_coef=args.ent_coef,
                            target_kl=args.target_kl, residual_log_std=args.residual_log_std,
-                           critic_warmup=args.critic_warmup, eval_every=args.eval_every,
+                           sde_sample_freq=args.sde_sample_freq, critic_warmup=args.critic_warmup, eval_every=args.eval_every,
                            eval_episodes=args.eval_episodes)
         options = _env_options(args)
         t0 = time.perf_counter()
