@@ -198,7 +198,9 @@ class TransportCore:
             r = np.linalg.norm(rel, axis=-1)
             alpha = np.arctan2(rel[..., 1], rel[..., 0])
             beta = np.arcsin(_clip(rel[..., 2] / np.maximum(r, 1e-12), -1.0, 1.0))
-        clearance = clearance.min(axis=(1, 2)).astype(float) if clearance.size else np.full(self.num, np.inf)
+        # one reduction over a flat row: a two-axis min costs several times more
+        clearance = (clearance.reshape(self.num, -1).min(axis=1).astype(float) if clearance.size
+                     else np.full(self.num, np.inf))
         separation = min_separation(u)
         collided, reason = self._collisions(p32, u32, clearance, separation)
         return Snapshot(p, pv, u, uv, tension, slack, alpha, beta, clearance, separation, collided, reason)

@@ -54,7 +54,7 @@ def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, sa
 
     ``far`` (m) is a broad phase for many copies: a cylinder that every copy's team is
     certainly further than ``far`` from (by the payload's horizontal distance to its axis less
-    the longest cable) is not measured, and that lower bound (> ``far``) is returned for it.
+    the longest horizontal extent of a cable) is not measured, and that lower bound (> ``far``) is returned for it.
     Distances below ``far`` stay exact; callers that only compare clearances with thresholds
     below ``far`` (contacts, constraint costs) lose nothing.
     """
@@ -82,16 +82,20 @@ def _broad_phase_cylinders(out: np.ndarray, payload: np.ndarray, uav: np.ndarray
                            columns: np.ndarray, refine: int, far: float) -> None:
     """Fill ``out[..., columns]`` (B, n, kc): exact distances for the cylinders some copy may be
     within ``far`` of, the lower bound for the others (see :func:`cable_obstacle_clearance`)."""
-    rel = uav - payload[:, None, :]
-    reach = np.sqrt(np.einsum("bni,bni->bn", rel, rel).max(axis=1))  # (B,) longest cable now
+    rel = uav[..., :2] - payload[:, None, :2]
+    # every point of a cable lies within its horizontal extent of the payload's vertical line
+    reach = np.sqrt(np.einsum("bni,bni->bn", rel, rel).max(axis=1))  # (B,) m
     ex, ey = payload[:, 0, None] - table[0], payload[:, 1, None] - table[1]
     bound = np.sqrt(ex * ex + ey * ey) - table[2] - reach[:, None]  # (B, kc) <= every cable's distance
-    near = np.flatnonzero((bound <= far).any(axis=0))
-    far_cols = np.setdiff1d(np.arange(len(columns)), near)
-    if far_cols.size:
-        out[..., columns[far_cols]] = bound[:, None, far_cols]
-    if near.size:
-        out[..., columns[near]] = _cylinder_clearance(payload, uav, np.ascontiguousarray(table[:, near]), refine)
+    close = bound <= far  # (B, kc)
+    out[..., columns] = bound[:, None, :]
+    for j in np.flatnonzero(close.any(axis=0)):
+        rows = np.flatnonzero(close[:, j])
+        one = np.ascontiguousarray(table[:, j:j + 1])
+        if 2 * rows.size > len(close):  # most copies: measure them all, no gather
+            out[:, :, columns[j]] = _cylinder_clearance(payload, uav, one, refine)[..., 0]
+        else:
+            out[rows, :, columns[j]] = _cylinder_clearance(payload[rows], uav[rows], one, refine)[..., 0]
 
 
 def _cylinder_clearance(payload: np.ndarray, uav: np.ndarray, table: np.ndarray, refine: int = 0) -> np.ndarray:
