@@ -58,7 +58,7 @@ def add_train_commands(subparsers: Any) -> None:
     ppo.add_argument("--action", default="residual", choices=["residual", "setpoint", "force"])
     ppo.add_argument("--steps", type=int, default=200_000, help="env steps (agent steps with --multiagent)")
     ppo.add_argument("--multiagent", action="store_true", help="parameter-shared per-UAV policy (PettingZoo + SuperSuit)")
-    ppo.add_argument("--init", default=None, help="start from this policy (name or .pt, same action mode), e.g. a BC policy")
+    ppo.add_argument("--init", default=None, help="start from this policy (name or .pt, same action mode, e.g. a setpoint BC policy; its network wins over --net)")
     ppo.add_argument("--disturbances", default="none", choices=["default", "none"],
                      help="train with slung.envs.DISTURBANCES (wind, mass/length mismatch, sensor noise) or none")
     ppo.add_argument("--option", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
