@@ -105,3 +105,24 @@ def test_rk4_at_the_control_rate_is_accurate(name):
         for sim in (coarse, fine):
             sim.step((hover + du).reshape(1, -1))
     assert np.linalg.norm(coarse.payload_position() - fine.payload_position()) < 1e-6
+
+
+def test_carried_trig_matches_fresh_trig_over_a_long_flight():
+    """The simulator rotates the cos/sin of its angles from step to step instead of calling
+    trig functions; over 600 steps of a swinging team it stays on the plain RK4 path."""
+    scenario = Scenario.load("paper-sim2")
+    sys = scenario.system
+    rng = np.random.default_rng(5)
+    x0 = np.concatenate([scenario.start.q(), np.zeros(sys.nq)])
+    x = np.tile(x0, (16, 1)) + rng.normal(0, 0.05, (16, sys.nx))
+    hover = sys.hover_control(np.array(scenario.start.alpha), np.array(scenario.start.beta))
+    sim = AnalyticSim(sys, 16, dt=0.02)
+    sim.set_state(x)
+    plain = x.copy()
+    for k in range(600):
+        u = np.tile(hover, (16, 1)) + np.sin(0.05 * k) * rng.normal(0, 0.5, (16, sys.nu))
+        sim.step(u)
+        plain = sim.model.rk4_step(plain, u, 0.02)
+        pos, _ = sim.uav_kinematics()
+    np.testing.assert_allclose(sim.x, plain, atol=1e-9)
+    np.testing.assert_allclose(pos, sim.model.uav_positions(plain), atol=1e-9)

@@ -46,18 +46,18 @@ class FastModel:
         qdd, tension = np.moveaxis(qdd, 0, -1), np.moveaxis(tension, 0, -1)
         return (qdd[0], tension[0]) if single else (qdd, tension)
 
-    def columns(self, x: np.ndarray, u: np.ndarray,
-                payload_force: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def columns(self, x: np.ndarray, u: np.ndarray, payload_force: np.ndarray | None = None,
+                trig: tuple[np.ndarray, ...] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The same on the transposed layout: x (nx, ...), u (nu, ...) -> qdd (nq, ...), T (n, ...).
 
         Rows of one quantity are contiguous here, which is what makes the batch fast.
         ``payload_force`` (3, ...) N is an external force on the payload (wind); an external
-        force on a UAV is simply added to its thrust u.
+        force on a UAV is simply added to its thrust u. ``trig``: cos/sin of the angles
+        (ca, sa, cb, sb), each (n, ...), if the caller has them.
         """
         nq = self.nq
-        al, be = x[3:nq:2], x[4:nq:2]
         ald, bed = x[nq + 3 :: 2], x[nq + 4 :: 2]
-        ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
+        ca, sa, cb, sb = _trig_of(x, nq) if trig is None else trig
         m, l, m_p, g = self.m_col, self.l_col, self.m_p, self.g
         # eta, d eta / d alpha = (ax, ay, 0), d eta / d beta = (bx, by, cb): rows (n, ...)
         ex, ey, ez = ca * cb, sa * cb, sb
@@ -109,11 +109,12 @@ class FastModel:
         out[..., self.nq :] = self.accelerations_and_tensions(x, u)[0]
         return out
 
-    def f_columns(self, x: np.ndarray, u: np.ndarray, payload_force: np.ndarray | None = None) -> np.ndarray:
+    def f_columns(self, x: np.ndarray, u: np.ndarray, payload_force: np.ndarray | None = None,
+                  trig: tuple[np.ndarray, ...] | None = None) -> np.ndarray:
         """State derivative on the transposed layout, x (nx, ...) -> (nx, ...)."""
         out = np.empty_like(x)
         out[: self.nq] = x[self.nq :]
-        out[self.nq :] = self.columns(x, u, payload_force)[0]
+        out[self.nq :] = self.columns(x, u, payload_force, trig)[0]
         return out
 
     def rk4_step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
@@ -124,20 +125,31 @@ class FastModel:
 
     def rk4_columns(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
         """RK4 step on the transposed layout: x (nx, ...), u (nu, ...)."""
-        return self.rk4_columns_with_tension(x, u, dt)[0]
+        return self.rk4_stepped(x, u, dt)[0]
 
     def rk4_columns_with_tension(self, x: np.ndarray, u: np.ndarray, dt: float,
                                  payload_force: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """RK4 step on the transposed layout and the tensions (n, ...) at its start (from the
         first stage, so they cost no extra model evaluation); ``payload_force`` (3, ...) N held."""
-        f = payload_force
+        return self.rk4_stepped(x, u, dt, payload_force)[:2]
+
+    def rk4_stepped(self, x: np.ndarray, u: np.ndarray, dt: float, payload_force: np.ndarray | None = None,
+                    trig: tuple[np.ndarray, ...] | None = None) -> tuple[np.ndarray, np.ndarray, tuple | None]:
+        """:meth:`rk4_columns_with_tension` that also takes the cos/sin of x's angles (``trig``,
+        computed if None) and returns those of the new state (None after a large angle step),
+        so that a simulator stepping on needs no trig call of its own."""
+        f, nq = payload_force, self.nq
+        trig = _trig_of(x, nq) if trig is None else trig
         k1 = np.empty_like(x)
-        k1[: self.nq] = x[self.nq :]
-        k1[self.nq :], tension = self.columns(x, u, f)
-        k2 = self.f_columns(x + (0.5 * dt) * k1, u, f)
-        k3 = self.f_columns(x + (0.5 * dt) * k2, u, f)
-        k4 = self.f_columns(x + dt * k3, u, f)
-        return x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4), tension
+        k1[:nq] = x[nq:]
+        k1[nq:], tension = self.columns(x, u, f, trig)
+        # each stage's angles are the step's plus h k: rotate the step's cos/sin by them
+        # instead of new trig calls (float64 sin/cos are most of a batched model evaluation)
+        k2 = self.f_columns(x + (0.5 * dt) * k1, u, f, _rotated(trig, (0.5 * dt) * k1, nq))
+        k3 = self.f_columns(x + (0.5 * dt) * k2, u, f, _rotated(trig, (0.5 * dt) * k2, nq))
+        k4 = self.f_columns(x + dt * k3, u, f, _rotated(trig, dt * k3, nq))
+        step = (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        return x + step, tension, _rotated(trig, step, nq)
 
     def eta(self, x: np.ndarray) -> np.ndarray:
         """Cable unit vectors payload -> UAV (..., n, 3)."""
@@ -157,6 +169,38 @@ class FastModel:
         ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
         eta_dot = np.stack([-sa * cb * ald - ca * sb * bed, ca * cb * ald - sa * sb * bed, cb * bed], axis=-1)
         return x[..., None, nq : nq + 3] + self.l[..., None] * eta_dot
+
+
+def _trig_of(x: np.ndarray, nq: int) -> tuple[np.ndarray, ...]:
+    """cos/sin of the cable angles of states x (nx, ...): (ca, sa, cb, sb), each (n, ...)."""
+    al, be = x[3:nq:2], x[4:nq:2]
+    return np.cos(al), np.sin(al), np.cos(be), np.sin(be)
+
+
+# RK4 steps after which a simulator recomputes the cos/sin it carries from step to step
+_EXACT_EVERY = 64
+# |h| below which the degree-8 (cos) / degree-9 (sin) Taylor polynomials are exact to 3e-16
+_SMALL_ANGLE = 0.12
+
+
+def _cos_sin_small(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos h, sin h for small |h| (<= _SMALL_ANGLE) by their Taylor polynomials (Horner)."""
+    h2 = h * h
+    c = 1.0 - h2 * (1 / 2 - h2 * (1 / 24 - h2 * (1 / 720 - h2 * (1 / 40320))))
+    s = h * (1.0 - h2 * (1 / 6 - h2 * (1 / 120 - h2 * (1 / 5040 - h2 * (1 / 362880)))))
+    return c, s
+
+
+def _rotated(trig: tuple[np.ndarray, ...], dx: np.ndarray, nq: int) -> tuple[np.ndarray, ...]:
+    """cos/sin of angles a + h, b + k from those of a, b (``trig``) and the increments in the
+    state increment dx (nx, ...); falls back to np.cos/np.sin for a large increment."""
+    ca, sa, cb, sb = trig
+    h, k = dx[3:nq:2], dx[4:nq:2]
+    if max(np.abs(h).max(initial=0.0), np.abs(k).max(initial=0.0)) > _SMALL_ANGLE:
+        return None  # a fast-spinning (diverging) copy: the caller recomputes exactly
+    ch, sh = _cos_sin_small(h)
+    ck, sk = _cos_sin_small(k)
+    return ca * ch - sa * sh, sa * ch + ca * sh, cb * ck - sb * sk, sb * ck + cb * sk
 
 
 def _columns_of(x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -201,6 +245,8 @@ class AnalyticSim:
         self.system, self.num, self.dt, self.substeps = system, int(num), float(dt), int(substeps)
         self.model = FastModel(system)
         self._x = np.zeros((system.nx, self.num))
+        self._trig: tuple[np.ndarray, ...] | None = None
+        self._rotations = 0
         self.tension = np.zeros((self.num, system.n))
         self.time = np.zeros(self.num)
 
@@ -218,6 +264,7 @@ class AnalyticSim:
         """Set states (B, nx) (or of the rows ``index``) and zero their clocks."""
         index = slice(None) if index is None else index
         self._x[:, index] = np.asarray(x, dtype=float).T
+        self._trig = None  # cos/sin of the state's angles, kept while the simulator steps on
         self.time[index] = 0.0
         self.tension[index] = 0.0
 
@@ -238,7 +285,10 @@ class AnalyticSim:
         ut = np.ascontiguousarray(np.asarray(u, dtype=float).T)
         ft = None if payload_force is None else np.ascontiguousarray(np.asarray(payload_force, dtype=float).T)
         for _ in range(self.substeps):
-            self._x, tension = self.model.rk4_columns_with_tension(self._x, ut, self.dt, ft)
+            self._rotations += 1
+            if self._rotations > _EXACT_EVERY:  # bound the rounding that rotations accumulate
+                self._trig, self._rotations = None, 0
+            self._x, tension, self._trig = self.model.rk4_stepped(self._x, ut, self.dt, ft, self._trig)
             self.tension = tension.T
         self.time += self.control_dt
 
@@ -266,7 +316,9 @@ class AnalyticSim:
         nq, x = self.system.nq, self._x
         al, be = x[3:nq:2], x[4:nq:2]  # (n, B)
         ald, bed = x[nq + 3::2], x[nq + 4::2]
-        ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
+        if self._trig is None:
+            self._trig = (np.cos(al), np.sin(al), np.cos(be), np.sin(be))
+        ca, sa, cb, sb = self._trig
         l = self.model.l_col
         pos = np.empty((self.num, self.system.n, 3))
         vel = np.empty_like(pos)
