@@ -66,6 +66,8 @@ class PPOConfig:
         critic_warmup: first steps in which only the value function is trained.
         eval_every: steps between evaluations on the fixed episodes (0: none).
         eval_episodes: fixed (scenario, seed) episodes of each evaluation.
+        batched: copies per scenario in the batched analytic env
+            (:mod:`slung.learn.batched_env`; ``n_envs`` scenarios); 0: the Gymnasium env.
     """
 
     steps: int = 200_000
@@ -87,11 +89,12 @@ class PPOConfig:
     critic_warmup: int = 10_000
     eval_every: int = 25_000
     eval_episodes: int = 8
+    batched: int = 0
 
     def __post_init__(self) -> None:
         for name in ("steps", "n_envs", "n_steps", "batch_size", "n_epochs", "stats_steps", "eval_episodes"):
             _check_int(name, getattr(self, name), 1)
-        for name in ("critic_warmup", "eval_every"):
+        for name in ("critic_warmup", "eval_every", "batched"):
             _check_int(name, getattr(self, name), 0)
         _check_int("sde_sample_freq", self.sde_sample_freq, -1)
         for name in ("lr", "gamma", "gae_lambda", "clip_range", "max_grad_norm"):
@@ -246,7 +249,14 @@ def train_ppo(env_options: dict[str, Any], *, multiagent: bool = False, init: Tr
     action = rest.get("action", "force")
     net = check_net(init.net if init is not None else (net or {}))
     t0 = time.perf_counter()
-    vec = make_vec_env(env_options, config.n_envs, multiagent, seed)
+    if config.batched:
+        if multiagent:
+            raise ValidationError("batched", "the batched analytic env is centralised; drop --multiagent")
+        from slung.learn.batched_env import batched_vec_env
+
+        vec = batched_vec_env(env_options, config.n_envs, config.batched, seed)
+    else:
+        vec = make_vec_env(env_options, config.n_envs, multiagent, seed)
     try:
         obs_size, act_size = int(vec.observation_space.shape[0]), int(vec.action_space.shape[0])
         if init is not None:

@@ -65,7 +65,10 @@ def add_train_commands(subparsers: Any) -> None:
                      help="any EnvConfig field (VALUE parsed as JSON), e.g. w_swing=0.5; repeatable")
     ppo.add_argument("--out", required=True, type=Path, help="policy file, e.g. policies/ppo-forest-3uav.pt")
     ppo.add_argument("--seed", type=int, default=0)
-    ppo.add_argument("--n-envs", type=int, default=4, help="env copies (one process)")
+    ppo.add_argument("--n-envs", type=int, default=4, help="env copies (one process); with --batched: scenarios")
+    ppo.add_argument("--batched", type=int, default=0, metavar="COPIES",
+                     help="analytic backend only: COPIES copies of each of --n-envs scenarios stepped as one "
+                          "batch (slung.learn.batched_env), tens of times faster than one env per copy")
     ppo.add_argument("--n-steps", type=int, default=512, help="rollout steps per env copy (per agent slot)")
     ppo.add_argument("--batch-size", type=int, default=256)
     ppo.add_argument("--n-epochs", type=int, default=10)
@@ -194,7 +197,7 @@ def _train_ppo(args: argparse.Namespace) -> int:
                            n_epochs=args.n_epochs, lr=args.lr, gamma=args.gamma, ent_coef=args.ent_coef,
                            target_kl=args.target_kl, residual_log_std=args.residual_log_std,
                            sde_sample_freq=args.sde_sample_freq, critic_warmup=args.critic_warmup, eval_every=args.eval_every,
-                           eval_episodes=args.eval_episodes)
+                           eval_episodes=args.eval_episodes, batched=args.batched)
         options = _env_options(args)
         t0 = time.perf_counter()
         tp = train_ppo(options, multiagent=args.multiagent, init=init, net=_net(args), config=config,
