@@ -167,3 +167,27 @@ def test_solutions_folder_draws_scenarios_with_their_plans(tmp_path):
     assert len(names) > 1
     with pytest.raises(ValidationError, match="solutions"):
         gym.make("slung/Track-v0", solutions=tmp_path / "missing")
+
+
+def test_residual_force_zero_is_the_force_expert_and_observes_the_plan_thrust():
+    kw = dict(scenario="paper-sim2", backend="analytic", time_limit=1.0, **DISTURBANCES)
+    force = gym.make("slung/Track-v0", action="force", **kw)
+    residual = gym.make("slung/Track-v0", action="residual-force", **kw)
+    n = 3
+    assert residual.observation_space.shape[0] == force.observation_space.shape[0] + 3 * n
+    obs_f, _ = _episode(force, 5)
+    obs_r, _ = _episode(residual, 5, policy=lambda o: np.zeros(residual.action_space.shape, np.float32))
+    np.testing.assert_allclose(obs_r[:, :obs_f.shape[1]], obs_f, atol=1e-6)
+    episodes = residual.unwrapped.episodes
+    plan, ref = episodes.plan, episodes.reference
+    weight = np.asarray(plan.scenario.system.uav_mass)[:, None] * plan.scenario.system.g
+    np.testing.assert_allclose(ref.uav_thrust(0), plan.controls[0].reshape(n, 3), atol=1e-12)
+    np.testing.assert_allclose(obs_r[0, -3 * n:], (ref.uav_thrust(0) / weight).reshape(-1), atol=1e-6)
+    sys = plan.scenario.system
+    hover = ref.uav_thrust(ref.steps)  # after t_N: what holds the final configuration at rest
+    assert hover.sum(axis=0) == pytest.approx([0.0, 0.0, (sum(sys.uav_mass) + sys.payload_mass) * sys.g], abs=1e-9)
+    from slung.envs import parallel_env
+
+    agents = parallel_env(scenario="paper-sim2", action="residual-force")
+    obs, _ = agents.reset(seed=0)
+    assert all(o.shape == agents.observation_space(a).shape for a, o in obs.items())

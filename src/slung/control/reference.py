@@ -26,6 +26,8 @@ class Reference:
         t_final: the plan's t_N (s); after it the final state is held.
         states: (K+1, nx) model states.
         uav_pos, uav_vel: (K+1, n, 3) UAV positions (m) and velocities (m/s).
+        thrust: (K+1, n, 3) the plan's thrust vectors (N), held over each interval; after t_N
+            the thrusts that hold the final configuration at rest.
     """
 
     dt: float
@@ -33,6 +35,7 @@ class Reference:
     states: np.ndarray
     uav_pos: np.ndarray
     uav_vel: np.ndarray
+    thrust: np.ndarray | None = None
 
     @classmethod
     def from_plan(cls, plan, dt: float, hold: float = 5.0) -> Reference:
@@ -46,7 +49,7 @@ class Reference:
         states = np.asarray(plan.sample(times), dtype=float)
         model = FastModel(plan.scenario.system)
         return cls(float(dt), float(plan.t_final), states, model.uav_positions(states),
-                   model.uav_velocities(states))
+                   model.uav_velocities(states), _thrusts(plan, np.arange(steps + 1) * dt))
 
     @property
     def steps(self) -> int:
@@ -70,10 +73,31 @@ class Reference:
         nq = self.nq
         return self.states[self.index(k), nq:nq + 3]
 
+    def uav_thrust(self, k: np.ndarray | int) -> np.ndarray:
+        """The plan's thrust vectors (..., n, 3) N at steps k (...)."""
+        if self.thrust is None:
+            raise ValidationError("plan", "has no controls to tabulate thrusts from")
+        return self.thrust[self.index(k)]
+
     def uav(self, k: np.ndarray | int) -> tuple[np.ndarray, np.ndarray]:
         """Planned UAV positions and velocities, each (..., n, 3), at steps k (...)."""
         i = self.index(k)
         return self.uav_pos[i], self.uav_vel[i]
+
+
+def _thrusts(plan, times: np.ndarray) -> np.ndarray | None:
+    """The plan's thrusts (len(times), n, 3) N at ``times``: the control of the interval each
+    time falls in, and the final configuration's hover thrusts after t_N (None for a
+    plan-like object without controls)."""
+    if getattr(plan, "controls", None) is None or getattr(plan, "times", None) is None:
+        return None
+    sys = plan.scenario.system
+    controls = np.asarray(plan.controls, dtype=float)
+    interval = np.clip(np.searchsorted(plan.times, times, side="right") - 1, 0, len(controls) - 1)
+    out = controls[interval].reshape(len(times), sys.n, 3)
+    _, alpha, beta = sys.unpack_q(np.asarray(plan.states[-1, : sys.nq]))
+    out[times >= plan.t_final] = np.asarray(sys.hover_control(alpha, beta)).reshape(sys.n, 3)
+    return out
 
 
 def _clip(x, lo, hi):

@@ -9,7 +9,7 @@ from slung.errors import ValidationError
 
 TASKS = ("track", "reach")
 BACKENDS = ("analytic", "mujoco")
-ACTIONS = ("force", "setpoint", "residual")
+ACTIONS = ("force", "setpoint", "residual", "residual-force")
 
 
 @dataclass(frozen=True)
@@ -38,8 +38,9 @@ class EnvConfig:
         w_swing: track task: reward weight per second of the swing (1/rad): the largest angle
             between a flown cable and its planned direction.
         success_bonus, failure_penalty: one-off rewards at success and at a failure ending.
-        residual_scale: residual actions: the share of the setpoint range that an action of 1
-            adds to the expert's setpoint action (zero action = the expert).
+        residual_scale: residual actions: the share of the setpoint range ("residual") or of
+            the thrust range ("residual-force") that an action of 1 adds to the expert's
+            action in that space (zero action = the expert).
 
     Disturbances (all 0 = none; :data:`DISTURBANCES` is the preset used for evaluation). What
     the simulator flies differs from what the plan, the expert and the PID assume:

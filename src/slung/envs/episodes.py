@@ -20,6 +20,7 @@ from slung.envs.scenarios import plan_for
 from slung.errors import SlungError, ValidationError
 
 REACH_TIME_LIMIT = 20.0  # s: default episode length of the reach task
+RESIDUAL = {"residual": "setpoint", "residual-force": "force"}  # residual mode -> the space it corrects
 
 
 class Episodes:
@@ -30,7 +31,9 @@ class Episodes:
         task: "track" (follow the plan, observe its look-ahead) or "reach" (deliver to the goal).
         backend: "analytic" | "mujoco".
         action: "force" | "setpoint" | "residual" (a correction to the expert's setpoint action,
-            times ``config.residual_scale``; zero is the expert; needs a plan).
+            times ``config.residual_scale``; zero is the expert; needs a plan) |
+            "residual-force" (the same on the expert's thrust action; its observations also
+            hold the plan's thrusts now, the feed-forward the expert's PID lacks).
         num: B.
         config: :class:`EnvConfig`.
         plan: track task: the Plan (or a path to one) to follow; planned (and cached) if None.
@@ -44,11 +47,11 @@ class Episodes:
         check_choice("action", action, ACTIONS)
         self.config = config = config or EnvConfig()
         self.scenario = scenario
-        self.core = TransportCore(scenario, backend, action, num, config)
+        self.core = TransportCore(scenario, backend, RESIDUAL.get(action, action), num, config)
         self.num, self.n = num, scenario.system.n
         self.action = action
-        if action == "residual" and task != "track" and plan is None:
-            raise ValidationError("action", "'residual' corrects the expert, which needs a plan: use the track "
+        if action in RESIDUAL and task != "track" and plan is None:
+            raise ValidationError("action", f"{action!r} corrects the expert, which needs a plan: use the track "
                                   "task or pass plan= to the reach task")
         self.plan = plan_for(scenario, plan) if (task == "track" or plan is not None) else None
         self.reference = Reference.from_plan(self.plan, config.control_dt, config.hold) if self.plan else None
@@ -61,6 +64,7 @@ class Episodes:
             self.limit_steps = int(math.ceil(REACH_TIME_LIMIT / config.control_dt - 1e-9))
         self.goal = np.asarray(scenario.goal.payload, dtype=float)
         self.weight = scenario.system.payload_mass * scenario.system.g
+        self._uav_weight = (np.asarray(scenario.system.uav_mass) * scenario.system.g)[:, None]  # (n, 1) N
         self.obstacles = scenario.obstacles
         self.ended = np.zeros(num, dtype=np.int64)  # termination code of each copy's last step
 
@@ -75,11 +79,16 @@ class Episodes:
 
     def obs_size(self) -> int:
         c = self.config
-        return observe.centralised_size(self.n, c.obstacles_observed, len(c.lookahead), self.track)
+        return observe.centralised_size(self.n, c.obstacles_observed, len(c.lookahead), self.track, self.thrust_observed)
 
     def agent_obs_size(self) -> int:
         c = self.config
-        return observe.agent_size(self.n, c.obstacles_observed, len(c.lookahead), self.track)
+        return observe.agent_size(self.n, c.obstacles_observed, len(c.lookahead), self.track, self.thrust_observed)
+
+    @property
+    def thrust_observed(self) -> bool:
+        """Whether observations hold the plan's thrusts (residual-force mode)."""
+        return self.action == "residual-force"
 
     # ---- reset --------------------------------------------------------------------------------
     def start_states(self, rng: np.random.Generator, count: int) -> np.ndarray:
@@ -109,8 +118,9 @@ class Episodes:
 
         Raises ValidationError (state untouched) for a NaN/inf or mis-shaped action."""
         a = self.core.check_action(action)
-        if self.action == "residual":
-            flown = np.clip(self._expert_setpoint_action() + self.config.residual_scale * a, -1.0, 1.0)
+        if self.action in RESIDUAL:
+            base = self._expert_setpoint_action() if self.action == "residual" else self._expert_force_action()
+            flown = np.clip(base + self.config.residual_scale * a, -1.0, 1.0)
         else:
             flown = a
         snap = self.core.step(flown, active)
@@ -179,7 +189,10 @@ class Episodes:
         k = self.core.step_index
         ahead = np.asarray(self.config.lookahead)
         pos, vel = self.reference.uav(k + 1)
-        return {"payload_ahead": self.reference.payload_pos(k[:, None] + ahead[None]), "uav_pos": pos, "uav_vel": vel}
+        pieces = {"payload_ahead": self.reference.payload_pos(k[:, None] + ahead[None]), "uav_pos": pos, "uav_vel": vel}
+        if self.thrust_observed:
+            pieces["uav_thrust"] = self.reference.uav_thrust(k) / self._uav_weight
+        return pieces
 
     def _elapsed(self) -> np.ndarray:
         return np.minimum(self.core.step_index / self.limit_steps, 1.0)
@@ -203,14 +216,15 @@ class Episodes:
         mode it advances the expert's PID)."""
         if self.expert is None:
             raise SlungError("expert_action needs a plan: use the track task or pass plan= to the reach task")
-        if self.action == "residual":
+        if self.action in RESIDUAL:
             return np.zeros((self.num, self.n * self.action_size), dtype=np.float32)
-        s, k = self.core.observed, self.core.step_index
-        if self.core.action == "force":
-            a = self.core.force_to_action(self.expert(k, s.uav, s.uav_vel, s.payload, s.payload_vel))
-        else:
-            a = self._expert_setpoint_action()
+        a = self._expert_force_action() if self.core.action == "force" else self._expert_setpoint_action()
         return a.reshape(self.num, -1).astype(np.float32)
+
+    def _expert_force_action(self) -> np.ndarray:
+        """The expert's thrust action (B, n, 3) for the sensed states; advances its PID."""
+        s, k = self.core.observed, self.core.step_index
+        return self.core.force_to_action(self.expert(k, s.uav, s.uav_vel, s.payload, s.payload_vel))
 
     def _expert_setpoint_action(self) -> np.ndarray:
         """The expert's setpoint action (B, n, 6) for the sensed states."""

@@ -6,13 +6,14 @@ Centralised (Gymnasium, and PettingZoo's ``state()``), all positions relative, S
     tensions / (m_p g) (n), nearest obstacles to the payload (4K: vector to the closest surface
     point (3) and a 1/0 present flag), elapsed fraction of the time limit (1),
     track task only: planned payload at each look-ahead step - payload (3L),
-    planned UAVs - UAVs (3n), planned UAV velocities (3n).
+    planned UAVs - UAVs (3n), planned UAV velocities (3n), and in residual-force mode the
+    plan's thrusts now / (m_i g) (3n).
 
 Per agent i (PettingZoo): own position - payload (3), own velocity (3), payload - goal (3),
 payload velocity (3), own tension / (m_p g) (1), each teammate's position - own (3) and
 velocity (3) in the order i+1, i+2, ... (cyclic), nearest obstacles to the UAV (4K), elapsed
 fraction (1); track task: own planned position - own (3), own planned velocity (3), planned
-payload look-ahead - payload (3L).
+payload look-ahead - payload (3L), and in residual-force mode its planned thrust / (m_i g) (3).
 """
 
 from __future__ import annotations
@@ -67,10 +68,11 @@ def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, el
     """Centralised observations (B, dim) float32 (layout in the module docstring).
 
     ``track`` holds the reference pieces: ``payload_ahead`` (B, L, 3), ``uav_pos`` and
-    ``uav_vel`` (B, n, 3)."""
+    ``uav_vel`` (B, n, 3), optionally ``uav_thrust`` (B, n, 3)."""
     B, n = snap.uav.shape[:2]
     L = 0 if track is None else track["payload_ahead"].shape[1]
-    out = np.empty((B, centralised_size(n, count, L, track is not None)), dtype=np.float32)
+    thrust = track is not None and "uav_thrust" in track
+    out = np.empty((B, centralised_size(n, count, L, track is not None, thrust)), dtype=np.float32)
     rel = snap.uav - snap.payload[:, None]
     k = 6 + 6 * n
     out[:, 0:3], out[:, 3:6] = snap.payload - goal, snap.payload_vel  # one pass each, into float32
@@ -85,7 +87,9 @@ def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, el
         out[:, k:k + 3 * L] = (track["payload_ahead"] - snap.payload[:, None]).reshape(B, -1)
         k += 3 * L
         out[:, k:k + 3 * n] = (track["uav_pos"] - snap.uav).reshape(B, -1)
-        out[:, k + 3 * n:] = track["uav_vel"].reshape(B, -1)
+        out[:, k + 3 * n:k + 6 * n] = track["uav_vel"].reshape(B, -1)
+        if thrust:
+            out[:, k + 6 * n:] = track["uav_thrust"].reshape(B, -1)
     return out
 
 
@@ -103,18 +107,20 @@ def per_agent(snap, goal: np.ndarray, weight: float, obstacles, count: int, elap
         if track is not None:
             parts += [track["uav_pos"][:, i] - snap.uav[:, i], track["uav_vel"][:, i],
                       (track["payload_ahead"] - snap.payload[:, None]).reshape(B, -1)]
+            if "uav_thrust" in track:
+                parts.append(track["uav_thrust"][:, i])
         rows.append(np.concatenate(parts, axis=-1))
     return np.stack(rows, axis=1).astype(np.float32)
 
 
-def centralised_size(n: int, count: int, lookahead: int, track: bool) -> int:
-    """Length of a centralised observation."""
-    return 6 + 6 * n + n + 4 * count + 1 + ((3 * lookahead + 6 * n) if track else 0)
+def centralised_size(n: int, count: int, lookahead: int, track: bool, thrust: bool = False) -> int:
+    """Length of a centralised observation (``thrust``: with the plan's thrusts)."""
+    return 6 + 6 * n + n + 4 * count + 1 + ((3 * lookahead + 6 * n + (3 * n if thrust else 0)) if track else 0)
 
 
-def agent_size(n: int, count: int, lookahead: int, track: bool) -> int:
-    """Length of one agent's observation."""
-    return 13 + 6 * (n - 1) + 4 * count + 1 + ((6 + 3 * lookahead) if track else 0)
+def agent_size(n: int, count: int, lookahead: int, track: bool, thrust: bool = False) -> int:
+    """Length of one agent's observation (``thrust``: with its planned thrust)."""
+    return 13 + 6 * (n - 1) + 4 * count + 1 + ((6 + 3 * lookahead + (3 if thrust else 0)) if track else 0)
 
 
 def _clip(x, lo, hi):

@@ -19,7 +19,7 @@ Act = Callable[[Any, Any], Any]
 
 def expert_act(action_mode: str, multiagent: bool) -> Act:
     """The expert: zero actions in residual mode (the expert exactly), else the env's expert action."""
-    residual = action_mode == "residual"
+    residual = action_mode.startswith("residual")
 
     def act(env, obs):
         if multiagent:

@@ -310,7 +310,7 @@ def start_policy(policy, init: TrackingPolicy | None, env_options: dict[str, Any
         policy.load_state_dict(init.policy.state_dict())
         return
     policy.features_extractor.fit(expert_observations(env_options, multiagent, config.stats_steps, seed + 10_000))
-    if env_options.get("action") == "residual":
+    if str(env_options.get("action", "")).startswith("residual"):
         with torch.no_grad():
             policy.action_net.weight.zero_()
             policy.action_net.bias.zero_()
