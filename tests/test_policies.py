@@ -33,3 +33,12 @@ def test_shipped_warmstart_forest_3uav_predicts_planner_shapes():
     assert guess["controls"].shape == (lay.nodes, lay.nu)
     assert guess["x"].shape == (lay.nw(kept),) and guess["lam_x"].shape == (lay.nw(kept),)
     assert guess["lam_g"].shape == (lay.ng(kept),)
+
+
+def test_subpackages_are_attributes_of_slung():
+    import slung
+    import slung.policies as policies
+
+    assert slung.policies is policies and "wind_gust" in slung.envs.DISTURBANCES
+    with pytest.raises(AttributeError, match="nothing_here"):
+        slung.nothing_here  # noqa: B018

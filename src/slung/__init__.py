@@ -38,9 +38,16 @@ _LAZY = {
 }
 
 
+# subpackages reachable as attributes (slung.envs.DISTURBANCES, slung.policies.load) without
+# an import of their own
+_SUBMODULES = ("envs", "policies", "plot", "sim", "control", "data", "learn")
+
+
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
         return getattr(import_module(_LAZY[name]), name)
+    if name in _SUBMODULES:
+        return import_module(f"slung.{name}")
     raise AttributeError(f"module 'slung' has no attribute {name!r}")
 
 
