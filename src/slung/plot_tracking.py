@@ -29,8 +29,9 @@ def plot_tracking_boxes(results: Sequence[Any], path: str | os.PathLike, *, goal
         ax.boxplot(data, tick_labels=names, showfliers=False)
         for i, d in enumerate(data):
             ax.plot(i + 1 + rng.uniform(-0.15, 0.15, d.size), d, ".", alpha=0.4, color="C0")
-        if metric == "final_error":
+        if metric == "final_error":  # log: an episode cut short lies metres away
             ax.axhline(goal_tolerance, color="k", ls="--", lw=0.8, label=f"{goal_tolerance * 100:.0f} cm")
+            ax.set_yscale("log")
             ax.legend(loc="upper right")
         ax.set_title(label)
         ax.tick_params(axis="x", rotation=30)
