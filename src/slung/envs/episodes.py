@@ -129,9 +129,7 @@ class Episodes:
         truncated = (ended == 0) & (self.core.step_index >= self.limit_steps)
         ref = None
         if self.track:
-            k = self.core.step_index
-            ref = {"payload": self.reference.payload_pos(k), "uav": self.reference.uav(k)[0]}
-            ref["swing"] = task.swing_from_plan(snap, ref)
+            ref = self._plan_now(snap, self.core.step_index)
         terms = task.rewards(snap, self.scenario, cfg, a, ended, ref)
         costs = task.costs(snap, self.scenario)
         reward = sum(terms.values())
@@ -175,12 +173,18 @@ class Episodes:
                 "cost": 0.0, "termination": "", "collision": "", "t": 0.0,
                 "payload_error": float(np.linalg.norm(snap.payload[b] - self.goal))}
         if self.track:
-            k = self.core.step_index[b:b + 1]
-            ref = {"payload": self.reference.payload_pos(k), "uav": self.reference.uav(k)[0]}
             one = _row(snap, b)
+            ref = self._plan_now(one, self.core.step_index[b:b + 1])
             info["tracking_error"] = float(np.linalg.norm(one.payload[0] - ref["payload"][0]))
-            info["swing_deg"] = float(np.degrees(task.swing_from_plan(one, ref)[0]))
+            info["swing_deg"] = float(np.degrees(ref["swing"][0]))
         return info
+
+    def _plan_now(self, snap, k: np.ndarray) -> dict:
+        """The plan at steps k (B,) against ``snap``: planned ``payload`` (B, 3), ``uav``
+        (B, n, 3) and the ``swing`` (B,) rad of the flown cables from the planned ones."""
+        ref = {"payload": self.reference.payload_pos(k), "uav": self.reference.uav(k)[0]}
+        ref["swing"] = task.swing_from_plan(snap, ref)
+        return ref
 
     # ---- observations -------------------------------------------------------------------------
     def _track_pieces(self) -> dict | None:
