@@ -46,6 +46,7 @@ class SymbolicModel:
         uav_vel:    (q, qd, theta) -> xidot (3, n)                   UAV velocities (m/s)
         energy:     (q, qd, theta) -> E (1)                          T + U (J)
         mass_matrix, bias: (q, qd, u, theta) -> M (nq, nq), h (nq), with M qdd = h
+        implicit:   (q, qd, qdd, u, theta) -> (M qdd - h (nq), T (n))     for any trial qdd
     """
 
     def __init__(self, n: int) -> None:
@@ -85,6 +86,8 @@ class SymbolicModel:
             *[ca.dot(eta[i], u[3 * i : 3 * i + 3] - m[i] * g * e3 - m[i] * xidd[i]) for i in range(n)]
         )
 
+        self.implicit = _implicit_function(q, qd, u, theta, eta, jac, xid, m_p, m, g)
+
         x = ca.vertcat(q, qd)
         self.qdd = ca.Function("qdd", [q, qd, u, theta], [qdd], ["q", "qd", "u", "theta"], ["qdd"])
         self.f = ca.Function(
@@ -105,6 +108,30 @@ class SymbolicModel:
         if self._batch_numpy is None:
             self._batch_numpy = numpy_function(self._batch)
         return self._batch_numpy
+
+
+def _implicit_function(q, qd, u, theta, eta, jac, xid, m_p, m, g) -> ca.Function:
+    """``(q, qd, a, u, theta) -> (M(q) a - h(q, qd, u), T)``: the equation-of-motion residual
+    at a trial acceleration ``a`` and the tensions that UAV Newton laws give for it.
+
+    The same Euler-Lagrange equations in d'Alembert form, ``sum_i J_i^T (m_i xi_i'' - u_i +
+    m_i g e3) + J_p^T m_p (p'' + g e3) = 0`` with ``xi_i'' = J_i a + (dJ_i/dt) qd``: each UAV's
+    term involves only its own angles, so the expression and above all its Hessian are several
+    times smaller than ``M a - h`` expanded (2.7k against 10.9k Hessian instructions for n = 3,
+    with the tensions), which is what the planner differentiates. Equal to ``M a - h`` to
+    rounding (``tests/test_dynamics.py``)."""
+    n = len(eta)
+    a = ca.SX.sym("a", q.numel())
+    e3 = ca.DM([0.0, 0.0, 1.0])
+    residual = ca.vertcat(m_p * (a[0:3] + g * e3), ca.SX.zeros(2 * n))
+    tension = []
+    for i in range(n):
+        xidd = jac[i] @ a + ca.jacobian(xid[i], q) @ qd
+        r = m[i] * xidd - u[3 * i : 3 * i + 3] + m[i] * g * e3  # = -T_i eta_i by UAV i's Newton law
+        residual = residual + jac[i].T @ r
+        tension.append(-ca.dot(eta[i], r))
+    return ca.Function("implicit", [q, qd, a, u, theta], [residual, ca.vertcat(*tension)],
+                       ["q", "qd", "qdd", "u", "theta"], ["residual", "tension"])
 
 
 @cache

@@ -63,27 +63,6 @@ class ProblemShape:
     interior_points: int = 3  # Hermite points per interval where path constraints are also imposed
 
 
-def tension_function(n: int) -> ca.Function:
-    """``(q, qd, u, qdd, theta) -> T (n)``: cable tensions from UAV i's Newton law
-    ``T_i = eta_i . (u_i - m_i g e3 - m_i xi_i'')`` with ``xi_i'' = J_i qdd + (dJ_i/dt) qd`` from
-    the model's own kinematics (``uav_pos``); equals ``symbolic_model(n).tension`` when qdd is
-    the model's acceleration (tests/test_planner.py checks it)."""
-    sm = symbolic_model(n)
-    nq = 3 + 2 * n
-    q, qd, qdd = ca.SX.sym("q", nq), ca.SX.sym("qd", nq), ca.SX.sym("qdd", nq)
-    u, theta = ca.SX.sym("u", 3 * n), ca.SX.sym("theta", 2 * n + 2)
-    xi = sm.uav_pos(q, theta)
-    m, g = theta[1: 1 + n], theta[1 + 2 * n]
-    out = []
-    for i in range(n):
-        J = ca.jacobian(xi[:, i], q)
-        xidd = J @ qdd + ca.jacobian(J @ qd, q) @ qd
-        eta = (xi[:, i] - q[0:3]) / theta[1 + n + i]
-        force = u[3 * i: 3 * i + 3] - m[i] * xidd - ca.vertcat(0, 0, m[i] * g)
-        out.append(ca.dot(eta, force))
-    return ca.Function("tension_from_qdd", [q, qd, u, qdd, theta], [ca.vertcat(*out)])
-
-
 def interior_taus(points: int, steps: int) -> list[float]:
     """Fractions of an interval (0, 1) where the Hermite interior points lie, avoiding the
     sub-step boundaries (which are constrained exactly)."""
@@ -157,7 +136,6 @@ class Planner:
         acc = [[w[self.ia + (k * self.stages + j) * self.nq: self.ia + (k * self.stages + j + 1) * self.nq]
                 for j in range(self.stages)] for k in range(N)]
         acc_end = [w[self.ie + k * self.nq: self.ie + (k + 1) * self.nq] for k in range(N)]
-        tension = tension_function(n)
         dt = t_final / N
 
         groups: list[tuple[ca.SX, float, float]] = []  # (expr, lower, upper)
@@ -167,17 +145,17 @@ class Planner:
 
         x_lo, x_hi = self._state_bound_parameters(p)
         for k in range(N):
-            x_next, residual, substeps = step_implicit(sm.mass_matrix, sm.bias, X[k], U[k], theta, dt,
-                                                       acc[k], s.integrator, s.steps)
+            x_next, residual, substeps = step_implicit(sm.implicit, X[k], U[k], theta, dt, acc[k],
+                                                       s.integrator, s.steps)
             add(residual, 0.0, 0.0)
             add(x_next - X[k + 1], 0.0, 0.0)
             # the end of the interval under the same thrust: the cable must stay taut up to the switch
             q1, qd1 = X[k + 1][: self.nq], X[k + 1][self.nq:]
-            add(sm.mass_matrix(q1, theta) @ acc_end[k] - sm.bias(q1, qd1, U[k], theta), 0.0, 0.0)
-            add(tension(q1, qd1, U[k], acc_end[k], theta) - t_min)
-            for j, (xs, a_s) in enumerate(substeps):
-                q, qd = xs[: self.nq], xs[self.nq:]
-                add(tension(q, qd, U[k], a_s, theta) - t_min)
+            end_residual, end_tension = sm.implicit(q1, qd1, acc_end[k], U[k], theta)
+            add(end_residual, 0.0, 0.0)
+            add(end_tension - t_min)
+            for j, (xs, _, tension_s) in enumerate(substeps):
+                add(tension_s - t_min)
                 if j > 0:  # between the nodes, where no variable bound applies
                     self._interior(add, sm, xs, theta, x_lo, x_hi, d_u, n)
             if s.interior_points:

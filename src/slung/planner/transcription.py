@@ -73,19 +73,21 @@ def stages_per_interval(integrator: str, steps: int) -> int:
     return steps * (1 if integrator == "euler" else 4)
 
 
-def step_implicit(mass_matrix: ca.Function, bias: ca.Function, x, u, theta, dt, accelerations: list,
-                  integrator: str, steps: int = 1):
+def step_implicit(implicit: ca.Function, x, u, theta, dt, accelerations: list, integrator: str,
+                  steps: int = 1):
     """The same rule as :func:`step_symbolic` with each stage's generalised acceleration a
     decision variable ``a_s`` and the equation of motion ``M(q_s) a_s = h(q_s, qd_s, u)`` a
     constraint, instead of the symbolic ``M^{-1} h`` (whose inverse makes the expression, and
     above all its Hessian, an order of magnitude larger: ~10x faster IPOPT iterations measured).
 
     Args:
+        implicit: ``(q, qd, a, u, theta) -> (M a - h, T)`` (``SymbolicModel.implicit``).
         accelerations: ``stages_per_interval`` symbols (nq,) each.
     Returns:
         ``(x_next, residuals, substeps)``; ``residuals`` (stages * nq) must vanish;
-        ``substeps`` lists ``(x_s, a_s)`` for each sub-step s: its start state and the
-        acceleration there (the first stage's), for path constraints between the nodes.
+        ``substeps`` lists ``(x_s, a_s, T_s)`` for each sub-step s: its start state, the
+        acceleration there (the first stage's) and the tensions (n) it implies, for path
+        constraints between the nodes.
     """
     nq = x.numel() // 2
     h = dt / steps
@@ -94,22 +96,22 @@ def step_implicit(mass_matrix: ca.Function, bias: ca.Function, x, u, theta, dt, 
 
     def rate(xs):
         a = next(stage)
-        q, qd = xs[:nq], xs[nq:]
-        residuals.append(mass_matrix(q, theta) @ a - bias(q, qd, u, theta))
-        return ca.vertcat(qd, a)
+        residual, tension = implicit(xs[:nq], xs[nq:], a, u, theta)
+        residuals.append(residual)
+        return ca.vertcat(xs[nq:], a), tension
 
     starts = []
     for _ in range(steps):
         if integrator == "euler":
-            k1 = rate(x)
-            starts.append((x, k1[nq:]))
+            k1, tension = rate(x)
+            starts.append((x, k1[nq:], tension))
             x = x + h * k1
             continue
-        k1 = rate(x)
-        starts.append((x, k1[nq:]))
-        k2 = rate(x + 0.5 * h * k1)
-        k3 = rate(x + 0.5 * h * k2)
-        k4 = rate(x + h * k3)
+        k1, tension = rate(x)
+        starts.append((x, k1[nq:], tension))
+        k2 = rate(x + 0.5 * h * k1)[0]
+        k3 = rate(x + 0.5 * h * k2)[0]
+        k4 = rate(x + h * k3)[0]
         x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x, ca.vertcat(*residuals), starts
 
