@@ -282,3 +282,20 @@ def test_analytic_collision_checks_find_each_kind():
     clearance = slung.sim.geometry_checks.cable_obstacle_clearance(p_far, far, env.scenario.obstacles).min(axis=(1, 2))
     hit, reason = core._collisions(p_far, far, clearance, slung.sim.flight.min_separation(far))
     assert not hit[0] and reason[0] == ""
+
+
+def test_nearest_obstacles_are_sorted_by_distance_for_any_batch_shape():
+    from slung.envs.observe import closest_points, nearest_obstacles
+
+    scenario = Scenario.load("paper-sim2")
+    rng = np.random.default_rng(0)
+    for shape in ((5, 3), (7, 2, 3), (3,)):
+        points = (rng.normal(size=shape) * 2 + np.array([1.5, 0.0, 1.0])).astype(np.float32)
+        out = nearest_obstacles(points, scenario.obstacles, 4).reshape(*shape[:-1], 4, 4)
+        vec = closest_points(points, scenario.obstacles)
+        order = np.argsort(np.einsum("...i,...i->...", vec, vec), axis=-1)
+        m = min(4, len(scenario.obstacles))
+        nearest = np.take_along_axis(vec, order[..., None], axis=-2)[..., :m, :]
+        np.testing.assert_array_equal(out[..., :m, :3], nearest)
+        np.testing.assert_array_equal(out[..., :m, 3], 1.0)
+        np.testing.assert_array_equal(out[..., m:, :], 0.0)

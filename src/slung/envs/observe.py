@@ -57,7 +57,10 @@ def nearest_obstacles(points: np.ndarray, obstacles, count: int) -> np.ndarray:
         m = min(count, len(obstacles))
         if len(obstacles) > 1:
             order = np.argsort(np.einsum("...i,...i->...", vec, vec), axis=-1)[..., :m]
-            vec = np.take_along_axis(vec, order[..., None], axis=-2)
+            # a flat np.take: take_along_axis builds broadcast index arrays, ~10x slower here
+            k = len(obstacles)
+            rows = np.arange(order.size // m).reshape(order.shape[:-1] + (1,)) * k
+            vec = np.take(vec.reshape(-1, 3), (order + rows).ravel(), axis=0).reshape(*order.shape, 3)
         out[..., :m, :3] = vec
         out[..., :m, 3] = 1.0
     return out.reshape(*points.shape[:-1], 4 * count)
