@@ -7,6 +7,7 @@ solving stay fast; the layout arithmetic is the same for any N and integrator.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import casadi as ca
@@ -141,6 +142,10 @@ def test_corrupt_and_mismatched_model_files(trained, tmp_path):
         WarmStartModel.load(tmp_path / "missing.pt")
     with pytest.raises(ValidationError, match="n = 3"):
         trained.guess(Suite.load("forest-2uav").scenario("test", 0))
+    # same family, but the planner's NLP has changed since training: say what changed
+    stale = dataclasses.replace(trained, layout=dataclasses.replace(trained.layout, g_fixed=trained.layout.g_fixed + 7))
+    with pytest.raises(ValidationError, match=r"model\.layout.*g_fixed .* -> .*retrain"):
+        stale.guess(Suite.load("forest-3uav").scenario("test", 0))
 
 
 def test_policies_load_resolves_paths_and_names(trained, tmp_path):

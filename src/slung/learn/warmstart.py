@@ -20,7 +20,7 @@ import io
 import math
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -56,10 +56,15 @@ class WarmStartModel:
         if lay.n != self.layout.n:
             raise ValidationError("scenario.system.n", f"this model was trained for n = {self.layout.n} "
                                                        f"UAVs, the scenario has {lay.n}")
-        if lay != self.layout:
+        if (lay.n_obstacles, lay.rows) != (self.layout.n_obstacles, self.layout.rows):
             raise ValidationError("scenario.obstacles", f"this model expects {self.layout.n_obstacles} "
                                                         f"obstacles with {self.layout.rows} rows each, got "
                                                         f"{lay.n_obstacles} with {lay.rows}")
+        if lay != self.layout:  # same family, but the planner's NLP has changed since training
+            ours, now = asdict(self.layout), asdict(lay)
+            diff = ", ".join(f"{k} {ours[k]} -> {now[k]}" for k in ours if ours[k] != now[k])
+            raise ValidationError("model.layout", f"the planner's NLP differs from the one this model "
+                                                  f"was trained for ({diff}); retrain the model")
 
     def planner_kwargs(self) -> dict[str, Any]:
         """``nodes``, ``integrator``, ``collision`` and ``options`` to plan with (as trained)."""
