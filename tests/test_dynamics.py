@@ -167,3 +167,23 @@ def test_wrong_shapes_raise_named_errors():
     model = Model(System.uniform(2, 1.0, 0.2, 1.0))
     with pytest.raises(ValidationError, match="^u:"):
         model.qdd(np.zeros(7), np.zeros(7), np.zeros(5))
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_implicit_residual_and_tension_match_the_model(n, rng):
+    """The planner's d'Alembert-form residual vanishes at the model's qdd, equals M a - h at
+    any trial a, and gives the model's tensions."""
+    sys = System.uniform(n, payload_mass=1.2, uav_mass=0.6, cable_length=1.1)
+    model, sm, theta = Model(sys), symbolic_model(n), sys.parameters()
+    for _ in range(5):
+        angles = np.stack([rng.uniform(-np.pi, np.pi, n), rng.uniform(0.2, 1.3, n)], axis=1)  # alpha, beta
+        q = np.concatenate([rng.normal(size=3), angles.ravel()])
+        qd = rng.normal(scale=0.5, size=sys.nq)
+        u = np.tile([0.5, -0.3, 9.0], n) + rng.normal(scale=0.5, size=sys.nu)
+        qdd = model.qdd(q, qd, u)
+        residual, tension = (np.asarray(v).ravel() for v in sm.implicit(q, qd, qdd, u, theta))
+        np.testing.assert_allclose(residual, 0.0, atol=1e-9)
+        np.testing.assert_allclose(tension, model.tension(q, qd, u), atol=1e-9)
+        trial = rng.normal(size=sys.nq)
+        expected = np.asarray(sm.mass_matrix(q, theta) @ trial - sm.bias(q, qd, u, theta)).ravel()
+        np.testing.assert_allclose(np.asarray(sm.implicit(q, qd, trial, u, theta)[0]).ravel(), expected, atol=1e-9)

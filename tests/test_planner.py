@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 import slung
-from slung.dynamics import Model
 from slung.geometry import Cylinder, cable_box_halfspaces, cable_rotation
 from slung.planner import PlanStatus
 from slung.planner import collision as col
@@ -101,29 +100,6 @@ def test_face_certificate_is_feasible_and_a_lower_bound():
             body = cable_box_halfspaces(1.0, 0.2, 0.1)
             direct = _polytope_distance(A, b, body.A, body.b, R[k, i], payload[k])
             assert bound[k, 0, i] <= direct + 1e-6
-
-
-def test_implicit_residual_and_tension_match_the_model():
-    """The planner's d'Alembert-form residual vanishes at the model's qdd, equals M a - h at
-    any trial a, and gives the model's tensions."""
-    from slung.dynamics import symbolic_model
-
-    sc = slung.Scenario.load("paper-sim2")
-    sys, model = sc.system, Model(sc.system)
-    sm = symbolic_model(sys.n)
-    rng = np.random.default_rng(3)
-    theta = sys.parameters()
-    for _ in range(5):
-        x = np.concatenate([sc.start.q() + rng.normal(scale=0.05, size=sys.nq), rng.normal(scale=0.3, size=sys.nq)])
-        u = np.tile([0.5, -0.3, 12.0], sys.n) + rng.normal(scale=0.5, size=sys.nu)
-        q, qd = sys.split_x(x)
-        qdd = model.qdd(q, qd, u)
-        residual, tension = (np.asarray(v).ravel() for v in sm.implicit(q, qd, qdd, u, theta))
-        np.testing.assert_allclose(residual, 0.0, atol=1e-9)
-        np.testing.assert_allclose(tension, model.tension(q, qd, u), atol=1e-9)
-        trial = rng.normal(size=sys.nq)
-        expected = np.asarray(sm.mass_matrix(q, theta) @ trial - sm.bias(q, qd, u, theta)).ravel()
-        np.testing.assert_allclose(np.asarray(sm.implicit(q, qd, trial, u, theta)[0]).ravel(), expected, atol=1e-9)
 
 
 def test_hermite_state_is_exact_for_cubic_positions():

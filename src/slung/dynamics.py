@@ -79,14 +79,8 @@ class SymbolicModel:
         )
         qdd = ca.solve(mass, bias)
 
-        # tension from UAV i's Newton law: m_i xi_dd = u_i - m_i g e3 - T_i eta_i
-        xidd = [jac[i] @ qdd + ca.jacobian(xid[i], q) @ qd for i in range(n)]
-        e3 = ca.DM([0.0, 0.0, 1.0])
-        tension = ca.vertcat(
-            *[ca.dot(eta[i], u[3 * i : 3 * i + 3] - m[i] * g * e3 - m[i] * xidd[i]) for i in range(n)]
-        )
-
         self.implicit = _implicit_function(q, qd, u, theta, eta, jac, xid, m_p, m, g)
+        tension = self.implicit(q, qd, qdd, u, theta)[1]  # UAV i's Newton law at the model's qdd
 
         x = ca.vertcat(q, qd)
         self.qdd = ca.Function("qdd", [q, qd, u, theta], [qdd], ["q", "qd", "u", "theta"], ["qdd"])
@@ -119,7 +113,8 @@ def _implicit_function(q, qd, u, theta, eta, jac, xid, m_p, m, g) -> ca.Function
     term involves only its own angles, so the expression and above all its Hessian are several
     times smaller than ``M a - h`` expanded (2.7k against 10.9k Hessian instructions for n = 3,
     with the tensions), which is what the planner differentiates. Equal to ``M a - h`` to
-    rounding (``tests/test_dynamics.py``)."""
+    rounding (``tests/test_dynamics.py``); :attr:`SymbolicModel.tension` is its tension at the
+    model's own acceleration."""
     n = len(eta)
     a = ca.SX.sym("a", q.numel())
     e3 = ca.DM([0.0, 0.0, 1.0])
