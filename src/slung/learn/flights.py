@@ -44,21 +44,27 @@ def policy_act(predict: Callable[[np.ndarray], np.ndarray], multiagent: bool) ->
 
 
 def fly_episode(env, multiagent: bool, act: Act, seed: int,
-                on_obs: Callable[[np.ndarray], None] | None = None) -> dict[str, float]:
+                on_obs: Callable[[np.ndarray], None] | None = None,
+                on_step: Callable[[dict[str, Any]], None] | None = None) -> dict[str, float]:
     """One episode reset with ``seed``. Returns ``return``, ``steps``, ``rmse`` (payload tracking
-    error, m), ``peak_swing_deg`` and ``failed`` (1.0 if a termination other than success ended
-    it); ``on_obs`` gets each observation as rows (1 or n, dim) before it is acted on."""
+    error, m), ``peak_swing_deg``, ``failed`` (1.0 if a termination other than success ended
+    it) and ``terminated`` / ``truncated`` (1.0 or 0.0, how it ended); ``on_obs`` gets each
+    observation as rows (1 or n, dim) before it is acted on, ``on_step`` each step's info (the
+    first agent's for the PettingZoo env)."""
     obs, _ = env.reset(seed=seed)
     total, steps, se, peak, info = 0.0, 0, 0.0, -math.inf, {}
     while True:
         if on_obs is not None:
             on_obs(np.stack(list(obs.values())) if multiagent else np.asarray(obs)[None])
         if multiagent:
-            obs, rewards, _, _, infos = env.step(act(env, obs))
+            obs, rewards, terms, truncs, infos = env.step(act(env, obs))
             reward, info, done = next(iter(rewards.values())), next(iter(infos.values())), not env.agents
+            terminated, truncated = any(terms.values()), any(truncs.values())
         else:
             obs, reward, terminated, truncated, info = env.step(act(env, obs))
             done = terminated or truncated
+        if on_step is not None:
+            on_step(info)
         total, steps = total + float(reward), steps + 1
         se += float(info.get("tracking_error", math.nan)) ** 2
         peak = max(peak, float(info.get("swing_deg", -math.inf)))
@@ -66,7 +72,8 @@ def fly_episode(env, multiagent: bool, act: Act, seed: int,
             break
     return {"return": total, "steps": float(steps), "rmse": math.sqrt(se / steps),
             "peak_swing_deg": peak if peak > -math.inf else math.nan,
-            "failed": float(info.get("termination", "") not in ("", "success"))}
+            "failed": float(info.get("termination", "") not in ("", "success")),
+            "terminated": float(terminated), "truncated": float(truncated)}
 
 
 def fly_many(env, multiagent: bool, act: Act, seeds: list[int]) -> dict[str, float]:

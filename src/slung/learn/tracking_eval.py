@@ -125,24 +125,18 @@ def fly(controller: Controller, scenario, plan, seed: int, options: dict[str, An
 
 def _run(env, controller: Controller, seed: int, goal_distance: Callable[[], float]) -> dict[str, list]:
     """Per-step figures of one episode; ``payload_error`` is ``goal_distance()`` after each step."""
+    from slung.learn.flights import fly_episode
+
     trace: dict[str, list] = {"tracking_error": [], "swing_deg": [], "payload_error": [], "t": []}
-    if controller.multiagent:
-        obs, _ = env.reset(seed=seed)
-        while env.agents:
-            obs, _, terms, truncs, infos = env.step(controller.act(env, obs))
-            info = next(iter(infos.values()))
-            _record(trace, info, goal_distance())
-            ended = any(terms.values()), any(truncs.values())
-    else:
-        obs, _ = env.reset(seed=seed)
-        while True:
-            obs, _, terminated, truncated, info = env.step(controller.act(env, obs))
-            _record(trace, info, goal_distance())
-            ended = terminated, truncated
-            if terminated or truncated:
-                break
-    trace["terminated"], trace["truncated"] = [bool(ended[0])], [bool(ended[1])]
-    trace["termination"], trace["collision"] = [info["termination"]], [info["collision"]]
+    last: dict[str, Any] = {}
+
+    def on_step(info: dict[str, Any]) -> None:
+        _record(trace, info, goal_distance())
+        last.update(info)
+
+    ended = fly_episode(env, controller.multiagent, controller.act, seed, on_step=on_step)
+    trace["terminated"], trace["truncated"] = [bool(ended["terminated"])], [bool(ended["truncated"])]
+    trace["termination"], trace["collision"] = [last["termination"]], [last["collision"]]
     return trace
 
 
