@@ -11,6 +11,7 @@ import pytest
 
 from slung.cli import main as slung_main
 from slung.data import solve_dataset
+from slung.envs import DISTURBANCES
 from slung.learn import tracking_eval as te
 
 HOVER = "slung.data.testing:hover_expert"
@@ -45,7 +46,6 @@ def test_metrics_of_a_trace():
 
 
 def test_expert_flies_held_out_cases_repeatably(solutions):
-    from slung.envs import DISTURBANCES
     from slung.learn.tracking_eval_cli import cases_from_solutions
 
     cases = cases_from_solutions(solutions, "forest-3uav", "test", 2)
@@ -77,3 +77,10 @@ def test_cli_end_to_end(solutions, tmp_path, capsys):
     assert slung_main(["evaluate", "tracking", "--report", str(out / "t.json")]) == 0
     assert "| expert | 3 |" in capsys.readouterr().out
     assert slung_main(argv[:6] + ["--solutions", str(tmp_path / "missing"), "--no-progress"]) == 2
+    # an ablation: one disturbance of the preset switched off, recorded with the results
+    ablation = argv[:-7] + ["--disturbances", "default", "--option", "wind_gust=0", "--json", str(out / "a.json"),
+                            "--no-progress"]
+    assert slung_main(ablation) == 0
+    options = json.loads((out / "a.json").read_text())["meta"]["options"]
+    assert options["wind_gust"] == 0 and options["cable_length_error"] == DISTURBANCES["cable_length_error"]
+    assert slung_main(ablation + ["--option", "no_such_option=1"]) == 2

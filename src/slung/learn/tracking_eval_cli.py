@@ -36,6 +36,9 @@ def add_evaluate_commands(subparsers: Any) -> None:
     p.add_argument("--disturbances", choices=["default", "none"], default="default",
                    help="default: slung.envs.DISTURBANCES (wind, mass and cable mismatch, sensor noise)")
     p.add_argument("--hold", type=float, default=None, help="hover time after the plan's t_N (s)")
+    p.add_argument("--option", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
+                   help="env option over the disturbance preset, for every controller (repeatable; "
+                        "e.g. --option sensor_noise_pos=0 for an ablation)")
     p.add_argument("--no-expert", action="store_true", help="leave the expert out")
     p.add_argument("--json", type=Path, default=None, help="write rows + summary here")
     p.add_argument("--plots", type=Path, default=None, help="folder for tracking_boxes.png and tracking_curves.png")
@@ -50,7 +53,14 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     options: dict[str, Any] = dict(DISTURBANCES) if args.disturbances == "default" else {}
     if args.hold is not None:
         options["hold"] = args.hold
+    options.update(dict(args.option))
     return options
+
+
+def _key_value(text: str) -> tuple[str, Any]:
+    from slung.data.cli import _option  # the KEY=VALUE parser of the other commands (JSON values)
+
+    return _option(text)
 
 
 def cases_from_solutions(directory: Path, suite: str, split: str, count: int) -> list[tuple[int, Any, Any]]:
