@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from slung.cli import main as slung_main
@@ -58,6 +59,12 @@ def test_expert_flies_held_out_cases_repeatably(solutions):
     assert len({round(r.rmse, 9) for r in runs}) == len(runs)  # other seeds, other disturbances
     calm = te.evaluate([expert], cases[:1], [0], {"hold": 1.0}, progress=False)[0]
     assert calm.success and calm.rmse < runs[0].rmse
+    for r in runs:  # the peak is the larger of the in-flight and the hold maxima, and it says when
+        assert r.peak_swing == max(r.flight_swing, r.residual_swing)
+        assert (r.peak_swing_at > 0) == (r.residual_swing > r.flight_swing)
+    summary = te.summarise(runs)["expert"]
+    assert summary["peak_on_arrival_rate"] == np.mean([0 < r.peak_swing_at <= 1.0 for r in runs])
+    assert "flight swing" in te.table({"expert": summary})
     with pytest.raises(Exception, match="solutions"):
         cases_from_solutions(solutions, "forest-3uav", "train", 2)
 

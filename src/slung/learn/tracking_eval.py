@@ -17,6 +17,8 @@ Per episode (:class:`EpisodeResult`, SI units, angles in degrees):
 * ``rmse``: root mean square of the payload's distance to its planned place over the episode;
 * ``peak_swing``: the largest angle between a flown cable and its planned direction;
   ``residual_swing``: the same over the hold after the plan's t_N (what is left on arrival);
+  ``flight_swing``: the same up to t_N; ``peak_swing_at``: when the peak came, relative to t_N
+  (s; negative in flight, small and positive for an overshoot on arrival);
 * ``time_to_deliver``: for a delivered episode, the time after which the payload stays within
   ``goal_tolerance`` of the goal (NaN if not delivered);
 * ``contact``: the episode ended in a collision (``collision`` names what touched what).
@@ -37,7 +39,7 @@ import numpy as np
 from slung.atomic import atomic_write_text
 from slung.errors import ValidationError
 
-METRICS = ("rmse", "peak_swing", "residual_swing", "time_to_deliver", "final_error")
+METRICS = ("rmse", "peak_swing", "residual_swing", "flight_swing", "peak_swing_at", "time_to_deliver", "final_error")
 EXPERT = "expert"
 
 
@@ -62,6 +64,8 @@ class EpisodeResult:
     time_to_deliver: float
     final_error: float
     wall_s: float
+    flight_swing: float = math.nan  # defaults: results written before these figures existed
+    peak_swing_at: float = math.nan
 
 
 @dataclass
@@ -160,11 +164,12 @@ def _result(name: str, scenario: str, index: int, seed: int, trace: dict[str, li
     tension_lost = termination == "tension_lost"
     away = np.flatnonzero(goal > tol)
     settled_at = (0.0 if away.size == 0 else float(t[away[-1]])) if delivered else math.nan
-    hold = swing[t > t_final]
+    hold, flight = swing[t > t_final], swing[t <= t_final]
     return EpisodeResult(name, scenario, index, seed, len(t), termination, trace["collision"][0], delivered,
                          delivered and termination == "", contact, tension_lost,
                          float(np.sqrt(np.mean(err ** 2))), float(swing.max()),
-                         float(hold.max()) if hold.size else math.nan, settled_at, final, wall)
+                         float(hold.max()) if hold.size else math.nan, settled_at, final, wall,
+                         float(flight.max()) if flight.size else math.nan, float(t[np.argmax(swing)] - t_final))
 
 
 def evaluate(controllers: Sequence[Controller], cases: Sequence[tuple[int, Any, Any]], seeds: Sequence[int],
@@ -199,7 +204,9 @@ def summarise(results: Sequence[EpisodeResult]) -> dict[str, dict[str, Any]]:
                                  "success_rate": float(np.mean([r.success for r in rows])),
                                  "delivered_rate": float(np.mean([r.delivered for r in rows])),
                                  "contacts": int(sum(r.contact for r in rows)),
-                                 "tension_lost": int(sum(r.tension_lost for r in rows))}
+                                 "tension_lost": int(sum(r.tension_lost for r in rows)),
+                                 # the peak is the overshoot on stopping: within 1 s after t_N
+                                 "peak_on_arrival_rate": float(np.mean([0.0 < r.peak_swing_at <= 1.0 for r in rows]))}
         for metric in METRICS:
             entry[metric] = _stats(np.array([getattr(r, metric) for r in rows], dtype=float))
         out[name] = entry
@@ -223,16 +230,18 @@ def bars(summary: dict[str, dict[str, Any]], policy: str, reduction: float = 0.2
 def table(summary: dict[str, dict[str, Any]]) -> str:
     """Markdown table: one row per controller."""
     head = ("| controller | episodes | success | delivered | contacts | tension lost | RMSE m med / p90 | "
-            "peak swing deg med / p90 | residual swing deg med / p90 | time to deliver s med / p90 | "
-            "final error m med |")
-    lines = [head, "|" + "---|" * 11]
+            "peak swing deg med / p90 | flight swing deg med / p90 | residual swing deg med / p90 | "
+            "peak on arrival | time to deliver s med / p90 | final error m med |")
+    lines = [head, "|" + "---|" * 13]
     def mp(s: dict[str, Any], metric: str, digits: int) -> str:
         return f"{s[metric]['median']:.{digits}f} / {s[metric]['p90']:.{digits}f}"
 
     for name, s in summary.items():
         lines.append(f"| {name} | {s['episodes']} | {100 * s['success_rate']:.0f}% | {100 * s['delivered_rate']:.0f}% | "
                      f"{s['contacts']} | {s['tension_lost']} | {mp(s, 'rmse', 3)} | {mp(s, 'peak_swing', 2)} | "
-                     f"{mp(s, 'residual_swing', 2)} | {mp(s, 'time_to_deliver', 2)} | {s['final_error']['median']:.3f} |")
+                     f"{mp(s, 'flight_swing', 2)} | {mp(s, 'residual_swing', 2)} | "
+                     f"{100 * s['peak_on_arrival_rate']:.0f}% | {mp(s, 'time_to_deliver', 2)} | "
+                     f"{s['final_error']['median']:.3f} |")
     return "\n".join(lines)
 
 
