@@ -140,11 +140,16 @@ def test_tracking_infos_and_swing_reward():
     last = infos[-1]
     assert last["tracking_error"] >= 0 and last["swing_deg"] > 0
     assert last["reward_terms"]["swing"] == pytest.approx(-2.0 * 0.02 * np.radians(last["swing_deg"]), rel=1e-6)
+    squared = gym.make("slung/Track-v0", scenario="paper-sim2", backend="analytic", action="setpoint",
+                       time_limit=0.5, w_swing=2.0, w_swing_sq=30.0, cable_length_error=0.05)
+    last = _episode(squared, 1)[1][-1]
+    s = np.radians(last["swing_deg"])
+    assert last["reward_terms"]["swing"] == pytest.approx(-0.02 * (2.0 * s + 30.0 * s * s), rel=1e-6)
 
 
 @pytest.mark.parametrize("field,value", [("wind_gust", -1.0), ("payload_mass_error", 1.0),
                                          ("cable_length_error", 2.0), ("sensor_noise_vel", float("nan")),
-                                         ("residual_scale", 0.0), ("wind_tau", 0.0)])
+                                         ("residual_scale", 0.0), ("wind_tau", 0.0), ("w_swing_sq", -1.0)])
 def test_bad_disturbance_options_name_the_field(field, value):
     with pytest.raises(ValidationError, match=field):
         EnvConfig(**{field: value})

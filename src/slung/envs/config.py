@@ -37,6 +37,8 @@ class EnvConfig:
             (1/m), UAV tracking error (1/m), goal distance (1/m) and mean squared action.
         w_swing: track task: reward weight per second of the swing (1/rad): the largest angle
             between a flown cable and its planned direction.
+        w_swing_sq: track task: reward weight per second of the squared swing (1/rad^2), which
+            makes a swing peak cost more than its share of the integral.
         success_bonus, failure_penalty: one-off rewards at success and at a failure ending.
         residual_scale: residual actions: the share of the setpoint range ("residual") or of
             the thrust range ("residual-force") that an action of 1 adds to the expert's
@@ -77,6 +79,7 @@ class EnvConfig:
     w_goal: float = 1.0
     w_action: float = 0.1
     w_swing: float = 0.0
+    w_swing_sq: float = 0.0
     success_bonus: float = 10.0
     failure_penalty: float = 10.0
     residual_scale: float = 0.25

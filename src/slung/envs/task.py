@@ -3,7 +3,8 @@
 Reward terms (per step, in ``info["reward_terms"]``; their sum is the reward):
 
 * track: ``tracking = -w_track |p - p_ref| dt``, ``uav_tracking = -w_uav mean_i |xi_i - xi_ref_i| dt``,
-  ``swing = -w_swing max_i angle(eta_i, eta_ref_i) dt`` (the cable directions against the plan's);
+  ``swing = -(w_swing s + w_swing_sq s^2) dt`` with ``s = max_i angle(eta_i, eta_ref_i)`` (the cable
+  directions against the plan's);
 * reach: ``goal = -w_goal |p - goal| dt`` and ``success = success_bonus`` on arrival;
 * both: ``action = -w_action mean(a^2) dt`` and ``failure = -failure_penalty`` when a failure
   (any termination but success) ends the episode.
@@ -117,7 +118,8 @@ def rewards(snap, scenario, config, action: np.ndarray, ended: np.ndarray, ref: 
     if ref is not None:
         terms["tracking"] = -config.w_track * dt * _norm(snap.payload - ref["payload"])
         terms["uav_tracking"] = -config.w_uav * dt * _norm(snap.uav - ref["uav"]).mean(axis=-1)
-        terms["swing"] = -config.w_swing * dt * (ref["swing"] if "swing" in ref else swing_from_plan(snap, ref))
+        swing = ref["swing"] if "swing" in ref else swing_from_plan(snap, ref)
+        terms["swing"] = -dt * (config.w_swing + config.w_swing_sq * swing) * swing
     else:
         goal = np.asarray(scenario.goal.payload)
         terms["goal"] = -config.w_goal * dt * _norm(snap.payload - goal)
