@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 import casadi as ca
@@ -120,63 +121,79 @@ class Planner:
         self.np = self.np_core + 2 * (self.nx - 3)
 
     def _build(self) -> None:
-        s, N, n = self.shape, self.shape.nodes, self.shape.n
-        sm = symbolic_model(n)
-        w, p = ca.SX.sym("w", self.nw), ca.SX.sym("p", self.np)
-        theta = p[: self.ntheta]
-        d_s, d_u, t_min, tan2, half_width, end_margin, reg = (
-            p[self.ntheta + j] for j in range(self.n_scalar))
-        obs = p[self.ntheta + self.n_scalar: self.np_core]
-        lengths = theta[1 + n: 1 + 2 * n]
-        weight = ca.vertcat(*[ca.repmat(theta[1 + i] * theta[1 + 2 * n], 3, 1) for i in range(n)])
-        t_final = w[0]
-        X = [w[self.ix + k * self.nx: self.ix + (k + 1) * self.nx] for k in range(N + 1)]
-        Us = [w[self.iu + k * self.nu: self.iu + (k + 1) * self.nu] for k in range(N)]
-        U = [weight * u for u in Us]
-        acc = [[w[self.ia + (k * self.stages + j) * self.nq: self.ia + (k * self.stages + j + 1) * self.nq]
-                for j in range(self.stages)] for k in range(N)]
-        acc_end = [w[self.ie + k * self.nq: self.ie + (k + 1) * self.nq] for k in range(N)]
-        dt = t_final / N
-
+        """The NLP ``{x: w, p, f, g}`` and the bounds ``lbg``/``ubg`` of ``g``, written the way
+        problem (26) reads: per interval the dynamics and path constraints, per interior node
+        the separation and obstacle clearance, and the minimum-time objective."""
+        sy = self._symbols()
         groups: list[tuple[ca.SX, float, float]] = []  # (expr, lower, upper)
 
         def add(expr, lo=0.0, hi=np.inf):
             groups.append((ca.vertcat(expr) if not isinstance(expr, ca.SX) else expr, lo, hi))
 
-        x_lo, x_hi = self._state_bound_parameters(p)
-        for k in range(N):
-            x_next, residual, substeps = step_implicit(sm.implicit, X[k], U[k], theta, dt, acc[k],
-                                                       s.integrator, s.steps)
-            add(residual, 0.0, 0.0)
-            add(x_next - X[k + 1], 0.0, 0.0)
-            # the end of the interval under the same thrust: the cable must stay taut up to the switch
-            q1, qd1 = X[k + 1][: self.nq], X[k + 1][self.nq:]
-            end_residual, end_tension = sm.implicit(q1, qd1, acc_end[k], U[k], theta)
-            add(end_residual, 0.0, 0.0)
-            add(end_tension - t_min)
-            for j, (xs, _, tension_s) in enumerate(substeps):
-                add(tension_s - t_min)
-                if j > 0:  # between the nodes, where no variable bound applies
-                    self._interior(add, sm, xs, theta, x_lo, x_hi, d_u, n)
-            if s.interior_points:
-                a0 = substeps[0][1]
-                for tau in interior_taus(s.interior_points, s.steps):
-                    xs = hermite_state(X[k], X[k + 1], a0, acc_end[k], dt, tau)
-                    self._interior(add, sm, xs, theta, x_lo, x_hi, d_u, n)
-            for i in range(n):
-                ux, uy, uz = Us[k][3 * i], Us[k][3 * i + 1], Us[k][3 * i + 2]
-                add(tan2 * uz * uz - ux * ux - uy * uy)  # |u_xy| <= tan(tilt) u_z (u_z >= 0 by bounds)
-        for k in range(1, N):
-            q = X[k][: self.nq]
-            self._separation(add, sm, q, theta, d_u, n)
-            self._collision(add, k, q, lengths, half_width, end_margin, obs, w, d_s)
-        objective = t_final
-        if N > 1:
-            objective = objective + reg * sum(ca.sumsqr(Us[k + 1] - Us[k]) for k in range(N - 1)) / N
+        for k in range(self.shape.nodes):
+            self._interval(add, sy, k)
+        for k in range(1, self.shape.nodes):
+            q = sy.X[k][: self.nq]
+            self._separation(add, sy.model, q, sy.theta, sy.d_u, self.shape.n)
+            self._collision(add, k, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, sy.w, sy.d_s)
         self.g = ca.vertcat(*[e for e, _, _ in groups])
         self.lbg = np.concatenate([np.full(e.numel(), lo) for e, lo, _ in groups])
         self.ubg = np.concatenate([np.full(e.numel(), hi) for e, _, hi in groups])
-        self.nlp = {"x": w, "p": p, "f": objective, "g": self.g}
+        self.nlp = {"x": sy.w, "p": sy.p, "f": self._objective(sy), "g": self.g}
+
+    def _symbols(self) -> SimpleNamespace:
+        """The decision vector ``w`` and parameter vector ``p`` and their named slices."""
+        N, n = self.shape.nodes, self.shape.n
+        w, p = ca.SX.sym("w", self.nw), ca.SX.sym("p", self.np)
+        theta = p[: self.ntheta]
+        d_s, d_u, t_min, tan2, half_width, end_margin, reg = (
+            p[self.ntheta + j] for j in range(self.n_scalar))
+        weight = ca.vertcat(*[ca.repmat(theta[1 + i] * theta[1 + 2 * n], 3, 1) for i in range(n)])
+        Us = [w[self.iu + k * self.nu: self.iu + (k + 1) * self.nu] for k in range(N)]
+        x_lo, x_hi = self._state_bound_parameters(p)
+        return SimpleNamespace(
+            model=symbolic_model(n), w=w, p=p, theta=theta, lengths=theta[1 + n: 1 + 2 * n],
+            d_s=d_s, d_u=d_u, t_min=t_min, tan2=tan2, half_width=half_width, end_margin=end_margin, reg=reg,
+            obs=p[self.ntheta + self.n_scalar: self.np_core], x_lo=x_lo, x_hi=x_hi,
+            t_final=w[0], dt=w[0] / N, Us=Us, U=[weight * u for u in Us],
+            X=[w[self.ix + k * self.nx: self.ix + (k + 1) * self.nx] for k in range(N + 1)],
+            acc=[[w[self.ia + (k * self.stages + j) * self.nq: self.ia + (k * self.stages + j + 1) * self.nq]
+                  for j in range(self.stages)] for k in range(N)],
+            acc_end=[w[self.ie + k * self.nq: self.ie + (k + 1) * self.nq] for k in range(N)])
+
+    def _interval(self, add, sy: SimpleNamespace, k: int) -> None:
+        """Interval k: the transcribed dynamics, taut cables up to its end, the ranges and
+        separation between the nodes, and the thrust tilt bound."""
+        s, n, sm = self.shape, self.shape.n, sy.model
+        X, U, theta = sy.X, sy.U, sy.theta
+        x_next, residual, substeps = step_implicit(sm.implicit, X[k], U[k], theta, sy.dt, sy.acc[k],
+                                                   s.integrator, s.steps)
+        add(residual, 0.0, 0.0)
+        add(x_next - X[k + 1], 0.0, 0.0)
+        # the end of the interval under the same thrust: the cable must stay taut up to the switch
+        q1, qd1 = X[k + 1][: self.nq], X[k + 1][self.nq:]
+        end_residual, end_tension = sm.implicit(q1, qd1, sy.acc_end[k], U[k], theta)
+        add(end_residual, 0.0, 0.0)
+        add(end_tension - sy.t_min)
+        for j, (xs, _, tension_s) in enumerate(substeps):
+            add(tension_s - sy.t_min)
+            if j > 0:  # between the nodes, where no variable bound applies
+                self._interior(add, sm, xs, theta, sy.x_lo, sy.x_hi, sy.d_u, n)
+        if s.interior_points:
+            a0 = substeps[0][1]
+            for tau in interior_taus(s.interior_points, s.steps):
+                xs = hermite_state(X[k], X[k + 1], a0, sy.acc_end[k], sy.dt, tau)
+                self._interior(add, sm, xs, theta, sy.x_lo, sy.x_hi, sy.d_u, n)
+        for i in range(n):
+            ux, uy, uz = sy.Us[k][3 * i], sy.Us[k][3 * i + 1], sy.Us[k][3 * i + 2]
+            add(sy.tan2 * uz * uz - ux * ux - uy * uy)  # |u_xy| <= tan(tilt) u_z (u_z >= 0 by bounds)
+
+    def _objective(self, sy: SimpleNamespace):
+        """t_N plus the thrust-smoothing term ``reg sum_k |u_{k+1} - u_k|^2 / N``."""
+        N = self.shape.nodes
+        if N < 2:
+            return sy.t_final
+        return sy.t_final + sy.reg * sum(ca.sumsqr(sy.Us[k + 1] - sy.Us[k]) for k in range(N - 1)) / N
 
     def _state_bound_parameters(self, p):
         """Symbolic bounds on ``x[3:]`` (angles, velocities) for the points between nodes."""
