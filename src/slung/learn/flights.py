@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from slung.envs.episodes import RESIDUAL
 from slung.learn.rl_envs import make_single_env
 
 Act = Callable[[Any, Any], Any]
@@ -19,7 +20,7 @@ Act = Callable[[Any, Any], Any]
 
 def expert_act(action_mode: str, multiagent: bool) -> Act:
     """The expert: zero actions in residual mode (the expert exactly), else the env's expert action."""
-    residual = action_mode.startswith("residual")
+    residual = action_mode in RESIDUAL
 
     def act(env, obs):
         if multiagent:

@@ -41,6 +41,7 @@ import numpy as np
 import torch
 
 from slung.envs.config import EnvConfig
+from slung.envs.episodes import RESIDUAL
 from slung.errors import ValidationError
 from slung.learn.flights import expert_act, expert_observations, fly_many, policy_act
 from slung.learn.rl_envs import ENV_IDS, make_single_env, make_vec_env, split_options
@@ -310,7 +311,7 @@ def start_policy(policy, init: TrackingPolicy | None, env_options: dict[str, Any
         policy.load_state_dict(init.policy.state_dict())
         return
     policy.features_extractor.fit(expert_observations(env_options, multiagent, config.stats_steps, seed + 10_000))
-    if str(env_options.get("action", "")).startswith("residual"):
+    if env_options.get("action") in RESIDUAL:
         with torch.no_grad():
             policy.action_net.weight.zero_()
             policy.action_net.bias.zero_()

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from slung.errors import SlungError, ValidationError
+from slung.learn.tracking_train_cli import _key_value  # slung train's --option KEY=VALUE parser
 
 
 def add_evaluate_commands(subparsers: Any) -> None:
@@ -55,12 +56,6 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         options["hold"] = args.hold
     options.update(dict(args.option))
     return options
-
-
-def _key_value(text: str) -> tuple[str, Any]:
-    from slung.data.cli import _option  # the KEY=VALUE parser of the other commands (JSON values)
-
-    return _option(text)
 
 
 def cases_from_solutions(directory: Path, suite: str, split: str, count: int) -> list[tuple[int, Any, Any]]:
