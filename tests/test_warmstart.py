@@ -187,3 +187,26 @@ def test_layout_of_refuses_the_distance_model():
 
 def test_layout_for_uses_suite_obstacles(trained, suite):
     assert layout_for(suite.scenario("test", 2), trained.setup) == trained.layout
+
+
+def _row(scenario: int, method: str, iterations: int, wall: float, t_final: float) -> ev.Row:
+    return ev.Row(scenario, method, "solved", True, iterations, 0.0, wall, wall, t_final, 0.0, True, False)
+
+
+def test_summary_bars_from_hand_made_rows():
+    # cold: 90 iterations, 9 s; learned: 30 iterations, 3 s, t_N 2 % faster on one scenario and
+    # 0.5 % slower on the other two -> ratios 3x, absolute median 0.5 %, signed median +0.5 %
+    rows = []
+    for k, (t_cold, t_learned) in enumerate([(5.0, 4.9), (5.0, 5.025), (4.0, 4.02)]):
+        rows += [_row(k, "cold", 90, 9.0, t_cold), _row(k, "learned-primal-dual", 30, 3.0, t_learned)]
+    summary = ev.summarise(rows)
+    vs = summary["learned-primal-dual"]["vs_cold"]
+    assert vs["iterations_ratio"] == pytest.approx(3.0) and vs["wall_ratio"] == pytest.approx(3.0)
+    assert vs["median_t_final_rel_diff"] == pytest.approx(0.005)
+    assert vs["median_t_final_signed_rel_diff"] == pytest.approx(0.005)
+    assert vs["t_final_faster_than_cold_rate"] == pytest.approx(1 / 3)
+    b = ev.bars(summary)
+    assert all(b[k]["ok"] for k in b), b
+    rows[3] = _row(1, "learned-primal-dual", 31, 3.0, 5.2)  # 4 % slower: absolute median 2 %
+    b = ev.bars(ev.summarise(rows))
+    assert not b["median_t_final_within_1pct"]["ok"] and b["median_iterations_3x_fewer"]["ok"]

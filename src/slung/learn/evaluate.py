@@ -266,13 +266,18 @@ def summarise(rows: Sequence[Row]) -> dict[str, Any]:
             m_it = np.median([r.iterations for _, r in both])
             c_w = np.median([c.wall_s for c, _ in both])
             m_w = np.median([r.wall_s for _, r in both])
-            dt = [abs(r.t_final - c.t_final) / c.t_final for c, r in both if c.success and r.success]
+            signed = [(r.t_final - c.t_final) / c.t_final for c, r in both if c.success and r.success]
+            dt = np.abs(signed)
             entry["vs_cold"] = {
                 "scenarios": len(both),
                 "cold_success_rate": float(np.mean([c.success for c, _ in both])),
                 "iterations_ratio": float(c_it / max(m_it, 1)),
                 "wall_ratio": float(c_w / m_w) if m_w > 0 else float("inf"),
-                "median_t_final_rel_diff": float(np.median(dt)) if dt else float("nan"),
+                "median_t_final_rel_diff": float(np.median(dt)) if len(dt) else float("nan"),
+                # signed: negative when this method found a faster plan than cold (another
+                # local optimum); the bar reads the absolute difference above
+                "median_t_final_signed_rel_diff": float(np.median(signed)) if signed else float("nan"),
+                "t_final_faster_than_cold_rate": float(np.mean(np.asarray(signed) < -1e-3)) if signed else float("nan"),
                 "both_succeeded": len(dt),
             }
         out[method] = entry
@@ -290,7 +295,9 @@ def bars(summary: dict[str, Any], method: str = "learned-primal-dual") -> dict[s
         "median_iterations_3x_fewer": {"ok": m["iterations_ratio"] >= 3.0, "value": m["iterations_ratio"]},
         "median_wall_2x_lower": {"ok": m["wall_ratio"] >= 2.0, "value": m["wall_ratio"]},
         "median_t_final_within_1pct": {"ok": bool(m["median_t_final_rel_diff"] <= 0.01),
-                                       "value": m["median_t_final_rel_diff"]},
+                                       "value": m["median_t_final_rel_diff"],
+                                       "signed_median": m.get("median_t_final_signed_rel_diff"),
+                                       "faster_than_cold_rate": m.get("t_final_faster_than_cold_rate")},
     }
 
 
