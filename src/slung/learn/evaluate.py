@@ -99,15 +99,16 @@ def _verify_ok(plan) -> bool:
 
 
 def solve_method(model, scenario, method: str, cold_plan, time_limit: float | None,
-                 check: bool = True):
+                 ipopt: dict[str, Any] | None = None):
     """One timed solve of ``scenario`` by ``method``; returns ``(plan or None, inference_s,
-    solve_s)``. The oracle needs a successful ``cold_plan`` (else it is skipped: None)."""
+    solve_s)``. The oracle needs a successful ``cold_plan`` (else it is skipped: None).
+    ``ipopt`` replaces the method's :data:`METHOD_IPOPT` entry (for option sweeps)."""
     import slung
     from slung.learn.neighbour import neighbour_guess
     from slung.planner import warm_start
 
     kw = model.planner_kwargs()
-    kw["options"] = {**kw["options"], "ipopt": dict(METHOD_IPOPT[method])}
+    kw["options"] = {**kw["options"], "ipopt": dict(METHOD_IPOPT[method] if ipopt is None else ipopt)}
     t0 = time.perf_counter()
     if method == "cold":
         guess = None

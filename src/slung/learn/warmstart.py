@@ -71,8 +71,12 @@ class WarmStartModel:
         return {"nodes": self.setup.nodes, "integrator": self.setup.integrator, "collision": "dual",
                 "options": dict(self.setup.options)}
 
-    def predict_canonical(self, scenario) -> Canonical:
-        """The predicted NLP point in scenario-indexed form (all K obstacles' triples)."""
+    def predict_canonical(self, scenario, *, consistent_accelerations: bool = False) -> Canonical:
+        """The predicted NLP point in scenario-indexed form (all K obstacles' triples).
+
+        With ``consistent_accelerations`` the stage and interval-end accelerations are not the
+        network's but the model's own at the predicted states and controls, so the equations
+        of motion hold exactly at the guess and only the shooting defects remain."""
         self.check_scenario(scenario)
         lay = self.layout
         F, G = lay.w_fixed, lay.g_fixed
@@ -84,6 +88,8 @@ class WarmStartModel:
         primal = primal_guess(scenario, lay, x_fixed)
         x_fixed[0] = primal["t_final"]
         x_fixed[lay.ix: lay.iu] = primal["states"].reshape(-1)
+        if consistent_accelerations:
+            x_fixed[lay.iu + lay.nu * lay.nodes:] = self._accelerations(scenario, primal)
         tri = features.triple_inputs(scenario, primal["states"])
         T, K, n = tri.shape[:3]
         with torch.no_grad():
@@ -94,14 +100,26 @@ class WarmStartModel:
         return Canonical(x_fixed, y[F + G:], y[F: F + G], np.maximum(z[..., :P], 0.0),
                          np.minimum(z[..., P: 2 * P], 0.0), z[..., 2 * P:], np.ones(K, bool))
 
-    def guess(self, scenario, *, duals: bool = True) -> dict[str, Any]:
+    def _accelerations(self, scenario, primal: dict[str, Any]) -> np.ndarray:
+        """Stage then interval-end accelerations of ``primal`` (flattened as in ``w``)."""
+        from slung.dynamics import Model
+        from slung.planner.transcription import stage_accelerations
+
+        sys, model = scenario.system, Model(scenario.system)
+        states, controls = primal["states"], primal["controls"]
+        stages = stage_accelerations(model, states[:-1], controls, primal["t_final"] / self.setup.nodes,
+                                     self.setup.integrator, self.setup.steps)
+        q, qd = sys.split_x(states[1:])
+        return np.concatenate([stages.reshape(-1), model.qdd(q, qd, controls).reshape(-1)])
+
+    def guess(self, scenario, *, duals: bool = True, consistent_accelerations: bool = False) -> dict[str, Any]:
         """An ``initial_guess`` for :func:`slung.plan` (with :meth:`planner_kwargs`).
 
         Returns ``t_final`` (s), ``states`` (N+1, nx), ``controls`` (N, nu) and, with ``duals``,
         the planner's solver vectors ``x`` / ``lam_x`` (nw,), ``lam_g`` (ng,) and
         ``kept_obstacles`` for the NLP the planner will build from this guess.
         """
-        canon = self.predict_canonical(scenario)
+        canon = self.predict_canonical(scenario, consistent_accelerations=consistent_accelerations)
         out = primal_guess(scenario, self.layout, canon.x_fixed)
         if not duals:
             return out

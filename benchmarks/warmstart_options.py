@@ -1,0 +1,92 @@
+"""IPOPT options for learned primal-dual warm starts: a sweep on held-out scenarios.
+
+For every option set, the model's primal-dual guess of each scenario is solved once (the
+IPOPT instances are built before timing) and the iterations, wall time and status recorded;
+the cold solve of the same scenarios is the reference. Use the ``val`` split to choose, and
+keep the ``test`` split for ``slung evaluate warmstart``.
+
+    .venv/bin/python benchmarks/warmstart_options.py --model warmstart-forest-3uav \
+        --suite forest-3uav --split val --count 20 --mu-init 1e-4,1e-3,1e-2,1e-1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def main(argv: list[str]) -> int:
+    import numpy as np
+    import torch
+    from tqdm.auto import tqdm
+
+    import slung
+    from slung import policies
+    from slung.families import Suite
+    from slung.learn import evaluate as ev
+
+    p = argparse.ArgumentParser(prog="benchmarks/warmstart_options.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--model", default="warmstart-forest-3uav")
+    p.add_argument("--suite", default="forest-3uav")
+    p.add_argument("--split", default="val", choices=["train", "val", "test"])
+    p.add_argument("--count", type=int, default=20)
+    p.add_argument("--mu-init", default="1e-4,1e-3,1e-2,1e-1", help="comma-separated mu_init values")
+    p.add_argument("--time-limit", type=float, default=60.0)
+    p.add_argument("--net-accelerations", action="store_true",
+                   help="also try the network's own accelerations (at the middle mu_init)")
+    p.add_argument("--json", type=Path, default=None)
+    args = p.parse_args(argv)
+
+    torch.set_num_threads(1)
+    model = policies.load(args.model)
+    suite = Suite.load(args.suite)
+    mus = [float(m) for m in args.mu_init.split(",")]
+    sets: dict[str, tuple[str, dict, bool]] = {"cold": ("cold", {}, True)}
+    for m in mus:
+        sets[f"mu_init={m:g}"] = ("learned-primal-dual", {"mu_init": m}, True)
+    if args.net_accelerations:
+        m = mus[len(mus) // 2]
+        sets[f"mu_init={m:g}, network's accelerations"] = ("learned-primal-dual", {"mu_init": m}, False)
+    scenarios = [suite.scenario(args.split, i) for i in range(args.count)]
+    ev.prewarm(model, scenarios[0], ["cold", "learned-primal-dual"], args.time_limit)
+    kw = model.planner_kwargs()
+    rows: dict[str, list[tuple[str, int, float, float]]] = {k: [] for k in sets}
+    for sc in tqdm(scenarios, desc="scenarios"):
+        for name, (method, ipopt, consistent) in sets.items():
+            t0 = time.perf_counter()
+            guess = None if method == "cold" else model.guess(sc, consistent_accelerations=consistent)
+            plan = slung.plan(sc, initial_guess=guess, time_limit=args.time_limit,
+                              **{**kw, "options": {**kw["options"], "ipopt": ipopt}})
+            rows[name].append((plan.status.value, int(plan.stats.get("iterations", -1)),
+                               time.perf_counter() - t0, float(plan.t_final)))
+    cold_t = np.array([r[3] for r in rows["cold"]])
+    print(f"| options ({args.split}, {args.count} scenarios) | success | iterations med / p90 | wall s med | "
+          f"abs t_N diff to cold med |\n|---|---|---|---|---|")
+    summary = {}
+    for name, rs in rows.items():
+        ok = np.array([r[0] == "solved" for r in rs])
+        it = np.array([r[1] for r in rs])
+        wall = np.array([r[2] for r in rs])
+        dt = np.abs(np.array([r[3] for r in rs]) - cold_t) / cold_t
+        summary[name] = {"success_rate": float(ok.mean()), "iterations_median": float(np.median(it)),
+                         "iterations_p90": float(np.percentile(it, 90)), "wall_median_s": float(np.median(wall)),
+                         "t_final_abs_rel_diff_median": float(np.median(dt[ok])) if ok.any() else float("nan")}
+        s = summary[name]
+        print(f"| {name} | {s['success_rate']:.0%} | {s['iterations_median']:.0f} / {s['iterations_p90']:.0f} | "
+              f"{s['wall_median_s']:.2f} | {s['t_final_abs_rel_diff_median']:.2%} |")
+    if args.json:
+        from slung.scenario import atomic_write_text
+
+        atomic_write_text(args.json, json.dumps({"args": vars(args) | {"json": str(args.json)},
+                                                 "summary": summary, "rows": rows}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
