@@ -38,8 +38,9 @@ def main(argv: list[str]) -> int:
     p.add_argument("--count", type=int, default=20)
     p.add_argument("--mu-init", default="1e-4,1e-3,1e-2,1e-1", help="comma-separated mu_init values")
     p.add_argument("--time-limit", type=float, default=60.0)
-    p.add_argument("--net-accelerations", action="store_true",
-                   help="also try the network's own accelerations (at the middle mu_init)")
+    p.add_argument("--consistent-accelerations", action="store_true",
+                   help="also try the model's accelerations at the predicted states instead of the "
+                        "network's (at the middle mu_init)")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
 
@@ -49,10 +50,10 @@ def main(argv: list[str]) -> int:
     mus = [float(m) for m in args.mu_init.split(",")]
     sets: dict[str, tuple[str, dict, bool]] = {"cold": ("cold", {}, True)}
     for m in mus:
-        sets[f"mu_init={m:g}"] = ("learned-primal-dual", {"mu_init": m}, True)
-    if args.net_accelerations:
+        sets[f"mu_init={m:g}"] = ("learned-primal-dual", {"mu_init": m}, False)
+    if args.consistent_accelerations:
         m = mus[len(mus) // 2]
-        sets[f"mu_init={m:g}, network's accelerations"] = ("learned-primal-dual", {"mu_init": m}, False)
+        sets[f"mu_init={m:g}, model-consistent accelerations"] = ("learned-primal-dual", {"mu_init": m}, True)
     scenarios = [suite.scenario(args.split, i) for i in range(args.count)]
     ev.prewarm(model, scenarios[0], ["cold", "learned-primal-dual"], args.time_limit)
     kw = model.planner_kwargs()
