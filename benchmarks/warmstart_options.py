@@ -6,7 +6,8 @@ the cold solve of the same scenarios is the reference. Use the ``val`` split to 
 keep the ``test`` split for ``slung evaluate warmstart``.
 
     .venv/bin/python benchmarks/warmstart_options.py --model warmstart-forest-3uav \
-        --suite forest-3uav --split val --count 20 --mu-init 1e-4,1e-3,1e-2,1e-1
+        --suite forest-3uav --split val --count 20 --mu-init 1e-4,1e-3,1e-2,1e-1 \
+        [--method library-primal-dual] [--monotone]
 """
 
 from __future__ import annotations
@@ -21,6 +22,10 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
+PUSH_OPTIONS = ("warm_start_bound_push", "warm_start_bound_frac", "warm_start_mult_bound_push",
+                "warm_start_slack_bound_push", "warm_start_slack_bound_frac")
+
+
 def main(argv: list[str]) -> int:
     import numpy as np
     import torch
@@ -30,6 +35,7 @@ def main(argv: list[str]) -> int:
     from slung import policies
     from slung.families import Suite
     from slung.learn import evaluate as ev
+    from slung.learn.library import library_guess
 
     p = argparse.ArgumentParser(prog="benchmarks/warmstart_options.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--model", default="warmstart-forest-3uav")
@@ -38,6 +44,9 @@ def main(argv: list[str]) -> int:
     p.add_argument("--count", type=int, default=20)
     p.add_argument("--mu-init", default="1e-4,1e-3,1e-2,1e-1", help="comma-separated mu_init values")
     p.add_argument("--time-limit", type=float, default=60.0)
+    p.add_argument("--method", default="learned-primal-dual", choices=["learned-primal-dual", "library-primal-dual"])
+    p.add_argument("--push", default="", help="comma-separated values for all warm_start_*_push/frac options")
+    p.add_argument("--monotone", action="store_true", help="also each mu_init with mu_strategy monotone")
     p.add_argument("--consistent-accelerations", action="store_true",
                    help="also try the model's accelerations at the predicted states instead of the "
                         "network's (at the middle mu_init)")
@@ -48,20 +57,30 @@ def main(argv: list[str]) -> int:
     model = policies.load(args.model)
     suite = Suite.load(args.suite)
     mus = [float(m) for m in args.mu_init.split(",")]
-    sets: dict[str, tuple[str, dict, bool]] = {"cold": ("cold", {}, True)}
+    sets: dict[str, tuple[str, dict, bool]] = {"cold": ("cold", {}, False)}
+    pushes = [float(v) for v in args.push.split(",")] if args.push else [None]
     for m in mus:
-        sets[f"mu_init={m:g}"] = ("learned-primal-dual", {"mu_init": m}, False)
-    if args.consistent_accelerations:
+        for push in pushes:
+            opts = {"mu_init": m} if push is None else {"mu_init": m, **{k: push for k in PUSH_OPTIONS}}
+            sets[f"mu_init={m:g}" + ("" if push is None else f", pushes {push:g}")] = (args.method, opts, False)
+        if args.monotone:
+            sets[f"mu_init={m:g}, monotone"] = (args.method, {"mu_init": m, "mu_strategy": "monotone"}, False)
+    if args.consistent_accelerations and args.method == "learned-primal-dual":
         m = mus[len(mus) // 2]
-        sets[f"mu_init={m:g}, model-consistent accelerations"] = ("learned-primal-dual", {"mu_init": m}, True)
+        sets[f"mu_init={m:g}, model-consistent accelerations"] = (args.method, {"mu_init": m}, True)
     scenarios = [suite.scenario(args.split, i) for i in range(args.count)]
-    ev.prewarm(model, scenarios[0], ["cold", "learned-primal-dual"], args.time_limit)
+    ev.prewarm(model, scenarios[0], ["cold", args.method], args.time_limit)
     kw = model.planner_kwargs()
     rows: dict[str, list[tuple[str, int, float, float]]] = {k: [] for k in sets}
     for sc in tqdm(scenarios, desc="scenarios"):
         for name, (method, ipopt, consistent) in sets.items():
             t0 = time.perf_counter()
-            guess = None if method == "cold" else model.guess(sc, consistent_accelerations=consistent)
+            if method == "cold":
+                guess = None
+            elif method == "library-primal-dual":
+                guess = library_guess(model, sc)
+            else:
+                guess = model.guess(sc, consistent_accelerations=consistent)
             plan = slung.plan(sc, initial_guess=guess, time_limit=args.time_limit,
                               **{**kw, "options": {**kw["options"], "ipopt": ipopt}})
             rows[name].append((plan.status.value, int(plan.stats.get("iterations", -1)),

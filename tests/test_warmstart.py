@@ -210,3 +210,54 @@ def test_summary_bars_from_hand_made_rows():
     rows[3] = _row(1, "learned-primal-dual", 31, 3.0, 5.2)  # 4 % slower: absolute median 2 %
     b = ev.bars(ev.summarise(rows))
     assert not b["median_t_final_within_1pct"]["ok"] and b["median_iterations_3x_fewer"]["ok"]
+
+
+def test_library_clearance_sees_a_cable_through_an_obstacle(suite):
+    from slung.learn.library import clearance
+
+    sc = suite.scenario("test", 0)
+    ob = sc.obstacles[0]
+    guess = slung.planner.straight_line_guess(sc, NODES)
+    states = np.repeat(guess["states"][None], 2, axis=0)
+    far = 10.0 + max(abs(o.center[0]) for o in sc.obstacles)
+    states[0, 1:-1, 0] = far  # every interior node far to the side: everything is clear
+    states[1, 1:-1, :2] = ob.center  # the payload on the obstacle's axis
+    room = clearance(sc, states)
+    assert room[0] > 5.0
+    assert room[1] == pytest.approx(-ob.radius, abs=1e-9)
+
+
+def test_library_guess_shapes_selection_and_duals(trained, suite):
+    from slung.learn import library
+
+    scenario = suite.scenario("test", 2)
+    row, room = library.select(trained, scenario)
+    assert 0 <= row < len(trained.bank["residual"])
+    primal, states = library.candidates(trained, scenario)
+    assert room == pytest.approx(library.clearance(scenario, states)[row])
+    guess = library.library_guess(trained, scenario)
+    planner = get_planner(ProblemShape(3, len(guess["kept_obstacles"]), trained.layout.rows, NODES, "dual",
+                                       INTEGRATOR))
+    assert guess["x"].shape == (planner.nw,) and guess["lam_g"].shape == (planner.g.numel(),)
+    np.testing.assert_allclose(guess["states"][-1, : trained.layout.nq], scenario.goal.q())
+    # the chosen row's stored multipliers come back from the compressed bank (rank >= rows: exact
+    # up to float16)
+    G = trained.layout.g_fixed
+    lam_g, lam_x = library.library_duals(trained, row)
+    assert lam_g.shape == (G,) and lam_x.shape == (trained.layout.w_fixed,)
+    plan = slung.plan(scenario, initial_guess=guess, **trained.planner_kwargs())
+    assert plan.stats["warm_start"]
+
+
+def test_dual_bank_round_trip_and_old_models(trained, suite):
+    from slung.learn.library import dual_bank, library_guess
+
+    rng = np.random.default_rng(0)
+    duals = rng.normal(size=(7, 40)) * 3.0
+    bank = dual_bank(duals, rank=16)
+    back = bank["dual_mean"].double().numpy() + bank["dual_coef"].double().numpy() @ bank["dual_basis"].double().numpy()
+    np.testing.assert_allclose(back, duals, atol=1e-2)  # float16 basis
+    old = dataclasses.replace(trained, bank={k: v for k, v in trained.bank.items() if not k.startswith("dual_")})
+    with pytest.raises(SlungError, match="retrain"):
+        library_guess(old, suite.scenario("test", 0))
+    assert set(library_guess(old, suite.scenario("test", 0), duals=False)) == {"t_final", "states", "controls"}

@@ -181,8 +181,9 @@ def _report(args: argparse.Namespace, rows, meta: dict[str, Any], title: str) ->
     summary = ev.summarise(rows)
     print(title)
     print(ev.table(summary))
-    for name, bar in ev.bars(summary).items():
-        print(f"  bar {name}: {'PASS' if bar['ok'] else 'FAIL'} ({json.dumps(bar, default=float)})")
+    for method in ev.BAR_METHODS:
+        for name, bar in ev.bars(summary, method).items():
+            print(f"  bar {method} {name}: {'PASS' if bar['ok'] else 'FAIL'} ({json.dumps(bar, default=float)})")
     if args.json and args.report is None:
         print(f"wrote {ev.write_json(args.json, rows, summary, meta)}")
     if args.plots:

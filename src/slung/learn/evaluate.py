@@ -7,6 +7,9 @@ Methods (each one IPOPT solve of the same NLP configuration the model was traine
 * ``learned-primal``: the model's ``t_N``, states and controls only;
 * ``learned-primal-dual``: the model's full primal-dual point (``x``, ``lam_g``, ``lam_x``)
   with IPOPT's warm-start options;
+* ``library-primal`` / ``library-primal-dual``: the training solution that, carried over to
+  the scenario, clears its obstacles best (:mod:`slung.learn.library`), primal only, or with
+  its own obstacle-free multipliers and the learned OBCA multipliers;
 * ``oracle``: the cold solution itself fed back as a primal-dual warm start (the floor).
 
 Per scenario and method: status, iterations, inference time, solve time (the wall time of
@@ -28,7 +31,10 @@ import numpy as np
 
 from slung.errors import ValidationError
 
-METHODS = ("cold", "nearest", "learned-primal", "learned-primal-dual", "oracle")
+METHODS = ("cold", "nearest", "learned-primal", "learned-primal-dual", "library-primal", "library-primal-dual",
+           "oracle")
+# the methods the issue's bars are read for (the learned ones with multipliers)
+BAR_METHODS = ("learned-primal-dual", "library-primal-dual")
 
 # IPOPT options per method on top of the planner's defaults. Primal-dual starts also get the
 # planner's WARM_START_OPTIONS (warm_start_init_point yes, bound pushes 1e-6, mu_init 1e-4).
@@ -37,9 +43,11 @@ METHOD_IPOPT: dict[str, dict[str, Any]] = {
     "nearest": {},
     "learned-primal": {},
     "learned-primal-dual": {"mu_init": 1e-3},
+    "library-primal": {},
+    "library-primal-dual": {"mu_init": 1e-3},
     "oracle": {},
 }
-PRIMAL_DUAL = ("learned-primal-dual", "oracle")
+PRIMAL_DUAL = ("learned-primal-dual", "library-primal-dual", "oracle")
 
 
 @dataclass(frozen=True)
@@ -104,6 +112,7 @@ def solve_method(model, scenario, method: str, cold_plan, time_limit: float | No
     solve_s)``. The oracle needs a successful ``cold_plan`` (else it is skipped: None).
     ``ipopt`` replaces the method's :data:`METHOD_IPOPT` entry (for option sweeps)."""
     import slung
+    from slung.learn.library import library_guess
     from slung.learn.neighbour import neighbour_guess
     from slung.planner import warm_start
 
@@ -118,6 +127,8 @@ def solve_method(model, scenario, method: str, cold_plan, time_limit: float | No
         guess = model.guess(scenario, duals=False)
     elif method == "learned-primal-dual":
         guess = model.guess(scenario, duals=True)
+    elif method in ("library-primal", "library-primal-dual"):
+        guess = library_guess(model, scenario, duals=method == "library-primal-dual")
     elif method == "oracle":
         if cold_plan is None or not cold_plan.success:
             return None, 0.0, 0.0
@@ -326,7 +337,7 @@ def write_json(path: str | Path, rows: Sequence[Row], summary: dict[str, Any], m
     from slung.scenario import atomic_write_text
 
     path = Path(path)
-    doc = {"meta": meta, "summary": summary, "bars": bars(summary), "rows": [asdict(r) for r in rows]}
+    doc = {"meta": meta, "summary": summary, "bars": {m: bars(summary, m) for m in BAR_METHODS}, "rows": [asdict(r) for r in rows]}
     atomic_write_text(path, json.dumps(doc, indent=1, default=float, allow_nan=True))
     return path
 

@@ -90,15 +90,22 @@ class WarmStartModel:
         x_fixed[lay.ix: lay.iu] = primal["states"].reshape(-1)
         if consistent_accelerations:
             x_fixed[lay.iu + lay.nu * lay.nodes:] = self._accelerations(scenario, primal)
-        tri = features.triple_inputs(scenario, primal["states"])
+        x_tri, lam_x_tri, lam_g_tri = self.predict_triples(scenario, primal["states"])
+        return Canonical(x_fixed, y[F + G:], y[F: F + G], x_tri, lam_x_tri, lam_g_tri,
+                         np.ones(len(scenario.obstacles), bool))
+
+    def predict_triples(self, scenario, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """OBCA multipliers ``z`` (T, K, n, P) (>= 0), their bound multipliers (T, K, n, P)
+        (<= 0) and the multipliers of their constraints (T, K, n, g_per_triple) of every
+        (interior node, obstacle, cuboid) at the node states ``states`` (N+1, nx)."""
+        tri = features.triple_inputs(scenario, states)
         T, K, n = tri.shape[:3]
         with torch.no_grad():
             z = self.triple.out.inverse(self.triple(torch.as_tensor(tri.reshape(-1, tri.shape[-1]),
                                                                     dtype=torch.float32)))
         z = z.double().numpy().reshape(T, K, n, -1)
-        P = lay.per_triple
-        return Canonical(x_fixed, y[F + G:], y[F: F + G], np.maximum(z[..., :P], 0.0),
-                         np.minimum(z[..., P: 2 * P], 0.0), z[..., 2 * P:], np.ones(K, bool))
+        P = self.layout.per_triple
+        return np.maximum(z[..., :P], 0.0), np.minimum(z[..., P: 2 * P], 0.0), z[..., 2 * P:]
 
     def _accelerations(self, scenario, primal: dict[str, Any]) -> np.ndarray:
         """Stage then interval-end accelerations of ``primal`` (flattened as in ``w``)."""
@@ -255,14 +262,17 @@ def train_warmstart(targets: Targets, layout: Layout, setup: PlannerSetup, *, se
 
 
 def neighbour_bank(targets: Targets, layout: Layout) -> dict[str, torch.Tensor]:
-    """Retrieval keys and primal residuals of the training scenarios (for the NN baseline)."""
+    """Retrieval keys, primal residuals and (compressed) obstacle-free multipliers of the
+    training scenarios, for the nearest-neighbour baseline and the library warm start."""
+    from slung.learn.library import dual_bank
     from slung.learn.neighbour import retrieval_keys
 
-    F = layout.iu + layout.nu * layout.nodes  # t_N, states, controls
+    P = layout.iu + layout.nu * layout.nodes  # t_N, states, controls
     keys = retrieval_keys(targets.global_x, targets.obstacle_x)
     return {"keys": torch.as_tensor(keys, dtype=torch.float32),
-            "residual": torch.as_tensor(targets.fixed_y[:, :F], dtype=torch.float16),
-            "scenario_ids": torch.as_tensor(targets.scenario_ids, dtype=torch.int64)}
+            "residual": torch.as_tensor(targets.fixed_y[:, :P], dtype=torch.float16),
+            "scenario_ids": torch.as_tensor(targets.scenario_ids, dtype=torch.int64),
+            **dual_bank(targets.fixed_y[:, layout.w_fixed:])}
 
 
 def validation_losses(model: WarmStartModel, targets: Targets) -> dict[str, float]:
