@@ -261,3 +261,22 @@ def test_dual_bank_round_trip_and_old_models(trained, suite):
     with pytest.raises(SlungError, match="retrain"):
         library_guess(old, suite.scenario("test", 0))
     assert set(library_guess(old, suite.scenario("test", 0), duals=False)) == {"t_final", "states", "controls"}
+
+
+def test_cli_evaluation_writes_json_and_the_card(trained, tmp_path, capsys):
+    from slung.cli import main
+
+    path = trained.save(tmp_path / "ws.pt")
+    out = tmp_path / "ev.json"
+    code = main(["evaluate", "warmstart", "--model", str(path), "--suite", "forest-3uav", "--split", "test",
+                 "--count", "1", "--methods", "cold,library-primal-dual", "--no-verify", "--no-progress",
+                 "--time-limit", "30", "--json", str(out), "--card"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "bar library-primal-dual median_iterations_3x_fewer" in printed
+    doc = json.loads(out.read_text())
+    assert {r["method"] for r in doc["rows"]} == {"cold", "library-primal-dual"}
+    assert set(doc["bars"]) == set(ev.BAR_METHODS)
+    card = path.with_suffix(".md").read_text()
+    assert "| library-primal-dual | 1 |" in card and "Measured with `slung" in card
+    assert WarmStartModel.load(path).card["metrics_markdown"] in card

@@ -20,6 +20,10 @@ def write_card(model, path: str | Path) -> Path:
         "control trajectories, the stage accelerations, IPOPT's constraint and bound multipliers and the "
         "OBCA multipliers of every kept (node, obstacle, cable cuboid). See `slung.learn.warmstart`.",
         "",
+        "The file also holds the training solutions as a library (`slung.learn.library`): their primal "
+        "residuals from the cold guess (float16) and their obstacle-free multipliers (a rank-"
+        f"{c.get('dual_rank', '?')} basis), for the nearest-neighbour baseline and the library warm start.",
+        "",
         "## Data",
         f"- solutions folders: {', '.join(c.get('data', []))}",
         f"- {c.get('n_train', '?')} training + {c.get('n_val', '?')} validation scenarios (split by scenario, "

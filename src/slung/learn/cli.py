@@ -55,6 +55,8 @@ def add_learn_commands(subparsers: Any) -> None:
     we.add_argument("--workers", type=int, default=1,
                     help="processes, one scenario at a time each (all methods of a scenario in one process)")
     we.add_argument("--no-verify", action="store_true", help="skip slung.verify on each plan")
+    we.add_argument("--card", action="store_true",
+                    help="write the table and bars into the model's card (policies/NAME.md)")
     we.add_argument("--no-progress", action="store_true")
     we.set_defaults(handler=_evaluate)
     from slung.learn.tracking_eval_cli import add_evaluate_commands
@@ -170,8 +172,31 @@ def _evaluate(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     meta["seconds"] = time.perf_counter() - t0
-    return _report(args, rows, meta, f"{args.suite} / {args.split} scenarios {args.start}..{args.start + count - 1}: "
+    code = _report(args, rows, meta, f"{args.suite} / {args.split} scenarios {args.start}..{args.start + count - 1}: "
                                      f"{count} scenarios x {len(methods)} methods in {meta['seconds']:.0f} s")
+    if args.card:
+        print(f"wrote {_metrics_to_card(args, rows, meta)}")
+    return code
+
+
+def _metrics_to_card(args: argparse.Namespace, rows, meta: dict[str, Any]) -> Path:
+    """Put this evaluation's table and bars into the model's card (model file rewritten atomically)."""
+    from slung.learn import evaluate as ev
+    from slung.learn.card import write_card
+    from slung.learn.warmstart import WarmStartModel
+    from slung.policies import resolve
+
+    path = Path(resolve(args.model))
+    model = WarmStartModel.load(path)
+    summary = ev.summarise(rows)
+    bars = [f"- bar {m} {name}: {'PASS' if b['ok'] else 'FAIL'} (`{json.dumps(b, default=float)}`)"
+            for m in ev.BAR_METHODS for name, b in ev.bars(summary, m).items()]
+    model.card["metrics_markdown"] = "\n".join([
+        f"Measured with `slung {' '.join(sys.argv[1:])}` ({meta['count']} {meta['split']} scenarios of "
+        f"{meta['suite']}, {meta['workers']} worker processes on the 2-core machine, {meta['seconds']:.0f} s; wall = "
+        "inference + `slung.plan` wall time, NLP build excluded):", "", ev.table(summary), "", *bars])
+    model.save(path)
+    return write_card(model, path)
 
 
 def _report(args: argparse.Namespace, rows, meta: dict[str, Any], title: str) -> int:

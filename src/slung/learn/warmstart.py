@@ -256,7 +256,7 @@ def train_warmstart(targets: Targets, layout: Layout, setup: PlannerSetup, *, se
     bank = neighbour_bank(targets, layout)
     card = {"n_train": int(len(train_rows)), "n_val": int(n_val), "n_triples": int(len(targets.triple_x)),
             "trajectory": r_traj.__dict__, "triple": r_tri.__dict__, "seed": seed,
-            "val_rows": [int(targets.scenario_ids[r]) for r in val_rows]}
+            "val_rows": [int(targets.scenario_ids[r]) for r in val_rows], "dual_rank": int(len(bank["dual_basis"]))}
     model = WarmStartModel(traj, tri, layout, setup, bank, card)
     return model, TrainReport(r_traj, r_tri, int(len(train_rows)), int(n_val), int(len(targets.triple_x)))
 
