@@ -280,3 +280,7 @@ def test_cli_evaluation_writes_json_and_the_card(trained, tmp_path, capsys):
     card = path.with_suffix(".md").read_text()
     assert "| library-primal-dual | 1 |" in card and "Measured with `slung" in card
     assert WarmStartModel.load(path).card["metrics_markdown"] in card
+    # an earlier (maybe partial) JSON into the card, without solving
+    path.with_suffix(".md").unlink()
+    assert main(["evaluate", "warmstart", "--report", str(out), "--model", str(path), "--card"]) == 0
+    assert "| cold | 1 |" in path.with_suffix(".md").read_text()

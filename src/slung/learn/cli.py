@@ -137,7 +137,13 @@ def _evaluate(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
     if args.report is not None:
         rows, meta = ev.read_rows(args.report)
-        return _report(args, rows, meta, f"{args.report} ({'partial' if meta.get('partial') else 'complete'})")
+        code = _report(args, rows, meta, f"{args.report} ({'partial' if meta.get('partial') else 'complete'})")
+        if args.card:
+            if not args.model:
+                print("error: --card needs --model", file=sys.stderr)
+                return 2
+            print(f"wrote {_metrics_to_card(args, rows, meta)}")
+        return code
     if not args.model or not args.suite:
         print("error: --model and --suite are needed (or --report JSON)", file=sys.stderr)
         return 2
@@ -148,7 +154,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         count = min(args.count, len(suite.indices(args.split)) - args.start)
         indices = range(args.start, args.start + count)
         t0 = time.perf_counter()
-        meta = {"model": str(args.model), "suite": args.suite, "split": args.split, "start": args.start,
+        meta = {"command": f"slung {' '.join(sys.argv[1:])}",
+                "model": str(args.model), "suite": args.suite, "split": args.split, "start": args.start,
                 "count": count, "methods": methods, "time_limit_s": args.time_limit, "workers": args.workers,
                 "planner": model.planner_kwargs()}
 
@@ -191,10 +198,14 @@ def _metrics_to_card(args: argparse.Namespace, rows, meta: dict[str, Any]) -> Pa
     summary = ev.summarise(rows)
     bars = [f"- bar {m} {name}: {'PASS' if b['ok'] else 'FAIL'} (`{json.dumps(b, default=float)}`)"
             for m in ev.BAR_METHODS for name, b in ev.bars(summary, m).items()]
+    done = len({r.scenario for r in rows})
+    partial = f", partial: {done} of {meta.get('count', '?')} scenarios done" if meta.get("partial") else ""
+    seconds = f", {meta['seconds']:.0f} s" if "seconds" in meta else ""
+    command = f"slung {' '.join(sys.argv[1:])}" if args.report is None else meta.get("command", "?")
     model.card["metrics_markdown"] = "\n".join([
-        f"Measured with `slung {' '.join(sys.argv[1:])}` ({meta['count']} {meta['split']} scenarios of "
-        f"{meta['suite']}, {meta['workers']} worker processes on the 2-core machine, {meta['seconds']:.0f} s; wall = "
-        "inference + `slung.plan` wall time, NLP build excluded):", "", ev.table(summary), "", *bars])
+        f"Measured with `{command}` ({meta.get('split', '?')} scenarios of {meta.get('suite', '?')}{partial}, "
+        f"{meta.get('workers', '?')} worker processes on the 2-core machine{seconds}; wall = inference + "
+        "`slung.plan` wall time, NLP build excluded):", "", ev.table(summary), "", *bars])
     model.save(path)
     return write_card(model, path)
 
