@@ -79,11 +79,15 @@ def candidates(model, scenario) -> tuple[np.ndarray, np.ndarray]:
     return primal, states
 
 
-def select(model, scenario, margin: float = MARGIN, time_weight: float = TIME_WEIGHT) -> tuple[int, float]:
-    """Row of the library to start ``scenario`` from, and its clearance (m)."""
+def select(model, scenario, margin: float = MARGIN, time_weight: float = TIME_WEIGHT,
+           exclude: int | None = None) -> tuple[int, float]:
+    """Row of the library to start ``scenario`` from, and its clearance (m); ``exclude``: a row
+    not to choose (leave-one-out checks on the library's own scenarios)."""
     primal, states = candidates(model, scenario)
     room = clearance(scenario, states)
     score = np.maximum(margin - room, 0.0) + time_weight * primal[:, 0]
+    if exclude is not None:
+        score[exclude] = np.inf
     row = int(np.argmin(score))
     return row, float(room[row])
 
