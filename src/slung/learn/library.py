@@ -83,13 +83,20 @@ def select(model, scenario, margin: float = MARGIN, time_weight: float = TIME_WE
            exclude: int | None = None) -> tuple[int, float]:
     """Row of the library to start ``scenario`` from, and its clearance (m); ``exclude``: a row
     not to choose (leave-one-out checks on the library's own scenarios)."""
+    row, room, _ = _choose(model, scenario, margin, time_weight, exclude)
+    return row, room
+
+
+def _choose(model, scenario, margin: float, time_weight: float,
+            exclude: int | None) -> tuple[int, float, np.ndarray]:
+    """:func:`select` and the chosen candidate's primal part of ``w``."""
     primal, states = candidates(model, scenario)
     room = clearance(scenario, states)
     score = np.maximum(margin - room, 0.0) + time_weight * primal[:, 0]
     if exclude is not None:
         score[exclude] = np.inf
     row = int(np.argmin(score))
-    return row, float(room[row])
+    return row, float(room[row]), primal[row]
 
 
 def dual_bank(duals: np.ndarray, rank: int = DUAL_RANK) -> dict[str, torch.Tensor]:
@@ -124,10 +131,9 @@ def library_guess(model, scenario, *, duals: bool = True) -> dict[str, Any]:
 
     model.check_scenario(scenario)
     lay = model.layout
-    row, _ = select(model, scenario)
-    primal_w, _ = candidates(model, scenario)
+    row, _, chosen = _choose(model, scenario, MARGIN, TIME_WEIGHT, None)
     x_fixed = np.zeros(lay.w_fixed)
-    x_fixed[: primal_w.shape[1]] = primal_w[row]
+    x_fixed[: len(chosen)] = chosen
     primal = primal_guess(scenario, lay, x_fixed)
     if not duals:
         return primal
@@ -136,7 +142,7 @@ def library_guess(model, scenario, *, duals: bool = True) -> dict[str, Any]:
         raise SlungError("this warm-start model has no library multipliers (written by an older slung); retrain it")
     x_fixed[0] = primal["t_final"]
     x_fixed[lay.ix: lay.iu] = primal["states"].reshape(-1)
-    x_fixed[primal_w.shape[1]:] = model._accelerations(scenario, primal)
+    x_fixed[len(chosen):] = model.accelerations(scenario, primal)
     x_tri, lam_x_tri, lam_g_tri = model.predict_triples(scenario, primal["states"])
     K = len(scenario.obstacles)
     canon = Canonical(x_fixed, fixed[1], fixed[0], x_tri, lam_x_tri, lam_g_tri, np.ones(K, bool))

@@ -89,7 +89,7 @@ class WarmStartModel:
         x_fixed[0] = primal["t_final"]
         x_fixed[lay.ix: lay.iu] = primal["states"].reshape(-1)
         if consistent_accelerations:
-            x_fixed[lay.iu + lay.nu * lay.nodes:] = self._accelerations(scenario, primal)
+            x_fixed[lay.iu + lay.nu * lay.nodes:] = self.accelerations(scenario, primal)
         x_tri, lam_x_tri, lam_g_tri = self.predict_triples(scenario, primal["states"])
         return Canonical(x_fixed, y[F + G:], y[F: F + G], x_tri, lam_x_tri, lam_g_tri,
                          np.ones(len(scenario.obstacles), bool))
@@ -107,8 +107,9 @@ class WarmStartModel:
         P = self.layout.per_triple
         return np.maximum(z[..., :P], 0.0), np.minimum(z[..., P: 2 * P], 0.0), z[..., 2 * P:]
 
-    def _accelerations(self, scenario, primal: dict[str, Any]) -> np.ndarray:
-        """Stage then interval-end accelerations of ``primal`` (flattened as in ``w``)."""
+    def accelerations(self, scenario, primal: dict[str, Any]) -> np.ndarray:
+        """The model's stage then interval-end accelerations (flattened as in ``w``) at the
+        states and under the controls of ``primal`` (``t_final``, ``states``, ``controls``)."""
         from slung.dynamics import Model
         from slung.planner.transcription import stage_accelerations
 
