@@ -38,6 +38,8 @@ BAR_METHODS = ("learned-primal-dual", "library-primal-dual")
 
 # IPOPT options per method on top of the planner's defaults. Primal-dual starts also get the
 # planner's WARM_START_OPTIONS (warm_start_init_point yes, bound pushes 1e-6, mu_init 1e-4).
+# benchmarks/warmstart_options.py (library-primal-dual, 8 val scenarios): mu_init 1e-4..1e-2 gave
+# the same iterations under the adaptive mu strategy; monotone mu and larger pushes were worse.
 METHOD_IPOPT: dict[str, dict[str, Any]] = {
     "cold": {},
     "nearest": {},
