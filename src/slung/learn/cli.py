@@ -197,11 +197,11 @@ def _metrics_to_card(args: argparse.Namespace, rows, meta: dict[str, Any]) -> Pa
     model = WarmStartModel.load(path)
     summary = ev.summarise(rows)
     bars = [f"- bar {m} {name}: {'PASS' if b['ok'] else 'FAIL'} (`{json.dumps(b, default=float)}`)"
-            for m in ev.BAR_METHODS for name, b in ev.bars(summary, m).items()]
+            for m, method_bars in ev.all_bars(summary).items() for name, b in method_bars.items()]
     done = len({r.scenario for r in rows})
     partial = f", partial: {done} of {meta.get('count', '?')} scenarios done" if meta.get("partial") else ""
     seconds = f", {meta['seconds']:.0f} s" if "seconds" in meta else ""
-    command = f"slung {' '.join(sys.argv[1:])}" if args.report is None else meta.get("command", "?")
+    command = meta.get("command", "?")  # the solving run's command line, also when read back
     model.card["metrics_markdown"] = "\n".join([
         f"Measured with `{command}` ({meta.get('split', '?')} scenarios of {meta.get('suite', '?')}{partial}, "
         f"{meta.get('workers', '?')} worker processes on the 2-core machine{seconds}; wall = inference + "
@@ -217,8 +217,8 @@ def _report(args: argparse.Namespace, rows, meta: dict[str, Any], title: str) ->
     summary = ev.summarise(rows)
     print(title)
     print(ev.table(summary))
-    for method in ev.BAR_METHODS:
-        for name, bar in ev.bars(summary, method).items():
+    for method, method_bars in ev.all_bars(summary).items():
+        for name, bar in method_bars.items():
             print(f"  bar {method} {name}: {'PASS' if bar['ok'] else 'FAIL'} ({json.dumps(bar, default=float)})")
     if args.json and args.report is None:
         print(f"wrote {ev.write_json(args.json, rows, summary, meta)}")

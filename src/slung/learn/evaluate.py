@@ -315,6 +315,11 @@ def bars(summary: dict[str, Any], method: str = "learned-primal-dual") -> dict[s
     }
 
 
+def all_bars(summary: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """:func:`bars` of every method in :data:`BAR_METHODS`."""
+    return {method: bars(summary, method) for method in BAR_METHODS}
+
+
 def table(summary: dict[str, Any]) -> str:
     """Markdown table: one line per method."""
     head = ("| method | n | success | verify ok | iterations med / p90 / max | wall s (inference incl.) "
@@ -339,7 +344,7 @@ def write_json(path: str | Path, rows: Sequence[Row], summary: dict[str, Any], m
     from slung.scenario import atomic_write_text
 
     path = Path(path)
-    doc = {"meta": meta, "summary": summary, "bars": {m: bars(summary, m) for m in BAR_METHODS}, "rows": [asdict(r) for r in rows]}
+    doc = {"meta": meta, "summary": summary, "bars": all_bars(summary), "rows": [asdict(r) for r in rows]}
     atomic_write_text(path, json.dumps(doc, indent=1, default=float, allow_nan=True))
     return path
 

@@ -101,6 +101,11 @@ class Layout:
     def nu(self) -> int:
         return 3 * self.n
 
+    @property
+    def ia(self) -> int:
+        """Offset in ``w`` where the accelerations start: ``t_N``, states and controls lie before."""
+        return self.iu + self.nu * self.nodes
+
     def nw(self, kept_count: int) -> int:
         """Length of ``w`` / ``lam_x`` with ``kept_count`` obstacles in the NLP."""
         return self.w_fixed + (self.nodes - 1) * kept_count * self.n * self.per_triple

@@ -42,8 +42,7 @@ def cold_base(scenario, layout: Layout) -> np.ndarray:
     guess = straight_line_guess(scenario, layout.nodes)
     out = np.zeros(layout.w_fixed)
     out[0] = guess["t_final"]
-    ix, iu = layout.ix, layout.iu
-    ia = iu + layout.nu * layout.nodes
+    ix, iu, ia = layout.ix, layout.iu, layout.ia
     out[ix:iu] = np.asarray(guess["states"]).reshape(-1)
     out[iu:ia] = (np.asarray(guess["controls"]) / control_weight(scenario)).reshape(-1)
     return out

@@ -89,7 +89,7 @@ class WarmStartModel:
         x_fixed[0] = primal["t_final"]
         x_fixed[lay.ix: lay.iu] = primal["states"].reshape(-1)
         if consistent_accelerations:
-            x_fixed[lay.iu + lay.nu * lay.nodes:] = self.accelerations(scenario, primal)
+            x_fixed[lay.ia:] = self.accelerations(scenario, primal)
         x_tri, lam_x_tri, lam_g_tri = self.predict_triples(scenario, primal["states"])
         return Canonical(x_fixed, y[F + G:], y[F: F + G], x_tri, lam_x_tri, lam_g_tri,
                          np.ones(len(scenario.obstacles), bool))
@@ -111,14 +111,13 @@ class WarmStartModel:
         """The model's stage then interval-end accelerations (flattened as in ``w``) at the
         states and under the controls of ``primal`` (``t_final``, ``states``, ``controls``)."""
         from slung.dynamics import Model
+        from slung.planner.solve import end_accelerations
         from slung.planner.transcription import stage_accelerations
 
-        sys, model = scenario.system, Model(scenario.system)
         states, controls = primal["states"], primal["controls"]
-        stages = stage_accelerations(model, states[:-1], controls, primal["t_final"] / self.setup.nodes,
-                                     self.setup.integrator, self.setup.steps)
-        q, qd = sys.split_x(states[1:])
-        return np.concatenate([stages.reshape(-1), model.qdd(q, qd, controls).reshape(-1)])
+        stages = stage_accelerations(Model(scenario.system), states[:-1], controls,
+                                     primal["t_final"] / self.setup.nodes, self.setup.integrator, self.setup.steps)
+        return np.concatenate([stages.reshape(-1), end_accelerations(scenario, primal).reshape(-1)])
 
     def guess(self, scenario, *, duals: bool = True, consistent_accelerations: bool = False) -> dict[str, Any]:
         """An ``initial_guess`` for :func:`slung.plan` (with :meth:`planner_kwargs`).
@@ -268,10 +267,9 @@ def neighbour_bank(targets: Targets, layout: Layout) -> dict[str, torch.Tensor]:
     from slung.learn.library import dual_bank
     from slung.learn.neighbour import retrieval_keys
 
-    P = layout.iu + layout.nu * layout.nodes  # t_N, states, controls
     keys = retrieval_keys(targets.global_x, targets.obstacle_x)
     return {"keys": torch.as_tensor(keys, dtype=torch.float32),
-            "residual": torch.as_tensor(targets.fixed_y[:, :P], dtype=torch.float16),
+            "residual": torch.as_tensor(targets.fixed_y[:, : layout.ia], dtype=torch.float16),  # t_N, x, u
             "scenario_ids": torch.as_tensor(targets.scenario_ids, dtype=torch.int64),
             **dual_bank(targets.fixed_y[:, layout.w_fixed:])}
 
