@@ -49,6 +49,18 @@ def test_rk4_step_matches_symbolic_rk4(rng):
                                rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.parametrize("rate", [0.05, 1.0, 5.0, 20.0])
+def test_rk4_step_matches_symbolic_rk4_at_every_angle_rate(rate, rng):
+    """The RK4 stages rotate cos/sin by Taylor polynomials whose length depends on the largest
+    angle increment, and compute them afresh past the longest one: angle rates (rad/s) whose
+    increments over dt = 0.02 s fall in each tier and beyond it give symbolic RK4's step."""
+    system = Scenario.load("paper-sim2").system
+    x, u = random_states(system, rng, 8)
+    x[:, system.nq + 3:] = rng.uniform(-rate, rate, (8, 2 * system.n))
+    np.testing.assert_allclose(FastModel(system).rk4_step(x, u, 0.02), Model(system).rk4_step(x, u, 0.02),
+                               rtol=1e-9, atol=1e-9)
+
+
 def test_batched_sim_steps_copies_independently(rng):
     scenario = Scenario.load("paper-sim2")
     system = scenario.system

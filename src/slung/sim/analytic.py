@@ -55,20 +55,28 @@ class FastModel:
         force on a UAV is simply added to its thrust u. ``trig``: cos/sin of the angles
         (ca, sa, cb, sb), each (n, ...), if the caller has them.
         """
-        nq = self.nq
-        ald, bed = x[nq + 3 :: 2], x[nq + 4 :: 2]
-        ca, sa, cb, sb = _trig_of(x, nq) if trig is None else trig
+        trig = _trig_of(x, self.nq) if trig is None else trig
+        return self._accelerations(trig, x[self.nq :], u, payload_force)
+
+    def _accelerations(self, trig: tuple[np.ndarray, ...], v: np.ndarray, u: np.ndarray,
+                       payload_force: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """qdd (nq, ...) and T (n, ...) from the angles' cos/sin and the velocities v (nq, ...).
+
+        The payload position and velocity do not enter: only the cable angles and their rates do,
+        which is what lets the RK4 stages skip forming the positions of their states.
+        """
+        ald, bed = v[3::2], v[4::2]
+        ca, sa, cb, sb = trig
         m, l, m_p, g = self.m_col, self.l_col, self.m_p, self.g
-        # eta, d eta / d alpha = (ax, ay, 0), d eta / d beta = (bx, by, cb): rows (n, ...)
-        ex, ey, ez = ca * cb, sa * cb, sb
-        bx, by = -ca * sb, -sa * sb
-        edx, edy, edz = -ey * ald + bx * bed, ex * ald + by * bed, cb * bed
+        ex, ey, ez = ca * cb, sa * cb, sb  # eta, rows (n, ...)
         ux, uy, uz = u[0::3], u[1::3], u[2::3]
-        # Woodbury: (D^-1 + H H^T / m_p)^-1 with D = diag(m), H = eta (n x 3)
-        y = (ex * ux + ey * uy + ez * uz) + (m * l) * (edx * edx + edy * edy + edz * edz)
+        # |eta'|^2 = cb^2 ald^2 + bed^2: the partials of eta are orthogonal, of lengths cb and 1
+        cald = cb * ald
+        y = (ex * ux + ey * uy + ez * uz) + (m * l) * (cald * cald + bed * bed)
         wx, wy, wz = (y * ex).sum(0), (y * ey).sum(0), (y * ez).sum(0)
         if payload_force is not None:  # it enters the payload's equation beside the tensions
             wx, wy, wz = wx + payload_force[0], wy + payload_force[1], wz + payload_force[2]
+        # Woodbury: (D^-1 + H H^T / m_p)^-1 with D = diag(m), H = eta (n x 3)
         me_x, me_y, me_z = m * ex, m * ey, m * ez
         s00 = m_p + (me_x * ex).sum(0)
         s11 = m_p + (me_y * ey).sum(0)
@@ -85,21 +93,22 @@ class FastModel:
         zy = (c01 * wx + c11 * wy + c12 * wz) * inv_det
         zz = (c02 * wx + c12 * wy + c22 * wz) * inv_det
         tension = y - (me_x * zx + me_y * zy + me_z * zz)
-        tx, ty, tz = tension * ex, tension * ey, tension * ez
         fx, fy, fz = (0.0, 0.0, 0.0) if payload_force is None else payload_force
-        pddx, pddy, pddz = (tx.sum(0) + fx) / m_p, (ty.sum(0) + fy) / m_p, (tz.sum(0) + fz) / m_p - g
-        # eta'' = (xi'' - p'') / l; remove its velocity-product terms and project onto the
-        # orthogonal partials of eta (|d eta/d alpha| = cos b, |d eta/d beta| = 1)
-        inv_l = 1.0 / l
-        a2, ab2, b2 = ald * ald, 2.0 * ald * bed, bed * bed
-        ab = a2 + b2
-        rx = ((ux - tx) / m - pddx) * inv_l + ex * ab - (sa * sb) * ab2
-        ry = ((uy - ty) / m - pddy) * inv_l + ey * ab + (ca * sb) * ab2
-        rz = ((uz - tz) / m - g - pddz) * inv_l + ez * b2
-        qdd = np.empty((nq, *x.shape[1:]))
+        pddx = ((tension * ex).sum(0) + fx) / m_p
+        pddy = ((tension * ey).sum(0) + fy) / m_p
+        pddz = ((tension * ez).sum(0) + fz) / m_p - g
+        # eta'' = A - T eta / (m l), with A the UAV's acceleration relative to the payload less
+        # its cable's pull, over l; the pull lies along eta, so it drops out of the
+        # components of eta'' on the unit tangents (-sa, ca, 0) and (-ca sb, -sa sb, cb), which give
+        # cb ald' - 2 sb ald bed and bed' + cb sb ald^2
+        inv_m, inv_l = 1.0 / m, 1.0 / l
+        ax = (ux * inv_m - pddx) * inv_l
+        ay = (uy * inv_m - pddy) * inv_l
+        az = (uz * inv_m - (pddz + g)) * inv_l
+        qdd = np.empty((self.nq, *v.shape[1:]))
         qdd[0], qdd[1], qdd[2] = pddx, pddy, pddz
-        qdd[3::2] = (ry * ex - rx * ey) / (cb * cb)
-        qdd[4::2] = rx * bx + ry * by + rz * cb
+        qdd[3::2] = ((ca * ay - sa * ax) + 2.0 * sb * ald * bed) / cb
+        qdd[4::2] = cb * az - sb * ((ca * ax + sa * ay) + cald * ald)
         return qdd, tension
 
     def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -107,14 +116,6 @@ class FastModel:
         out = np.empty_like(np.asarray(x, dtype=float))
         out[..., : self.nq] = x[..., self.nq :]
         out[..., self.nq :] = self.accelerations_and_tensions(x, u)[0]
-        return out
-
-    def f_columns(self, x: np.ndarray, u: np.ndarray, payload_force: np.ndarray | None = None,
-                  trig: tuple[np.ndarray, ...] | None = None) -> np.ndarray:
-        """State derivative on the transposed layout, x (nx, ...) -> (nx, ...)."""
-        out = np.empty_like(x)
-        out[: self.nq] = x[self.nq :]
-        out[self.nq :] = self.columns(x, u, payload_force, trig)[0]
         return out
 
     def rk4_step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
@@ -140,16 +141,22 @@ class FastModel:
         so that a simulator stepping on needs no trig call of its own."""
         f, nq = payload_force, self.nq
         trig = _trig_of(x, nq) if trig is None else trig
-        k1 = np.empty_like(x)
-        k1[:nq] = x[nq:]
-        k1[nq:], tension = self.columns(x, u, f, trig)
-        # each stage's angles are the step's plus h k: rotate the step's cos/sin by them
-        # instead of new trig calls (float64 sin/cos are most of a batched model evaluation)
-        k2 = self.f_columns(x + (0.5 * dt) * k1, u, f, _rotated(trig, (0.5 * dt) * k1, nq))
-        k3 = self.f_columns(x + (0.5 * dt) * k2, u, f, _rotated(trig, (0.5 * dt) * k2, nq))
-        k4 = self.f_columns(x + dt * k3, u, f, _rotated(trig, dt * k3, nq))
-        step = (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        return x + step, tension, _rotated(trig, step, nq)
+        # Only the velocities of the stage states are formed: the model reads the angles
+        # through their cos/sin, which are the step's rotated by the stage's angle increment
+        # (float64 sin/cos are most of a batched model evaluation), and no positions at all.
+        v1 = x[nq:]
+        a1, tension = self._accelerations(trig, v1, u, f)
+        v2 = v1 + (0.5 * dt) * a1
+        a2 = self._accelerations(_stage_trig(x, trig, (0.5 * dt) * v1[3:]), v2, u, f)[0]
+        v3 = v1 + (0.5 * dt) * a2
+        a3 = self._accelerations(_stage_trig(x, trig, (0.5 * dt) * v2[3:]), v3, u, f)[0]
+        v4 = v1 + dt * a3
+        a4 = self._accelerations(_stage_trig(x, trig, dt * v3[3:]), v4, u, f)[0]
+        out = np.empty_like(x)
+        dq = (dt / 6.0) * ((v1 + v4) + 2.0 * (v2 + v3))
+        out[:nq] = x[:nq] + dq
+        out[nq:] = v1 + (dt / 6.0) * ((a1 + a4) + 2.0 * (a2 + a3))
+        return out, tension, _rotated(trig, dq[3:])
 
     def eta(self, x: np.ndarray) -> np.ndarray:
         """Cable unit vectors payload -> UAV (..., n, 3)."""
@@ -179,28 +186,48 @@ def _trig_of(x: np.ndarray, nq: int) -> tuple[np.ndarray, ...]:
 
 # RK4 steps after which a simulator recomputes the cos/sin it carries from step to step
 _EXACT_EVERY = 64
-# |h| below which the degree-8 (cos) / degree-9 (sin) Taylor polynomials are exact to 3e-16
-_SMALL_ANGLE = 0.12
+# Taylor coefficients of cos h and of sin(h) / h in powers of h^2
+_COS = (1.0, -1 / 2, 1 / 24, -1 / 720, 1 / 40320)
+_SIN = (1.0, -1 / 6, 1 / 120, -1 / 5040, 1 / 362880)
+# (largest |h|, highest power of h^2 kept): the first left-out terms are below 3e-17, 2e-17,
+# 2e-16 there, so the short polynomials serve the common slow swing at no loss
+_TAYLOR_TIERS = ((0.005, 2), (0.03, 3), (0.12, 4))
+_SMALL_ANGLE = _TAYLOR_TIERS[-1][0]
 
 
-def _cos_sin_small(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """cos h, sin h for small |h| (<= _SMALL_ANGLE) by their Taylor polynomials (Horner)."""
+def _cos_sin_small(h: np.ndarray, largest: float) -> tuple[np.ndarray, np.ndarray]:
+    """cos h, sin h by their Taylor polynomials (Horner), for ``largest`` = max |h| <= _SMALL_ANGLE."""
+    top = next(terms for limit, terms in _TAYLOR_TIERS if largest <= limit)
     h2 = h * h
-    c = 1.0 - h2 * (1 / 2 - h2 * (1 / 24 - h2 * (1 / 720 - h2 * (1 / 40320))))
-    s = h * (1.0 - h2 * (1 / 6 - h2 * (1 / 120 - h2 * (1 / 5040 - h2 * (1 / 362880)))))
-    return c, s
+    c, s = _COS[top] * h2, _SIN[top] * h2
+    for i in range(top - 1, 0, -1):
+        c, s = (c + _COS[i]) * h2, (s + _SIN[i]) * h2
+    return c + 1.0, h * (s + 1.0)
 
 
-def _rotated(trig: tuple[np.ndarray, ...], dx: np.ndarray, nq: int) -> tuple[np.ndarray, ...]:
-    """cos/sin of angles a + h, b + k from those of a, b (``trig``) and the increments in the
-    state increment dx (nx, ...); falls back to np.cos/np.sin for a large increment."""
+def _rotated(trig: tuple[np.ndarray, ...] | None, d_angles: np.ndarray) -> tuple[np.ndarray, ...] | None:
+    """cos/sin of angles a + h, b + k from those of a, b (``trig``) and the increments
+    ``d_angles`` (2n, ...), interleaved (h_0, k_0, h_1, ...) as in the state; None (the caller
+    recomputes exactly) for a large increment or when ``trig`` is None."""
+    if trig is None:
+        return None
     ca, sa, cb, sb = trig
-    h, k = dx[3:nq:2], dx[4:nq:2]
-    if max(np.abs(h).max(initial=0.0), np.abs(k).max(initial=0.0)) > _SMALL_ANGLE:
-        return None  # a fast-spinning (diverging) copy: the caller recomputes exactly
-    ch, sh = _cos_sin_small(h)
-    ck, sk = _cos_sin_small(k)
+    largest = float(np.abs(d_angles).max(initial=0.0))
+    if largest > _SMALL_ANGLE:
+        return None  # a fast-spinning (diverging) copy
+    ch, sh = _cos_sin_small(d_angles[0::2], largest)
+    ck, sk = _cos_sin_small(d_angles[1::2], largest)
     return ca * ch - sa * sh, sa * ch + ca * sh, cb * ck - sb * sk, sb * ck + cb * sk
+
+
+def _stage_trig(x: np.ndarray, trig: tuple[np.ndarray, ...], d_angles: np.ndarray) -> tuple[np.ndarray, ...]:
+    """cos/sin of the angles of x (nx, ...) plus ``d_angles`` (2n, ...): rotated from ``trig``,
+    or computed exactly where the increment is too large to rotate."""
+    rotated = _rotated(trig, d_angles)
+    if rotated is not None:
+        return rotated
+    angles = x[3 : 3 + d_angles.shape[0]] + d_angles
+    return np.cos(angles[0::2]), np.sin(angles[0::2]), np.cos(angles[1::2]), np.sin(angles[1::2])
 
 
 def _columns_of(x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
