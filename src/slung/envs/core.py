@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from slung._reduce import min_last
 from slung.control import make_pid, start_hover_force
 from slung.envs.config import EnvConfig
 from slung.envs.disturbances import Disturbances
@@ -199,7 +200,7 @@ class TransportCore:
             alpha = np.arctan2(rel[..., 1], rel[..., 0])
             beta = np.arcsin(_clip(rel[..., 2] / np.maximum(r, 1e-12), -1.0, 1.0))
         # one reduction over a flat row: a two-axis min costs several times more
-        clearance = (clearance.reshape(self.num, -1).min(axis=1).astype(float) if clearance.size
+        clearance = (min_last(clearance.reshape(self.num, -1)).astype(float) if clearance.size
                      else np.full(self.num, np.inf))
         separation = min_separation(u)
         collided, reason = self._collisions(p32, u32, clearance, separation)

@@ -30,6 +30,8 @@ import math
 
 import numpy as np
 
+from slung._reduce import max_last, min_last
+
 # termination codes: REASONS[code]; 0 = the episode goes on
 REASONS = ("", "divergence", "collision", "tension_lost", "swing", "separation", "success")
 SUCCESS = REASONS.index("success")
@@ -44,7 +46,7 @@ def angle_excess(snap, scenario) -> tuple[np.ndarray, np.ndarray]:
     a0, b0, ar, br = _angles(scenario)
     da = np.abs(np.remainder(snap.alpha - a0 + math.pi, 2 * math.pi) - math.pi)
     db = np.abs(snap.beta - b0)
-    result = (np.maximum(da - ar, 0) + np.maximum(db - br, 0), np.maximum(da, db).max(axis=-1))
+    result = (np.maximum(da - ar, 0) + np.maximum(db - br, 0), max_last(np.maximum(da, db)))
     snap._angle_excess = result
     return result
 
@@ -65,7 +67,8 @@ def swing_from_plan(snap, ref: dict) -> np.ndarray:
     flown = snap.uav - snap.payload[:, None]
     planned = ref["uav"] - ref["payload"][:, None]
     cos = np.einsum("bni,bni->bn", flown, planned) / np.maximum(_norm(flown) * _norm(planned), 1e-12)
-    return np.arccos(np.clip(cos, -1.0, 1.0)).max(axis=-1)
+    # arccos falls monotonically: the largest angle is that of the smallest cosine
+    return np.arccos(np.clip(min_last(cos), -1.0, 1.0))
 
 
 def costs(snap, scenario) -> dict[str, np.ndarray]:

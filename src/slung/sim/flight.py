@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from slung._reduce import min_last
 from slung.control import ExpertController, PIDGains, Reference, SwingGains
 from slung.errors import ValidationError
 from slung.sim.geometry_checks import cable_obstacle_clearance, point_obstacle_distance
@@ -141,7 +142,7 @@ def min_separation(uav: np.ndarray) -> np.ndarray:
     """Smallest pairwise UAV distance (...,) in m from positions (..., n, 3)."""
     i, j = _pairs(uav.shape[-2])
     diff = uav[..., i, :] - uav[..., j, :]  # (..., pairs, 3)
-    return np.sqrt(np.einsum("...i,...i->...", diff, diff).min(axis=-1))
+    return np.sqrt(min_last(np.einsum("...i,...i->...", diff, diff)))
 
 
 @functools.cache

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from slung._reduce import max_last
 from slung.geometry import Box, Cylinder
 
 
@@ -84,7 +85,7 @@ def _broad_phase_cylinders(out: np.ndarray, payload: np.ndarray, uav: np.ndarray
     within ``far`` of, the lower bound for the others (see :func:`cable_obstacle_clearance`)."""
     rel = uav[..., :2] - payload[:, None, :2]
     # every point of a cable lies within its horizontal extent of the payload's vertical line
-    reach = np.sqrt(np.einsum("bni,bni->bn", rel, rel).max(axis=1))  # (B,) m
+    reach = np.sqrt(max_last(np.einsum("bni,bni->bn", rel, rel)))  # (B,) m
     ex, ey = payload[:, 0, None] - table[0], payload[:, 1, None] - table[1]
     bound = np.sqrt(ex * ex + ey * ey) - table[2] - reach[:, None]  # (B, kc) <= every cable's distance
     close = bound <= far  # (B, kc)
