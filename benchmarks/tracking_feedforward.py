@@ -1,13 +1,18 @@
-"""How much of the expert's tracking error is the missing thrust feed-forward (analytic backend).
+"""How much of the expert's tracking error and swing a feed-forward tracker removes.
 
-Flies the first ``--count`` solved records of a solutions folder twice, calm and with
-``slung.envs.DISTURBANCES``: with the expert (cascade PID on the plan's setpoints, as the paper's
-Pixhawks) and with the plan's own thrusts plus a PD on the UAV setpoints (force actions). The
-time-optimal plan rides its thrust and tilt bounds, so the PID, which has no feed-forward, lags
-it; the second controller shows what a policy that observes the plan's thrusts
-(``action="residual-force"``) can reach. Prints the median payload tracking RMSE and peak swing.
+Flies the first ``--count`` solved records of a solutions folder, calm and with
+``slung.envs.DISTURBANCES``, with:
 
-    .venv/bin/python benchmarks/tracking_feedforward.py --solutions out/datasets/forest-3uav-train --count 6
+* the expert (cascade PID on the plan's setpoints, as the paper's Pixhawks);
+* the plan's own thrusts plus a PD on the UAV positions (force actions): the time-optimal plan
+  rides its thrust and tilt bounds, so the PID, which has no feed-forward, lags it;
+* :class:`slung.control.PlanTracker` at a few gains: the same feed-forward with one PD on the
+  payload (the team together) and one on each cable vector (its own UAV), the base of
+  ``action="residual-tracker"``. Equal payload and cable gains are the PD on the UAV positions.
+
+Prints the median payload tracking RMSE and peak swing per controller; one seed per scenario.
+
+    .venv/bin/python benchmarks/tracking_feedforward.py --solutions out/datasets/forest-3uav-val --count 6 --backend mujoco
 """
 
 from __future__ import annotations
@@ -18,48 +23,59 @@ import gymnasium as gym
 import numpy as np
 
 import slung  # noqa: F401 - registers the ids
+from slung.control import PlanTracker, TrackerGains
 from slung.data import load_solutions
 from slung.envs import DISTURBANCES
 
-KP, KD = 6.0, 4.0  # N/m, N s/m: the PD around the feed-forward
+# (label, gains or None for the expert): kp/kd on the payload, then on the cables (N/m, N s/m)
+CONTROLLERS = (
+    ("expert (PID)", None),
+    ("plan thrust + PD on UAVs", TrackerGains(6.0, 4.0, 6.0, 4.0)),
+    ("tracker 6/4, cables 12/6", TrackerGains(6.0, 4.0, 12.0, 6.0)),
+    ("tracker 6/4, cables 20/8", TrackerGains(6.0, 4.0, 20.0, 8.0)),
+    ("tracker 10/6, cables 15/6", TrackerGains(10.0, 6.0, 15.0, 6.0)),
+    ("tracker 12/8, cables 20/8", TrackerGains(12.0, 8.0, 20.0, 8.0)),
+    ("tracker 15/8, cables 25/9 (default)", TrackerGains()),
+)
 
 
-def fly(scenario, plan, seed: int, options: dict, feedforward: bool) -> tuple[float, float]:
+def fly(scenario, plan, seed: int, options: dict, gains: TrackerGains | None, backend: str) -> tuple[float, float]:
     """(payload tracking RMSE m, peak swing deg) of one episode."""
-    env = gym.make("slung/Track-v0", scenario=scenario, plan=plan, backend="analytic", action="force", **options)
+    env = gym.make("slung/Track-v0", scenario=scenario, plan=plan, backend=backend, action="force", **options)
     episodes = env.unwrapped.episodes
     core = episodes.core
+    tracker = None if gains is None else PlanTracker(episodes.reference, gains)
     env.reset(seed=seed)
     errors, swing = [], 0.0
     while True:
-        if feedforward:
-            k = core.step_index
-            pos, vel = episodes.reference.uav(k + 1)
-            s = core.observed
-            force = episodes.reference.uav_thrust(k) + KP * (pos - s.uav) + KD * (vel - s.uav_vel)
-            action = core.force_to_action(force).reshape(-1)
-        else:
+        if tracker is None:
             action = env.unwrapped.expert_action()
-        _, _, terminated, truncated, info = env.step(action)
+        else:
+            s = core.observed
+            action = core.force_to_action(tracker(core.step_index, s.uav, s.uav_vel, s.payload, s.payload_vel))
+        _, _, terminated, truncated, info = env.step(action.reshape(-1))
         errors.append(info["tracking_error"])
         swing = max(swing, info["swing_deg"])
         if terminated or truncated:
+            env.close()
             return float(np.sqrt(np.mean(np.square(errors)))), swing
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--solutions", default="out/datasets/forest-3uav-train")
+    parser.add_argument("--solutions", default="out/datasets/forest-3uav-val")
     parser.add_argument("--count", type=int, default=6)
+    parser.add_argument("--backend", choices=["analytic", "mujoco"], default="mujoco")
     args = parser.parse_args(argv)
     sols = load_solutions(args.solutions)
     rows = np.flatnonzero(sols.success)[: args.count]
-    print(f"{'conditions':<12}{'controller':<26}{'RMSE m (median)':>17}{'peak swing deg (median)':>25}")
+    print(f"{args.solutions}, {len(rows)} scenarios, {args.backend}")
+    print(f"{'conditions':<12}{'controller':<38}{'RMSE m (median)':>17}{'peak swing deg (median)':>25}")
     for name, options in (("calm", {}), ("disturbed", DISTURBANCES)):
-        for label, ff in (("expert (PID)", False), ("plan thrust + PD", True)):
-            runs = [fly(sols.scenario(r), sols.plan(r), int(r), options, ff) for r in rows]
+        for label, gains in CONTROLLERS:
+            runs = [fly(sols.scenario(r), sols.plan(r), int(r), options, gains, args.backend) for r in rows]
             rmse, swing = np.median(np.array(runs), axis=0)
-            print(f"{name:<12}{label:<26}{rmse:>17.4f}{swing:>25.2f}")
+            print(f"{name:<12}{label:<38}{rmse:>17.4f}{swing:>25.2f}", flush=True)
     return 0
 
 

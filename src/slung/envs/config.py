@@ -9,7 +9,7 @@ from slung.errors import ValidationError
 
 TASKS = ("track", "reach")
 BACKENDS = ("analytic", "mujoco")
-ACTIONS = ("force", "setpoint", "residual", "residual-force")
+ACTIONS = ("force", "setpoint", "residual", "residual-force", "residual-tracker")
 
 
 @dataclass(frozen=True)
@@ -41,8 +41,8 @@ class EnvConfig:
             makes a swing peak cost more than its share of the integral.
         success_bonus, failure_penalty: one-off rewards at success and at a failure ending.
         residual_scale: residual actions: the share of the setpoint range ("residual") or of
-            the thrust range ("residual-force") that an action of 1 adds to the expert's
-            action in that space (zero action = the expert).
+            the thrust range ("residual-force", "residual-tracker") that an action of 1 adds
+            to the base action in that space (zero action = the expert, or the plan tracker).
 
     Disturbances (all 0 = none; :data:`DISTURBANCES` is the preset used for evaluation). What
     the simulator flies differs from what the plan, the expert and the PID assume:

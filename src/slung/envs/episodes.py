@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from slung.control import ExpertController, Reference
+from slung.control import ExpertController, PlanTracker, Reference
 from slung.envs import observe, task
 from slung.envs.config import ACTIONS, BACKENDS, TASKS, EnvConfig, check_choice
 from slung.envs.core import TransportCore
@@ -20,7 +20,9 @@ from slung.envs.scenarios import plan_for
 from slung.errors import SlungError, ValidationError
 
 REACH_TIME_LIMIT = 20.0  # s: default episode length of the reach task
-RESIDUAL = {"residual": "setpoint", "residual-force": "force"}  # residual mode -> the space it corrects
+RESIDUAL = {"residual": "setpoint", "residual-force": "force", "residual-tracker": "force"}  # mode -> space it corrects
+# residual modes whose observations also hold the plan's thrusts now
+THRUST_OBSERVED = ("residual-force", "residual-tracker")
 
 
 class Episodes:
@@ -33,7 +35,9 @@ class Episodes:
         action: "force" | "setpoint" | "residual" (a correction to the expert's setpoint action,
             times ``config.residual_scale``; zero is the expert; needs a plan) |
             "residual-force" (the same on the expert's thrust action; its observations also
-            hold the plan's thrusts now, the feed-forward the expert's PID lacks).
+            hold the plan's thrusts now, the feed-forward the expert's PID lacks) |
+            "residual-tracker" (the same on the thrust of :class:`~slung.control.PlanTracker`,
+            the plan's thrusts fed forward with PDs on the payload and the cables).
         num: B.
         config: :class:`EnvConfig`.
         plan: track task: the Plan (or a path to one) to follow; planned (and cached) if None.
@@ -56,6 +60,7 @@ class Episodes:
         self.plan = plan_for(scenario, plan) if (task == "track" or plan is not None) else None
         self.reference = Reference.from_plan(self.plan, config.control_dt, config.hold) if self.plan else None
         self.expert = ExpertController(self.reference, scenario) if self.reference else None
+        self.tracker = PlanTracker(self.reference) if action == "residual-tracker" else None
         if config.time_limit is not None:
             self.limit_steps = int(math.ceil(config.time_limit / config.control_dt - 1e-9))
         elif task == "track":
@@ -87,8 +92,8 @@ class Episodes:
 
     @property
     def thrust_observed(self) -> bool:
-        """Whether observations hold the plan's thrusts (residual-force mode)."""
-        return self.action == "residual-force"
+        """Whether observations hold the plan's thrusts (residual-force and -tracker modes)."""
+        return self.action in THRUST_OBSERVED
 
     # ---- reset --------------------------------------------------------------------------------
     def start_states(self, rng: np.random.Generator, count: int) -> np.ndarray:
@@ -119,7 +124,7 @@ class Episodes:
         Raises ValidationError (state untouched) for a NaN/inf or mis-shaped action."""
         a = self.core.check_action(action)
         if self.action in RESIDUAL:
-            base = self._expert_setpoint_action() if self.action == "residual" else self._expert_force_action()
+            base = self._residual_base()
             flown = np.clip(base + self.config.residual_scale * a, -1.0, 1.0)
         else:
             flown = a
@@ -224,6 +229,16 @@ class Episodes:
             return np.zeros((self.num, self.n * self.action_size), dtype=np.float32)
         a = self._expert_force_action() if self.core.action == "force" else self._expert_setpoint_action()
         return a.reshape(self.num, -1).astype(np.float32)
+
+    def _residual_base(self) -> np.ndarray:
+        """The action a residual corrects (B, n, per_uav): the expert's setpoints or thrusts, or
+        the plan tracker's thrusts."""
+        if self.action == "residual":
+            return self._expert_setpoint_action()
+        if self.action == "residual-tracker":
+            s, k = self.core.observed, self.core.step_index
+            return self.core.force_to_action(self.tracker(k, s.uav, s.uav_vel, s.payload, s.payload_vel))
+        return self._expert_force_action()
 
     def _expert_force_action(self) -> np.ndarray:
         """The expert's thrust action (B, n, 3) for the sensed states; advances its PID."""

@@ -6,14 +6,14 @@ Centralised (Gymnasium, and PettingZoo's ``state()``), all positions relative, S
     tensions / (m_p g) (n), nearest obstacles to the payload (4K: vector to the closest surface
     point (3) and a 1/0 present flag), elapsed fraction of the time limit (1),
     track task only: planned payload at each look-ahead step - payload (3L),
-    planned UAVs - UAVs (3n), planned UAV velocities (3n), and in residual-force mode the
+    planned UAVs - UAVs (3n), planned UAV velocities (3n), and in residual-force or -tracker mode the
     plan's thrusts now / (m_i g) (3n).
 
 Per agent i (PettingZoo): own position - payload (3), own velocity (3), payload - goal (3),
 payload velocity (3), own tension / (m_p g) (1), each teammate's position - own (3) and
 velocity (3) in the order i+1, i+2, ... (cyclic), nearest obstacles to the UAV (4K), elapsed
 fraction (1); track task: own planned position - own (3), own planned velocity (3), planned
-payload look-ahead - payload (3L), and in residual-force mode its planned thrust / (m_i g) (3).
+payload look-ahead - payload (3L), and in residual-force or -tracker mode its planned thrust / (m_i g) (3).
 """
 
 from __future__ import annotations

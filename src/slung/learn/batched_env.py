@@ -34,7 +34,7 @@ class BatchedEpisodesVecEnv(VecEnv):
     Args:
         cases: (scenario, plan) pairs, one batch each.
         copies: copies per case (B of each batch).
-        action: the action mode ("residual", "residual-force", "setpoint" or "force").
+        action: the action mode ("residual", "residual-force", "residual-tracker", "setpoint" or "force").
         config: env options (EnvConfig); disturbances are drawn per copy.
         seed: seeds the reset noise and the disturbances.
     """

@@ -41,6 +41,7 @@ from slung.errors import ValidationError
 
 METRICS = ("rmse", "peak_swing", "residual_swing", "flight_swing", "peak_swing_at", "time_to_deliver", "final_error")
 EXPERT = "expert"
+TRACKER = "plan-tracker"
 
 
 @dataclass
@@ -92,6 +93,22 @@ def expert_controller(backend: str = "mujoco") -> Controller:
 
     return Controller(EXPERT, make_env, lambda env, obs: env.unwrapped.expert_action(),
                       meta={"kind": "expert", "action": "setpoint"})
+
+
+def tracker_controller(backend: str = "mujoco") -> Controller:
+    """The plan tracker (:class:`~slung.control.PlanTracker`: the plan's thrusts fed forward,
+    PDs on the payload and the cables) without a learned correction: the base that
+    ``action="residual-tracker"`` policies correct, flown alone for comparison."""
+    import gymnasium
+
+    import slung.envs  # noqa: F401 - registers the ids
+
+    def make_env(scenario, plan, options):
+        return gymnasium.make("slung/Track-v0", scenario=scenario, plan=plan, backend=backend,
+                              action="residual-tracker", **options)
+
+    return Controller(TRACKER, make_env, lambda env, obs: np.zeros(env.action_space.shape, np.float32),
+                      meta={"kind": "tracker", "action": "residual-tracker (zero residual)"})
 
 
 def policy_controller(name: str, policy, backend: str = "mujoco") -> Controller:

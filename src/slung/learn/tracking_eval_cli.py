@@ -41,6 +41,8 @@ def add_evaluate_commands(subparsers: Any) -> None:
                    help="env option over the disturbance preset, for every controller (repeatable; "
                         "e.g. --option sensor_noise_pos=0 for an ablation)")
     p.add_argument("--no-expert", action="store_true", help="leave the expert out")
+    p.add_argument("--tracker", action="store_true",
+                   help="also fly the plan tracker (thrust feed-forward, payload and cable PDs) alone")
     p.add_argument("--json", type=Path, default=None, help="write rows + summary here")
     p.add_argument("--plots", type=Path, default=None, help="folder for tracking_boxes.png and tracking_curves.png")
     p.add_argument("--report", type=Path, default=None, help="no flying: table and plots of an earlier JSON")
@@ -95,9 +97,11 @@ def cases_from_planner(suite: str, split: str, count: int, progress: bool) -> tu
 
 def _controllers(args: argparse.Namespace) -> tuple[list, dict[str, dict]]:
     from slung import policies
-    from slung.learn.tracking_eval import expert_controller, policy_controller
+    from slung.learn.tracking_eval import expert_controller, policy_controller, tracker_controller
 
     controllers = [] if args.no_expert else [expert_controller(args.backend)]
+    if args.tracker:
+        controllers.append(tracker_controller(args.backend))
     curves = {}
     for name in args.policy:
         policy = policies.load(name)
