@@ -47,11 +47,12 @@ def test_copies_run_the_track_task_and_reset_like_sb3(solutions):
         batched_vec_env({"solutions": str(solutions), "backend": "mujoco"}, 1, 1, 0)
 
 
-def test_ppo_trains_on_the_batched_env_and_acts_in_the_gym_env(solutions, tmp_path):
+@pytest.mark.parametrize("action", ["residual", "residual-tracker"])
+def test_ppo_trains_on_the_batched_env_and_acts_in_the_gym_env(solutions, tmp_path, action):
     from slung.learn.rl import PPOConfig, train_ppo
 
     torch.set_num_threads(1)
-    options = {"solutions": str(solutions), "backend": "analytic", "action": "residual", "hold": 0.2}
+    options = {"solutions": str(solutions), "backend": "analytic", "action": action, "hold": 0.2}
     config = PPOConfig(steps=256, n_envs=2, batched=4, n_steps=32, batch_size=64, n_epochs=1, stats_steps=50,
                        critic_warmup=0, eval_every=0)
     policy = train_ppo(options, config=config, progress=False)
