@@ -205,12 +205,10 @@ def _cos_sin_small(h: np.ndarray, largest: float) -> tuple[np.ndarray, np.ndarra
     return c + 1.0, h * (s + 1.0)
 
 
-def _rotated(trig: tuple[np.ndarray, ...] | None, d_angles: np.ndarray) -> tuple[np.ndarray, ...] | None:
+def _rotated(trig: tuple[np.ndarray, ...], d_angles: np.ndarray) -> tuple[np.ndarray, ...] | None:
     """cos/sin of angles a + h, b + k from those of a, b (``trig``) and the increments
     ``d_angles`` (2n, ...), interleaved (h_0, k_0, h_1, ...) as in the state; None (the caller
-    recomputes exactly) for a large increment or when ``trig`` is None."""
-    if trig is None:
-        return None
+    recomputes exactly) for a large increment."""
     ca, sa, cb, sb = trig
     largest = float(np.abs(d_angles).max(initial=0.0))
     if largest > _SMALL_ANGLE:
