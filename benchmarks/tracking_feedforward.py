@@ -26,6 +26,7 @@ import slung  # noqa: F401 - registers the ids
 from slung.control import PlanTracker, TrackerGains
 from slung.data import load_solutions
 from slung.envs import DISTURBANCES
+from slung.learn.flights import fly_episode
 
 # (label, gains or None for the expert): kp/kd on the payload, then on the cables (N/m, N s/m)
 CONTROLLERS = (
@@ -42,23 +43,20 @@ CONTROLLERS = (
 def fly(scenario, plan, seed: int, options: dict, gains: TrackerGains | None, backend: str) -> tuple[float, float]:
     """(payload tracking RMSE m, peak swing deg) of one episode."""
     env = gym.make("slung/Track-v0", scenario=scenario, plan=plan, backend=backend, action="force", **options)
-    episodes = env.unwrapped.episodes
-    core = episodes.core
-    tracker = None if gains is None else PlanTracker(episodes.reference, gains)
-    env.reset(seed=seed)
-    errors, swing = [], 0.0
-    while True:
+    core = env.unwrapped.episodes.core
+    tracker = None if gains is None else PlanTracker(env.unwrapped.episodes.reference, gains)
+
+    def act(env, obs):
         if tracker is None:
-            action = env.unwrapped.expert_action()
-        else:
-            s = core.observed
-            action = core.force_to_action(tracker(core.step_index, s.uav, s.uav_vel, s.payload, s.payload_vel))
-        _, _, terminated, truncated, info = env.step(action.reshape(-1))
-        errors.append(info["tracking_error"])
-        swing = max(swing, info["swing_deg"])
-        if terminated or truncated:
-            env.close()
-            return float(np.sqrt(np.mean(np.square(errors)))), swing
+            return env.unwrapped.expert_action()
+        s = core.observed
+        return core.force_to_action(tracker(core.step_index, s.uav, s.uav_vel, s.payload, s.payload_vel)).reshape(-1)
+
+    try:
+        ended = fly_episode(env, False, act, seed)
+    finally:
+        env.close()
+    return ended["rmse"], ended["peak_swing_deg"]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -81,17 +81,22 @@ class Controller:
     meta: dict[str, Any] = field(default_factory=dict)
 
 
-def expert_controller(backend: str = "mujoco") -> Controller:
-    """The expert: the plan's setpoints (+ swing damper) for the built-in cascade PID."""
+def _track_env_maker(backend: str, action: str) -> Callable[[Any, Any, dict[str, Any]], Any]:
+    """``make_env(scenario, plan, options)`` of the built-in controllers: slung/Track-v0 in ``action`` mode."""
     import gymnasium
 
     import slung.envs  # noqa: F401 - registers the ids
 
     def make_env(scenario, plan, options):
-        return gymnasium.make("slung/Track-v0", scenario=scenario, plan=plan, backend=backend,
-                              action="setpoint", **options)
+        return gymnasium.make("slung/Track-v0", scenario=scenario, plan=plan, backend=backend, action=action,
+                              **options)
 
-    return Controller(EXPERT, make_env, lambda env, obs: env.unwrapped.expert_action(),
+    return make_env
+
+
+def expert_controller(backend: str = "mujoco") -> Controller:
+    """The expert: the plan's setpoints (+ swing damper) for the built-in cascade PID."""
+    return Controller(EXPERT, _track_env_maker(backend, "setpoint"), lambda env, obs: env.unwrapped.expert_action(),
                       meta={"kind": "expert", "action": "setpoint"})
 
 
@@ -99,15 +104,8 @@ def tracker_controller(backend: str = "mujoco") -> Controller:
     """The plan tracker (:class:`~slung.control.PlanTracker`: the plan's thrusts fed forward,
     PDs on the payload and the cables) without a learned correction: the base that
     ``action="residual-tracker"`` policies correct, flown alone for comparison."""
-    import gymnasium
-
-    import slung.envs  # noqa: F401 - registers the ids
-
-    def make_env(scenario, plan, options):
-        return gymnasium.make("slung/Track-v0", scenario=scenario, plan=plan, backend=backend,
-                              action="residual-tracker", **options)
-
-    return Controller(TRACKER, make_env, lambda env, obs: np.zeros(env.action_space.shape, np.float32),
+    return Controller(TRACKER, _track_env_maker(backend, "residual-tracker"),
+                      lambda env, obs: np.zeros(env.action_space.shape, np.float32),
                       meta={"kind": "tracker", "action": "residual-tracker (zero residual)"})
 
 
