@@ -8,6 +8,9 @@ of the learned primal-dual method) then starts from
 * ``model primal + true multipliers``: the model's trajectory with the true multipliers;
 * ``model (learned-primal-dual)``: the model's point;
 * ``library-primal-dual``: the library warm start (:mod:`slung.learn.library`);
+* ``a of the way to the model``: every primal and dual entry moved the fraction ``a`` (``--blend``)
+  from the truth to the model's prediction, the oracle's obstacle set kept: how close a prediction
+  must come before IPOPT converges in few iterations;
 
 and the iterations are printed beside the cold solve's (median over the scenarios).
 
@@ -42,6 +45,8 @@ def main(argv: list[str]) -> int:
     p.add_argument("--suite", default="forest-3uav")
     p.add_argument("--split", default="val", choices=["train", "val", "test"])
     p.add_argument("--count", type=int, default=8)
+    p.add_argument("--blend", type=float, nargs="*", default=[0.1, 0.25, 0.5],
+                   help="fractions of the way from the truth to the model's point")
     args = p.parse_args(argv)
 
     torch.set_num_threads(1)
@@ -56,6 +61,11 @@ def main(argv: list[str]) -> int:
         primal = primal_guess(sc, lay, canon.x_fixed)
         kept = choose_obstacles(sc, primal, opts, "dual") if kept is None else kept
         return {**primal, **lay.assemble(canon, kept)}
+
+    def blend(true, pred, a):
+        fields = ("x_fixed", "lam_x_fixed", "lam_g_fixed", "x_tri", "lam_x_tri", "lam_g_tri")
+        return dataclasses.replace(true, **{f: getattr(true, f) + a * (getattr(pred, f) - getattr(true, f))
+                                            for f in fields})
 
     warm = METHOD_IPOPT["learned-primal-dual"]
     its: dict[str, list[int]] = {}
@@ -76,6 +86,8 @@ def main(argv: list[str]) -> int:
                 sc, dataclasses.replace(true, x_fixed=pred.x_fixed, x_tri=pred.x_tri)),
             "model (learned-primal-dual)": from_canonical(sc, pred),
             "library-primal-dual": library_guess(model, sc),
+            **{f"{a:g} of the way to the model": from_canonical(sc, blend(true, pred, a), kept_true)
+               for a in args.blend},
         }
         its.setdefault("cold", []).append(int(cold.stats["iterations"]))
         for name, guess in points.items():

@@ -19,7 +19,7 @@ from slung.errors import SlungError
 
 def add_learn_commands(subparsers: Any) -> None:
     """Register ``train`` and ``evaluate`` (each with a ``warmstart`` subcommand)."""
-    train = subparsers.add_parser("train", help="train learned components (warm starts)")
+    train = subparsers.add_parser("train", help="train learned components (warm starts, BC and PPO tracking policies)")
     tsub = train.add_subparsers(dest="train_command", required=True)
     ws = tsub.add_parser("warmstart", help="train a warm-start model on a solutions dataset",
                          description="Fit the trajectory and dual networks on `slung dataset solve` output; "
