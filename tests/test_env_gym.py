@@ -111,6 +111,25 @@ def test_wrong_action_shape_names_the_field(plan):
     assert info.value.field == "action"
 
 
+@pytest.mark.parametrize("action", [np.zeros((3, 3)), np.zeros((1, 9)), np.array(["0"] * 9),
+                                    np.zeros(9, complex), {"thrust": 0}])
+def test_actions_of_the_right_size_but_wrong_shape_or_type_are_refused(plan, action):
+    env = make("slung/Track-v0", plan).unwrapped
+    env.reset(seed=0)
+    assert env.action_space.shape == (9,)
+    with pytest.raises(ValidationError) as info:
+        env.step(action)
+    assert info.value.field == "action"
+
+
+def test_vector_env_refuses_a_transposed_batch(plan):
+    envs = gymnasium.make_vec("slung/Track-v0", num_envs=2, vectorization_mode="vector_entry_point", plan=plan)
+    envs.reset(seed=0)
+    with pytest.raises(ValidationError, match=r"shape \(2, 9\)"):
+        envs.step(np.zeros((9, 2)))
+    envs.step(np.zeros((2, 9)))
+
+
 def test_out_of_range_actions_are_clipped_and_said_once(plan):
     env = make("slung/Reach-v0", plan).unwrapped
     twin = make("slung/Reach-v0", plan).unwrapped

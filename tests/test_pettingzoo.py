@@ -73,6 +73,11 @@ def test_bad_joint_actions(plan):
     actions = {a: np.zeros(3, np.float32) for a in env.agents}
     with pytest.raises(ValidationError, match="missing"):
         env.step({"uav_0": actions["uav_0"]})
+    with pytest.raises(ValidationError, match="unknown agents"):
+        env.step({**actions, "uav_9": np.zeros(3, np.float32)})
+    with pytest.raises(ValidationError, match=r"shape \(3,\)") as info:
+        env.step({**actions, "uav_1": np.zeros(4, np.float32)})
+    assert info.value.field == "actions['uav_1']"
     actions["uav_1"] = np.array([np.nan, 0, 0], np.float32)
     with pytest.raises(ValidationError, match="NaN"):
         env.step(actions)

@@ -85,6 +85,46 @@ def test_bad_values_name_the_field(mutate, field):
     assert info.value.field == field or info.value.field.endswith(field), str(info.value)
 
 
+def _paper_sim2_with(**fields):
+    import dataclasses
+
+    from slung.scenario import Configuration
+
+    sc = Scenario.load("paper-sim2")
+    start, limits = sc.start, sc.limits
+    changes = {
+        "nan_payload": {"start": Configuration((float("nan"), -1.5, 0.5), start.alpha, start.beta)},
+        "short_payload": {"start": Configuration((0.0, -1.5), start.alpha, start.beta)},
+        "below_floor": {"start": Configuration((0.0, -1.5, -5.0), start.alpha, start.beta)},
+        "goal_below_horizontal": {"goal": Configuration(sc.goal.payload, sc.goal.alpha, (-0.05,) * 3)},
+        "tension_text": {"limits": dataclasses.replace(limits, tension_min="a")},
+        "two_velocities": {"limits": dataclasses.replace(limits, payload_velocity_max=(1.0, 1.0))},
+        "infinite_thrust": {"limits": dataclasses.replace(limits, thrust_z_max_weight=float("inf"))},
+        "number_obstacle": {"obstacles": (1,)},
+    }[fields["case"]]
+    return sc.replace(**changes)
+
+
+@pytest.mark.parametrize("case, field", [
+    ("nan_payload", "start.payload"), ("short_payload", "start.payload"), ("below_floor", "start.payload"),
+    ("goal_below_horizontal", "goal.beta[0]"), ("tension_text", "limits.tension_min"),
+    ("two_velocities", "limits.payload_velocity_max"), ("infinite_thrust", "limits.thrust_z_max_weight"),
+    ("number_obstacle", "obstacles[0]"),
+])
+def test_validate_checks_a_scenario_built_in_code(case, field):
+    # replace() skips the file parser's checks; validate() must catch what it would have
+    with pytest.raises(ValidationError) as info:
+        _paper_sim2_with(case=case).validate()
+    assert info.value.field == field, str(info.value)
+
+
+def test_non_utf8_scenario_file_names_the_format(tmp_path):
+    path = tmp_path / "bin.toml"
+    path.write_bytes(b"name = '\xff\xfe'\n\xff")
+    with pytest.raises(ValidationError, match="UTF-8"):
+        Scenario.load(path)
+
+
 def test_validation_can_be_skipped_for_solver_tests():
     data = _data()
     data["obstacles"][0]["center"] = [0.0, 1.3]  # goal inside an obstacle

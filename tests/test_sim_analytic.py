@@ -61,6 +61,17 @@ def test_rk4_step_matches_symbolic_rk4_at_every_angle_rate(rate, rng):
                                rtol=1e-9, atol=1e-9)
 
 
+def test_a_nan_state_steps_to_nan_without_raising(rng):
+    # NaN angle increments fail every Taylor tier's test; they must take the exact path
+    system = Scenario.load("paper-sim2").system
+    x, u = random_states(system, rng, 2)
+    x[0, system.nq + 3] = np.nan
+    with np.errstate(invalid="ignore"):
+        out = FastModel(system).rk4_step(x, u, 0.02)
+    assert np.isnan(out[0]).any()
+    np.testing.assert_allclose(out[1], Model(system).rk4_step(x[1:], u[1:], 0.02)[0], rtol=1e-9, atol=1e-9)
+
+
 def test_batched_sim_steps_copies_independently(rng):
     scenario = Scenario.load("paper-sim2")
     system = scenario.system

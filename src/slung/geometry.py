@@ -53,9 +53,12 @@ class Cylinder:
     kind = "cylinder"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", tuple(float(c) for c in self.center))
+        object.__setattr__(self, "center", _floats("center", self.center))
         if len(self.center) != 2:
             raise ValidationError("center", f"a cylinder centre is [x, y], got {self.center}")
+        for name in ("radius", "height", "base"):
+            if isinstance(getattr(self, name), (str, bytes)) or np.ndim(getattr(self, name)) != 0:
+                raise ValidationError(name, f"must be a number, got {getattr(self, name)!r}")
         for name in ("radius", "height"):
             value = float(getattr(self, name))
             if not math.isfinite(value) or value <= 0:
@@ -95,8 +98,7 @@ class Box:
     kind = "box"
 
     def __post_init__(self) -> None:
-        center = tuple(float(c) for c in self.center)
-        half = tuple(float(h) for h in self.half_size)
+        center, half = _floats("center", self.center), _floats("half_size", self.half_size)
         if len(center) != 3 or not all(math.isfinite(c) for c in center):
             raise ValidationError("center", f"a box centre is [x, y, z], got {self.center}")
         if len(half) != 3 or not all(math.isfinite(h) and h > 0 for h in half):
@@ -187,3 +189,11 @@ class DistanceEngine:
                 for k in range(n_obs):
                     out[t, i, k] = geom_distance(m, d, i, n + k, distmax, None)
         return out
+
+
+def _floats(name: str, values) -> tuple[float, ...]:
+    """``values`` as a tuple of floats, or a :class:`ValidationError` naming ``name``."""
+    try:
+        return tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise ValidationError(name, f"must be a list of numbers, got {values!r}") from None

@@ -113,9 +113,11 @@ class Scenario:
         """Load by shipped name (``"paper-sim2"``) or by path to a TOML file."""
         path = _resolve(name_or_path)
         try:
-            text = path.read_text()
+            text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise SlungError(f"{path}: cannot read scenario file ({exc})") from exc
+        except UnicodeDecodeError as exc:
+            raise ValidationError("toml", f"{path} is not UTF-8 text ({exc})") from exc
         return cls.from_toml(text, validate=validate, origin=str(path))
 
     @classmethod
@@ -177,18 +179,20 @@ class Scenario:
         """Check the scenario; raise :class:`ValidationError` naming the field, else return self."""
         n = self.system.n
         for which in ("start", "goal"):
-            cfg: Configuration = getattr(self, which)
-            for key in ("alpha", "beta"):
-                if len(getattr(cfg, key)) != n:
-                    raise ValidationError(f"{which}.{key}", f"needs {n} angles (one per UAV), got {len(getattr(cfg, key))}")
+            _check_configuration_values(which, getattr(self, which), n)
+        for k, obstacle in enumerate(self.obstacles):
+            if not isinstance(obstacle, (Cylinder, Box)):
+                raise ValidationError(f"obstacles[{k}]", f"must be a Cylinder or a Box, got {type(obstacle).__name__}")
         for key in ("alpha_range", "beta_range"):
             values = getattr(self, key)
             if len(values) != n or not all(math.isfinite(v) and v >= 0 for v in values):
                 raise ValidationError(f"ranges.{key.split('_')[0]}", f"needs {n} finite half-widths >= 0, got {values}")
         _validate_limits(self.limits, self.body)
-        for i, b in enumerate(self.start.beta):
-            if not 0.0 < b < math.pi / 2:
-                raise ValidationError(f"start.beta[{i}]", f"cable elevation must lie in (0, 90) deg, got {math.degrees(b):.3f} deg")
+        for which in ("start", "goal"):
+            for i, b in enumerate(getattr(self, which).beta):
+                if not 0.0 < b < math.pi / 2:
+                    raise ValidationError(f"{which}.beta[{i}]",
+                                          f"cable elevation must lie in (0, 90) deg, got {math.degrees(b):.3f} deg")
         for i in range(n):
             for key, rng in (("alpha", self.alpha_range), ("beta", self.beta_range)):
                 lo, hi = getattr(self.start, key)[i] - rng[i], getattr(self.start, key)[i] + rng[i]
@@ -207,7 +211,12 @@ class Scenario:
 
     def _validate_configuration(self, which: str, cfg: Configuration) -> None:
         lim = self.limits
+        if cfg.payload[2] < 0.0:
+            raise ValidationError(f"{which}.payload", f"z = {cfg.payload[2]} m lies below the floor (z = 0)")
         uav = cfg.uav_positions(self.system)
+        low = int(np.argmin(uav[:, 2]))
+        if uav[low, 2] < 0.0:
+            raise ValidationError(f"{which}", f"UAV {low} at z = {uav[low, 2]:.4f} m lies below the floor (z = 0)")
         for i in range(self.system.n):
             for j in range(i + 1, self.system.n):
                 dist = float(np.linalg.norm(uav[i] - uav[j]))
@@ -308,7 +317,31 @@ def _parse(data: dict[str, Any]) -> Scenario:
                     source=source)
 
 
+def _check_configuration_values(which: str, cfg: Configuration, n: int) -> None:
+    """A configuration built in code (not parsed) has the right lengths and finite numbers."""
+    for key, size in (("payload", 3), ("alpha", n), ("beta", n)):
+        values = getattr(cfg, key)
+        what = "[x, y, z] (m)" if key == "payload" else f"{n} angles (one per UAV)"
+        try:
+            array = np.asarray(values, dtype=float)
+        except (TypeError, ValueError):
+            raise ValidationError(f"{which}.{key}", f"needs {what}, got {values!r}") from None
+        if array.shape != (size,):
+            raise ValidationError(f"{which}.{key}", f"needs {what}, got shape {array.shape}")
+        if not np.all(np.isfinite(array)):
+            raise ValidationError(f"{which}.{key}", f"must be finite, got {values}")
+
+
 def _validate_limits(lim: Limits, body: CableBody) -> None:
+    for key in _LIMIT_KEYS:
+        values = getattr(lim, key)
+        try:
+            array = np.asarray(values, dtype=float)
+        except (TypeError, ValueError):
+            raise ValidationError(f"limits.{key}", f"must be a number, got {values!r}") from None
+        expected = (3,) if key == "payload_velocity_max" else ()
+        if array.shape != expected or not np.all(np.isfinite(array)):
+            raise ValidationError(f"limits.{key}", f"must be {'[vx, vy, vz], ' if expected else ''}finite, got {values!r}")
     positive = ("thrust_xy_max_weight", "thrust_z_max_weight", "uav_separation_min")
     for key in positive:
         if not getattr(lim, key) > 0:

@@ -22,6 +22,18 @@ from slung.sim.flight import ANALYTIC_STEP, min_separation, slack_cables
 from slung.sim.geometry_checks import cable_obstacle_clearance, point_obstacle_distance
 
 
+def as_real_array(value, shape: tuple[int, ...], where: str, what: str = "") -> np.ndarray:
+    """``value`` as a float64 array of exactly ``shape``; a :class:`ValidationError` naming
+    ``where`` for another shape or for values that are not real numbers (strings, complex,
+    objects), which numpy would otherwise convert or reshape silently."""
+    a = np.asarray(value)
+    if a.dtype.kind not in "biuf":
+        raise ValidationError(where, f"must hold real numbers, got dtype {a.dtype}")
+    if a.shape != tuple(shape):
+        raise ValidationError(where, f"needs shape {tuple(shape)}{' (' + what + ')' if what else ''}, got shape {a.shape}")
+    return a.astype(float)
+
+
 @dataclass
 class Snapshot:
     """What the task sees after a step, batched (B, ...), SI units, angles in rad."""
@@ -108,12 +120,13 @@ class TransportCore:
 
     # ---- actions ------------------------------------------------------------------------------
     def check_action(self, action: np.ndarray, where: str = "action") -> np.ndarray:
-        """The action (B, n, per_uav) as float64: raises on NaN/inf, clips to [-1, 1] (said once)."""
-        a = np.asarray(action, dtype=float)
-        if a.size != self.num * self.n * self.per_uav:
-            raise ValidationError(where, f"needs {self.n * self.per_uav} values per environment "
-                                  f"({self.n} UAVs x {self.per_uav}), got shape {a.shape}")
-        a = a.reshape(self.num, self.n, self.per_uav)
+        """The action (B, n * per_uav) or (B, n, per_uav) of real numbers as float64 (B, n, per_uav):
+        raises on another shape or type and on NaN/inf, clips to [-1, 1] (said once)."""
+        per_uav = (self.num, self.n, self.per_uav)  # accepted as well as the flat rows
+        expected = per_uav if np.shape(action) == per_uav else (self.num, self.n * self.per_uav)
+        a = as_real_array(action, expected, where,
+                          f"{self.n * self.per_uav} values per environment ({self.n} UAVs x {self.per_uav})")
+        a = a.reshape(per_uav)
         if not np.all(np.isfinite(a)):
             raise ValidationError(where, "contains NaN or infinite values; the environment was not stepped")
         if np.any(np.abs(a) > 1.0):

@@ -25,6 +25,7 @@ import numpy as np
 from gymnasium import spaces
 
 from slung.envs.config import EnvConfig
+from slung.envs.core import as_real_array
 from slung.envs.episodes import Episodes
 from slung.envs.scenarios import ScenarioSource
 from slung.errors import SlungError, ValidationError
@@ -84,7 +85,8 @@ class TransportEnv(gym.Env):
     def step(self, action):
         if self._needs_reset:
             raise SlungError("step() called on an episode that has ended (or never started): call reset() first")
-        reward, terminated, truncated, info = self.episodes.step(np.asarray(action)[None])
+        action = as_real_array(action, self.action_space.shape, "action")
+        reward, terminated, truncated, info = self.episodes.step(action[None])
         self._needs_reset = bool(terminated[0] or truncated[0])
         if self.render_mode == "human":
             self.render()

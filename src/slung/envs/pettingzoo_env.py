@@ -18,6 +18,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from slung.envs.config import EnvConfig
+from slung.envs.core import as_real_array
 from slung.envs.episodes import Episodes
 from slung.envs.gym_env import RENDER_MODES, make_config
 from slung.envs.scenarios import ScenarioSource
@@ -78,7 +79,11 @@ class TransportParallelEnv(ParallelEnv):
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValidationError("actions", f"needs one action per live agent; missing {missing}")
-        joint = np.stack([np.asarray(actions[a], dtype=float).reshape(-1) for a in self.possible_agents])
+        unknown = [a for a in actions if a not in self.possible_agents]
+        if unknown:
+            raise ValidationError("actions", f"unknown agents {unknown}; the agents are {self.possible_agents}")
+        joint = np.stack([as_real_array(actions[a], self._act_spaces[a].shape, f"actions[{a!r}]")
+                          for a in self.possible_agents])
         reward, terminated, truncated, batch_info = self.episodes.step(joint[None])
         one = self.episodes.info_of(batch_info, 0)
         obs = self._observations()

@@ -17,6 +17,7 @@ from gymnasium.vector.utils import batch_space
 
 from slung.envs import task
 from slung.envs.config import EnvConfig
+from slung.envs.core import as_real_array
 from slung.envs.episodes import Episodes
 from slung.envs.gym_env import make_config
 from slung.envs.scenarios import ScenarioSource
@@ -59,7 +60,7 @@ class TransportVectorEnv(gym.vector.VectorEnv):
             from slung.errors import SlungError
 
             raise SlungError("step() before reset(): call reset() first")
-        actions = np.asarray(actions, dtype=float).reshape(self.num_envs, -1)
+        actions = as_real_array(actions, self.action_space.shape, "actions")
         restart = self._done.copy()
         if restart.any():  # the ended copies' actions are ignored; keep them finite for the check
             actions = np.where(restart[:, None], 0.0, actions)

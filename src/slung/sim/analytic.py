@@ -211,8 +211,8 @@ def _rotated(trig: tuple[np.ndarray, ...], d_angles: np.ndarray) -> tuple[np.nda
     recomputes exactly) for a large increment."""
     ca, sa, cb, sb = trig
     largest = float(np.abs(d_angles).max(initial=0.0))
-    if largest > _SMALL_ANGLE:
-        return None  # a fast-spinning (diverging) copy
+    if not largest <= _SMALL_ANGLE:
+        return None  # a fast-spinning (diverging) copy, or NaN
     ch, sh = _cos_sin_small(d_angles[0::2], largest)
     ck, sk = _cos_sin_small(d_angles[1::2], largest)
     return ca * ch - sa * sh, sa * ch + ca * sh, cb * ck - sb * sk, sb * ck + cb * sk
