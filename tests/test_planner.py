@@ -161,6 +161,22 @@ def test_corrupt_plan_file_is_a_clear_error(tmp_path):
         slung.Plan.load(bad)
 
 
+def test_damaged_or_mismatched_plan_files_are_clear_errors(sim2_plan, tmp_path):
+    raw = sim2_plan.save(tmp_path / "plan.npz").read_bytes()
+    damaged = {"truncated": raw[: len(raw) // 2], "empty": b"",
+               "flipped": raw[:2000] + bytes(b ^ 0xFF for b in raw[2000:2100]) + raw[2100:]}
+    for name, data in damaged.items():
+        (tmp_path / f"{name}.npz").write_bytes(data)
+        with pytest.raises(slung.SlungError, match="not a slung plan"):
+            slung.Plan.load(tmp_path / f"{name}.npz")
+    short = dataclasses.replace(sim2_plan, states=sim2_plan.states[:, :5])
+    with pytest.raises(slung.SlungError, match="'states' has shape"):
+        slung.Plan.load(short.save(tmp_path / "short.npz"))
+    nan = dataclasses.replace(sim2_plan, states=np.full_like(sim2_plan.states, np.nan))
+    with pytest.raises(slung.SlungError, match="non-finite"):
+        slung.Plan.load(nan.save(tmp_path / "nan.npz"))
+
+
 # ---- verify catches what it must ----------------------------------------------------------------
 def test_verify_catches_perturbed_controls(sim2_plan):
     rng = np.random.default_rng(0)

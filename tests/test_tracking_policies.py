@@ -87,10 +87,12 @@ def test_predict_names_a_bad_observation():
 
 def test_corrupt_truncated_foreign_and_newer_files_are_refused(tmp_path):
     good = _policy().save(tmp_path / "good.pt").read_bytes()
-    cases = {"truncated.pt": good[: len(good) // 2], "garbage.pt": b"not a torch file at all"}
+    mid = len(good) // 2  # inside the weights: torch.load alone would read changed numbers
+    flipped = good[:mid] + bytes(b ^ 0xFF for b in good[mid:mid + 64]) + good[mid + 64:]
+    cases = {"truncated.pt": good[: len(good) // 2], "garbage.pt": b"not a torch file at all", "flipped.pt": flipped}
     for name, data in cases.items():
         (tmp_path / name).write_bytes(data)
-        with pytest.raises(SlungError, match="corrupt or truncated"):
+        with pytest.raises(SlungError, match="corrupt or truncated|fails its CRC"):
             TrackingPolicy.load(tmp_path / name)
     blob = torch.load(tmp_path / "good.pt", weights_only=True)
     torch.save({**blob, "format": "something-else"}, tmp_path / "foreign.pt")

@@ -128,6 +128,11 @@ def test_corrupt_and_mismatched_model_files(trained, tmp_path):
     truncated.write_bytes(good.read_bytes()[:2000])
     with pytest.raises(SlungError, match="truncated.pt"):
         WarmStartModel.load(truncated)
+    raw, mid = good.read_bytes(), len(good.read_bytes()) // 2
+    flipped = tmp_path / "flipped.pt"
+    flipped.write_bytes(raw[:mid] + bytes(b ^ 0xFF for b in raw[mid:mid + 64]) + raw[mid + 64:])
+    with pytest.raises(SlungError, match="fails its CRC"):
+        WarmStartModel.load(flipped)
     foreign = tmp_path / "foreign.pt"
     torch.save({"format": "something-else"}, foreign)
     with pytest.raises(SlungError, match="not a slung warm-start model"):

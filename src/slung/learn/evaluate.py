@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from slung.atomic import atomic_write
 from slung.errors import ValidationError
 
 METHODS = ("cold", "nearest", "learned-primal", "learned-primal-dual", "library-primal", "library-primal-dual",
@@ -380,9 +381,6 @@ def plot_cdfs(path: str | Path, rows: Sequence[Row]) -> Path:
         ax.grid(alpha=0.3)
     axes[0].legend(loc="lower right")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=110))
     plt.close(fig)
-    tmp.replace(path)
     return path

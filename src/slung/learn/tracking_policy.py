@@ -34,6 +34,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from slung.atomic import atomic_write
 from slung.errors import SlungError, ValidationError
+from slung.learn.torch_files import read_torch_file
 
 FORMAT = "slung-tracking-policy"
 FORMAT_VERSION = 1
@@ -217,14 +218,7 @@ class TrackingPolicy:
 def read_blob(path: str | os.PathLike) -> Any:
     """The unpickled content of a ``.pt`` file (tensors and plain types only);
     :class:`SlungError` if it is missing or unreadable."""
-    path = Path(path)
-    if not path.is_file():
-        raise SlungError(f"{path}: no such policy file")
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any unpickling failure means a corrupt or truncated file
-        raise SlungError(f"{path}: not a readable policy file, corrupt or truncated "
-                         f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from exc
+    return read_torch_file(path, "policy file")
 
 
 def check_blob(path: str | os.PathLike, blob: Any) -> None:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import io
 import math
 import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -27,11 +26,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from slung.atomic import atomic_write_bytes
 from slung.errors import SlungError, ValidationError
 from slung.learn import features
 from slung.learn.layout import Canonical, Layout
 from slung.learn.nets import TrajectoryNet, TripleNet
 from slung.learn.targets import PlannerSetup, Targets, cold_base, layout_for, primal_guess
+from slung.learn.torch_files import read_torch_file
 from slung.learn.training import FitConfig, FitResult, evaluate_loss, fit
 
 FORMAT = "slung-warmstart"
@@ -150,24 +151,14 @@ class WarmStartModel:
         }
         buf = io.BytesIO()
         torch.save(blob, buf)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(buf.getvalue())
-        os.replace(tmp, path)
-        return path
+        return atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> WarmStartModel:
         """Read a model file; any unreadable, foreign or inconsistent file raises
         :class:`SlungError` naming the file and what is wrong."""
         path = Path(path)
-        if not path.is_file():
-            raise SlungError(f"{path}: no such warm-start model file")
-        try:
-            blob = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as exc:  # noqa: BLE001 - any unpickling failure means a corrupt file
-            raise SlungError(f"{path}: not a readable warm-start model file ({type(exc).__name__}: {exc})") from exc
+        blob = read_torch_file(path, "warm-start model file")
         if not isinstance(blob, dict) or blob.get("format") != FORMAT:
             raise SlungError(f"{path}: not a slung warm-start model (format {blob.get('format') if isinstance(blob, dict) else type(blob).__name__!r})")
         if blob.get("version") != FORMAT_VERSION:
@@ -182,11 +173,12 @@ class WarmStartModel:
             expected = layout.w_fixed * 2 + layout.g_fixed
             if traj.config["d_out"] != expected or tri.config["d_out"] != 2 * layout.per_triple + layout.g_per_triple:
                 raise SlungError("network output sizes do not match the stored NLP layout")
-        except (KeyError, TypeError, RuntimeError, SlungError) as exc:
+            bank, card = dict(blob.get("bank", {})), dict(blob.get("card", {}))
+        except (KeyError, TypeError, ValueError, RuntimeError, SlungError) as exc:
             raise SlungError(f"{path}: inconsistent warm-start model ({type(exc).__name__}: {exc})") from exc
         traj.eval()
         tri.eval()
-        return cls(traj, tri, layout, setup, dict(blob.get("bank", {})), dict(blob.get("card", {})))
+        return cls(traj, tri, layout, setup, bank, card)
 
 
 def _half(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:

@@ -6,6 +6,7 @@ import enum
 import io
 import json
 import os
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -160,14 +161,17 @@ class Plan:
                 mult = {k[5:]: data[k] for k in data.files if k.startswith("mult_")}
                 arrays = {k: data[k] for k in ("times", "states", "controls", "tensions")}
                 t_final = float(data["t_final"])
-        except (OSError, KeyError, ValueError) as exc:
-            if isinstance(exc, SlungError):
-                raise
-            raise SlungError(f"{path}: not a slung plan file ({exc})") from exc
-        scenario = Scenario.from_toml(meta["scenario_toml"], validate=False)
-        return cls(status=PlanStatus(meta["status"]), message=meta["message"], t_final=t_final,
-                   scenario=scenario, options=meta["options"], stats=meta["stats"],
-                   multipliers=mult, **arrays)
+            scenario = Scenario.from_toml(meta["scenario_toml"], validate=False)
+            plan = cls(status=PlanStatus(meta["status"]), message=meta["message"], t_final=t_final,
+                       scenario=scenario, options=meta["options"], stats=meta["stats"],
+                       multipliers=mult, **arrays)
+        except SlungError:
+            raise
+        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as exc:
+            # zip damage, a missing entry, meta of the wrong kind: the file is not a plan
+            raise SlungError(f"{path}: not a slung plan file ({type(exc).__name__}: {exc})") from exc
+        _check_loaded(plan, path)
+        return plan
 
     def summary(self) -> str:
         """One line: status, t_N, iterations and times."""
@@ -175,6 +179,20 @@ class Plan:
         return (f"{self.status.value}: t_N = {self.t_final:.3f} s, {s.get('iterations', '?')} iterations, "
                 f"build {s.get('build_time_s', 0.0):.2f} s, solve {s.get('solve_time_s', 0.0):.3f} s"
                 f" — {self.message}")
+
+
+def _check_loaded(plan: Plan, path) -> None:
+    """The arrays of a loaded plan fit its scenario and one another (a damaged or hand-edited
+    file would otherwise fail later, inside verify or an env)."""
+    sys, N = plan.scenario.system, len(plan.controls)
+    expected = {"times": (N + 1,), "states": (N + 1, sys.nx), "controls": (N, sys.nu), "tensions": (N, sys.n)}
+    for name, shape in expected.items():
+        if getattr(plan, name).shape != shape:
+            raise SlungError(f"{path}: plan array {name!r} has shape {getattr(plan, name).shape}, "
+                             f"its scenario and {N} intervals need {shape}")
+    if not (np.isfinite(plan.t_final) and np.all(np.isfinite(plan.times)) and np.all(np.isfinite(plan.states))
+            and np.all(np.isfinite(plan.controls))):
+        raise SlungError(f"{path}: plan holds non-finite times, states or controls")
 
 
 def _jsonable(value: Any) -> Any:
