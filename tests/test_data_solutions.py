@@ -99,6 +99,26 @@ def test_truncated_shard_and_missing_manifest(tmp_path):
         load_solutions(tmp_path)
 
 
+def test_malformed_manifests_are_dataset_errors(tmp_path):
+    out = tmp_path / "d"
+    _solve(out, 3)
+    good = json.loads((out / "manifest.json").read_text())
+    outside = {**good, "shards": [{**good["shards"][0], "file": "../elsewhere.h5"}]}
+    cases = {b"\xff\xfe not text": "unreadable", b"[1, 2]": "not an object", b"null": "not an object",
+             json.dumps(outside).encode(): "inside the folder",
+             json.dumps({**good, "job": [1]}).encode(): "job must be an object"}
+    for text, message in cases.items():
+        (out / "manifest.json").write_bytes(text)
+        with pytest.raises(DatasetError, match=message):
+            load_solutions(out)
+    (out / "manifest.json").write_text(json.dumps(good))
+    shard = out / good["shards"][0]["file"]
+    shard.unlink()
+    shard.mkdir()  # a folder where a shard should be
+    with pytest.raises(DatasetError, match="not a file"):
+        load_solutions(out)
+
+
 def test_leftovers_of_an_interrupted_run_are_removed(tmp_path):
     out = tmp_path / "d"
     _solve(out, 3)

@@ -97,7 +97,7 @@ def _clean(out: Path, manifest: Manifest, check: bool) -> tuple[list[str], list[
         keep = []
         for entry in manifest.shards:
             path = out / entry.file
-            if path.exists() and sha256(path) == entry.sha256:
+            if path.is_file() and sha256(path) == entry.sha256:
                 keep.append(entry)
             else:
                 dropped.append(entry.file)

@@ -171,8 +171,8 @@ def iter_shards(directory: str | Path, *, check: bool = True,
     manifest = Manifest.load(directory)
     for entry in manifest.shards:
         path = directory / entry.file
-        if not path.exists():
-            raise DatasetError(f"{path}: shard listed in the manifest is missing")
+        if not path.is_file():
+            raise DatasetError(f"{path}: shard listed in the manifest is missing (or not a file)")
         if check and sha256(path) != entry.sha256:
             raise DatasetError(f"{path}: checksum mismatch (file is corrupt or was changed); "
                                "rerun `slung dataset solve` with the same arguments to re-solve its records")

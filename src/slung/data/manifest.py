@@ -106,20 +106,31 @@ class Manifest:
             raise DatasetError(f"{directory}: no {MANIFEST}; not a slung solutions folder "
                                "(make one with `slung dataset solve`)")
         try:
-            data = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise DatasetError(f"{path}: unreadable manifest ({exc})") from exc
+        if not isinstance(data, dict):
+            raise DatasetError(f"{path}: malformed manifest (a JSON {type(data).__name__}, not an object)")
         if data.get("format") != FORMAT or data.get("format_version") != FORMAT_VERSION:
             raise DatasetError(f"{path}: format {data.get('format')!r} v{data.get('format_version')} "
                                f"is not {FORMAT!r} v{FORMAT_VERSION}")
         try:
-            shards = [ShardEntry(s["file"], s["sha256"], [int(i) for i in s["indices"]],
+            shards = [ShardEntry(_shard_name(s["file"]), s["sha256"], [int(i) for i in s["indices"]],
                                  dict(s.get("statuses", {}))) for s in data["shards"]]
+            if not isinstance(data["job"], dict):
+                raise TypeError(f"job must be an object, got a {type(data['job']).__name__}")
             return cls(job=data["job"], slung_version=data["slung_version"], shards=shards,
                        created=data.get("created", ""), updated=data.get("updated", ""),
                        runs=list(data.get("runs", [])))
         except (KeyError, TypeError, ValueError) as exc:
             raise DatasetError(f"{path}: malformed manifest ({exc})") from exc
+
+
+def _shard_name(name: Any) -> str:
+    """A shard's file name: a plain name inside the folder (a manifest must not point elsewhere)."""
+    if not isinstance(name, str) or not name or Path(name).name != name or name in (".", ".."):
+        raise ValueError(f"shard file {name!r} is not a file name inside the folder")
+    return name
 
 
 def _dumps(data: dict[str, Any]) -> str:
