@@ -226,3 +226,28 @@ def test_bad_arguments_raise_validation_errors(sim2):
         slung.plan(sim2, nodes=1)
     with pytest.raises(slung.ValidationError, match="options.bogus"):
         slung.plan(sim2, options={"bogus": 1})
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"options": {"prune_margin": -1.0}}, "options.prune_margin"),  # would drop every obstacle
+    ({"options": {"regularization": -1}}, "options.regularization"),
+    ({"options": {"steps": 1.7}}, "options.steps"),
+    ({"options": {"interior_points": None}}, "options.interior_points"),
+    ({"options": {"t_final_max_factor": -1}}, "options.t_final_max_factor"),
+    ({"options": {"sides": 2}}, "options.sides"),
+    ({"options": {"ipopt": 5}}, "options.ipopt"),
+    ({"options": [1]}, "options"),
+    ({"time_limit": float("nan")}, "time_limit"),
+    ({"time_limit": 0}, "time_limit"),
+    ({"initial_guess": [1, 2]}, "initial_guess"),
+    ({"initial_guess": {"t_final": 3.0, "states": np.zeros((5, 3)), "controls": np.zeros((4, 9))}}, "initial_guess"),
+])
+def test_bad_option_values_name_the_field_before_any_build(sim2, kwargs, field):
+    with pytest.raises(slung.ValidationError) as info:
+        slung.plan(sim2, **kwargs)
+    assert info.value.field == field, str(info.value)
+
+
+def test_a_name_instead_of_a_scenario_says_how_to_load_one():
+    with pytest.raises(slung.ValidationError, match="Scenario.load"):
+        slung.plan("paper-sim2")

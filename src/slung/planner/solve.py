@@ -20,6 +20,7 @@ from slung.planner.guess import WARM_START_OPTIONS, resample, straight_line_gues
 from slung.planner.problem import Planner, ProblemShape
 from slung.planner.result import Plan, PlanStatus, map_status
 from slung.planner.transcription import check_integrator
+from slung.scenario import Scenario
 
 DEFAULT_COLLISION = "dual"
 DEFAULT_INTEGRATOR = "rk4"
@@ -75,10 +76,16 @@ def plan(scenario, *, collision: str = DEFAULT_COLLISION, integrator: str = DEFA
     opts = check_options(options)
     col.check_collision(collision)
     check_integrator(integrator)
-    if isinstance(nodes, bool) or not isinstance(nodes, int) or nodes < 2:
+    if isinstance(nodes, bool) or not isinstance(nodes, (int, np.integer)) or nodes < 2:
         raise ValidationError("nodes", f"must be an integer >= 2, got {nodes!r}")
+    nodes = int(nodes)
     if solver != "ipopt":
         raise ValidationError("solver", f"only 'ipopt' is supported, got {solver!r}")
+    if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(time_limit, (int, float))
+                                   or not time_limit > 0 or not math.isfinite(time_limit)):
+        raise ValidationError("time_limit", f"must be a finite number of seconds > 0 or None, got {time_limit!r}")
+    if not isinstance(scenario, Scenario):
+        raise ValidationError("scenario", f"must be a slung.Scenario (Scenario.load(name)), got {type(scenario).__name__}")
     t0 = time.perf_counter()
     record = {"collision": collision, "integrator": integrator, "nodes": nodes, "solver": solver,
               **{k: v for k, v in opts.items() if k != "ipopt"}, "ipopt": dict(opts["ipopt"])}
@@ -107,7 +114,20 @@ def get_planner(shape: ProblemShape) -> Planner:
     return _CACHE[shape]
 
 
+# what each numeric option may be: (integer?, smallest allowed, whether the smallest is allowed)
+_OPTION_RANGES: dict[str, tuple[bool, float, bool]] = {
+    "steps": (True, 1, True), "sides": (True, 3, True), "cable_samples": (True, 1, True),
+    "interior_points": (True, 0, True), "prune_margin": (False, 0.0, True),
+    "regularization": (False, 0.0, True), "t_final_max_factor": (False, 1.0, False),
+    "clearance_margin": (False, 0.0, True),
+}
+
+
 def check_options(options: dict[str, Any] | None) -> dict[str, Any]:
+    """The planner options with defaults filled in; a :class:`ValidationError` naming
+    ``options.<key>`` for an unknown key or a value of the wrong type or range."""
+    if options is not None and not isinstance(options, dict):
+        raise ValidationError("options", f"must be a dict of planner options, got {type(options).__name__}")
     opts = dict(DEFAULT_OPTIONS)
     for key, value in (options or {}).items():
         if key not in DEFAULT_OPTIONS:
@@ -115,6 +135,18 @@ def check_options(options: dict[str, Any] | None) -> dict[str, Any]:
         opts[key] = value
     if opts["multiplier_guess"] not in ("face", "zero"):
         raise ValidationError("options.multiplier_guess", "must be 'face' or 'zero'")
+    if not isinstance(opts["ipopt"], dict):
+        raise ValidationError("options.ipopt", f"must be a dict of IPOPT options, got {type(opts['ipopt']).__name__}")
+    for key, (integer, low, inclusive) in _OPTION_RANGES.items():
+        value = opts[key]
+        if key == "prune_margin" and value is None:
+            continue  # keep every obstacle
+        kinds = (int, np.integer) if integer else (int, float, np.integer, np.floating)
+        ok = (not isinstance(value, bool) and isinstance(value, kinds) and math.isfinite(value)
+              and (value >= low if inclusive else value > low))
+        if not ok:
+            what = "an integer" if integer else "a finite number"
+            raise ValidationError(f"options.{key}", f"must be {what} {'>=' if inclusive else '>'} {low}, got {value!r}")
     return opts
 
 
@@ -153,14 +185,33 @@ def prepare_guess(scenario, nodes: int, initial_guess: Any) -> dict[str, Any]:
         from slung.planner.guess import warm_start
 
         initial_guess = warm_start(initial_guess)
+    if not isinstance(initial_guess, dict):
+        raise ValidationError("initial_guess", f"must be None, a Plan or a dict, got {type(initial_guess).__name__}")
     guess = dict(initial_guess)
     missing = [k for k in ("t_final", "states", "controls") if k not in guess]
     if missing:
         base = straight_line_guess(scenario, nodes)
         guess.update({k: base[k] for k in missing})
+    _check_guess_arrays(scenario, guess)
     if len(guess["controls"]) != nodes:
         guess = resample(guess, nodes)
     return guess
+
+
+def _check_guess_arrays(scenario, guess: dict[str, Any]) -> None:
+    """A guess's trajectory has the scenario's sizes (any number of intervals) and finite values."""
+    sys = scenario.system
+    try:
+        t_final = float(guess["t_final"])
+        states, controls = np.asarray(guess["states"], dtype=float), np.asarray(guess["controls"], dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError("initial_guess", f"t_final, states and controls must be numbers ({exc})") from None
+    if states.ndim != 2 or states.shape[1] != sys.nx or controls.ndim != 2 or controls.shape[1] != sys.nu \
+            or len(states) != len(controls) + 1 or len(controls) < 1:
+        raise ValidationError("initial_guess", f"needs states (K+1, {sys.nx}) and controls (K, {sys.nu}), "
+                              f"got {states.shape} and {controls.shape}")
+    if not (t_final > 0 and np.isfinite(t_final) and np.all(np.isfinite(states)) and np.all(np.isfinite(controls))):
+        raise ValidationError("initial_guess", "t_final must be > 0, and it, states and controls finite")
 
 
 def choose_obstacles(scenario, guess: dict[str, Any], opts: dict[str, Any], collision: str) -> list[int]:
