@@ -205,6 +205,7 @@ def test_scenario_option_accepts_a_path_and_a_scenario(tmp_path):
     ({"backend": "bullet"}, "backend"), ({"action": "torque"}, "action"), ({"task": "fly"}, "task"),
     ({"scenario": "no-such-thing"}, "scenario"), ({"control_dt": -1.0}, "control_dt"),
     ({"not_an_option": 1}, "not_an_option"), ({"render_mode": "ascii"}, "render_mode"),
+    ({"lookahead": 5}, "lookahead"), ({"config": {"control_dt": 0.02}}, "config"),
 ])
 def test_bad_options_name_the_field(kwargs, field):
     with pytest.raises(ValidationError) as info:

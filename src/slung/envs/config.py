@@ -94,7 +94,8 @@ class EnvConfig:
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "lookahead":
-                if not value or any(isinstance(v, bool) or not isinstance(v, int) or v < 0 for v in value):
+                if (isinstance(value, (str, bytes)) or not hasattr(value, "__iter__") or not value
+                        or any(isinstance(v, bool) or not isinstance(v, int) or v < 0 for v in value)):
                     raise ValidationError("lookahead", f"needs a non-empty list of integers >= 0, got {value!r}")
                 object.__setattr__(self, "lookahead", tuple(value))
             elif f.name == "obstacles_observed":

@@ -39,6 +39,9 @@ def make_config(config: EnvConfig | None, overrides: dict) -> EnvConfig:
     unknown = set(overrides) - _CONFIG_FIELDS
     if unknown:
         raise ValidationError(sorted(unknown)[0], f"unknown option; EnvConfig fields: {', '.join(sorted(_CONFIG_FIELDS))}")
+    if config is not None and not isinstance(config, EnvConfig):
+        raise ValidationError("config", f"must be a slung.envs.EnvConfig (or give its fields as keywords), "
+                              f"got {type(config).__name__}")
     base = config or EnvConfig()
     return EnvConfig(**{**{f: getattr(base, f) for f in _CONFIG_FIELDS}, **overrides})
 
