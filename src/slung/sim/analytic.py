@@ -128,16 +128,12 @@ class FastModel:
         """RK4 step on the transposed layout: x (nx, ...), u (nu, ...)."""
         return self.rk4_stepped(x, u, dt)[0]
 
-    def rk4_columns_with_tension(self, x: np.ndarray, u: np.ndarray, dt: float,
-                                 payload_force: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """RK4 step on the transposed layout and the tensions (n, ...) at its start (from the
-        first stage, so they cost no extra model evaluation); ``payload_force`` (3, ...) N held."""
-        return self.rk4_stepped(x, u, dt, payload_force)[:2]
-
     def rk4_stepped(self, x: np.ndarray, u: np.ndarray, dt: float, payload_force: np.ndarray | None = None,
                     trig: tuple[np.ndarray, ...] | None = None) -> tuple[np.ndarray, np.ndarray, tuple | None]:
-        """:meth:`rk4_columns_with_tension` that also takes the cos/sin of x's angles (``trig``,
-        computed if None) and returns those of the new state (None after a large angle step),
+        """RK4 step on the transposed layout, x (nx, ...), u (nu, ...), ``payload_force`` (3, ...) N
+        held. Returns the new state, the tensions (n, ...) at the step's start (from the first
+        stage, so they cost no extra model evaluation) and the cos/sin of the new state's angles
+        (None after a large angle step). ``trig``: the cos/sin of x's angles (computed if None),
         so that a simulator stepping on needs no trig call of its own."""
         f, nq = payload_force, self.nq
         trig = _trig_of(x, nq) if trig is None else trig
