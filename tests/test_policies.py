@@ -19,13 +19,13 @@ def test_missing_path_is_a_clear_error(tmp_path):
         policies.load(tmp_path / "nothing.pt")
 
 
-@pytest.mark.skipif("warmstart-forest-3uav" not in policies.available(), reason="model not shipped")
-def test_shipped_warmstart_forest_3uav_predicts_planner_shapes():
+@pytest.mark.parametrize("suite", ["forest-2uav", "forest-3uav", "forest-4uav"])
+def test_every_suite_ships_a_warmstart_model_that_fits_its_planner(suite):
     import torch
 
     torch.set_num_threads(1)
-    model = policies.load("warmstart-forest-3uav")
-    scenario = Suite.load("forest-3uav").scenario("test", 0)
+    model = policies.load(f"warmstart-{suite}")
+    scenario = Suite.load(suite).scenario("test", 0)
     guess = model.guess(scenario)
     lay = model.layout
     kept = len(guess["kept_obstacles"])
