@@ -28,7 +28,7 @@ demo: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/model_speed.py
 	$(PY) benchmarks/planner.py --plot out/bench/planner.png
-	$(PY) benchmarks/env_speed.py
+	$(PY) benchmarks/env_speed.py --json benchmarks/results/env_speed.json
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
