@@ -17,7 +17,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], object]) 
     """Call ``write(handle)`` on a temporary binary file, then rename it onto ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = temporary_beside(path)
     try:
         with os.fdopen(fd, "wb") as handle:
             write(handle)
@@ -28,6 +28,23 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], object]) 
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def temporary_beside(path: Path) -> tuple[int, str]:
+    """A new temporary file (descriptor, name) in ``path``'s folder, for a rename onto ``path``.
+
+    mkstemp makes it private (0600); it gets the mode ``open()`` would give (0666 less the
+    umask), so that a shared dataset folder or a policy file stays readable to others."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    if hasattr(os, "fchmod"):
+        os.fchmod(fd, 0o666 & ~_umask())
+    return fd, tmp
+
+
+def _umask() -> int:
+    mask = os.umask(0)  # the only way to read it is to set it
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

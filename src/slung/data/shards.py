@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from slung.atomic import temporary_beside
 from slung.data.records import Record
 from slung.errors import SlungError
 
@@ -95,7 +95,7 @@ def write_shard(path: Path, records: Sequence[Record], attrs: dict[str, Any] | N
     records = sorted(records, key=lambda r: r["index"])
     keys = sorted({k for r in records for k in r})
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp_name = temporary_beside(path)
     os.close(fd)
     tmp = Path(tmp_name)
     try:
