@@ -196,3 +196,14 @@ def test_residual_force_zero_is_the_force_expert_and_observes_the_plan_thrust():
     agents = parallel_env(scenario="paper-sim2", action="residual-force")
     obs, _ = agents.reset(seed=0)
     assert all(o.shape == agents.observation_space(a).shape for a, o in obs.items())
+
+
+def test_the_preset_is_one_keyword_and_fields_given_beside_it_win():
+    env = gym.make("slung/Reach-v0", disturbances="default", wind_gust=0.3)
+    config = env.unwrapped.episodes.config
+    assert config.wind_gust == 0.3
+    assert config.sensor_noise_pos == DISTURBANCES["sensor_noise_pos"] > 0
+    assert not gym.make("slung/Reach-v0", disturbances="none").unwrapped.episodes.config.disturbed
+    with pytest.raises(ValidationError) as info:
+        gym.make("slung/Reach-v0", disturbances="storm")
+    assert info.value.field == "disturbances"

@@ -8,7 +8,8 @@ Options: ``scenario`` (a Scenario, a shipped name, a TOML path, or a suite name 
 ("track" | "reach"), ``backend`` ("analytic" | "mujoco"), ``action`` ("force" | "setpoint"),
 ``plan`` (track: a Plan or a path; planned and cached if omitted), ``solutions`` (a solutions
 folder: each reset draws one of its solved scenarios with its plan), ``config``
-(:class:`EnvConfig`) or any EnvConfig field as a keyword, ``render_mode`` ("rgb_array" |
+(:class:`EnvConfig`) or any EnvConfig field as a keyword, ``disturbances="default"`` (the gust,
+mismatch and noise preset of the tracking evaluation, :data:`slung.envs.DISTURBANCES`), ``render_mode`` ("rgb_array" |
 "human"). Observations: :mod:`slung.envs.observe`; rewards, costs and terminations:
 :mod:`slung.envs.task`. Actions lie in [-1, 1]: force mode, 3 per UAV, the thrust vector
 mapped linearly onto the scenario's thrust bounds; setpoint mode, 6 per UAV, a position offset
@@ -24,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from slung.envs.config import EnvConfig
+from slung.envs.config import DISTURBANCES, EnvConfig
 from slung.envs.core import as_real_array
 from slung.envs.episodes import Episodes
 from slung.envs.scenarios import ScenarioSource
@@ -35,7 +36,14 @@ _CONFIG_FIELDS = {f.name for f in fields(EnvConfig)}
 
 
 def make_config(config: EnvConfig | None, overrides: dict) -> EnvConfig:
-    """``config`` (or the defaults) with EnvConfig fields given as keywords replaced."""
+    """``config`` (or the defaults) with EnvConfig fields given as keywords replaced;
+    ``disturbances="default"`` stands for the preset :data:`DISTURBANCES` (fields given too win)."""
+    overrides = dict(overrides)
+    preset = overrides.pop("disturbances", "none")
+    if preset not in ("default", "none"):
+        raise ValidationError("disturbances", f"must be 'default' (the preset) or 'none', got {preset!r}")
+    if preset == "default":
+        overrides = {**DISTURBANCES, **overrides}
     unknown = set(overrides) - _CONFIG_FIELDS
     if unknown:
         raise ValidationError(sorted(unknown)[0], f"unknown option; EnvConfig fields: {', '.join(sorted(_CONFIG_FIELDS))}")
