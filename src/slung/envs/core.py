@@ -31,7 +31,7 @@ def as_real_array(value, shape: tuple[int, ...], where: str, what: str = "") -> 
         raise ValidationError(where, f"must hold real numbers, got dtype {a.dtype}")
     if a.shape != tuple(shape):
         raise ValidationError(where, f"needs shape {tuple(shape)}{' (' + what + ')' if what else ''}, got shape {a.shape}")
-    return a.astype(float)
+    return a.astype(float, copy=False)  # no copy of an array that is float64 already (as before)
 
 
 @dataclass
