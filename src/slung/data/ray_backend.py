@@ -2,11 +2,13 @@
 
 Each index is one Ray task running :func:`slung.data.expert.solve_task`. Ray reuses worker
 processes for tasks of one function, so the expert (and the planner's built problem) is built
-once per Ray worker, as in the process pool. At most ``workers`` tasks are in flight, so a
-task's submission time is close to its start time and the same guard applies: a task over
-``guard_s`` is cancelled with ``force=True`` (its worker process is killed) and recorded with
-status ``"time_limit"``. A task whose worker dies is submitted again ``retries`` times (each
-attempt with a fresh guard clock), then recorded with status ``"error"``.
+once per Ray worker, as in the process pool. The guard, as in the pool, times the solve and not
+the start of a worker: each task reports on a small queue when its expert is ready, and a task
+that has run past ``guard_s`` since then is cancelled with ``force=True`` (its worker process is
+killed) and recorded with status ``"time_limit"``. (Timing from submission instead, a task
+waiting for a fresh worker to import and build on a loaded machine was stopped as a hang.) A
+task whose worker dies is submitted again ``retries`` times (each attempt with a fresh guard
+clock), then recorded with status ``"error"``.
 
 Needs the optional ``distributed`` extra (``pip install "slung[distributed]"``); on a remote
 cluster every node needs slung installed.
@@ -19,7 +21,7 @@ from collections import deque
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-from slung.data.expert import JobSpec, solve_task, stopped_record
+from slung.data.expert import JobSpec, prepare, solve_task, stopped_record
 from slung.data.pool import WorkerSetupError
 from slung.data.records import Record
 from slung.errors import SlungError
@@ -34,8 +36,10 @@ def _import_ray() -> Any:
     return ray
 
 
-def _task(spec: JobSpec, index: int) -> tuple[str, int, Any]:
+def _task(spec: JobSpec, index: int, ready: Any) -> tuple[str, int, Any]:
     try:
+        prepare(spec)  # built once per worker; the guard clock starts after it
+        ready.put_nowait(index)
         return "ok", index, solve_task(spec, index)
     except Exception as exc:  # setup failed: the orchestrator stops the job
         return "fatal", index, f"{type(exc).__name__}: {exc}"
@@ -83,17 +87,27 @@ class RayBackend:
         # retries are ours, not Ray's, so that the guard clock restarts with each attempt (as in
         # the process pool) and a crash is told apart from a hang
         remote = ray.remote(num_cpus=1, max_retries=0)(_task)
+        from ray.util.queue import Queue
+
+        ready = Queue()  # indices whose task has its expert built: the guard clock starts then
         pending = deque(indices)
         attempts: dict[int, int] = {}
-        in_flight: dict[Any, tuple[int, float]] = {}
+        in_flight: dict[Any, int] = {}
+        solving_since: dict[int, float] = {}
         try:
             while pending or in_flight:
                 while pending and len(in_flight) < (self.workers or 1):
                     index = pending.popleft()
-                    in_flight[remote.remote(self.spec, index)] = (index, time.monotonic())
+                    solving_since.pop(index, None)  # a retry's clock starts afresh
+                    in_flight[remote.remote(self.spec, index, ready)] = index
                 done, _ = ray.wait(list(in_flight), num_returns=1, timeout=0.2)
+                running = set(in_flight.values())
+                for index in ready.get_nowait_batch(ready.qsize()):
+                    if index in running:  # not a late message from an attempt already over
+                        solving_since[index] = time.monotonic()
                 for ref in done:
-                    index, started = in_flight.pop(ref)
+                    index = in_flight.pop(ref)
+                    started = solving_since.pop(index, time.monotonic())
                     try:
                         kind, _, payload = ray.get(ref)
                     except ray.exceptions.TaskCancelledError:
@@ -115,13 +129,15 @@ class RayBackend:
                 if self.guard_s is None:
                     continue
                 now = time.monotonic()
-                for ref, (index, started) in list(in_flight.items()):
-                    if now - started > self.guard_s:
+                for ref, index in list(in_flight.items()):
+                    if index in solving_since and now - solving_since[index] > self.guard_s:
                         ray.cancel(ref, force=True)
                         del in_flight[ref]
+                        elapsed = now - solving_since.pop(index)
                         yield stopped_record(self.spec, index, "time_limit",
-                                             f"stopped by the worker guard after {now - started:.1f} s "
-                                             f"(guard {self.guard_s:.1f} s)", now - started)
+                                             f"stopped by the worker guard after {elapsed:.1f} s "
+                                             f"(guard {self.guard_s:.1f} s)", elapsed)
         finally:
             for ref in in_flight:
                 ray.cancel(ref, force=True)
+            ready.shutdown()
