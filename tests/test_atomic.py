@@ -12,12 +12,10 @@ from slung.atomic import atomic_write, atomic_write_text
 
 @pytest.mark.skipif(not hasattr(os, "fchmod"), reason="file modes are POSIX")
 def test_written_file_has_the_umask_mode_not_mkstemps_private_one(tmp_path):
-    old = os.umask(0o022)
-    try:
-        path = atomic_write_text(tmp_path / "a.txt", "hello")
-    finally:
-        os.umask(old)
-    assert stat.S_IMODE(path.stat().st_mode) == 0o644
+    path = atomic_write_text(tmp_path / "a.txt", "hello")
+    plain = tmp_path / "plain.txt"
+    plain.write_text("hello")  # what open() gives under this process's umask
+    assert stat.S_IMODE(path.stat().st_mode) == stat.S_IMODE(plain.stat().st_mode)
     assert path.read_text() == "hello"
 
 

@@ -203,7 +203,9 @@ def test_the_preset_is_one_keyword_and_fields_given_beside_it_win():
     config = env.unwrapped.episodes.config
     assert config.wind_gust == 0.3
     assert config.sensor_noise_pos == DISTURBANCES["sensor_noise_pos"] > 0
-    assert not gym.make("slung/Reach-v0", disturbances="none").unwrapped.episodes.config.disturbed
+    # "none" adds no preset; it does not switch off disturbances set otherwise
+    calm = gym.make("slung/Reach-v0", disturbances="none", config=EnvConfig(wind_gust=0.2))
+    assert calm.unwrapped.episodes.config.wind_gust == 0.2
     with pytest.raises(ValidationError) as info:
         gym.make("slung/Reach-v0", disturbances="storm")
     assert info.value.field == "disturbances"

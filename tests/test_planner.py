@@ -163,8 +163,9 @@ def test_corrupt_plan_file_is_a_clear_error(tmp_path):
 
 def test_damaged_or_mismatched_plan_files_are_clear_errors(sim2_plan, tmp_path):
     raw = sim2_plan.save(tmp_path / "plan.npz").read_bytes()
-    damaged = {"truncated": raw[: len(raw) // 2], "empty": b"",
-               "flipped": raw[:2000] + bytes(b ^ 0xFF for b in raw[2000:2100]) + raw[2100:]}
+    damaged = {"truncated": raw[: len(raw) // 2], "empty": b""}
+    for at in np.linspace(0, len(raw) - 16, 150).astype(int):  # headers, deflate streams, CRCs
+        damaged[f"flipped-{at}"] = raw[:at] + bytes(b ^ 0xFF for b in raw[at:at + 16]) + raw[at + 16:]
     for name, data in damaged.items():
         (tmp_path / f"{name}.npz").write_bytes(data)
         with pytest.raises(slung.SlungError, match="not a slung plan"):
@@ -175,6 +176,9 @@ def test_damaged_or_mismatched_plan_files_are_clear_errors(sim2_plan, tmp_path):
     nan = dataclasses.replace(sim2_plan, states=np.full_like(sim2_plan.states, np.nan))
     with pytest.raises(slung.SlungError, match="non-finite"):
         slung.Plan.load(nan.save(tmp_path / "nan.npz"))
+    # a failed plan keeps what the solver left, NaN included, and still loads for inspection
+    failed = dataclasses.replace(nan, status=PlanStatus.ERROR)
+    assert not slung.Plan.load(failed.save(tmp_path / "failed.npz")).success
 
 
 # ---- verify catches what it must ----------------------------------------------------------------
@@ -246,6 +250,17 @@ def test_bad_option_values_name_the_field_before_any_build(sim2, kwargs, field):
     with pytest.raises(slung.ValidationError) as info:
         slung.plan(sim2, **kwargs)
     assert info.value.field == field, str(info.value)
+
+
+def test_valid_option_values_of_numpy_types_and_keep_all_pass_the_checks():
+    from types import MappingProxyType
+
+    from slung.planner.solve import check_options
+
+    opts = check_options(MappingProxyType({"steps": np.int64(2), "regularization": np.float32(0.1),
+                                           "prune_margin": float("inf"), "cable_samples": 0}))
+    assert opts["steps"] == 2 and opts["prune_margin"] == float("inf")
+    assert check_options({"prune_margin": None})["prune_margin"] is None
 
 
 def test_a_name_instead_of_a_scenario_says_how_to_load_one():

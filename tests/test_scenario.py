@@ -96,7 +96,10 @@ def _paper_sim2_with(**fields):
         "nan_payload": {"start": Configuration((float("nan"), -1.5, 0.5), start.alpha, start.beta)},
         "short_payload": {"start": Configuration((0.0, -1.5), start.alpha, start.beta)},
         "below_floor": {"start": Configuration((0.0, -1.5, -5.0), start.alpha, start.beta)},
-        "goal_below_horizontal": {"goal": Configuration(sc.goal.payload, sc.goal.alpha, (-0.05,) * 3)},
+        # a low start and a wide range, so that only the elevation check (not the range) fires
+        "goal_below_horizontal": {"start": Configuration(start.payload, start.alpha, (0.1,) * 3),
+                                  "beta_range": (0.3,) * 3,
+                                  "goal": Configuration(sc.goal.payload, sc.goal.alpha, (-0.05,) * 3)},
         "tension_text": {"limits": dataclasses.replace(limits, tension_min="a")},
         "two_velocities": {"limits": dataclasses.replace(limits, payload_velocity_max=(1.0, 1.0))},
         "infinite_thrust": {"limits": dataclasses.replace(limits, thrust_z_max_weight=float("inf"))},
@@ -116,6 +119,8 @@ def test_validate_checks_a_scenario_built_in_code(case, field):
     with pytest.raises(ValidationError) as info:
         _paper_sim2_with(case=case).validate()
     assert info.value.field == field, str(info.value)
+    if case == "goal_below_horizontal":
+        assert "cable elevation" in str(info.value)
 
 
 def test_non_utf8_scenario_file_names_the_format(tmp_path):

@@ -92,7 +92,7 @@ def test_corrupt_truncated_foreign_and_newer_files_are_refused(tmp_path):
     cases = {"truncated.pt": good[: len(good) // 2], "garbage.pt": b"not a torch file at all", "flipped.pt": flipped}
     for name, data in cases.items():
         (tmp_path / name).write_bytes(data)
-        with pytest.raises(SlungError, match="corrupt or truncated|fails its CRC"):
+        with pytest.raises(SlungError, match="fails its CRC" if name == "flipped.pt" else "corrupt or truncated"):
             TrackingPolicy.load(tmp_path / name)
     blob = torch.load(tmp_path / "good.pt", weights_only=True)
     torch.save({**blob, "format": "something-else"}, tmp_path / "foreign.pt")

@@ -37,14 +37,20 @@ def temporary_beside(path: Path) -> tuple[int, str]:
     umask), so that a shared dataset folder or a policy file stays readable to others."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     if hasattr(os, "fchmod"):
-        os.fchmod(fd, 0o666 & ~_umask())
+        try:
+            os.fchmod(fd, 0o666 & ~_UMASK)
+        except OSError:  # a file system without modes (vfat, some network mounts): keep mkstemp's
+            pass
     return fd, tmp
 
 
-def _umask() -> int:
-    mask = os.umask(0)  # the only way to read it is to set it
-    os.umask(mask)
+def _read_umask() -> int:
+    mask = os.umask(0)  # the only way to read it is to set it: done once, at import, not per write
+    os.umask(mask)      # (another thread creating a file in between would get mode 0666)
     return mask
+
+
+_UMASK = _read_umask()
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

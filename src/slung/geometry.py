@@ -65,8 +65,10 @@ class Cylinder:
                 raise ValidationError(name, f"must be a finite number > 0, got {value!r}")
             object.__setattr__(self, name, value)
         object.__setattr__(self, "base", float(self.base))
-        if not all(math.isfinite(c) for c in (*self.center, self.base)):
-            raise ValidationError("center", "must be finite")
+        if not all(math.isfinite(c) for c in self.center):
+            raise ValidationError("center", f"must be finite, got {self.center}")
+        if not math.isfinite(self.base):
+            raise ValidationError("base", f"must be finite, got {self.base}")
 
     @property
     def top(self) -> float:

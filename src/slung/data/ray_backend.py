@@ -5,7 +5,8 @@ processes for tasks of one function, so the expert (and the planner's built prob
 once per Ray worker, as in the process pool. The guard, as in the pool, times the solve and not
 the start of a worker: each task reports on a small queue when its expert is ready, and a task
 that has run past ``guard_s`` since then is cancelled with ``force=True`` (its worker process is
-killed) and recorded with status ``"time_limit"``. (Timing from submission instead, a task
+killed) and recorded with status ``"time_limit"``; so is a task whose worker has not got its
+expert ready ``SETUP_GRACE_S`` after the guard (a hung start-up). (Timing from submission instead, a task
 waiting for a fresh worker to import and build on a loaded machine was stopped as a hang.) A
 task whose worker dies is submitted again ``retries`` times (each attempt with a fresh guard
 clock), then recorded with status ``"error"``.
@@ -26,6 +27,10 @@ from slung.data.pool import WorkerSetupError
 from slung.data.records import Record
 from slung.errors import SlungError
 
+# a task whose worker has not got its expert ready this long after the guard is stopped (a hung
+# import or build); generous, since a fresh worker on a loaded machine takes tens of seconds
+SETUP_GRACE_S = 120.0
+
 
 def _import_ray() -> Any:
     try:
@@ -36,10 +41,10 @@ def _import_ray() -> Any:
     return ray
 
 
-def _task(spec: JobSpec, index: int, ready: Any) -> tuple[str, int, Any]:
+def _task(spec: JobSpec, index: int, attempt: int, ready: Any) -> tuple[str, int, Any]:
     try:
         prepare(spec)  # built once per worker; the guard clock starts after it
-        ready.put_nowait(index)
+        ready.put_nowait((index, attempt))
         return "ok", index, solve_task(spec, index)
     except Exception as exc:  # setup failed: the orchestrator stops the job
         return "fatal", index, f"{type(exc).__name__}: {exc}"
@@ -89,32 +94,35 @@ class RayBackend:
         remote = ray.remote(num_cpus=1, max_retries=0)(_task)
         from ray.util.queue import Queue
 
-        ready = Queue()  # indices whose task has its expert built: the guard clock starts then
         pending = deque(indices)
-        attempts: dict[int, int] = {}
-        in_flight: dict[Any, int] = {}
-        solving_since: dict[int, float] = {}
+        attempts: dict[int, int] = {}  # index -> attempts made (crashes and the one in flight)
+        in_flight: dict[Any, tuple[int, int, float]] = {}  # ref -> (index, attempt, submitted)
+        solving_since: dict[tuple[int, int], float] = {}  # (index, attempt) -> expert ready
+        # (index, attempt) of tasks whose expert is built: the guard clock starts then; the queue
+        # actor takes no CPU from the tasks
+        ready = Queue(actor_options={"num_cpus": 0})
         try:
             while pending or in_flight:
                 while pending and len(in_flight) < (self.workers or 1):
                     index = pending.popleft()
-                    solving_since.pop(index, None)  # a retry's clock starts afresh
-                    in_flight[remote.remote(self.spec, index, ready)] = index
+                    attempt = attempts.get(index, 0)
+                    in_flight[remote.remote(self.spec, index, attempt, ready)] = (index, attempt, time.monotonic())
                 done, _ = ray.wait(list(in_flight), num_returns=1, timeout=0.2)
-                running = set(in_flight.values())
-                for index in ready.get_nowait_batch(ready.qsize()):
-                    if index in running:  # not a late message from an attempt already over
-                        solving_since[index] = time.monotonic()
+                now = time.monotonic()
+                current = {(index, attempt) for index, attempt, _ in in_flight.values()}
+                for key in ready.get_nowait_batch(ready.qsize()):
+                    if tuple(key) in current:  # not a late message of an attempt already over
+                        solving_since[tuple(key)] = now
                 for ref in done:
-                    index = in_flight.pop(ref)
-                    started = solving_since.pop(index, time.monotonic())
+                    index, attempt, submitted = in_flight.pop(ref)
+                    started = solving_since.pop((index, attempt), submitted)
                     try:
                         kind, _, payload = ray.get(ref)
                     except ray.exceptions.TaskCancelledError:
                         continue
                     except (ray.exceptions.WorkerCrashedError, ray.exceptions.RayTaskError,
                             ray.exceptions.RaySystemError) as exc:
-                        attempts[index] = attempts.get(index, 0) + 1
+                        attempts[index] = attempt + 1
                         if attempts[index] <= self.retries:
                             pending.appendleft(index)
                             continue
@@ -126,18 +134,31 @@ class RayBackend:
                     if kind == "fatal":
                         raise WorkerSetupError(f"Ray worker could not prepare the job: {payload}")
                     yield payload
-                if self.guard_s is None:
-                    continue
-                now = time.monotonic()
-                for ref, index in list(in_flight.items()):
-                    if index in solving_since and now - solving_since[index] > self.guard_s:
-                        ray.cancel(ref, force=True)
-                        del in_flight[ref]
-                        elapsed = now - solving_since.pop(index)
-                        yield stopped_record(self.spec, index, "time_limit",
-                                             f"stopped by the worker guard after {elapsed:.1f} s "
-                                             f"(guard {self.guard_s:.1f} s)", elapsed)
+                if self.guard_s is not None:
+                    yield from self._stop_overdue(in_flight, solving_since)
         finally:
-            for ref in in_flight:
-                ray.cancel(ref, force=True)
-            ready.shutdown()
+            try:
+                for ref in in_flight:
+                    ray.cancel(ref, force=True)
+            finally:
+                ready.shutdown(force=True)
+
+    def _stop_overdue(self, in_flight: dict, solving_since: dict) -> Iterator[Record]:
+        """Cancel (and record) tasks solving for longer than the guard, and tasks whose worker
+        has not got its expert ready within the guard plus ``SETUP_GRACE_S`` (a hung start-up)."""
+        now = time.monotonic()
+        for ref, (index, attempt, submitted) in list(in_flight.items()):
+            since = solving_since.get((index, attempt))
+            if since is not None and now - since > self.guard_s:
+                message = f"stopped by the worker guard after {now - since:.1f} s (guard {self.guard_s:.1f} s)"
+                elapsed = now - since
+            elif since is None and now - submitted > self.guard_s + SETUP_GRACE_S:
+                message = (f"stopped: its worker did not start solving within {now - submitted:.1f} s "
+                           f"(guard {self.guard_s:.1f} s + {SETUP_GRACE_S:.0f} s for start-up)")
+                elapsed = now - submitted
+            else:
+                continue
+            self.ray.cancel(ref, force=True)
+            del in_flight[ref]
+            solving_since.pop((index, attempt), None)
+            yield stopped_record(self.spec, index, "time_limit", message, elapsed)

@@ -37,7 +37,8 @@ _CONFIG_FIELDS = {f.name for f in fields(EnvConfig)}
 
 def make_config(config: EnvConfig | None, overrides: dict) -> EnvConfig:
     """``config`` (or the defaults) with EnvConfig fields given as keywords replaced;
-    ``disturbances="default"`` stands for the preset :data:`DISTURBANCES` (fields given too win)."""
+    ``disturbances="default"`` stands for the preset :data:`DISTURBANCES` (fields given too win);
+    ``"none"`` (the default) adds no preset and leaves what ``config`` and the fields set."""
     overrides = dict(overrides)
     preset = overrides.pop("disturbances", "none")
     if preset not in ("default", "none"):

@@ -7,6 +7,7 @@ import io
 import json
 import os
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -167,7 +168,7 @@ class Plan:
                        multipliers=mult, **arrays)
         except SlungError:
             raise
-        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as exc:
+        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
             # zip damage, a missing entry, meta of the wrong kind: the file is not a plan
             raise SlungError(f"{path}: not a slung plan file ({type(exc).__name__}: {exc})") from exc
         _check_loaded(plan, path)
@@ -190,9 +191,11 @@ def _check_loaded(plan: Plan, path) -> None:
         if getattr(plan, name).shape != shape:
             raise SlungError(f"{path}: plan array {name!r} has shape {getattr(plan, name).shape}, "
                              f"its scenario and {N} intervals need {shape}")
-    if not (np.isfinite(plan.t_final) and np.all(np.isfinite(plan.times)) and np.all(np.isfinite(plan.states))
-            and np.all(np.isfinite(plan.controls))):
-        raise SlungError(f"{path}: plan holds non-finite times, states or controls")
+    # a failed plan may carry what the solver left (NaN included): it is kept for inspection
+    finite = (np.isfinite(plan.t_final) and np.all(np.isfinite(plan.times)) and np.all(np.isfinite(plan.states))
+              and np.all(np.isfinite(plan.controls)))
+    if plan.success and not finite:
+        raise SlungError(f"{path}: a solved plan holding non-finite times, states or controls")
 
 
 def _jsonable(value: Any) -> Any:

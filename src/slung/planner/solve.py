@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -81,7 +82,7 @@ def plan(scenario, *, collision: str = DEFAULT_COLLISION, integrator: str = DEFA
     nodes = int(nodes)
     if solver != "ipopt":
         raise ValidationError("solver", f"only 'ipopt' is supported, got {solver!r}")
-    if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(time_limit, (int, float))
+    if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(time_limit, _NUMBERS)
                                    or not time_limit > 0 or not math.isfinite(time_limit)):
         raise ValidationError("time_limit", f"must be a finite number of seconds > 0 or None, got {time_limit!r}")
     if not isinstance(scenario, Scenario):
@@ -114,9 +115,10 @@ def get_planner(shape: ProblemShape) -> Planner:
     return _CACHE[shape]
 
 
+_NUMBERS = (int, float, np.integer, np.floating)
 # what each numeric option may be: (integer?, smallest allowed, whether the smallest is allowed)
 _OPTION_RANGES: dict[str, tuple[bool, float, bool]] = {
-    "steps": (True, 1, True), "sides": (True, 3, True), "cable_samples": (True, 1, True),
+    "steps": (True, 1, True), "sides": (True, 3, True), "cable_samples": (True, 0, True),
     "interior_points": (True, 0, True), "prune_margin": (False, 0.0, True),
     "regularization": (False, 0.0, True), "t_final_max_factor": (False, 1.0, False),
     "clearance_margin": (False, 0.0, True),
@@ -126,7 +128,7 @@ _OPTION_RANGES: dict[str, tuple[bool, float, bool]] = {
 def check_options(options: dict[str, Any] | None) -> dict[str, Any]:
     """The planner options with defaults filled in; a :class:`ValidationError` naming
     ``options.<key>`` for an unknown key or a value of the wrong type or range."""
-    if options is not None and not isinstance(options, dict):
+    if options is not None and not isinstance(options, Mapping):
         raise ValidationError("options", f"must be a dict of planner options, got {type(options).__name__}")
     opts = dict(DEFAULT_OPTIONS)
     for key, value in (options or {}).items():
@@ -135,18 +137,21 @@ def check_options(options: dict[str, Any] | None) -> dict[str, Any]:
         opts[key] = value
     if opts["multiplier_guess"] not in ("face", "zero"):
         raise ValidationError("options.multiplier_guess", "must be 'face' or 'zero'")
-    if not isinstance(opts["ipopt"], dict):
+    if not isinstance(opts["ipopt"], Mapping):
         raise ValidationError("options.ipopt", f"must be a dict of IPOPT options, got {type(opts['ipopt']).__name__}")
     for key, (integer, low, inclusive) in _OPTION_RANGES.items():
         value = opts[key]
-        if key == "prune_margin" and value is None:
-            continue  # keep every obstacle
-        kinds = (int, np.integer) if integer else (int, float, np.integer, np.floating)
+        keep_all = key == "prune_margin" and (value is None or value == math.inf)  # keep every obstacle
+        if keep_all:
+            continue
+        kinds = (int, np.integer) if integer else _NUMBERS
         ok = (not isinstance(value, bool) and isinstance(value, kinds) and math.isfinite(value)
               and (value >= low if inclusive else value > low))
         if not ok:
             what = "an integer" if integer else "a finite number"
-            raise ValidationError(f"options.{key}", f"must be {what} {'>=' if inclusive else '>'} {low}, got {value!r}")
+            also = " (or None / inf: keep every obstacle)" if key == "prune_margin" else ""
+            raise ValidationError(f"options.{key}",
+                                  f"must be {what} {'>=' if inclusive else '>'} {low}{also}, got {value!r}")
     return opts
 
 
@@ -185,7 +190,7 @@ def prepare_guess(scenario, nodes: int, initial_guess: Any) -> dict[str, Any]:
         from slung.planner.guess import warm_start
 
         initial_guess = warm_start(initial_guess)
-    if not isinstance(initial_guess, dict):
+    if not isinstance(initial_guess, Mapping):
         raise ValidationError("initial_guess", f"must be None, a Plan or a dict, got {type(initial_guess).__name__}")
     guess = dict(initial_guess)
     missing = [k for k in ("t_final", "states", "controls") if k not in guess]
