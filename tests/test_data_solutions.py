@@ -225,6 +225,15 @@ def test_ray_backend_matches_process_pool(tmp_path):
     assert _key(load_solutions(tmp_path / "ray")) == _key(load_solutions(tmp_path / "pool"))
 
 
+@pytest.mark.parametrize("backend", ["process", "ray"])
+def test_the_guard_times_the_solve_not_a_slow_worker_start(tmp_path, backend):
+    if backend == "ray":
+        pytest.importorskip("ray", reason="Ray is the optional 'distributed' extra: pip install 'slung[distributed]'")
+    # each worker takes 3 s to build its expert, over the 2 s guard; the solves themselves are quick
+    _solve(tmp_path / "d", 2, backend=backend, options={"setup_sleep": 3.0}, time_limit=0.5, guard_s=2.0)
+    assert "time_limit" not in set(load_solutions(tmp_path / "d").status)
+
+
 def test_ray_backend_stops_hangs_and_records_crashes(tmp_path):
     pytest.importorskip("ray", reason="Ray is the optional 'distributed' extra: pip install 'slung[distributed]'")
     faults = {"options": {"hang": [1], "crash": [2]}, "time_limit": 0.5, "guard_s": 10.0}

@@ -27,6 +27,10 @@ from slung.data.expert import JobSpec, prepare, solve_task, stopped_record
 from slung.data.records import Record
 from slung.errors import SlungError
 
+# a worker that has not got its expert ready this long past the guard is stopped (a hung import or
+# build); generous, since a fresh process on a loaded machine takes tens of seconds to start
+SETUP_GRACE_S = 120.0
+
 
 class WorkerSetupError(SlungError):
     """A worker could not prepare the job (e.g. the expert cannot be imported): nothing is stored."""
@@ -184,10 +188,13 @@ class ProcessPool:
                         yield stopped_record(self.spec, index, "error",
                                              f"worker process died (exit code {code}) "
                                              f"{attempts[index]} times on this problem", elapsed)
-                elif self.guard_s is not None and elapsed > self.guard_s:
+                elif self.guard_s is not None and elapsed > self.guard_s + (0.0 if worker.ready else SETUP_GRACE_S):
+                    # before "ready" the clock runs from the assignment and covers the start-up too
                     self._kill(worker)
                     self._pool[k] = self._start()
-                    yield stopped_record(self.spec, index, "time_limit",
-                                         f"stopped by the worker guard after {elapsed:.1f} s "
-                                         f"(guard {self.guard_s:.1f} s)", elapsed)
+                    message = (f"stopped by the worker guard after {elapsed:.1f} s (guard {self.guard_s:.1f} s)"
+                               if worker.ready else
+                               f"stopped: its worker did not get its expert ready within {elapsed:.1f} s "
+                               f"(guard {self.guard_s:.1f} s + {SETUP_GRACE_S:.0f} s for start-up)")
+                    yield stopped_record(self.spec, index, "time_limit", message, elapsed)
         self.close()

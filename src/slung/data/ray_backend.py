@@ -23,13 +23,9 @@ from collections.abc import Iterable, Iterator
 from typing import Any
 
 from slung.data.expert import JobSpec, prepare, solve_task, stopped_record
-from slung.data.pool import WorkerSetupError
+from slung.data.pool import SETUP_GRACE_S, WorkerSetupError
 from slung.data.records import Record
 from slung.errors import SlungError
-
-# a task whose worker has not got its expert ready this long after the guard is stopped (a hung
-# import or build); generous, since a fresh worker on a loaded machine takes tens of seconds
-SETUP_GRACE_S = 120.0
 
 
 def _import_ray() -> Any:

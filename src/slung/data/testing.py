@@ -4,6 +4,7 @@
 scenario, so two runs (or two backends) give the same records. Options:
 
 * ``sleep`` (s): time each solve takes;
+* ``setup_sleep`` (s): time building the expert takes (once per worker: a slow start-up);
 * ``hang`` (list of indices): these solves never return (for the worker-level guard);
 * ``crash`` (list of indices): these kill their worker process (for crash handling);
 * ``nodes`` (int): number of intervals N of the fake plans (default 10).
@@ -53,6 +54,7 @@ def _index(scenario: Scenario) -> int:
 
 def fake_expert(options: dict[str, Any]) -> Solve:
     """A deterministic fake planner (see the module docstring for ``options``)."""
+    time.sleep(float(options.get("setup_sleep", 0.0)))
     sleep = float(options.get("sleep", 0.0))
     hang = set(options.get("hang", ()))
     crash = set(options.get("crash", ()))
