@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from slung.envs.config import ACTIONS
 from slung.errors import SlungError, ValidationError
 
 
@@ -55,7 +56,7 @@ def add_train_commands(subparsers: Any) -> None:
     ppo.add_argument("--plan", type=Path, default=None, help="with --scenario: the plan file to track")
     ppo.add_argument("--split", default="train", choices=["train", "val", "test"])
     ppo.add_argument("--backend", default="mujoco", choices=["analytic", "mujoco"])
-    ppo.add_argument("--action", default="residual", choices=["residual", "residual-force", "residual-tracker", "setpoint", "force"])
+    ppo.add_argument("--action", default="residual", choices=list(ACTIONS))
     ppo.add_argument("--steps", type=int, default=200_000, help="env steps (agent steps with --multiagent)")
     ppo.add_argument("--multiagent", action="store_true", help="parameter-shared per-UAV policy (PettingZoo + SuperSuit)")
     ppo.add_argument("--init", default=None, help="start from this policy (name or .pt, same action mode, e.g. a setpoint BC policy; its network wins over --net)")
