@@ -29,7 +29,6 @@ from typing import Any
 
 import numpy as np
 
-from slung.atomic import atomic_write
 from slung.errors import ValidationError
 
 METHODS = ("cold", "nearest", "learned-primal", "learned-primal-dual", "library-primal", "library-primal-dual",
@@ -342,7 +341,7 @@ def table(summary: dict[str, Any]) -> str:
 
 def write_json(path: str | Path, rows: Sequence[Row], summary: dict[str, Any], meta: dict[str, Any]) -> Path:
     """Rows, summary, bars and run metadata as one JSON file (atomic write)."""
-    from slung.scenario import atomic_write_text
+    from slung.atomic import atomic_write_text
 
     path = Path(path)
     doc = {"meta": meta, "summary": summary, "bars": all_bars(summary), "rows": [asdict(r) for r in rows]}
@@ -381,6 +380,8 @@ def plot_cdfs(path: str | Path, rows: Sequence[Row]) -> Path:
         ax.grid(alpha=0.3)
     axes[0].legend(loc="lower right")
     fig.tight_layout()
-    atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=110))
+    from slung.plot import save_figure
+
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
