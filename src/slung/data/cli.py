@@ -150,7 +150,7 @@ def _solve(args: argparse.Namespace) -> int:
     if summary.produced == 0:
         print(f"nothing to solve: all {summary.requested} requested records are in {out}")
     if args.json:
-        from slung.scenario import atomic_write_text
+        from slung.atomic import atomic_write_text
 
         atomic_write_text(args.json, json.dumps(summary.to_dict(), indent=1) + "\n")
     return 0

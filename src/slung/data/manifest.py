@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from slung.atomic import atomic_write_text
 from slung.data.shards import FORMAT, FORMAT_VERSION, DatasetError
-from slung.scenario import atomic_write_text
 
 MANIFEST = "manifest.json"
 LOCK = ".lock"
