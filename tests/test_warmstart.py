@@ -289,3 +289,21 @@ def test_cli_evaluation_writes_json_and_the_card(trained, tmp_path, capsys):
     path.with_suffix(".md").unlink()
     assert main(["evaluate", "warmstart", "--report", str(out), "--model", str(path), "--card"]) == 0
     assert "| cold | 1 |" in path.with_suffix(".md").read_text()
+
+
+def test_augmented_training_keeps_images_of_validation_scenarios_out(suite):
+    """With symmetric images, the split stays by scenario and the library holds solutions only."""
+    plans = [slung.plan(suite.scenario("train", i), nodes=NODES, integrator=INTEGRATOR) for i in range(4)]
+    solved = [p for p in plans if p.success]
+    assert len(solved) == 4, [p.message for p in plans]
+    setup = setup_from_options(solved[0].options)
+    targets, layout = targets_from_items(plan_items(solved), setup, augment=True)
+    assert len(targets.global_x) == 4 * 6
+    model, report = train_warmstart(targets, layout, setup, progress=False, val_fraction=0.25,
+                                    trajectory_fit=FitConfig(max_epochs=2, patience=1),
+                                    triple_fit=FitConfig(max_epochs=1, batch_size=256, patience=1),
+                                    hidden=16, rank=4)
+    assert (report.n_train, report.n_val) == (3, 1)
+    assert model.card["trajectory_rows"] == 3 * 6  # the validation scenario's 5 images are held out too
+    assert len(model.bank["scenario_ids"]) == 4
+    assert sorted(model.bank["scenario_ids"].tolist()) == sorted(targets.scenario_ids[targets.originals].tolist())

@@ -28,6 +28,9 @@ def write_card(model, path: str | Path) -> Path:
         f"- solutions folders: {', '.join(c.get('data', []))}",
         f"- {c.get('n_train', '?')} training + {c.get('n_val', '?')} validation scenarios (split by scenario, "
         f"seed {c.get('seed', '?')}); {c.get('n_triples', '?')} dual triples",
+        *([f"- the trajectory net trained on {c['trajectory_rows']} rows: the training solutions and their "
+           "symmetric images (mirror x -> -x, UAV relabellings; `slung.learn.symmetry`)"]
+          if c.get("trajectory_rows", c.get("n_train")) != c.get("n_train") else []),
         f"- planner setup: `{json.dumps(model.setup.to_dict(), sort_keys=True)}`",
         "",
         "## Command",

@@ -31,6 +31,10 @@ def add_learn_commands(subparsers: Any) -> None:
     ws.add_argument("--val-fraction", type=float, default=0.1)
     ws.add_argument("--max-epochs", type=int, default=400, help="trajectory net epoch limit (early stopping)")
     ws.add_argument("--patience", type=int, default=40, help="epochs without validation gain before stopping")
+    ws.add_argument("--augment", action="store_true",
+                    help="also train the trajectory net on every solution's mirror image and UAV "
+                         "relabellings (slung.learn.symmetry): 2n x the rows; lowers the validation "
+                         "error but did not lower IPOPT iterations (README)")
     ws.add_argument("--no-progress", action="store_true")
     ws.set_defaults(handler=_train)
     from slung.learn.tracking_train_cli import add_train_commands
@@ -82,7 +86,7 @@ def _train(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
     try:
         sols = [load_solutions(d) for d in args.data]
-        targets, layout, setup = _join(sols, build_targets, planner_setup, not args.no_progress)
+        targets, layout, setup = _join(sols, build_targets, planner_setup, not args.no_progress, args.augment)
         t0 = time.perf_counter()
         model, report = train_warmstart(targets, layout, setup, seed=args.seed, val_fraction=args.val_fraction,
                                         trajectory_fit=FitConfig(max_epochs=args.max_epochs, patience=args.patience),
@@ -103,7 +107,7 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _join(sols, build_targets, planner_setup, progress: bool):
+def _join(sols, build_targets, planner_setup, progress: bool, augment: bool = False):
     """Targets of several solutions folders stacked (they must share one planner setup)."""
     import numpy as np
 
@@ -114,7 +118,7 @@ def _join(sols, build_targets, planner_setup, progress: bool):
     for s in sols:
         if planner_setup(s) != setup:
             raise SlungError(f"{s.directory}: planned with other options than {sols[0].directory}")
-        parts.append(build_targets(s, setup, progress))
+        parts.append(build_targets(s, setup, progress, augment))
     layout = parts[0][1]
     if any(lay != layout for _, lay in parts):
         raise SlungError("the solutions folders have different problem layouts")
@@ -123,7 +127,10 @@ def _join(sols, build_targets, planner_setup, progress: bool):
     joined = Targets(*(np.concatenate([getattr(t, f) for t in ts]) for f in
                        ("global_x", "obstacle_x", "fixed_y", "triple_x", "triple_y")),
                      np.concatenate([t.triple_row + o for t, o in zip(ts, offsets, strict=True)]),
-                     np.concatenate([t.scenario_ids for t in ts]))
+                     np.concatenate([t.scenario_ids for t in ts]),
+                     None if ts[0].image is None else np.concatenate([t.image for t in ts]),
+                     None if ts[0].source is None else np.concatenate(
+                         [t.source + o for t, o in zip(ts, offsets, strict=True)]))
     return joined, layout, setup
 
 

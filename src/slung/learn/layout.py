@@ -147,7 +147,8 @@ class Layout:
         x_tri[:, kept] = x[self.w_fixed:].reshape(T, c, n, P)
         lam_x_tri[:, kept] = lam_x[self.w_fixed:].reshape(T, c, n, P)
         g_fix, g_tri = self.g_indices(c)
-        lam_g_tri[:, kept] = lam_g[g_tri]
+        if c:  # with no obstacle kept the NLP has no triple rows at all
+            lam_g_tri[:, kept] = lam_g[g_tri]
         mask = np.zeros(K, bool)
         mask[kept] = True
         return Canonical(x[: self.w_fixed].copy(), lam_x[: self.w_fixed].copy(), lam_g[g_fix],
@@ -163,7 +164,8 @@ class Layout:
         lam_g = np.zeros(self.ng(c))
         g_fix, g_tri = self.g_indices(c)
         lam_g[g_fix] = canon.lam_g_fixed
-        lam_g[g_tri] = canon.lam_g_tri[:, kept]
+        if c:
+            lam_g[g_tri] = canon.lam_g_tri[:, kept]
         return {"x": x, "lam_g": lam_g, "lam_x": lam_x, "kept_obstacles": np.asarray(kept, int)}
 
     def _check_kept(self, kept) -> np.ndarray:

@@ -110,6 +110,11 @@ class Targets:
         triple_x: (M, D_T); triple_y: (M, 2 P + g_per_triple): ``[z, lam_x_tri, lam_g_tri]``.
         triple_row: (M,) the scenario row of each triple.
         scenario_ids: (R,) dataset scenario index of each row.
+        image: (R,) 0 for a solved scenario itself, ``j > 0`` for its ``j``-th symmetric
+            image (:mod:`slung.learn.symmetry`; trajectory rows only, appended after the
+            originals, which the triple rows refer to); None without augmentation.
+        source: (R,) the row of the solved scenario each row comes from (itself for an
+            original); None without augmentation.
     """
 
     global_x: np.ndarray
@@ -119,6 +124,19 @@ class Targets:
     triple_y: np.ndarray
     triple_row: np.ndarray
     scenario_ids: np.ndarray
+    image: np.ndarray | None = None
+    source: np.ndarray | None = None
+
+    @property
+    def originals(self) -> np.ndarray:
+        """Rows of the solved scenarios themselves (not symmetric images)."""
+        return np.arange(len(self.global_x)) if self.image is None else np.flatnonzero(self.image == 0)
+
+    def rows_from(self, rows: np.ndarray) -> np.ndarray:
+        """Every row (originals and images) that comes from the original rows ``rows``."""
+        if self.source is None:
+            return np.sort(np.asarray(rows, int))
+        return np.flatnonzero(np.isin(self.source, rows))
 
 
 def _vector(solutions, key: str, r: int) -> np.ndarray:
@@ -150,18 +168,27 @@ def plan_items(plans):
             yield p.scenario, m["x"], m["lam_g"], m["lam_x"], m["kept_obstacles"], j
 
 
-def build_targets(solutions, setup: PlannerSetup, progress: bool = False) -> tuple[Targets, Layout]:
-    """Targets from every solved record of ``solutions`` (failed solves are skipped)."""
+def build_targets(solutions, setup: PlannerSetup, progress: bool = False,
+                  augment: bool = False) -> tuple[Targets, Layout]:
+    """Targets from every solved record of ``solutions`` (failed solves are skipped); with
+    ``augment`` also the trajectory rows of every symmetric image of each solution."""
     return targets_from_items(solved_items(solutions), setup, progress=progress,
-                              total=int(np.sum(solutions.success)), where=str(solutions.directory))
+                              total=int(np.sum(solutions.success)), where=str(solutions.directory),
+                              augment=augment)
 
 
 def targets_from_items(items, setup: PlannerSetup, *, progress: bool = False, total: int | None = None,
-                       where: str = "data") -> tuple[Targets, Layout]:
-    """Targets from ``(scenario, x, lam_g, lam_x, kept, index)`` items (see :func:`solved_items`)."""
+                       where: str = "data", augment: bool = False) -> tuple[Targets, Layout]:
+    """Targets from ``(scenario, x, lam_g, lam_x, kept, index)`` items (see :func:`solved_items`).
+
+    With ``augment`` every solution's fixed part is also carried to each of its symmetric
+    images (mirror x 2, UAV relabellings x n: :func:`slung.learn.symmetry.images`), which adds
+    ``2 n - 1`` trajectory rows per solution (the triple net's data is left as it is)."""
     from tqdm.auto import tqdm
 
     gx, ox, fy, tx, ty, trow, ids = [], [], [], [], [], [], []
+    extra: list[tuple[np.ndarray, np.ndarray, np.ndarray, int, int]] = []
+    row_maps: dict[tuple[bool, int], tuple[np.ndarray, np.ndarray]] = {}
     layout = None
     for j, (scenario, x, lam_g, lam_x, kept, index) in enumerate(
             tqdm(items, desc="targets", disable=not progress, leave=False, total=total)):
@@ -182,7 +209,38 @@ def targets_from_items(items, setup: PlannerSetup, *, progress: bool = False, to
         ty.append(tri_out.reshape(-1, 2 * layout.per_triple + layout.g_per_triple))
         trow.append(np.full(len(tx[-1]), j))
         ids.append(int(index))
+        if augment:
+            extra.extend(_image_rows(scenario, canon, layout, setup, row_maps, int(index), j))
     if layout is None:
         raise SlungError(f"{where}: no solved records to learn from")
+    image = source = None
+    if augment:
+        image = np.concatenate([np.zeros(len(gx), int), np.asarray([e[4] for e in extra], int)])
+        source = np.concatenate([np.arange(len(gx)), np.asarray([e[5] for e in extra], int)])
+        gx += [e[0] for e in extra]
+        ox += [e[1] for e in extra]
+        fy += [e[2] for e in extra]
+        ids += [e[3] for e in extra]
     return Targets(np.stack(gx), np.stack(ox), np.stack(fy), np.concatenate(tx), np.concatenate(ty),
-                   np.concatenate(trow), np.asarray(ids)), layout
+                   np.concatenate(trow), np.asarray(ids), image, source), layout
+
+
+def _image_rows(scenario, canon: Canonical, layout: Layout, setup: PlannerSetup, row_maps: dict,
+                index: int, row: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, int, int, int]]:
+    """``(global_x, obstacle_x, fixed_y, scenario id, image number, source row)`` of each
+    symmetric image of one solution (row ``row``); ``row_maps`` caches the constraint maps
+    (they depend on the layout only)."""
+    from slung.learn import symmetry
+
+    rows = []
+    for number, (mirror, shift) in enumerate(symmetry.images(scenario), start=1):
+        if (mirror, shift) not in row_maps:
+            image = symmetry.apply(scenario, mirror, shift)
+            row_maps[mirror, shift] = symmetry.constraint_map(
+                layout, setup, scenario, image, symmetry.variable_map(layout, mirror, shift))
+        image, x, lam_g, lam_x = symmetry.transform_solution(
+            layout, setup, scenario, canon.x_fixed, canon.lam_g_fixed, canon.lam_x_fixed, mirror, shift,
+            constraint_rows=row_maps[mirror, shift])
+        rows.append((features.global_inputs(image), features.obstacle_inputs(image),
+                     np.concatenate([x - cold_base(image, layout), lam_g, lam_x]), index, number, row))
+    return rows

@@ -210,14 +210,19 @@ def train_warmstart(targets: Targets, layout: Layout, setup: PlannerSetup, *, se
                     val_fraction: float = 0.1, trajectory_fit: FitConfig | None = None,
                     triple_fit: FitConfig | None = None, progress: bool = True,
                     hidden: int = 256, rank: int = 64) -> tuple[WarmStartModel, TrainReport]:
-    """Fit both networks on ``targets`` with a validation split by scenario (seeded)."""
+    """Fit both networks on ``targets`` with a validation split by scenario (seeded).
+
+    Symmetric images (``targets.image``) of a training scenario train the trajectory net
+    beside it; the validation loss is measured on the validation scenarios themselves."""
     torch.manual_seed(seed)
-    R = len(targets.global_x)
+    originals = targets.originals
+    R = len(originals)
     if R < 4:
         raise SlungError(f"need at least 4 solved scenarios to train (with a validation split), got {R}")
-    order = np.random.default_rng(seed).permutation(R)
+    order = originals[np.random.default_rng(seed).permutation(R)]
     n_val = max(1, int(round(val_fraction * R)))
-    val_rows, train_rows = np.sort(order[:n_val]), np.sort(order[n_val:])
+    val_rows = np.sort(order[:n_val])
+    train_rows = targets.rows_from(np.sort(order[n_val:]))
     f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
 
     traj = TrajectoryNet(targets.global_x.shape[1], targets.obstacle_x.shape[2], targets.fixed_y.shape[1],
@@ -246,11 +251,13 @@ def train_warmstart(targets: Targets, layout: Layout, setup: PlannerSetup, *, se
                 seed=seed, desc="triple net", progress=progress)
 
     bank = neighbour_bank(targets, layout)
-    card = {"n_train": int(len(train_rows)), "n_val": int(n_val), "n_triples": int(len(targets.triple_x)),
+    n_train = int(R - n_val)
+    card = {"n_train": n_train, "n_val": int(n_val), "n_triples": int(len(targets.triple_x)),
+            "trajectory_rows": int(len(train_rows)),
             "trajectory": r_traj.__dict__, "triple": r_tri.__dict__, "seed": seed,
             "val_rows": [int(targets.scenario_ids[r]) for r in val_rows], "dual_rank": int(len(bank["dual_basis"]))}
     model = WarmStartModel(traj, tri, layout, setup, bank, card)
-    return model, TrainReport(r_traj, r_tri, int(len(train_rows)), int(n_val), int(len(targets.triple_x)))
+    return model, TrainReport(r_traj, r_tri, n_train, int(n_val), int(len(targets.triple_x)))
 
 
 def neighbour_bank(targets: Targets, layout: Layout) -> dict[str, torch.Tensor]:
@@ -259,11 +266,12 @@ def neighbour_bank(targets: Targets, layout: Layout) -> dict[str, torch.Tensor]:
     from slung.learn.library import dual_bank
     from slung.learn.neighbour import retrieval_keys
 
-    keys = retrieval_keys(targets.global_x, targets.obstacle_x)
+    rows = targets.originals  # the library holds solved scenarios only, not their images
+    keys = retrieval_keys(targets.global_x[rows], targets.obstacle_x[rows])
     return {"keys": torch.as_tensor(keys, dtype=torch.float32),
-            "residual": torch.as_tensor(targets.fixed_y[:, : layout.ia], dtype=torch.float16),  # t_N, x, u
-            "scenario_ids": torch.as_tensor(targets.scenario_ids, dtype=torch.int64),
-            **dual_bank(targets.fixed_y[:, layout.w_fixed:])}
+            "residual": torch.as_tensor(targets.fixed_y[rows, : layout.ia], dtype=torch.float16),  # t_N, x, u
+            "scenario_ids": torch.as_tensor(targets.scenario_ids[rows], dtype=torch.int64),
+            **dual_bank(targets.fixed_y[rows, layout.w_fixed:])}
 
 
 def validation_losses(model: WarmStartModel, targets: Targets) -> dict[str, float]:
