@@ -187,7 +187,7 @@ def targets_from_items(items, setup: PlannerSetup, *, progress: bool = False, to
     from tqdm.auto import tqdm
 
     gx, ox, fy, tx, ty, trow, ids = [], [], [], [], [], [], []
-    extra: list[tuple[np.ndarray, np.ndarray, np.ndarray, int, int]] = []
+    extra: list[tuple[np.ndarray, np.ndarray, np.ndarray, int, int, int]] = []
     row_maps: dict[tuple[bool, int], tuple[np.ndarray, np.ndarray]] = {}
     layout = None
     for j, (scenario, x, lam_g, lam_x, kept, index) in enumerate(
