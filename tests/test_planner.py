@@ -266,3 +266,17 @@ def test_valid_option_values_of_numpy_types_and_keep_all_pass_the_checks():
 def test_a_name_instead_of_a_scenario_says_how_to_load_one():
     with pytest.raises(slung.ValidationError, match="Scenario.load"):
         slung.plan("paper-sim2")
+
+
+def test_a_plan_file_whose_array_header_numpy_cannot_parse_is_a_clear_error(tmp_path):
+    """numpy parses an .npy header with ast, then tokenize: damaged bytes there raise
+    SyntaxError or tokenize.TokenError, which must not escape Plan.load."""
+    import struct
+    import zipfile
+
+    header = b"{'descr': '<f8', 'fortran_order': False, 'shape': (52\x00\x08\xbf"
+    header += b" " * (-(len(header) + 11) % 64) + b"\n"
+    with zipfile.ZipFile(tmp_path / "bad.npz", "w") as z:
+        z.writestr("format_version.npy", b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header + b"\x00" * 8)
+    with pytest.raises(slung.SlungError, match="not a slung plan"):
+        slung.Plan.load(tmp_path / "bad.npz")

@@ -6,6 +6,7 @@ import enum
 import io
 import json
 import os
+import tokenize
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -168,8 +169,10 @@ class Plan:
                        multipliers=mult, **arrays)
         except SlungError:
             raise
-        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
-            # zip damage, a missing entry, meta of the wrong kind: the file is not a plan
+        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile, zlib.error,
+                SyntaxError, tokenize.TokenError) as exc:
+            # zip damage, a missing entry, meta of the wrong kind, an array header numpy cannot
+            # parse (it reads it with ast and then tokenize): the file is not a plan
             raise SlungError(f"{path}: not a slung plan file ({type(exc).__name__}: {exc})") from exc
         _check_loaded(plan, path)
         return plan
