@@ -32,6 +32,11 @@ from slung.geometry import Cylinder
 
 
 # ---- the scenario maps -----------------------------------------------------------------------
+def uav_order(n: int, shift: int) -> list[int]:
+    """After relabelling ``i -> i + shift (mod n)``, new UAV ``j`` is old UAV ``uav_order[j]``."""
+    return [(j - shift) % n for j in range(n)]
+
+
 def mirror_scenario(scenario):
     """The scenario reflected through the plane ``x = 0`` (cylinder obstacles only)."""
     def config(c):
@@ -50,7 +55,7 @@ def mirror_scenario(scenario):
 def shift_uavs(scenario, k: int):
     """The scenario with UAV ``i`` renamed ``(i + k) mod n`` (masses, cables, angles, ranges)."""
     n = scenario.system.n
-    order = [(i - k) % n for i in range(n)]  # new index j holds old UAV order[j]
+    order = uav_order(n, k)
 
     def pick(values):
         return tuple(values[i] for i in order)
@@ -84,7 +89,7 @@ class VariableMap:
 
 def _q_map(n: int, mirror: bool, shift: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(perm, sign, offset) of the generalised coordinates ``q = [p (3), (alpha_i, beta_i)]``."""
-    order = [(i - shift) % n for i in range(n)]
+    order = uav_order(n, shift)
     perm = [0, 1, 2] + [3 + 2 * order[j] + a for j in range(n) for a in (0, 1)]
     sign = np.ones(3 + 2 * n)
     offset = np.zeros(3 + 2 * n)
@@ -100,7 +105,7 @@ def variable_map(layout, mirror: bool, shift: int) -> VariableMap:
     """The map of ``w[:w_fixed]`` (``t_N``, states, scaled controls, accelerations)."""
     n, nq, N = layout.n, layout.nq, layout.nodes
     qp, qs, qo = _q_map(n, mirror, shift)
-    order = [(i - shift) % n for i in range(n)]
+    order = uav_order(n, shift)
     up = np.asarray([3 * order[j] + a for j in range(n) for a in range(3)])
     us = np.tile([-1.0 if mirror else 1.0, 1.0, 1.0], n)
     perm, sign, offset = [np.array([0])], [np.array([1.0])], [np.array([0.0])]
@@ -153,13 +158,14 @@ def constraint_map(layout, setup, scenario, image, vmap: VariableMap,
 
 def _match_rows(g: np.ndarray, g2: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
     order = np.argsort(g)
+    ranked = g[order]
     perm, sign = np.empty(len(g2), int), np.empty(len(g2))
     for i, v in enumerate(g2):
         found = []
         for s in (1.0, -1.0):
-            j = np.searchsorted(g[order], s * v)
+            j = np.searchsorted(ranked, s * v)
             for c in (j - 1, j, j + 1):
-                if 0 <= c < len(g) and abs(g[order[c]] - s * v) <= tol * max(1.0, abs(v)):
+                if 0 <= c < len(g) and abs(ranked[c] - s * v) <= tol * max(1.0, abs(v)):
                     found.append((order[c], s))
         partners = {f[0] for f in found}
         if len(partners) != 1:
