@@ -25,7 +25,9 @@ def setup() -> PlannerSetup:
 def free_plan():
     """A solved obstacle-free forest-2uav scenario (its whole NLP is the 'fixed' part)."""
     scenario = dataclasses.replace(Suite.load("forest-2uav").scenario("train", 3), obstacles=())
-    plan = slung.plan(scenario, nodes=NODES)
+    # converged tightly: the default acceptable stop leaves violations up to 1e-2, which an
+    # image's solve would go on to refine (5 iterations instead of <= 3)
+    plan = slung.plan(scenario, nodes=NODES, options={"ipopt": {"acceptable_constr_viol_tol": 1e-6}})
     assert plan.success
     return plan
 
