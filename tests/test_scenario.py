@@ -104,6 +104,8 @@ def _paper_sim2_with(**fields):
         "two_velocities": {"limits": dataclasses.replace(limits, payload_velocity_max=(1.0, 1.0))},
         "infinite_thrust": {"limits": dataclasses.replace(limits, thrust_z_max_weight=float("inf"))},
         "number_obstacle": {"obstacles": (1,)},
+        # 1.1 x their own weight: (3 x 1.22 + 0.41) / (3 x 1.22) = 1.112 x carries the payload too
+        "too_weak_to_lift": {"limits": dataclasses.replace(limits, thrust_z_max_weight=1.1)},
     }[fields["case"]]
     return sc.replace(**changes)
 
@@ -112,7 +114,7 @@ def _paper_sim2_with(**fields):
     ("nan_payload", "start.payload"), ("short_payload", "start.payload"), ("below_floor", "start.payload"),
     ("goal_below_horizontal", "goal.beta[0]"), ("tension_text", "limits.tension_min"),
     ("two_velocities", "limits.payload_velocity_max"), ("infinite_thrust", "limits.thrust_z_max_weight"),
-    ("number_obstacle", "obstacles[0]"),
+    ("number_obstacle", "obstacles[0]"), ("too_weak_to_lift", "limits.thrust_z_max_weight"),
 ])
 def test_validate_checks_a_scenario_built_in_code(case, field):
     # replace() skips the file parser's checks; validate() must catch what it would have

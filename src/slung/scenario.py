@@ -188,6 +188,7 @@ class Scenario:
             if len(values) != n or not all(math.isfinite(v) and v >= 0 for v in values):
                 raise ValidationError(f"ranges.{key.split('_')[0]}", f"needs {n} finite half-widths >= 0, got {values}")
         _validate_limits(self.limits, self.body)
+        _validate_lift(self.system, self.limits)
         for which in ("start", "goal"):
             for i, b in enumerate(getattr(self, which).beta):
                 if not 0.0 < b < math.pi / 2:
@@ -359,6 +360,17 @@ def _validate_limits(lim: Limits, body: CableBody) -> None:
         value = getattr(body, key)
         if not (math.isfinite(value) and value >= 0) or (key == "half_width" and value == 0):
             raise ValidationError(f"body.{key}", f"must be a finite length {'> 0' if key == 'half_width' else '>= 0'}, got {value}")
+
+
+def _validate_lift(system: System, lim: Limits) -> None:
+    """The UAVs' greatest vertical thrusts together must exceed the weight of UAVs and payload,
+    else no plan can leave the start (the planner would only report infeasible after a solve)."""
+    uav_mass = float(np.sum(system.uav_mass))
+    needed = (uav_mass + float(system.payload_mass)) / uav_mass
+    if not lim.thrust_z_max_weight > needed:
+        raise ValidationError("limits.thrust_z_max_weight",
+                              f"the UAVs' greatest thrust, {lim.thrust_z_max_weight:g} x their weight, cannot lift "
+                              f"UAVs and payload together (needs > {needed:.3f} x)")
 
 
 def _configuration(which: str, raw: Any, n: int) -> Configuration:
