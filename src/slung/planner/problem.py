@@ -34,7 +34,8 @@ from slung.planner.transcription import stages_per_interval, step_implicit
 # violation (mostly the stage equations of motion, in N) from ~1e-2 to 1e-6 while t_N moves by
 # < 0.04 %: with 1e-2 instead of 1e-5, paper-sim1/sim2 take 39/35 instead of 51/46 iterations and
 # 15 forest-3uav val scenarios a median 76 instead of 98, every plan passing verify as before
-# with the same node error (median 0.7 mm; the bar is 5 cm). QAMD ordering halves MUMPS' factorisation time against its default.
+# with the same node error (median 0.7 mm; the bar is 5 cm).
+# QAMD ordering halves MUMPS' factorisation time against its default.
 # Bound multipliers initialised from mu (not 1) cut iterations 93 -> 53 (sim2), 125 -> 78 (sim1),
 # same t_N; monotone mu, the loqo and probing oracles found worse local minima or took longer.
 DEFAULT_IPOPT: dict[str, Any] = {
