@@ -365,8 +365,7 @@ def _validate_limits(lim: Limits, body: CableBody) -> None:
 def _validate_lift(system: System, lim: Limits) -> None:
     """The UAVs' greatest vertical thrusts together must exceed the weight of UAVs and payload,
     else no plan can leave the start (the planner would only report infeasible after a solve)."""
-    uav_mass = float(np.sum(system.uav_mass))
-    needed = (uav_mass + float(system.payload_mass)) / uav_mass
+    needed = system.total_mass / float(np.sum(system.uav_mass))
     if not lim.thrust_z_max_weight > needed:
         raise ValidationError("limits.thrust_z_max_weight",
                               f"the UAVs' greatest thrust, {lim.thrust_z_max_weight:g} x their weight, cannot lift "
