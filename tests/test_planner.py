@@ -215,12 +215,22 @@ def test_time_limit_gives_time_limit_status(sim2):
     assert not plan.success
 
 
-def test_limits_too_tight_to_move_fail_with_a_status(sim2):
+def test_a_team_too_weak_to_lift_fails_before_solving(sim2):
+    # replace() skips validation; the planner's precheck still names the limit, without a solve
     stuck = sim2.replace(limits=dataclasses.replace(sim2.limits, thrust_z_max_weight=0.5))
+    plan = slung.plan(stuck, time_limit=4.0)
+    assert plan.status is PlanStatus.INFEASIBLE and not plan.success
+    assert "thrust_z_max_weight" in plan.message and "cannot lift" in plan.message
+    assert plan.stats["iterations"] == 0
+
+
+def test_limits_too_tight_to_move_fail_with_a_status(sim2):
+    # no horizontal thrust at all: only IPOPT can find out that the goal is out of reach
+    stuck = sim2.replace(limits=dataclasses.replace(sim2.limits, thrust_xy_max_weight=1e-3))
     plan = slung.plan(stuck, time_limit=4.0)
     assert not plan.success
     assert plan.status in (PlanStatus.INFEASIBLE, PlanStatus.MAX_ITER, PlanStatus.TIME_LIMIT, PlanStatus.ERROR)
-    assert plan.message
+    assert plan.message and plan.stats["iterations"] > 0
 
 
 def test_bad_arguments_raise_validation_errors(sim2):

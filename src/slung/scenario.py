@@ -362,14 +362,22 @@ def _validate_limits(lim: Limits, body: CableBody) -> None:
             raise ValidationError(f"body.{key}", f"must be a finite length {'> 0' if key == 'half_width' else '>= 0'}, got {value}")
 
 
-def _validate_lift(system: System, lim: Limits) -> None:
-    """The UAVs' greatest vertical thrusts together must exceed the weight of UAVs and payload,
-    else no plan can leave the start (the planner would only report infeasible after a solve)."""
+def lift_shortfall(system: System, lim: Limits) -> str:
+    """Why the UAVs cannot lift themselves and the payload, or ``""``: their greatest vertical
+    thrusts together must exceed the weight of UAVs and payload, else no plan can leave the start.
+    Used by validation and by the planner's pre-solve check (a scenario built with
+    ``replace()`` skips validation)."""
     needed = system.total_mass / float(np.sum(system.uav_mass))
-    if not lim.thrust_z_max_weight > needed:
-        raise ValidationError("limits.thrust_z_max_weight",
-                              f"the UAVs' greatest thrust, {lim.thrust_z_max_weight:g} x their weight, cannot lift "
-                              f"UAVs and payload together (needs > {needed:.3f} x)")
+    if lim.thrust_z_max_weight > needed:
+        return ""
+    return (f"the UAVs' greatest thrust, {lim.thrust_z_max_weight:g} x their weight, cannot lift "
+            f"UAVs and payload together (needs > {needed:.3f} x)")
+
+
+def _validate_lift(system: System, lim: Limits) -> None:
+    reason = lift_shortfall(system, lim)
+    if reason:
+        raise ValidationError("limits.thrust_z_max_weight", reason)
 
 
 def _configuration(which: str, raw: Any, n: int) -> Configuration:

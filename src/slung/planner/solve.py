@@ -21,7 +21,7 @@ from slung.planner.guess import WARM_START_OPTIONS, resample, straight_line_gues
 from slung.planner.problem import Planner, ProblemShape
 from slung.planner.result import Plan, PlanStatus, map_status
 from slung.planner.transcription import check_integrator
-from slung.scenario import Scenario
+from slung.scenario import Scenario, lift_shortfall
 
 DEFAULT_COLLISION = "dual"
 DEFAULT_INTEGRATOR = "rk4"
@@ -156,8 +156,12 @@ def check_options(options: dict[str, Any] | None) -> dict[str, Any]:
 
 
 def precheck(scenario) -> str:
-    """A readable reason why start or goal cannot be part of any plan, or ``""``."""
+    """A readable reason why no plan can exist (the team cannot lift itself, or start or goal
+    violates a limit), or ``""``."""
     lim, sys = scenario.limits, scenario.system
+    reason = lift_shortfall(sys, lim)
+    if reason:
+        return f"limits.thrust_z_max_weight: {reason}"
     lo, hi = scenario.angle_bounds()
     for which in ("start", "goal"):
         cfg = getattr(scenario, which)
