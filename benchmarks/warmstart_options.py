@@ -7,7 +7,7 @@ keep the ``test`` split for ``slung evaluate warmstart``.
 
     .venv/bin/python benchmarks/warmstart_options.py --model warmstart-forest-3uav \
         --suite forest-3uav --split val --count 20 --mu-init 1e-4,1e-3,1e-2,1e-1 \
-        [--method library-primal-dual] [--monotone]
+        [--method library-primal-dual] [--monotone] [--slack-push 1e-3,1e-2,1e-1]
 """
 
 from __future__ import annotations
@@ -46,6 +46,8 @@ def main(argv: list[str]) -> int:
     p.add_argument("--time-limit", type=float, default=60.0)
     p.add_argument("--method", default="learned-primal-dual", choices=["learned-primal-dual", "library-primal-dual"])
     p.add_argument("--push", default="", help="comma-separated values for all warm_start_*_push/frac options")
+    p.add_argument("--slack-push", default="",
+                   help="comma-separated values for warm_start_slack_bound_push alone (each at every mu_init)")
     p.add_argument("--monotone", action="store_true", help="also each mu_init with mu_strategy monotone")
     p.add_argument("--consistent-accelerations", action="store_true",
                    help="also try the model's accelerations at the predicted states instead of the "
@@ -63,6 +65,9 @@ def main(argv: list[str]) -> int:
         for push in pushes:
             opts = {"mu_init": m} if push is None else {"mu_init": m, **{k: push for k in PUSH_OPTIONS}}
             sets[f"mu_init={m:g}" + ("" if push is None else f", pushes {push:g}")] = (args.method, opts, False)
+        for slack in [float(v) for v in args.slack_push.split(",")] if args.slack_push else []:
+            sets[f"mu_init={m:g}, slack push {slack:g}"] = (
+                args.method, {"mu_init": m, "warm_start_slack_bound_push": slack}, False)
         if args.monotone:
             sets[f"mu_init={m:g}, monotone"] = (args.method, {"mu_init": m, "mu_strategy": "monotone"}, False)
     if args.consistent_accelerations and args.method == "learned-primal-dual":

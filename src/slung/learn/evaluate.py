@@ -39,14 +39,21 @@ BAR_METHODS = ("learned-primal-dual", "library-primal-dual")
 # IPOPT options per method on top of the planner's defaults. Primal-dual starts also get the
 # planner's WARM_START_OPTIONS (warm_start_init_point yes, bound pushes 1e-6, mu_init 1e-4).
 # benchmarks/warmstart_options.py (library-primal-dual, 8 val scenarios): mu_init 1e-4..1e-2 gave
-# the same iterations under the adaptive mu strategy; monotone mu and larger pushes were worse.
+# the same iterations under the adaptive mu strategy; monotone mu and larger pushes of every
+# bound were worse. The slacks of the inequality rows alone pushed to 1e-2 (not 1e-6) help a
+# predicted point, which violates some of those rows: IPOPT's first steps were cut to ~1e-7 by
+# the fraction-to-boundary rule. benchmarks/warmstart_options.py --mu-init 1e-3 --slack-push ...
+# (forest-3uav val): median iterations learned 33.5 -> 30.5 on 48 scenarios, library 33.5 -> 28.0
+# on 32; slack pushes 1e-3, 3e-2, 1e-1 gave 35, 33, 34 on the first 16 (1e-2: 31.5, 1e-6: 35.5).
+# The oracle's exact point keeps the planner's defaults.
+_PREDICTED = {"mu_init": 1e-3, "warm_start_slack_bound_push": 1e-2}
 METHOD_IPOPT: dict[str, dict[str, Any]] = {
     "cold": {},
     "nearest": {},
     "learned-primal": {},
-    "learned-primal-dual": {"mu_init": 1e-3},
+    "learned-primal-dual": dict(_PREDICTED),
     "library-primal": {},
-    "library-primal-dual": {"mu_init": 1e-3},
+    "library-primal-dual": dict(_PREDICTED),
     "oracle": {},
 }
 PRIMAL_DUAL = ("learned-primal-dual", "library-primal-dual", "oracle")
