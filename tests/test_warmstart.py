@@ -289,6 +289,19 @@ def test_cli_evaluation_writes_json_and_the_card(trained, tmp_path, capsys):
     path.with_suffix(".md").unlink()
     assert main(["evaluate", "warmstart", "--report", str(out), "--model", str(path), "--card"]) == 0
     assert "| cold | 1 |" in path.with_suffix(".md").read_text()
+    # an interrupted run resumed: scenario 0 is kept as it was, only scenario 1 is solved
+    first = [r for r in doc["rows"] if r["scenario"] == 0]
+    argv = ["evaluate", "warmstart", "--model", str(path), "--suite", "forest-3uav", "--split", "test",
+            "--methods", "cold,library-primal-dual", "--no-verify", "--no-progress", "--time-limit", "30",
+            "--json", str(out)]
+    assert main([*argv, "--count", "2", "--resume"]) == 0
+    resumed = json.loads(out.read_text())
+    assert [r for r in resumed["rows"] if r["scenario"] == 0] == first
+    assert sorted({r["scenario"] for r in resumed["rows"]}) == [0, 1]
+    assert resumed["meta"]["resumed_scenarios"] == 1 and "partial" not in resumed["meta"]
+    # ... but not into a run of other methods
+    assert main([*argv[:-5], "--methods", "cold", "--no-verify", "--json", str(out), "--resume"]) == 2
+    assert "differs in methods" in capsys.readouterr().err
 
 
 def test_augmented_training_keeps_images_of_validation_scenarios_out(suite):

@@ -59,6 +59,8 @@ def add_learn_commands(subparsers: Any) -> None:
     we.add_argument("--workers", type=int, default=1,
                     help="processes, one scenario at a time each (all methods of a scenario in one process)")
     we.add_argument("--no-verify", action="store_true", help="skip slung.verify on each plan")
+    we.add_argument("--resume", action="store_true",
+                    help="keep the scenarios an interrupted run already wrote to --json; solve only the rest")
     we.add_argument("--card", action="store_true",
                     help="write the table and bars into the model's card (policies/NAME.md)")
     we.add_argument("--no-progress", action="store_true")
@@ -166,10 +168,14 @@ def _evaluate(args: argparse.Namespace) -> int:
                 "count": count, "methods": methods, "time_limit_s": args.time_limit, "workers": args.workers,
                 "planner": model.planner_kwargs()}
 
+        kept = _resumed_rows(args, meta, indices)
+        indices = [i for i in indices if i not in {r.scenario for r in kept}]
+
         def checkpoint(rows_so_far) -> None:
             # a partial result survives an interrupted run: the JSON always holds what is done
             if args.json:
-                ev.write_json(args.json, rows_so_far, ev.summarise(rows_so_far), {**meta, "partial": True})
+                both = sorted(kept + rows_so_far, key=lambda r: r.scenario)
+                ev.write_json(args.json, both, ev.summarise(both), {**meta, "partial": True})
 
         if args.workers > 1:
             from slung.policies import resolve
@@ -186,11 +192,29 @@ def _evaluate(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     meta["seconds"] = time.perf_counter() - t0
+    rows = sorted(kept + rows, key=lambda r: r.scenario)  # stable: method order kept within a scenario
+    solved_now = f"{count - len({r.scenario for r in kept})} solved now, the rest kept (--resume), " if kept else ""
     code = _report(args, rows, meta, f"{args.suite} / {args.split} scenarios {args.start}..{args.start + count - 1}: "
-                                     f"{count} scenarios x {len(methods)} methods in {meta['seconds']:.0f} s")
+                                     f"{count} scenarios x {len(methods)} methods ({solved_now}"
+                                     f"{meta['seconds']:.0f} s)")
     if args.card:
         print(f"wrote {_metrics_to_card(args, rows, meta)}")
     return code
+
+
+def _resumed_rows(args: argparse.Namespace, meta: dict[str, Any], indices) -> list:
+    """With ``--resume``: the finished scenarios of the earlier ``--json``, announced; else []."""
+    from slung.learn import evaluate as ev
+
+    if not args.resume:
+        return []
+    if not args.json or not args.json.exists():
+        print(f"--resume: no earlier {args.json}, solving everything", file=sys.stderr)
+        return []
+    kept = ev.resumable_rows(args.json, meta, indices)
+    meta["resumed_scenarios"] = len({r.scenario for r in kept})
+    print(f"--resume: keeping {meta['resumed_scenarios']} finished scenarios of {args.json}", file=sys.stderr)
+    return kept
 
 
 def _metrics_to_card(args: argparse.Namespace, rows, meta: dict[str, Any]) -> Path:
@@ -208,6 +232,8 @@ def _metrics_to_card(args: argparse.Namespace, rows, meta: dict[str, Any]) -> Pa
     done = len({r.scenario for r in rows})
     partial = f", partial: {done} of {meta.get('count', '?')} scenarios done" if meta.get("partial") else ""
     seconds = f", {meta['seconds']:.0f} s" if "seconds" in meta else ""
+    if meta.get("resumed_scenarios"):
+        seconds += f" for the scenarios after the {meta['resumed_scenarios']} kept from an interrupted run (--resume)"
     command = meta.get("command", "?")  # the solving run's command line, also when read back
     model.card["metrics_markdown"] = "\n".join([
         f"Measured with `{command}` ({meta.get('split', '?')} scenarios of {meta.get('suite', '?')}{partial}, "

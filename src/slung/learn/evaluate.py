@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from slung.errors import ValidationError
+from slung.errors import SlungError, ValidationError
 
 METHODS = ("cold", "nearest", "learned-primal", "learned-primal-dual", "library-primal", "library-primal-dual",
            "oracle")
@@ -360,6 +360,28 @@ def read_rows(path: str | Path) -> tuple[list[Row], dict[str, Any]]:
     """Rows and metadata back from a JSON written by :func:`write_json` (possibly partial)."""
     doc = json.loads(Path(path).read_text())
     return [Row(**r) for r in doc["rows"]], doc.get("meta", {})
+
+
+#: what must agree between a partial JSON and a new run for the old rows to be reused
+RESUME_KEYS = ("model", "suite", "split", "methods", "time_limit_s", "planner")
+
+
+def resumable_rows(path: str | Path, meta: dict[str, Any], indices: Sequence[int]) -> list[Row]:
+    """Rows of an earlier run at ``path`` that a run described by ``meta`` can keep: those of
+    scenarios in ``indices`` with every method done. Raises :class:`SlungError` when the earlier
+    run used another model, suite, split, method list, time limit or planner setup."""
+    rows, old = read_rows(path)
+    differ = [k for k in RESUME_KEYS if json.loads(json.dumps(old.get(k), default=float))
+              != json.loads(json.dumps(meta.get(k), default=float))]
+    if differ:
+        raise SlungError(f"{path}: cannot resume, the earlier run differs in {', '.join(differ)}")
+    wanted, methods = set(int(i) for i in indices), set(meta["methods"])
+    by_scenario: dict[int, list[Row]] = {}
+    for r in rows:
+        if r.scenario in wanted:
+            by_scenario.setdefault(r.scenario, []).append(r)
+    return [r for i in sorted(by_scenario) if {r.method for r in by_scenario[i]} == methods
+            for r in by_scenario[i]]
 
 
 def plot_cdfs(path: str | Path, rows: Sequence[Row]) -> Path:
