@@ -250,6 +250,7 @@ def test_bad_arguments_raise_validation_errors(sim2):
     ({"options": {"t_final_max_factor": -1}}, "options.t_final_max_factor"),
     ({"options": {"sides": 2}}, "options.sides"),
     ({"options": {"ipopt": 5}}, "options.ipopt"),
+    ({"options": {"angle_rate_rows": "yes"}}, "options.angle_rate_rows"),
     ({"options": [1]}, "options"),
     ({"time_limit": float("nan")}, "time_limit"),
     ({"time_limit": 0}, "time_limit"),
@@ -271,6 +272,21 @@ def test_valid_option_values_of_numpy_types_and_keep_all_pass_the_checks():
                                            "prune_margin": float("inf"), "cable_samples": 0}))
     assert opts["steps"] == 2 and opts["prune_margin"] == float("inf")
     assert check_options({"prune_margin": None})["prune_margin"] is None
+
+
+def test_angle_rates_are_free_so_their_rows_between_the_nodes_are_left_out(sim2):
+    """The NLP drops the bound rows of the swing-angle rates between the nodes only because no
+    limit ever bounds the rates; this fails first if a scenario limit starts to."""
+    from slung.planner import ProblemShape, get_planner
+    from slung.planner.problem import interior_taus
+    from slung.planner.solve import state_bounds
+
+    n = sim2.system.n
+    lo, hi = state_bounds(sim2)
+    assert np.all(np.isinf(lo[-2 * n:])) and np.all(np.isinf(hi[-2 * n:]))
+    lean, full = (get_planner(ProblemShape(n, 1, 8, 4, "dual", "euler", angle_rate_rows=rows)) for rows in (False, True))
+    assert full.lbg.size - lean.lbg.size == 4 * len(interior_taus(3, 1)) * 2 * (2 * n)
+    assert lean.nw == full.nw and lean.np == full.np
 
 
 def test_a_name_instead_of_a_scenario_says_how_to_load_one():

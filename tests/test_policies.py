@@ -7,6 +7,7 @@ import pytest
 from slung import policies
 from slung.errors import SlungError
 from slung.families import Suite
+from slung.planner.solve import check_options, problem_shape
 
 
 def test_unknown_name_lists_what_is_shipped():
@@ -33,6 +34,11 @@ def test_every_suite_ships_a_warmstart_model_that_fits_its_planner(suite):
     assert guess["controls"].shape == (lay.nodes, lay.nu)
     assert guess["x"].shape == (lay.nw(kept),) and guess["lam_x"].shape == (lay.nw(kept),)
     assert guess["lam_g"].shape == (lay.ng(kept),)
+    # the model plans with the NLP it was trained for (the shipped ones keep the angle-rate rows)
+    kw = model.planner_kwargs()
+    opts = check_options(kw["options"])
+    assert problem_shape(scenario, kept, kw["nodes"], "dual", kw["integrator"], opts) == lay.shape(kept)
+    assert opts["angle_rate_rows"] is True
 
 
 def test_subpackages_are_attributes_of_slung():

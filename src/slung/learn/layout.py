@@ -69,13 +69,17 @@ class Layout:
     per_triple: int
     g_fixed: int
     g_per_triple: int
+    interior_points: int = 3
+    # models saved before the planner dropped the angle-rate rows (ProblemShape) lack the field
+    angle_rate_rows: bool = True
 
     @classmethod
     def for_problem(cls, n: int, nodes: int, rows: int, n_obstacles: int, integrator: str,
-                    steps: int = 1, cable_samples: int = 1) -> Layout:
+                    steps: int = 1, cable_samples: int = 1, interior_points: int = 3,
+                    angle_rate_rows: bool = False) -> Layout:
         """Read the layout off the planner built for one kept obstacle (cached)."""
         return _for_problem(int(n), int(nodes), int(rows), int(n_obstacles), str(integrator), int(steps),
-                            int(cable_samples))
+                            int(cable_samples), int(interior_points), bool(angle_rate_rows))
 
     @classmethod
     def of(cls, planner, n_obstacles: int) -> Layout:
@@ -83,7 +87,8 @@ class Layout:
         s = planner.shape
         if s.collision != "dual":
             raise ValidationError("collision", f"warm starts need the dual model, got {s.collision!r}")
-        return cls.for_problem(s.n, s.nodes, s.rows, n_obstacles, s.integrator, s.steps, s.cable_samples)
+        return cls.for_problem(s.n, s.nodes, s.rows, n_obstacles, s.integrator, s.steps, s.cable_samples,
+                               s.interior_points, s.angle_rate_rows)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -119,7 +124,7 @@ class Layout:
         from slung.planner import ProblemShape
 
         return ProblemShape(self.n, int(kept_count), self.rows, self.nodes, "dual", self.integrator,
-                            self.steps, self.cable_samples)
+                            self.steps, self.cable_samples, self.interior_points, self.angle_rate_rows)
 
     def g_indices(self, kept_count: int) -> tuple[np.ndarray, np.ndarray]:
         """``(fixed (G,), triple (N-1, kept_count, n, g_per_triple))``: positions in ``g`` of the
@@ -178,13 +183,16 @@ class Layout:
 
 
 @lru_cache(maxsize=16)
-def _for_problem(n, nodes, rows, n_obstacles, integrator, steps, cable_samples) -> Layout:
+def _for_problem(n, nodes, rows, n_obstacles, integrator, steps, cable_samples, interior_points,
+                 angle_rate_rows) -> Layout:
     from slung.planner import ProblemShape, get_planner
 
-    planner = get_planner(ProblemShape(n, 1, rows, nodes, "dual", integrator, steps, cable_samples))
+    planner = get_planner(ProblemShape(n, 1, rows, nodes, "dual", integrator, steps, cable_samples,
+                                       interior_points, angle_rate_rows))
     fixed, tri = _g_map(planner.shape)
     return Layout(n, nodes, rows, n_obstacles, integrator, steps, cable_samples, int(planner.ix),
-                  int(planner.iu), int(planner.iz), int(planner.per_triple), len(fixed), int(tri.shape[-1]))
+                  int(planner.iu), int(planner.iz), int(planner.per_triple), len(fixed), int(tri.shape[-1]),
+                  interior_points, angle_rate_rows)
 
 
 @lru_cache(maxsize=64)

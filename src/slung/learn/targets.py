@@ -70,6 +70,10 @@ def primal_guess(scenario, layout: Layout, x_fixed: np.ndarray) -> dict[str, Any
     return {"t_final": t_final, "states": states, "controls": controls}
 
 
+#: plans recorded before the planner option ``angle_rate_rows`` existed were made with the rows
+LEGACY_ANGLE_RATE_ROWS = True
+
+
 def planner_setup(solutions) -> PlannerSetup:
     """The planner options every solved record of ``solutions`` shares (they must agree)."""
     seen = {str(o) for o, ok in zip(solutions["plan/options"], solutions.success, strict=True) if ok}
@@ -87,6 +91,7 @@ def setup_from_options(opts: dict[str, Any], where: str = "plan") -> PlannerSetu
         raise SlungError(f"{where}: warm starts need solutions of the dual model, "
                          f"got collision={opts.get('collision')!r}")
     keep = {k: v for k, v in opts.items() if k not in ("collision", "integrator", "nodes", "solver", "ipopt")}
+    keep.setdefault("angle_rate_rows", LEGACY_ANGLE_RATE_ROWS)
     return PlannerSetup(int(opts["nodes"]), str(opts["integrator"]), int(opts.get("steps", 1)),
                         int(opts.get("sides", 8)), keep)
 
@@ -94,10 +99,12 @@ def setup_from_options(opts: dict[str, Any], where: str = "plan") -> PlannerSetu
 def layout_for(scenario, setup: PlannerSetup) -> Layout:
     """The NLP layout of ``scenario``'s problem family under ``setup`` (reads the built planner)."""
     from slung.planner.collision import obstacle_rows
+    from slung.planner.solve import DEFAULT_OPTIONS
 
     return Layout.for_problem(scenario.system.n, setup.nodes, obstacle_rows(scenario.obstacles, setup.sides),
                               len(scenario.obstacles), setup.integrator, setup.steps,
-                              int(setup.options.get("cable_samples", 1)))
+                              int(setup.options.get("cable_samples", 1)), int(setup.options.get("interior_points", 3)),
+                              bool(setup.options.get("angle_rate_rows", DEFAULT_OPTIONS["angle_rate_rows"])))
 
 
 @dataclass(frozen=True)

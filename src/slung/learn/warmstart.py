@@ -31,7 +31,14 @@ from slung.errors import SlungError, ValidationError
 from slung.learn import features
 from slung.learn.layout import Canonical, Layout
 from slung.learn.nets import TrajectoryNet, TripleNet
-from slung.learn.targets import PlannerSetup, Targets, cold_base, layout_for, primal_guess
+from slung.learn.targets import (
+    LEGACY_ANGLE_RATE_ROWS,
+    PlannerSetup,
+    Targets,
+    cold_base,
+    layout_for,
+    primal_guess,
+)
 from slung.learn.torch_files import read_torch_file
 from slung.learn.training import FitConfig, FitResult, evaluate_loss, fit
 
@@ -166,6 +173,8 @@ class WarmStartModel:
         try:
             layout = Layout(**blob["layout"])
             setup = PlannerSetup(**blob["setup"])
+            # models saved before the option existed were trained on the NLP with the rows
+            setup.options.setdefault("angle_rate_rows", LEGACY_ANGLE_RATE_ROWS)
             traj = TrajectoryNet(**blob["trajectory"]["config"])
             traj.load_state_dict(_full(blob["trajectory"]["state"]))
             tri = TripleNet(**blob["triple"]["config"])

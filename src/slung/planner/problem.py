@@ -67,6 +67,11 @@ class ProblemShape:
     steps: int = 1
     cable_samples: int = 1  # distance model: body cylinders inside each cable
     interior_points: int = 3  # Hermite points per interval where path constraints are also imposed
+    # Bound rows for the swing-angle rates between the nodes. The rates are never limited (their
+    # bounds are +-1e3), so the rows are never active, yet they were a quarter of all constraints:
+    # without them paper-sim1 solves in 0.66x the IPOPT time. True rebuilds the NLP the shipped
+    # warm-start models and datasets were made with (their lam_g has these rows).
+    angle_rate_rows: bool = False
 
 
 def interior_taus(points: int, steps: int) -> list[float]:
@@ -208,8 +213,9 @@ class Planner:
 
     def _interior(self, add, sm, xs, theta, x_lo, x_hi, d_u, n) -> None:
         """Swing-angle and velocity ranges and UAV separation at a point between the nodes."""
-        add(xs[3:] - x_lo, 0.0, np.inf)
-        add(x_hi - xs[3:], 0.0, np.inf)
+        bounded = self.nx - 3 if self.shape.angle_rate_rows else self.nq  # angles and payload velocity
+        add(xs[3: 3 + bounded] - x_lo[:bounded], 0.0, np.inf)
+        add(x_hi[:bounded] - xs[3: 3 + bounded], 0.0, np.inf)
         self._separation(add, sm, xs[: self.nq], theta, d_u, n)
 
     @staticmethod

@@ -38,6 +38,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "cable_samples": 1,       # distance model: cylinders inside each cable
     "clearance_margin": 0.04,  # m added to d_s at the nodes (clearance is held only there); see below
     "interior_points": 3,     # Hermite points per interval with angle/velocity/separation limits
+    "angle_rate_rows": False,  # True: the never-active angle-rate rows of older NLPs (ProblemShape)
     "ipopt": {},
 }
 
@@ -95,15 +96,22 @@ def plan(scenario, *, collision: str = DEFAULT_COLLISION, integrator: str = DEFA
         return failed_plan(scenario, PlanStatus.INFEASIBLE, problem, nodes, record)
     guess = prepare_guess(scenario, nodes, initial_guess)
     kept = choose_obstacles(scenario, guess, opts, collision)
-    shape = ProblemShape(scenario.system.n, len(kept), col.obstacle_rows(scenario.obstacles, opts["sides"]),
-                         nodes, collision, integrator, int(opts["steps"]), int(opts["cable_samples"]),
-                         int(opts["interior_points"]))
+    shape = problem_shape(scenario, len(kept), nodes, collision, integrator, opts)
     prepare = time.perf_counter() - t0
     try:
         planner = get_planner(shape)
     except Exception as exc:  # noqa: BLE001 - a failed build is reported, not raised
         return failed_plan(scenario, PlanStatus.ERROR, f"building the NLP failed: {exc}", nodes, record)
     return planner_solve(planner, scenario, kept, guess, opts, record, time_limit, prepare)
+
+
+def problem_shape(scenario, kept_count: int, nodes: int, collision: str, integrator: str,
+                  opts: dict[str, Any]) -> ProblemShape:
+    """The NLP structure :func:`plan` builds for ``scenario`` with ``kept_count`` obstacles
+    under the planner options ``opts`` (as :func:`check_options` returns them)."""
+    return ProblemShape(scenario.system.n, int(kept_count), col.obstacle_rows(scenario.obstacles, opts["sides"]),
+                        int(nodes), collision, integrator, int(opts["steps"]), int(opts["cable_samples"]),
+                        int(opts["interior_points"]), bool(opts["angle_rate_rows"]))
 
 
 def get_planner(shape: ProblemShape) -> Planner:
@@ -137,6 +145,8 @@ def check_options(options: dict[str, Any] | None) -> dict[str, Any]:
         opts[key] = value
     if opts["multiplier_guess"] not in ("face", "zero"):
         raise ValidationError("options.multiplier_guess", "must be 'face' or 'zero'")
+    if not isinstance(opts["angle_rate_rows"], (bool, np.bool_)):
+        raise ValidationError("options.angle_rate_rows", f"must be True or False, got {opts['angle_rate_rows']!r}")
     if not isinstance(opts["ipopt"], Mapping):
         raise ValidationError("options.ipopt", f"must be a dict of IPOPT options, got {type(opts['ipopt']).__name__}")
     for key, (integer, low, inclusive) in _OPTION_RANGES.items():
@@ -352,7 +362,10 @@ def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, 
         args: dict[str, Any] = {"p": parameters(planner, scenario, kept, opts), "lbg": planner.lbg,
                                 "ubg": planner.ubg}
         args["lbx"], args["ubx"] = bounds(planner, scenario, opts)
-        warm = guess.get("x") is not None and np.size(guess["x"]) == planner.nw
+        # a full primal-dual point only when it fits this NLP (a plan of another NLP layout
+        # still gives its states and controls below)
+        warm = (guess.get("x") is not None and np.size(guess["x"]) == planner.nw
+                and np.size(guess.get("lam_g")) == planner.lbg.size)
         if warm:
             args["x0"] = np.asarray(guess["x"], float)
             args["lam_g0"], args["lam_x0"] = np.asarray(guess["lam_g"]), np.asarray(guess["lam_x"])
