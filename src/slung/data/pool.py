@@ -11,11 +11,9 @@ the parent leaves no orphan solving on).
 
 from __future__ import annotations
 
-import ctypes
 import multiprocessing as mp
 import os
 import signal
-import sys
 import time
 from collections import deque
 from collections.abc import Iterable, Iterator
@@ -26,6 +24,7 @@ from typing import Any
 from slung.data.expert import JobSpec, prepare, solve_task, stopped_record
 from slung.data.records import Record
 from slung.errors import SlungError
+from slung.subprocesses import die_with_parent
 
 # a worker that has not got its expert ready this long past the guard is stopped (a hung import or
 # build); generous, since a fresh process on a loaded machine takes tens of seconds to start
@@ -36,19 +35,10 @@ class WorkerSetupError(SlungError):
     """A worker could not prepare the job (e.g. the expert cannot be imported): nothing is stored."""
 
 
-def _die_with_parent() -> None:
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL("libc.so.6", use_errno=True)
-            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-        except OSError:
-            pass
-
-
 def _worker_main(spec: JobSpec, conn: Connection, quiet: bool) -> None:
     """Prepare the job, send ``("ready", None, None)``; then loop: receive an index, send back
     ``("ok", index, record)`` or ``("fatal", index, text)``."""
-    _die_with_parent()
+    die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     if quiet:
         # solvers print banners on the C level stdout; keep the parent's progress bar clean

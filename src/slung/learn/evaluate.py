@@ -201,7 +201,10 @@ def _worker_init(model_path: str, suite: str, split: str, methods: tuple[str, ..
 
     from slung.families import Suite
     from slung.learn.warmstart import WarmStartModel
+    from slung.subprocesses import die_with_parent
 
+    # a parent stopped by SIGTERM/SIGKILL leaves no ProcessPoolExecutor worker solving on
+    die_with_parent()
     torch.set_num_threads(1)
     model = WarmStartModel.load(model_path)
     s = Suite.load(suite)
