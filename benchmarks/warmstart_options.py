@@ -7,7 +7,7 @@ keep the ``test`` split for ``slung evaluate warmstart``.
 
     .venv/bin/python benchmarks/warmstart_options.py --model warmstart-forest-3uav \
         --suite forest-3uav --split val --count 20 --mu-init 1e-4,1e-3,1e-2,1e-1 \
-        [--method library-primal-dual] [--monotone] [--slack-push 1e-3,1e-2,1e-1]
+        [--start 0] [--method library-primal-dual] [--monotone] [--slack-push 1e-3,1e-2,1e-1]
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ def main(argv: list[str]) -> int:
     p.add_argument("--suite", default="forest-3uav")
     p.add_argument("--split", default="val", choices=["train", "val", "test"])
     p.add_argument("--count", type=int, default=20)
+    p.add_argument("--start", type=int, default=0, help="first scenario index of the split")
     p.add_argument("--mu-init", default="1e-4,1e-3,1e-2,1e-1", help="comma-separated mu_init values")
     p.add_argument("--time-limit", type=float, default=60.0)
     p.add_argument("--method", default="learned-primal-dual", choices=["learned-primal-dual", "library-primal-dual"])
@@ -73,7 +74,7 @@ def main(argv: list[str]) -> int:
     if args.consistent_accelerations and args.method == "learned-primal-dual":
         m = mus[len(mus) // 2]
         sets[f"mu_init={m:g}, model-consistent accelerations"] = (args.method, {"mu_init": m}, True)
-    scenarios = [suite.scenario(args.split, i) for i in range(args.count)]
+    scenarios = [suite.scenario(args.split, i) for i in range(args.start, args.start + args.count)]
     ev.prewarm(model, scenarios[0], ["cold", args.method], args.time_limit)
     kw = model.planner_kwargs()
     rows: dict[str, list[tuple[str, int, float, float]]] = {k: [] for k in sets}

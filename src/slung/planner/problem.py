@@ -69,7 +69,7 @@ class ProblemShape:
     interior_points: int = 3  # Hermite points per interval where path constraints are also imposed
     # Bound rows for the swing-angle rates between the nodes. The rates are never limited (their
     # bounds are +-1e3), so the rows are never active, yet they were a quarter of all constraints:
-    # without them paper-sim1 solves in 0.66x the IPOPT time. True rebuilds the NLP the shipped
+    # without them paper-sim1 solves in 0.63x the IPOPT time (planner_ab.py). True rebuilds the NLP the shipped
     # warm-start models and datasets were made with (their lam_g has these rows).
     angle_rate_rows: bool = False
 
