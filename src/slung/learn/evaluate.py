@@ -39,7 +39,8 @@ BAR_METHODS = ("learned-primal-dual", "library-primal-dual")
 # IPOPT options per method on top of the planner's defaults. Primal-dual starts also get the
 # planner's WARM_START_OPTIONS (warm_start_init_point yes, bound pushes 1e-6, mu_init 1e-4).
 # benchmarks/warmstart_options.py (library-primal-dual, 8 val scenarios): mu_init 1e-4..1e-2 gave
-# the same iterations under the adaptive mu strategy; monotone mu and larger pushes of every
+# the same iterations under the adaptive mu strategy (so did 1e-4..1e-1 with the slack push below,
+# 16 val scenarios: a warm start's first mu comes from the point); monotone mu and larger pushes of every
 # bound were worse. The slacks of the inequality rows alone pushed to 1e-2 (not 1e-6) help a
 # predicted point, which violates some of those rows: IPOPT's first steps were cut to ~1e-7 by
 # the fraction-to-boundary rule. benchmarks/warmstart_options.py --mu-init 1e-3 --slack-push ...
