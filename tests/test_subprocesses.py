@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -54,6 +55,8 @@ def test_a_pool_worker_is_gone_soon_after_its_parent_is_killed(tmp_path, how):
     parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
                               env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")})
     try:
+        ready, _, _ = select.select([parent.stdout], [], [], 120)  # a parent that fails to start must not hang the suite
+        assert ready, "the parent never reported its worker"
         worker = int(parent.stdout.readline())
         assert _alive(worker)
         parent.send_signal(how)
