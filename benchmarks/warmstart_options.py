@@ -7,7 +7,8 @@ keep the ``test`` split for ``slung evaluate warmstart``.
 
     .venv/bin/python benchmarks/warmstart_options.py --model warmstart-forest-3uav \
         --suite forest-3uav --split val --count 20 --mu-init 1e-4,1e-3,1e-2,1e-1 \
-        [--start 0] [--method library-primal-dual] [--monotone] [--slack-push 1e-3,1e-2,1e-1]
+        [--start 0] [--method library-primal-dual] [--monotone] [--slack-push 1e-3,1e-2,1e-1] \
+        [--ipopt warm_start_bound_push=1e-3,1e-2]
 """
 
 from __future__ import annotations
@@ -24,6 +25,14 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 PUSH_OPTIONS = ("warm_start_bound_push", "warm_start_bound_frac", "warm_start_mult_bound_push",
                 "warm_start_slack_bound_push", "warm_start_slack_bound_frac")
+
+
+def _number_or_text(text: str) -> float | str:
+    """An IPOPT option value from the command line: numeric options as float, the rest as given."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def main(argv: list[str]) -> int:
@@ -49,6 +58,9 @@ def main(argv: list[str]) -> int:
     p.add_argument("--push", default="", help="comma-separated values for all warm_start_*_push/frac options")
     p.add_argument("--slack-push", default="",
                    help="comma-separated values for warm_start_slack_bound_push alone (each at every mu_init)")
+    p.add_argument("--ipopt", action="append", default=[], metavar="KEY=V1,V2",
+                   help="also each value of one IPOPT option, on top of the first mu_init and slack push "
+                        "(repeatable)")
     p.add_argument("--monotone", action="store_true", help="also each mu_init with mu_strategy monotone")
     p.add_argument("--consistent-accelerations", action="store_true",
                    help="also try the model's accelerations at the predicted states instead of the "
@@ -71,6 +83,15 @@ def main(argv: list[str]) -> int:
                 args.method, {"mu_init": m, "warm_start_slack_bound_push": slack}, False)
         if args.monotone:
             sets[f"mu_init={m:g}, monotone"] = (args.method, {"mu_init": m, "mu_strategy": "monotone"}, False)
+    base = {"mu_init": mus[0]}
+    if args.slack_push:
+        base["warm_start_slack_bound_push"] = float(args.slack_push.split(",")[0])
+    for spec in args.ipopt:
+        key, _, values = spec.partition("=")
+        for v in values.split(","):
+            value = _number_or_text(v)
+            sets[", ".join(f"{k}={x:g}" if isinstance(x, float) else f"{k}={x}"
+                           for k, x in {**base, key: value}.items())] = (args.method, {**base, key: value}, False)
     if args.consistent_accelerations and args.method == "learned-primal-dual":
         m = mus[len(mus) // 2]
         sets[f"mu_init={m:g}, model-consistent accelerations"] = (args.method, {"mu_init": m}, True)
