@@ -47,7 +47,10 @@ BAR_METHODS = ("learned-primal-dual", "library-primal-dual")
 # (forest-3uav val): median iterations learned 33.5 -> 30.5 on 48 scenarios, library 33.5 -> 28.0
 # on 32; slack pushes 1e-3, 3e-2, 1e-1 gave 35, 33, 34 on the first 16 (1e-2: 31.5, 1e-6: 35.5).
 # For the library 1e-1 was ~1 iteration better on average over val 0-63 (medians 26 and 28 against
-# 28 and 28, 0.3 worse): too little for a setting of its own.
+# 28 and 28, 0.3 worse): too little for a setting of its own. Pushing the primal bounds too
+# (warm_start_bound_push 1e-3, --ipopt) cut learned medians 32 -> 30 (val 0-15) and 30 -> 28
+# (val 16-47) but ended > 1 % slower in t_N than the slack push alone on 5 of the 48 (by 11-21 %
+# on 3): a start moved off its active thrust bounds finds other local minima. Not taken.
 # The oracle's exact point keeps the planner's defaults.
 _PREDICTED = {"mu_init": 1e-3, "warm_start_slack_bound_push": 1e-2}
 METHOD_IPOPT: dict[str, dict[str, Any]] = {
