@@ -217,6 +217,20 @@ def test_summary_bars_from_hand_made_rows():
     assert not b["median_t_final_within_1pct"]["ok"] and b["median_iterations_3x_fewer"]["ok"]
 
 
+def test_resume_keeps_only_whole_scenarios_of_the_same_run(tmp_path):
+    methods = ["cold", "learned-primal-dual"]
+    meta = {"model": "m.pt", "suite": "forest-3uav", "split": "test", "methods": methods,
+            "time_limit_s": 60.0, "planner": {"nodes": 5, "options": {"sides": 8}}}
+    rows = [_row(0, "cold", 90, 9.0, 5.0), _row(0, "learned-primal-dual", 30, 3.0, 5.0),
+            _row(1, "cold", 80, 8.0, 4.0),  # scenario 1 was cut off between its methods
+            _row(7, "cold", 70, 7.0, 4.0), _row(7, "learned-primal-dual", 20, 2.0, 4.0)]
+    path = ev.write_json(tmp_path / "partial.json", rows, ev.summarise(rows), {**meta, "partial": True})
+    kept = ev.resumable_rows(path, meta, range(0, 5))
+    assert [(r.scenario, r.method) for r in kept] == [(0, "cold"), (0, "learned-primal-dual")]
+    with pytest.raises(SlungError, match="differs in time_limit_s, planner"):
+        ev.resumable_rows(path, {**meta, "time_limit_s": 30.0, "planner": {"nodes": 6}}, range(5))
+
+
 def test_library_clearance_sees_a_cable_through_an_obstacle(suite):
     from slung.learn.library import clearance
 
