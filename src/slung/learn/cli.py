@@ -193,7 +193,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         return 2
     meta["seconds"] = time.perf_counter() - t0
     rows = sorted(kept + rows, key=lambda r: r.scenario)  # stable: method order kept within a scenario
-    solved_now = f"{count - len({r.scenario for r in kept})} solved now, the rest kept (--resume), " if kept else ""
+    solved_now = f"{len(indices)} solved now, the rest kept (--resume), " if kept else ""
     code = _report(args, rows, meta, f"{args.suite} / {args.split} scenarios {args.start}..{args.start + count - 1}: "
                                      f"{count} scenarios x {len(methods)} methods ({solved_now}"
                                      f"{meta['seconds']:.0f} s)")

@@ -99,12 +99,12 @@ def setup_from_options(opts: dict[str, Any], where: str = "plan") -> PlannerSetu
 def layout_for(scenario, setup: PlannerSetup) -> Layout:
     """The NLP layout of ``scenario``'s problem family under ``setup`` (reads the built planner)."""
     from slung.planner.collision import obstacle_rows
-    from slung.planner.solve import DEFAULT_OPTIONS
+    from slung.planner.solve import check_options
 
+    opts = check_options(setup.options)  # the planner's own defaults for options the setup lacks
     return Layout.for_problem(scenario.system.n, setup.nodes, obstacle_rows(scenario.obstacles, setup.sides),
-                              len(scenario.obstacles), setup.integrator, setup.steps,
-                              int(setup.options.get("cable_samples", 1)), int(setup.options.get("interior_points", 3)),
-                              bool(setup.options.get("angle_rate_rows", DEFAULT_OPTIONS["angle_rate_rows"])))
+                              len(scenario.obstacles), setup.integrator, setup.steps, opts["cable_samples"],
+                              opts["interior_points"], opts["angle_rate_rows"])
 
 
 @dataclass(frozen=True)
