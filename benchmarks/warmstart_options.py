@@ -8,7 +8,7 @@ keep the ``test`` split for ``slung evaluate warmstart``.
     .venv/bin/python benchmarks/warmstart_options.py --model warmstart-forest-3uav \
         --suite forest-3uav --split val --count 20 --mu-init 1e-4,1e-3,1e-2,1e-1 \
         [--start 0] [--method library-primal-dual] [--monotone] [--slack-push 1e-3,1e-2,1e-1] \
-        [--ipopt warm_start_bound_push=1e-3,1e-2]
+        [--ipopt warm_start_bound_push=1e-3,1e-2] [--verify]
 """
 
 from __future__ import annotations
@@ -65,6 +65,7 @@ def main(argv: list[str]) -> int:
     p.add_argument("--consistent-accelerations", action="store_true",
                    help="also try the model's accelerations at the predicted states instead of the "
                         "network's (at the middle mu_init)")
+    p.add_argument("--verify", action="store_true", help="also run slung.verify on every plan (slower)")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
 
@@ -98,7 +99,7 @@ def main(argv: list[str]) -> int:
     scenarios = [suite.scenario(args.split, i) for i in range(args.start, args.start + args.count)]
     ev.prewarm(model, scenarios[0], ["cold", args.method], args.time_limit)
     kw = model.planner_kwargs()
-    rows: dict[str, list[tuple[str, int, float, float]]] = {k: [] for k in sets}
+    rows: dict[str, list[tuple[str, int, float, float, bool | None]]] = {k: [] for k in sets}
     for sc in tqdm(scenarios, desc="scenarios"):
         for name, (method, ipopt, consistent) in sets.items():
             t0 = time.perf_counter()
@@ -110,23 +111,30 @@ def main(argv: list[str]) -> int:
                 guess = model.guess(sc, consistent_accelerations=consistent)
             plan = slung.plan(sc, initial_guess=guess, time_limit=args.time_limit,
                               **{**kw, "options": {**kw["options"], "ipopt": ipopt}})
-            rows[name].append((plan.status.value, int(plan.stats.get("iterations", -1)),
-                               time.perf_counter() - t0, float(plan.t_final)))
+            wall = time.perf_counter() - t0
+            verified = bool(slung.verify(plan).ok) if args.verify else None
+            rows[name].append((plan.status.value, int(plan.stats.get("iterations", -1)), wall,
+                               float(plan.t_final), verified))
     cold_t = np.array([r[3] for r in rows["cold"]])
     print(f"| options ({args.split}, {args.count} scenarios) | success | iterations med / p90 | wall s med | "
-          f"abs t_N diff to cold med |\n|---|---|---|---|---|")
+          f"abs t_N diff to cold med | signed t_N diff med | verify ok |\n|---|---|---|---|---|---|---|")
     summary = {}
     for name, rs in rows.items():
         ok = np.array([r[0] == "solved" for r in rs])
         it = np.array([r[1] for r in rs])
         wall = np.array([r[2] for r in rs])
-        dt = np.abs(np.array([r[3] for r in rs]) - cold_t) / cold_t
+        signed = (np.array([r[3] for r in rs]) - cold_t) / cold_t
+        dt = np.abs(signed)
+        verified = [r[4] for r in rs if r[4] is not None]
         summary[name] = {"success_rate": float(ok.mean()), "iterations_median": float(np.median(it)),
                          "iterations_p90": float(np.percentile(it, 90)), "wall_median_s": float(np.median(wall)),
-                         "t_final_abs_rel_diff_median": float(np.median(dt[ok])) if ok.any() else float("nan")}
+                         "t_final_abs_rel_diff_median": float(np.median(dt[ok])) if ok.any() else float("nan"),
+                         "t_final_rel_diff_median": float(np.median(signed[ok])) if ok.any() else float("nan"),
+                         "verify_ok": f"{sum(verified)}/{len(verified)}" if verified else "-"}
         s = summary[name]
         print(f"| {name} | {s['success_rate']:.0%} | {s['iterations_median']:.0f} / {s['iterations_p90']:.0f} | "
-              f"{s['wall_median_s']:.2f} | {s['t_final_abs_rel_diff_median']:.2%} |")
+              f"{s['wall_median_s']:.2f} | {s['t_final_abs_rel_diff_median']:.2%} | "
+              f"{s['t_final_rel_diff_median']:+.3%} | {s['verify_ok']} |")
     if args.json:
         from slung.scenario import atomic_write_text
 

@@ -51,8 +51,18 @@ BAR_METHODS = ("learned-primal-dual", "library-primal-dual")
 # (warm_start_bound_push 1e-3, --ipopt) cut learned medians 32 -> 30 (val 0-15) and 30 -> 28
 # (val 16-47) but ended > 1 % slower in t_N than the slack push alone on 5 of the 48 (by 11-21 %
 # on 3): a start moved off its active thrust bounds finds other local minima. Not taken.
-# The oracle's exact point keeps the planner's defaults.
-_PREDICTED = {"mu_init": 1e-3, "warm_start_slack_bound_push": 1e-2}
+# A predicted start also asks IPOPT to solve the barrier problem at mu_target 2e-5 instead of
+# driving mu to zero (its termination tests are then taken relative to that barrier problem).
+# IPOPT's log of a learned start (val 1, 33 iterations) spent iterations 13-33 with the primal
+# infeasibility near 1e-2 while mu came down from 1e-3.2 to 1e-6.7. On val 16-63 (48 scenarios,
+# benchmarks/warmstart_options.py --split val --start 16 --count 48 --mu-init 1e-3 --slack-push 1e-2
+# --ipopt mu_target=1e-5,2e-5 --verify, and again with --method library-primal-dual): medians
+# learned 32.5 -> 31.5 (1e-5) -> 26.5 (2e-5), library 28 -> 24 -> 23; signed median t_N change
+# +0.03 % / +0.05 %, all solved; learned verify 48 -> 47 -> 46 of 48 (clearance between nodes in
+# other local minima), library 48 of 48 throughout. A cold start must not get it: from the
+# default guess mu_target 1e-5 sent val 0 to t_N 15.3 s (cold 4.2 s) and val 13 to the time
+# limit. The oracle's exact point keeps the planner's defaults.
+_PREDICTED = {"mu_init": 1e-3, "warm_start_slack_bound_push": 1e-2, "mu_target": 2e-5}
 METHOD_IPOPT: dict[str, dict[str, Any]] = {
     "cold": {},
     "nearest": {},
