@@ -178,6 +178,10 @@ def test_evaluation_of_three_scenarios_end_to_end(trained, suite, tmp_path):
     doc = json.loads(ev.write_json(tmp_path / "ev.json", rows, summary, {"test": True}).read_text())
     assert len(doc["rows"]) == len(rows) and "bars" in doc
     assert doc["summary"]["learned-primal-dual"]["ipopt"]["warm_start_init_point"] == "yes"
+    # the barrier target is recorded for the predicted starts, and a cold start never gets it
+    # (from the default guess it lands in far slower plans: see evaluate._PREDICTED)
+    assert doc["summary"]["learned-primal-dual"]["ipopt"]["mu_target"] > 0
+    assert "mu_target" not in doc["summary"]["cold"]["ipopt"]
     png = ev.plot_cdfs(tmp_path / "cdf.png", rows)
     assert png.stat().st_size > 1000
 
