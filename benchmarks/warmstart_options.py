@@ -27,14 +27,6 @@ PUSH_OPTIONS = ("warm_start_bound_push", "warm_start_bound_frac", "warm_start_mu
                 "warm_start_slack_bound_push", "warm_start_slack_bound_frac")
 
 
-def _number_or_text(text: str) -> float | str:
-    """An IPOPT option value from the command line: numeric options as float, the rest as given."""
-    try:
-        return float(text)
-    except ValueError:
-        return text
-
-
 def main(argv: list[str]) -> int:
     import numpy as np
     import torch
@@ -42,6 +34,7 @@ def main(argv: list[str]) -> int:
 
     import slung
     from slung import policies
+    from slung.data.cli import _option  # the CLI's KEY=VALUE parser (JSON values)
     from slung.families import Suite
     from slung.learn import evaluate as ev
     from slung.learn.library import library_guess
@@ -75,22 +68,23 @@ def main(argv: list[str]) -> int:
     mus = [float(m) for m in args.mu_init.split(",")]
     sets: dict[str, tuple[str, dict, bool]] = {"cold": ("cold", {}, False)}
     pushes = [float(v) for v in args.push.split(",")] if args.push else [None]
+    slacks = [float(v) for v in args.slack_push.split(",")] if args.slack_push else []
     for m in mus:
         for push in pushes:
             opts = {"mu_init": m} if push is None else {"mu_init": m, **{k: push for k in PUSH_OPTIONS}}
             sets[f"mu_init={m:g}" + ("" if push is None else f", pushes {push:g}")] = (args.method, opts, False)
-        for slack in [float(v) for v in args.slack_push.split(",")] if args.slack_push else []:
+        for slack in slacks:
             sets[f"mu_init={m:g}, slack push {slack:g}"] = (
                 args.method, {"mu_init": m, "warm_start_slack_bound_push": slack}, False)
         if args.monotone:
             sets[f"mu_init={m:g}, monotone"] = (args.method, {"mu_init": m, "mu_strategy": "monotone"}, False)
     base = {"mu_init": mus[0]}
-    if args.slack_push:
-        base["warm_start_slack_bound_push"] = float(args.slack_push.split(",")[0])
+    if slacks:
+        base["warm_start_slack_bound_push"] = slacks[0]
     for spec in args.ipopt:
         key, _, values = spec.partition("=")
         for v in values.split(","):
-            value = _number_or_text(v)
+            _, value = _option(f"{key}={v}")
             sets[", ".join(f"{k}={x:g}" if isinstance(x, float) else f"{k}={x}"
                            for k, x in {**base, key: value}.items())] = (args.method, {**base, key: value}, False)
     if args.consistent_accelerations and args.method == "learned-primal-dual":
