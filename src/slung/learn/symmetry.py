@@ -145,7 +145,7 @@ def constraint_map(layout, setup, scenario, image, vmap: VariableMap,
 
     planner = get_planner(layout.shape(0))
     opts = check_options(setup.options)
-    g_fun = planner.get_solver({}).get_function("nlp_g")
+    g_fun = planner.constraint_function()
     rng = np.random.default_rng(seed)
     w = rng.normal(size=planner.nw)
     w[0] = 4.0 + rng.random()  # t_N > 0

@@ -105,6 +105,7 @@ class Planner:
         self._build()
         self._solvers: dict[str, Any] = {}
         self._derivatives: dict[str, ca.Function] | None = None
+        self._g_function: ca.Function | None = None
         self.get_solver({})  # differentiate now, so build time is paid here
         self.build_time_s = time.perf_counter() - t0
 
@@ -253,18 +254,53 @@ class Planner:
         return self.iz + (((k - 1) * s.n_obstacles + o) * s.n + i) * self.per_triple
 
     # ---- solvers ------------------------------------------------------------------------------
+    # IPOPT factorises each iteration's KKT matrix first without a Hessian perturbation, and only
+    # when the inertia is wrong again with one (Waechter & Biegler 2006, Algorithm IC). Here the
+    # inertia is wrong at nearly every iteration (paper-sim1: 29 of 32), so that first try is a
+    # wasted factorisation. IPOPT skips it once its degeneracy test has found the Hessian
+    # structurally singular (three iterations in a row): one free variable that appears nowhere in
+    # the NLP makes it so, and from then on each iteration starts from the last successful
+    # perturbation divided by 3. The variable's step is always 0 (zero gradient and no
+    # constraint); it is appended here and stripped off in :meth:`solve`, so ``w`` does not have it.
+    # Measured side by side (one process, 3 runs each): paper-sim1 0.77 -> 0.75 s (31 -> 37
+    # iterations, 25 -> 20 ms each), paper-sim2 1.13 -> 0.92 s (33 iterations both).
+    PAD = 1
+
     def get_solver(self, ipopt: dict[str, Any]) -> ca.Function:
-        """An IPOPT instance with these options; derivatives are generated once and shared."""
+        """An IPOPT instance with these options for the padded NLP (``nw + 1`` variables, see
+        :attr:`PAD`); derivatives are generated once and shared. Call it through :meth:`solve`."""
         opts = {**DEFAULT_IPOPT, **ipopt}
         key = repr(sorted(opts.items()))
         if key not in self._solvers:
             nlp_opts: dict[str, Any] = {"ipopt": opts, "print_time": False, "error_on_fail": False}
             if self._derivatives is not None and opts.get("hessian_approximation") != "limited-memory":
                 nlp_opts.update(self._derivatives)
-            solver = ca.nlpsol("slung_plan", "ipopt", self.nlp, nlp_opts)
+            solver = ca.nlpsol("slung_plan", "ipopt", self._padded_nlp(), nlp_opts)
             if self._derivatives is None:
                 self._derivatives = {"grad_f": solver.get_function("nlp_grad_f"),
                                      "jac_g": solver.get_function("nlp_jac_g"),
                                      "hess_lag": solver.get_function("nlp_hess_l")}
             self._solvers[key] = solver
         return self._solvers[key]
+
+    def constraint_function(self) -> ca.Function:
+        """``g(w (nw,), p (np,)) -> (ng,)``: the constraints, without solving."""
+        if self._g_function is None:
+            self._g_function = ca.Function("slung_g", [self.nlp["x"], self.nlp["p"]], [self.nlp["g"]])
+        return self._g_function
+
+    def _padded_nlp(self) -> dict[str, ca.SX]:
+        free = ca.SX.sym("free")
+        return {**self.nlp, "x": ca.vertcat(self.nlp["x"], free)}
+
+    def solve(self, solver: ca.Function, args: dict[str, Any]) -> dict[str, np.ndarray]:
+        """Run ``solver`` (from :meth:`get_solver`) on ``args`` in terms of ``w`` (nw,): pads
+        ``x0``/``lbx``/``ubx``/``lam_x0`` with the free variable and strips it from ``x`` and
+        ``lam_x``. Returns numpy arrays ``x`` (nw,), ``f``, ``g``, ``lam_g``, ``lam_x`` (nw,)."""
+        padded = dict(args)
+        for name, value in (("x0", 0.0), ("lbx", -np.inf), ("ubx", np.inf), ("lam_x0", 0.0)):
+            if name in padded:
+                padded[name] = np.append(np.asarray(padded[name], float).reshape(-1), value)
+        out = {k: np.asarray(v).reshape(-1) for k, v in solver(**padded).items()}
+        out["x"], out["lam_x"] = out["x"][: self.nw], out["lam_x"][: self.nw]
+        return out

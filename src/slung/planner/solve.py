@@ -377,7 +377,7 @@ def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, 
             ipopt["max_wall_time"] = float(time_limit)
         solver = planner.get_solver(ipopt)
         t_solve = time.perf_counter()
-        out = solver(**args)
+        out = planner.solve(solver, args)
         solve_wall = time.perf_counter() - t_solve
         stats = solver.stats()
     except Exception as exc:  # noqa: BLE001 - CasADi/IPOPT errors become a status
@@ -395,7 +395,7 @@ def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, 
         "prepare_time_s": prepare_time,
         "build_time_s": planner.build_time_s,
         "built_now": built_now,
-        "objective": float(out["f"]),
+        "objective": float(out["f"][0]),
         "constraint_violation": violation,
         "return_status": stats.get("return_status", "unknown"),
         "warm_start": bool(warm),
