@@ -306,3 +306,25 @@ def test_a_plan_file_whose_array_header_numpy_cannot_parse_is_a_clear_error(tmp_
         z.writestr("format_version.npy", b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header + b"\x00" * 8)
     with pytest.raises(slung.SlungError, match="not a slung plan"):
         slung.Plan.load(tmp_path / "bad.npz")
+
+
+def test_the_free_variable_ipopt_sees_never_moves_and_is_not_in_the_plan(sim2, sim2_plan):
+    """IPOPT solves the NLP with one free variable appended (``Planner.get_solver``: it makes
+    IPOPT skip the unperturbed factorisation it would waste at nearly every iteration); its step
+    is always 0 and the plan's vectors do not carry it."""
+    from slung.planner import solve as S
+
+    kept = [int(k) for k in sim2_plan.multipliers["kept_obstacles"]]
+    opts = S.check_options(None)
+    planner = S.get_planner(S.problem_shape(sim2, len(kept), sim2_plan.nodes, "dual", "rk4", opts))
+    assert sim2_plan.multipliers["x"].size == sim2_plan.multipliers["lam_x"].size == planner.nw
+    solver = planner.get_solver({"max_iter": 3})
+    assert solver.size1_in("x0") == planner.nw + 1
+    lbx, ubx = S.bounds(planner, sim2, opts)
+    x0 = np.append(np.clip(sim2_plan.multipliers["x"], lbx, ubx), 0.0)
+    out = solver(x0=x0, p=S.parameters(planner, sim2, kept, opts), lbx=np.append(lbx, -np.inf),
+                 ubx=np.append(ubx, np.inf), lbg=planner.lbg, ubg=planner.ubg)
+    assert float(out["x"][-1]) == 0.0
+    stripped = planner.solve(solver, {"x0": x0[:-1], "p": S.parameters(planner, sim2, kept, opts),
+                                      "lbx": lbx, "ubx": ubx, "lbg": planner.lbg, "ubg": planner.ubg})
+    assert stripped["x"].size == stripped["lam_x"].size == planner.nw

@@ -262,13 +262,13 @@ class Planner:
     # the NLP makes it so, and from then on each iteration starts from the last successful
     # perturbation divided by 3. The variable's step is always 0 (zero gradient and no
     # constraint); it is appended here and stripped off in :meth:`solve`, so ``w`` does not have it.
-    # Measured side by side (one process, 3 runs each): paper-sim1 0.77 -> 0.75 s (31 -> 37
-    # iterations, 25 -> 20 ms each), paper-sim2 1.13 -> 0.92 s (33 iterations both).
-    PAD = 1
+    # Side by side with the NLP as it is (benchmarks/planner_ab.py, 3 rounds x 3 runs): 0.92x the
+    # IPOPT time on paper-sim1 (31 -> 37 iterations, ~30 % cheaper each), 0.67x on paper-sim2
+    # (33 iterations both); forest-3uav val 0-23 cold: median 84 -> 78 iterations.
 
     def get_solver(self, ipopt: dict[str, Any]) -> ca.Function:
         """An IPOPT instance with these options for the padded NLP (``nw + 1`` variables, see
-        :attr:`PAD`); derivatives are generated once and shared. Call it through :meth:`solve`."""
+        above); derivatives are generated once and shared. Call it through :meth:`solve`."""
         opts = {**DEFAULT_IPOPT, **ipopt}
         key = repr(sorted(opts.items()))
         if key not in self._solvers:
