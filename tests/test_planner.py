@@ -321,10 +321,11 @@ def test_the_free_variable_ipopt_sees_never_moves_and_is_not_in_the_plan(sim2, s
     solver = planner.get_solver({"max_iter": 3})
     assert solver.size1_in("x0") == planner.nw + 1
     lbx, ubx = S.bounds(planner, sim2, opts)
-    x0 = np.append(np.clip(sim2_plan.multipliers["x"], lbx, ubx), 0.0)
-    out = solver(x0=x0, p=S.parameters(planner, sim2, kept, opts), lbx=np.append(lbx, -np.inf),
-                 ubx=np.append(ubx, np.inf), lbg=planner.lbg, ubg=planner.ubg)
+    args = {"x0": np.clip(sim2_plan.multipliers["x"], lbx, ubx), "p": S.parameters(planner, sim2, kept, opts),
+            "lbx": lbx, "ubx": ubx, "lbg": planner.lbg, "ubg": planner.ubg}
+    # padded by hand here, to see the free variable that Planner.solve strips off
+    out = solver(**{**args, "x0": np.append(args["x0"], 0.0), "lbx": np.append(lbx, -np.inf),
+                    "ubx": np.append(ubx, np.inf)})
     assert float(out["x"][-1]) == 0.0
-    stripped = planner.solve(solver, {"x0": x0[:-1], "p": S.parameters(planner, sim2, kept, opts),
-                                      "lbx": lbx, "ubx": ubx, "lbg": planner.lbg, "ubg": planner.ubg})
+    stripped = planner.solve(solver, args)
     assert stripped["x"].size == stripped["lam_x"].size == planner.nw

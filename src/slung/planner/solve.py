@@ -382,8 +382,7 @@ def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, 
         stats = solver.stats()
     except Exception as exc:  # noqa: BLE001 - CasADi/IPOPT errors become a status
         return failed_plan(scenario, PlanStatus.ERROR, f"solver error: {exc}", nodes, record)
-    w = np.asarray(out["x"]).reshape(-1)
-    g = np.asarray(out["g"]).reshape(-1)
+    w, g = out["x"], out["g"]  # flat numpy arrays (Planner.solve)
     violation = float(max(np.max(planner.lbg - g, initial=0.0), np.max(g - planner.ubg, initial=0.0)))
     status = map_status(stats.get("return_status", "unknown"))
     built_now = getattr(planner, "built_now", False)
@@ -402,8 +401,7 @@ def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, 
         "n_variables": planner.nw,
         "n_constraints": int(planner.g.numel()),
     }
-    multipliers = {"x": w, "lam_g": np.asarray(out["lam_g"]).reshape(-1),
-                   "lam_x": np.asarray(out["lam_x"]).reshape(-1), "kept_obstacles": np.asarray(kept, int)}
+    multipliers = {"x": w, "lam_g": out["lam_g"], "lam_x": out["lam_x"], "kept_obstacles": np.asarray(kept, int)}
     if planner.shape.collision == "dual" and planner.shape.n_obstacles:
         z = w[planner.iz:].reshape(nodes - 1, planner.shape.n_obstacles, planner.shape.n, planner.per_triple)
         multipliers["obca_lambda"], multipliers["obca_mu"] = z[..., : planner.shape.rows], z[..., planner.shape.rows:]
