@@ -56,6 +56,7 @@ def bench_pair(scenario, integrator: str, nodes: int, runs: int) -> list[dict]:
             "verify_failed": [k.name for k in report.failed],
             "dual_over_distance_time": ratio, "n_variables": plan.stats["n_variables"],
             "kept_obstacles": len(plan.multipliers.get("kept_obstacles", [])),
+            "derivatives": plan.stats.get("derivatives"),
             "paper_solve_time_s": paper_time, "paper_t_final": paper_tn,
         })
     return rows

@@ -2,11 +2,14 @@
 
     git worktree add /tmp/old REV
     .venv/bin/python benchmarks/planner_ab.py /tmp/old . --rounds 2 --runs 3
+    .venv/bin/python benchmarks/planner_ab.py . . --env-a SLUNG_COMPILE=0 --env-b SLUNG_COMPILE=1
 
 Each round runs one fresh process per tree (the older tree first), in which both paper scenarios
 are planned once (the NLP build) and then ``--runs`` times cold; it prints per tree and scenario
 the median IPOPT wall time, the iterations, ms per iteration, t_N, build time and whether
 :func:`slung.verify` passes. Alternating the trees round by round lets machine drift cancel.
+``--env-a`` / ``--env-b`` set environment variables for the first / second tree's processes
+(the same tree twice with different settings compares the settings).
 """
 
 from __future__ import annotations
@@ -37,8 +40,8 @@ print(json.dumps(out))
 """
 
 
-def run_tree(tree: Path, runs: int, scenarios: list[str]) -> dict:
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+def run_tree(tree: Path, runs: int, scenarios: list[str], extra_env: dict[str, str]) -> dict:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", **extra_env}
     env.pop("PYTHONPATH", None)
     done = subprocess.run([sys.executable, "-c", CHILD, str(tree / "src"), str(runs), *scenarios],
                           capture_output=True, text=True, env=env, check=True)
@@ -51,17 +54,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--runs", type=int, default=3, help="cold solves per scenario and process")
     parser.add_argument("--scenarios", nargs="+", default=["paper-sim1", "paper-sim2"])
+    for side in ("a", "b"):
+        parser.add_argument(f"--env-{side}", nargs="*", default=[], metavar="VAR=VALUE",
+                            help=f"environment of the {'first' if side == 'a' else 'second'} tree's processes")
     args = parser.parse_args(argv)
-    results: dict[str, list[dict]] = {str(t): [] for t in args.trees}
+    envs = [dict(item.split("=", 1) for item in items) for items in (args.env_a, args.env_b)]
+    labels = [f"{t}{' ' + ' '.join(e) if e else ''}" for t, e in zip(args.trees, (args.env_a, args.env_b))]
+    results: dict[str, list[dict]] = {label: [] for label in labels}
     for r in range(args.rounds):
-        for tree in args.trees:
-            row = run_tree(tree.resolve(), args.runs, args.scenarios)
-            results[str(tree)].append(row)
+        for tree, env, label in zip(args.trees, envs, labels):
+            row = run_tree(tree.resolve(), args.runs, args.scenarios, env)
+            results[label].append(row)
             for name, s in row.items():
-                print(f"round {r} {str(tree):<20} {name:<11} ipopt {s['ipopt_s']:6.2f} s  {s['iterations']:4d} it  "
+                print(f"round {r} {label:<20} {name:<11} ipopt {s['ipopt_s']:6.2f} s  {s['iterations']:4d} it  "
                       f"{1e3 * s['ipopt_s'] / max(s['iterations'], 1):5.1f} ms/it  t_N {s['t_final']:.3f}  "
                       f"build {s['build_s']:5.1f} s  verify {'ok' if s['verify_ok'] else 'FAIL'}", flush=True)
-    a, b = (str(t) for t in args.trees)
+    a, b = labels
     for name in args.scenarios:
         ratio = statistics.median(y[name]["ipopt_s"] / x[name]["ipopt_s"] for x, y in zip(results[a], results[b]))
         print(f"{name}: {b} / {a} IPOPT time, median over rounds: {ratio:.2f}")

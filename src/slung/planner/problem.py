@@ -24,6 +24,7 @@ import numpy as np
 
 from slung.dynamics import symbolic_model
 from slung.planner import collision as col
+from slung.planner import kernels
 from slung.planner.transcription import stages_per_interval, step_implicit
 
 # IPOPT settings measured on the paper scenarios (benchmarks/planner.py). The minimum-time
@@ -106,6 +107,7 @@ class Planner:
         self._solvers: dict[str, Any] = {}
         self._derivatives: dict[str, ca.Function] | None = None
         self._g_function: ca.Function | None = None
+        self.compiled = kernels.wanted()  # derivatives from compiled kernels (slung.planner.kernels)
         self.get_solver({})  # differentiate now, so build time is paid here
         self.build_time_s = time.perf_counter() - t0
 
@@ -154,23 +156,78 @@ class Planner:
 
     def _symbols(self) -> SimpleNamespace:
         """The decision vector ``w`` and parameter vector ``p`` and their named slices."""
-        N, n = self.shape.nodes, self.shape.n
-        w, p = ca.SX.sym("w", self.nw), ca.SX.sym("p", self.np)
-        theta = p[: self.ntheta]
-        d_s, d_u, t_min, tan2, half_width, end_margin, reg = (
-            p[self.ntheta + j] for j in range(self.n_scalar))
-        weight = ca.vertcat(*[ca.repmat(theta[1 + i] * theta[1 + 2 * n], 3, 1) for i in range(n)])
+        N = self.shape.nodes
+        w = ca.SX.sym("w", self.nw)
         Us = [w[self.iu + k * self.nu: self.iu + (k + 1) * self.nu] for k in range(N)]
-        x_lo, x_hi = self._state_bound_parameters(p)
-        return SimpleNamespace(
-            model=symbolic_model(n), w=w, p=p, theta=theta, lengths=theta[1 + n: 1 + 2 * n],
-            d_s=d_s, d_u=d_u, t_min=t_min, tan2=tan2, half_width=half_width, end_margin=end_margin, reg=reg,
-            obs=p[self.ntheta + self.n_scalar: self.np_core], x_lo=x_lo, x_hi=x_hi,
-            t_final=w[0], dt=w[0] / N, Us=Us, U=[weight * u for u in Us],
+        return self._with_variables(
+            self._parameter_symbols(ca.SX.sym("p", self.np)), w=w, t_final=w[0], Us=Us,
             X=[w[self.ix + k * self.nx: self.ix + (k + 1) * self.nx] for k in range(N + 1)],
             acc=[[w[self.ia + (k * self.stages + j) * self.nq: self.ia + (k * self.stages + j + 1) * self.nq]
                   for j in range(self.stages)] for k in range(N)],
             acc_end=[w[self.ie + k * self.nq: self.ie + (k + 1) * self.nq] for k in range(N)])
+
+    def _parameter_symbols(self, p: ca.SX) -> SimpleNamespace:
+        """Named slices of the parameter vector ``p`` (np,) and the symbolic model."""
+        theta = p[: self.ntheta]
+        d_s, d_u, t_min, tan2, half_width, end_margin, reg = (
+            p[self.ntheta + j] for j in range(self.n_scalar))
+        x_lo, x_hi = self._state_bound_parameters(p)
+        return SimpleNamespace(
+            model=symbolic_model(self.shape.n), p=p, theta=theta, lengths=theta[1 + self.shape.n: 1 + 2 * self.shape.n],
+            d_s=d_s, d_u=d_u, t_min=t_min, tan2=tan2, half_width=half_width, end_margin=end_margin, reg=reg,
+            obs=p[self.ntheta + self.n_scalar: self.np_core], x_lo=x_lo, x_hi=x_hi)
+
+    def _with_variables(self, sy: SimpleNamespace, **variables) -> SimpleNamespace:
+        """``sy`` with the variable slices added, the controls in newtons and ``dt = t_N / N``."""
+        n = self.shape.n
+        weight = ca.vertcat(*[ca.repmat(sy.theta[1 + i] * sy.theta[1 + 2 * n], 3, 1) for i in range(n)])
+        sy = SimpleNamespace(**vars(sy), **variables)
+        sy.dt, sy.U = sy.t_final / self.shape.nodes, [weight * u for u in sy.Us]
+        return sy
+
+    # ---- one interval / one node on their own (the compiled derivative kernels) ---------------
+    def interval_block(self) -> tuple[ca.Function, np.ndarray]:
+        """Interval k's rows of ``g`` as a function of its own variables, and where they lie.
+
+        Returns ``(rows, columns)``: ``rows(y (ny,), p (np,)) -> (ni,)`` are exactly the rows
+        ``k ni .. (k+1) ni - 1`` of ``g`` when ``y = w[columns[:, k]]``; ``columns`` (ny, N)
+        holds the indices in ``w`` of ``[t_N, x_k, x_{k+1}, u_k, stage accelerations, end
+        acceleration]`` for each interval k."""
+        N, nx, nu, nq, st = self.shape.nodes, self.nx, self.nu, self.nq, self.stages
+        t_final, x0, x1 = ca.SX.sym("t_final"), ca.SX.sym("x0", nx), ca.SX.sym("x1", nx)
+        u, acc, acc_end = ca.SX.sym("u", nu), ca.SX.sym("acc", st * nq), ca.SX.sym("acc_end", nq)
+        sy = self._with_variables(self._parameter_symbols(ca.SX.sym("p", self.np)), t_final=t_final, X=[x0, x1],
+                                  Us=[u], acc=[[acc[j * nq: (j + 1) * nq] for j in range(st)]], acc_end=[acc_end])
+        groups: list[ca.SX] = []
+        self._interval(lambda expr, lo=0.0, hi=np.inf: groups.append(ca.vertcat(expr)), sy, 0)
+        y = ca.vertcat(t_final, x0, x1, u, acc, acc_end)
+        columns = np.stack([np.concatenate([[0], np.arange(self.ix + k * nx, self.ix + (k + 2) * nx),
+                                            np.arange(self.iu + k * nu, self.iu + (k + 1) * nu),
+                                            np.arange(self.ia + k * st * nq, self.ia + (k + 1) * st * nq),
+                                            np.arange(self.ie + k * nq, self.ie + (k + 1) * nq)])
+                            for k in range(N)], axis=1)
+        return ca.Function("slung_interval", [y, sy.p], [ca.vertcat(*groups)]), columns
+
+    def node_block(self) -> tuple[ca.Function, np.ndarray]:
+        """Node k's rows of ``g`` (separation and clearance, k = 1..N-1) as a function of its own
+        variables ``y = [q_k, multipliers of node k]``: ``(rows, columns (ny, N-1))`` as in
+        :meth:`interval_block`; they follow the ``N ni`` interval rows in ``g``."""
+        s, nq = self.shape, self.nq
+        nz = s.n_obstacles * s.n * self.per_triple if s.collision == "dual" else 0
+        q, z = ca.SX.sym("q", nq), ca.SX.sym("z", nz)
+        sy = self._parameter_symbols(ca.SX.sym("p", self.np))
+        w_local = ca.vertcat(ca.SX.zeros(self.triple_index(1, 0, 0)), z)  # node 1's multipliers at their offset
+        groups: list[ca.SX] = []
+
+        def add(expr, lo=0.0, hi=np.inf):
+            groups.append(ca.vertcat(expr))
+
+        self._separation(add, sy.model, q, sy.theta, sy.d_u, s.n)
+        self._collision(add, 1, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, w_local, sy.d_s)
+        columns = np.stack([np.concatenate([np.arange(self.ix + k * self.nx, self.ix + k * self.nx + nq),
+                                            np.arange(self.triple_index(k, 0, 0), self.triple_index(k, 0, 0) + nz)])
+                            for k in range(1, s.nodes)], axis=1)
+        return ca.Function("slung_node", [ca.vertcat(q, z), sy.p], [ca.vertcat(*groups)]), columns
 
     def _interval(self, add, sy: SimpleNamespace, k: int) -> None:
         """Interval k: the transcribed dynamics, taut cables up to its end, the ranges and
@@ -273,6 +330,8 @@ class Planner:
         key = repr(sorted(opts.items()))
         if key not in self._solvers:
             nlp_opts: dict[str, Any] = {"ipopt": opts, "print_time": False, "error_on_fail": False}
+            if self._derivatives is None and self.compiled:
+                self._derivatives = self._compiled_derivatives()
             if self._derivatives is not None and opts.get("hessian_approximation") != "limited-memory":
                 nlp_opts.update(self._derivatives)
             solver = ca.nlpsol("slung_plan", "ipopt", self._padded_nlp(), nlp_opts)
@@ -282,6 +341,20 @@ class Planner:
                                      "hess_lag": solver.get_function("nlp_hess_l")}
             self._solvers[key] = solver
         return self._solvers[key]
+
+    def _compiled_derivatives(self) -> dict[str, ca.Function] | None:
+        """The derivatives from compiled kernels, or None (CasADi's own) when compiling fails
+        under ``SLUNG_COMPILE=auto`` (a warning says why)."""
+        try:
+            return kernels.assembled_derivatives(self)
+        except (RuntimeError, OSError) as exc:
+            if kernels.compile_mode() == "1":
+                raise
+            import warnings
+
+            warnings.warn(f"planner kernels not compiled, using CasADi's virtual machine: {exc}", stacklevel=3)
+            self.compiled = False
+            return None
 
     def constraint_function(self) -> ca.Function:
         """``g(w (nw,), p (np,)) -> (ng,)``: the constraints, without solving."""

@@ -1,0 +1,190 @@
+"""The planner NLP's derivatives assembled from compiled per-interval and per-node kernels.
+
+CasADi evaluates SX derivatives on its virtual machine, ~5 ns per instruction: paper-sim2's
+Lagrangian Hessian is 1.17 M instructions (5.4 ms per evaluation, with the constraint Jacobian a
+quarter of IPOPT's time). Written as C for the whole NLP it is 61 MB, which gcc had not compiled
+after 12 minutes. But every interval's rows of ``g`` are one function of that interval's own
+variables, and every node's rows another (:meth:`Planner.interval_block`,
+:meth:`Planner.node_block`): so the Jacobian and Lagrangian Hessian of *one* interval and *one*
+node are generated as C (~1 MB), compiled once per problem shape and machine (cached on disk),
+and the NLP's derivatives are assembled from N and N-1 calls of them (``Function.map``) plus a
+constant scatter matrix. The values are those of CasADi's own derivatives to rounding (tested).
+
+``SLUNG_COMPILE`` chooses: ``auto`` (default: compile when a C compiler is found, else the
+virtual machine), ``0`` (never), ``1`` (always; an error when it cannot). ``SLUNG_CACHE_DIR``
+(default ``$XDG_CACHE_HOME/slung`` or ``~/.cache/slung``) holds the compiled libraries.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+
+if TYPE_CHECKING:
+    from slung.planner.problem import Planner
+
+COMPILE_ENV = "SLUNG_COMPILE"
+# -O1: the kernels are long straight-line code; -O2 took twice as long to compile and ran no faster
+# (paper-sim2's interval Hessian: 33 us per evaluation at -O1, 43 us at -O2, 165 us on the VM).
+CFLAGS = ("-O1", "-shared", "-fPIC")
+
+
+def compile_mode() -> str:
+    """``"auto"``, ``"0"`` or ``"1"`` from ``SLUNG_COMPILE`` (a ValueError naming it otherwise)."""
+    mode = os.environ.get(COMPILE_ENV, "auto").strip().lower() or "auto"
+    if mode not in ("auto", "0", "1"):
+        raise ValueError(f"{COMPILE_ENV} must be auto, 0 or 1, got {mode!r}")
+    return mode
+
+
+def c_compiler() -> str | None:
+    """The C compiler to use (``$CC``, then gcc, cc, clang), or None."""
+    for name in (os.environ.get("CC"), "gcc", "cc", "clang"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def cache_dir() -> Path:
+    base = os.environ.get("SLUNG_CACHE_DIR") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "slung"
+    return Path(base) / "kernels"
+
+
+def wanted() -> bool:
+    """Whether the next :class:`Planner` should use compiled kernels."""
+    mode = compile_mode()
+    if mode == "1" and c_compiler() is None:
+        raise RuntimeError(f"{COMPILE_ENV}=1 but no C compiler was found (set CC)")
+    return mode == "1" or (mode == "auto" and c_compiler() is not None)
+
+
+# ---- the kernels ------------------------------------------------------------------------------
+def derivative_kernels(name: str, rows: ca.Function) -> list[ca.Function]:
+    """``[jac (y, p) -> d rows / dy, hess (y, p, lam) -> triu d^2 (lam . rows) / dy^2]``."""
+    y, p = ca.SX.sym("y", rows.size1_in(0)), ca.SX.sym("p", rows.size1_in(1))
+    lam = ca.SX.sym("lam", rows.size1_out(0))
+    g = rows(y, p)
+    hess = ca.triu(ca.hessian(ca.dot(lam, g), y)[0])
+    return [ca.Function(f"{name}_jac", [y, p], [ca.jacobian(g, y)]),
+            ca.Function(f"{name}_hess", [y, p, lam], [hess])]
+
+
+def compiled(functions: list[ca.Function]) -> list[ca.Function]:
+    """The same functions, from a shared library compiled from their C (cached by its hash)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator("slung_kernels.c", {"with_header": False})
+        for f in functions:
+            gen.add(f)
+        source = Path(gen.generate(tmp + os.sep)).read_text()
+    digest = hashlib.sha256((source + " ".join(CFLAGS)).encode()).hexdigest()[:20]
+    library = cache_dir() / f"slung_{digest}.so"
+    if not library.exists():
+        library.parent.mkdir(parents=True, exist_ok=True)
+        compiler = c_compiler()
+        if compiler is None:
+            raise RuntimeError("no C compiler found for the planner's kernels (set CC, or SLUNG_COMPILE=0)")
+        with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
+            src, out = Path(tmp) / "kernels.c", Path(tmp) / "kernels.so"
+            src.write_text(source)
+            done = subprocess.run([compiler, *CFLAGS, str(src), "-o", str(out), "-lm"], capture_output=True, text=True)
+            if done.returncode != 0:
+                raise RuntimeError(f"compiling the planner's kernels failed: {done.stderr[-2000:]}")
+            os.replace(out, library)  # atomic: another process sees the whole library or none
+    return [ca.external(f.name(), str(library)) for f in functions]
+
+
+# ---- assembly ---------------------------------------------------------------------------------
+class _Block:
+    """One kernel applied to many instances: where its inputs and outputs lie in the NLP."""
+
+    def __init__(self, rows: ca.Function, columns: np.ndarray, row0: int, jac: ca.Function, hess: ca.Function):
+        self.columns, self.count = columns, columns.shape[1]
+        self.ni, self.row0 = rows.size1_out(0), row0
+        self.jac, self.hess = jac, hess
+        if np.any(np.diff(columns, axis=0) <= 0):
+            raise ValueError("kernel columns must increase (the local upper triangle is the global one)")
+
+    def inputs(self, w: ca.MX) -> ca.MX:
+        return ca.reshape(w[self.columns.reshape(-1, order="F").tolist()], self.columns.shape[0], self.count)
+
+    def jac_entries(self) -> tuple[np.ndarray, np.ndarray]:
+        """Global (row, column) of each nonzero of the mapped Jacobian, in its storage order."""
+        r, c = (np.asarray(v) for v in self.jac.sparsity_out(0).get_triplet())
+        k = np.repeat(np.arange(self.count), r.size)
+        return self.row0 + np.tile(r, self.count) + k * self.ni, self.columns[np.tile(c, self.count), k]
+
+    def hess_entries(self) -> tuple[np.ndarray, np.ndarray]:
+        r, c = (np.asarray(v) for v in self.hess.sparsity_out(0).get_triplet())
+        k = np.repeat(np.arange(self.count), r.size)
+        return self.columns[np.tile(r, self.count), k], self.columns[np.tile(c, self.count), k]
+
+
+def _gather(shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray) -> tuple[ca.Sparsity, ca.DM]:
+    """The sparsity of the entries (rows, cols) (duplicates summed) and the constant 0/1 matrix
+    that maps the entries' values, in the given order, to its nonzeros."""
+    linear = cols.astype(np.int64) * shape[0] + rows
+    unique, where = np.unique(linear, return_inverse=True)
+    sparsity = ca.Sparsity.triplet(shape[0], shape[1], (unique % shape[0]).tolist(), (unique // shape[0]).tolist())
+    scatter = ca.DM(ca.Sparsity(unique.size, linear.size, list(range(linear.size + 1)), where.tolist()),
+                    np.ones(linear.size))
+    return sparsity, scatter
+
+
+def _nonzeros(m: ca.MX) -> ca.MX:
+    """The structural nonzeros of ``m`` as a column, in storage (column-major) order."""
+    return ca.vec(m.nz[:])
+
+
+def _assemble(shape: tuple[int, int], parts: list[tuple[np.ndarray, np.ndarray, ca.MX]]) -> ca.MX:
+    """The sparse matrix whose entry (r, c) sums every part's values placed at (r, c)."""
+    rows, cols = (np.concatenate([part[j] for part in parts]) for j in (0, 1))
+    sparsity, scatter = _gather(shape, rows, cols)
+    return ca.MX(sparsity, ca.mtimes(scatter, ca.vertcat(*[part[2] for part in parts])))
+
+
+def assembled_derivatives(planner: Planner, compile_kernels: bool = True) -> dict[str, ca.Function]:
+    """``grad_f``, ``jac_g`` and ``hess_lag`` of ``planner``'s padded NLP (``nw + 1`` variables,
+    see :meth:`Planner.get_solver`) for ``nlpsol``, from the interval and node kernels."""
+    nw, ng = planner.nw, int(planner.g.numel())
+    interval_rows, interval_cols = planner.interval_block()
+    node_rows, node_cols = planner.node_block()
+    kernels = derivative_kernels("slung_interval", interval_rows) + derivative_kernels("slung_node", node_rows)
+    if compile_kernels:
+        kernels = compiled(kernels)
+    n_intervals = interval_cols.shape[1]
+    blocks = [_Block(interval_rows, interval_cols, 0, *kernels[:2]),
+              _Block(node_rows, node_cols, n_intervals * interval_rows.size1_out(0), *kernels[2:])]
+    if blocks[1].row0 + blocks[1].count * blocks[1].ni != ng:
+        raise ValueError("the interval and node kernels do not cover g")
+
+    x, p = ca.MX.sym("x", nw + 1), ca.MX.sym("p", planner.np)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+    w = x[:nw]
+    g = planner.constraint_function()(w, p)
+    f_sx = ca.Function("slung_f", [planner.nlp["x"], planner.nlp["p"]],
+                       [planner.nlp["f"], ca.gradient(planner.nlp["f"], planner.nlp["x"]),
+                        ca.triu(ca.hessian(planner.nlp["f"], planner.nlp["x"])[0])])
+    f, grad, hess_f = f_sx(w, p)
+
+    jac_parts, hess_parts = [], []  # (global rows, global columns, values in the same order)
+    for b in blocks:
+        y = b.inputs(w)
+        lam = ca.reshape(lam_g[b.row0: b.row0 + b.count * b.ni], b.ni, b.count)
+        jac_parts.append((*b.jac_entries(), _nonzeros(b.jac.map(b.count)(y, p))))
+        hess_parts.append((*b.hess_entries(), _nonzeros(b.hess.map(b.count)(y, p, lam))))
+    fr, fc = (np.asarray(v) for v in f_sx.sparsity_out(2).get_triplet())
+    hess_parts.append((fr, fc, lam_f * _nonzeros(hess_f)))
+    jac = _assemble((ng, nw + 1), jac_parts)
+    hess = _assemble((nw + 1, nw + 1), hess_parts)
+    return {"grad_f": ca.Function("nlp_grad_f", [x, p], [f, ca.vertcat(grad, 0)], ["x", "p"], ["f", "grad_f_x"]),
+            "jac_g": ca.Function("nlp_jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac_g_x"]),
+            "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess],
+                                    ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])}

@@ -1,0 +1,98 @@
+"""The planner's derivatives assembled from per-interval and per-node kernels
+(slung.planner.kernels) against CasADi's own derivatives of the whole NLP."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import slung
+from slung.planner import ProblemShape, kernels
+from slung.planner.problem import Planner
+
+SHAPES = [ProblemShape(2, 2, 10, 4, "dual", "rk4"), ProblemShape(3, 1, 8, 3, "dual", "euler", steps=2),
+          ProblemShape(3, 2, 3, 4, "distance", "rk4"), ProblemShape(2, 0, 10, 3, "dual", "rk4")]
+
+
+def _values(f: ca.Function, *args) -> list[np.ndarray]:
+    out = f(*args)
+    return [ca.DM(v).full() for v in (out if isinstance(out, (list, tuple)) else [out])]
+
+
+def _assert_same_derivatives(planner: Planner, derivatives: dict[str, ca.Function], rng) -> None:
+    # CasADi differentiating the whole padded NLP itself (no derivative functions passed in)
+    reference = ca.nlpsol("reference", "ipopt", planner._padded_nlp(), {"print_time": False, "ipopt": {"sb": "yes"}})
+    x = rng.normal(size=planner.nw + 1)
+    p, lam_g = rng.normal(size=planner.np), rng.normal(size=planner.lbg.size)
+    for name, args in (("grad_f", (x, p)), ("jac_g", (x, p)), ("hess_lag", (x, p, 0.7, lam_g))):
+        ours = _values(derivatives[name], *args)
+        theirs = _values(reference.get_function({"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g",
+                                                 "hess_lag": "nlp_hess_l"}[name]), *args)
+        for a, b in zip(ours, theirs, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-10 * max(1.0, np.abs(b).max()), err_msg=name)
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: f"{s.collision}-{s.integrator}-n{s.n}-obs{s.n_obstacles}")
+def test_kernel_derivatives_equal_casadis_own_for_the_whole_nlp(shape, rng):
+    """Uncompiled kernels, so no compiler is needed: the assembly (gather, map, scatter-add of
+    overlapping Hessian blocks, the objective's own Hessian) is what is checked."""
+    planner = Planner(shape)
+    assert not planner.compiled  # tests run with SLUNG_COMPILE=0 (conftest)
+    _assert_same_derivatives(planner, kernels.assembled_derivatives(planner, compile_kernels=False), rng)
+
+
+@pytest.fixture(scope="module")
+def sim2():
+    return slung.Scenario.load("paper-sim2")
+
+
+@pytest.fixture
+def private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("SLUNG_CACHE_DIR", str(tmp_path))
+    return tmp_path / "kernels"
+
+
+@pytest.mark.skipif(kernels.c_compiler() is None, reason="no C compiler on this machine (set CC)")
+def test_compiled_kernels_give_the_same_derivatives_and_are_compiled_once(private_cache, monkeypatch, rng):
+    monkeypatch.setenv("SLUNG_COMPILE", "1")
+    shape = ProblemShape(2, 1, 10, 3, "dual", "rk4")
+    planner = Planner(shape)
+    assert planner.compiled
+    libraries = list(private_cache.glob("*.so"))
+    assert len(libraries) == 1
+    _assert_same_derivatives(planner, planner._derivatives, rng)
+    again = Planner(shape)  # a second build (another process alike) loads the same library
+    assert again.compiled and list(private_cache.glob("*.so")) == libraries
+
+
+def test_a_plan_says_which_derivatives_it_used(sim2):
+    plan = slung.plan(sim2, nodes=4, options={"interior_points": 0})
+    assert plan.stats["derivatives"] == "casadi"
+
+
+def test_an_unknown_compile_mode_is_an_error_naming_the_variable(monkeypatch):
+    monkeypatch.setenv("SLUNG_COMPILE", "yes")
+    with pytest.raises(ValueError, match="SLUNG_COMPILE"):
+        kernels.wanted()
+
+
+def test_without_a_compiler_auto_uses_the_virtual_machine_and_1_is_an_error(monkeypatch):
+    monkeypatch.setattr(kernels, "c_compiler", lambda: None)
+    monkeypatch.setenv("SLUNG_COMPILE", "auto")
+    assert not kernels.wanted()
+    monkeypatch.setenv("SLUNG_COMPILE", "1")
+    with pytest.raises(RuntimeError, match="no C compiler"):
+        kernels.wanted()
+
+
+def test_a_failing_compiler_under_auto_warns_and_falls_back(private_cache, monkeypatch, tmp_path):
+    broken = tmp_path / "cc"
+    broken.write_text("#!/bin/sh\necho 'cc: broken on purpose' >&2\nexit 1\n")
+    broken.chmod(0o755)
+    monkeypatch.setenv("CC", str(broken))
+    monkeypatch.setenv("SLUNG_COMPILE", "auto")
+    with pytest.warns(UserWarning, match="broken on purpose"):
+        planner = Planner(ProblemShape(3, 0, 10, 3, "dual", "euler"))
+    assert not planner.compiled and planner._derivatives is not None
+    assert not list(private_cache.glob("*.so"))  # nothing half-written
