@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -84,11 +85,12 @@ def compiled(functions: list[ca.Function]) -> list[ca.Function]:
         for f in functions:
             gen.add(f)
         source = Path(gen.generate(tmp + os.sep)).read_text()
-    digest = hashlib.sha256((source + " ".join(CFLAGS)).encode()).hexdigest()[:20]
-    library = cache_dir() / f"slung_{digest}.so"
+    compiler = c_compiler()
+    # the machine and compiler are part of the key: a cache folder may be shared between machines
+    key = "\n".join([source, " ".join(CFLAGS), str(compiler), platform.system(), platform.machine()])
+    library = cache_dir() / f"slung_{hashlib.sha256(key.encode()).hexdigest()[:20]}.so"
     if not library.exists():
         library.parent.mkdir(parents=True, exist_ok=True)
-        compiler = c_compiler()
         if compiler is None:
             raise RuntimeError("no C compiler found for the planner's kernels (set CC, or SLUNG_COMPILE=0)")
         with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
