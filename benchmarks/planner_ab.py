@@ -55,11 +55,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=3, help="cold solves per scenario and process")
     parser.add_argument("--scenarios", nargs="+", default=["paper-sim1", "paper-sim2"])
     for side in ("a", "b"):
-        parser.add_argument(f"--env-{side}", nargs="*", default=[], metavar="VAR=VALUE",
-                            help=f"environment of the {'first' if side == 'a' else 'second'} tree's processes")
+        parser.add_argument(f"--env-{side}", action="append", default=[], metavar="VAR=VALUE",
+                            help=f"environment of the {'first' if side == 'a' else 'second'} tree's processes "
+                                 "(repeat for several)")
     args = parser.parse_args(argv)
     envs = [dict(item.split("=", 1) for item in items) for items in (args.env_a, args.env_b)]
-    labels = [f"{t}{' ' + ' '.join(e) if e else ''}" for t, e in zip(args.trees, (args.env_a, args.env_b))]
+    labels = [f"{side}: {t}{' ' + ' '.join(e) if e else ''}"
+              for side, t, e in zip("ab", args.trees, (args.env_a, args.env_b))]
     results: dict[str, list[dict]] = {label: [] for label in labels}
     for r in range(args.rounds):
         for tree, env, label in zip(args.trees, envs, labels):

@@ -8,8 +8,10 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 # The tests build dozens of problem shapes; compiling each one's derivative kernels would add
-# 5-12 s apiece. tests/test_kernels.py compiles on purpose (into a private cache).
-os.environ.setdefault("SLUNG_COMPILE", "0")
+# 5-12 s apiece, so they run on CasADi's virtual machine (the same values). Set, not defaulted:
+# a shell's SLUNG_COMPILE must not send the suite into the user's cache. tests/test_kernels.py
+# compiles on purpose, into a private cache.
+os.environ["SLUNG_COMPILE"] = "0"
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

@@ -12,7 +12,10 @@ from slung.planner import ProblemShape, kernels
 from slung.planner.problem import Planner
 
 SHAPES = [ProblemShape(2, 2, 10, 4, "dual", "rk4"), ProblemShape(3, 1, 8, 3, "dual", "euler", steps=2),
-          ProblemShape(3, 2, 3, 4, "distance", "rk4"), ProblemShape(2, 0, 10, 3, "dual", "rk4")]
+          ProblemShape(3, 2, 3, 4, "distance", "rk4"), ProblemShape(2, 0, 10, 3, "dual", "rk4"),
+          ProblemShape(2, 1, 10, 3, "dual", "rk4", interior_points=0, angle_rate_rows=True),
+          ProblemShape(4, 1, 3, 3, "distance", "euler", steps=2, cable_samples=2, interior_points=1),
+          ProblemShape(2, 1, 10, 1, "dual", "euler")]  # N = 1: no interior node
 
 
 def _values(f: ca.Function, *args) -> list[np.ndarray]:
@@ -33,13 +36,14 @@ def _assert_same_derivatives(planner: Planner, derivatives: dict[str, ca.Functio
             np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-10 * max(1.0, np.abs(b).max()), err_msg=name)
 
 
-@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: f"{s.collision}-{s.integrator}-n{s.n}-obs{s.n_obstacles}")
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: f"{s.collision}-{s.integrator}-n{s.n}-obs{s.n_obstacles}-N{s.nodes}"
+                         f"-ip{s.interior_points}{'-rates' if s.angle_rate_rows else ''}")
 def test_kernel_derivatives_equal_casadis_own_for_the_whole_nlp(shape, rng):
     """Uncompiled kernels, so no compiler is needed: the assembly (gather, map, scatter-add of
     overlapping Hessian blocks, the objective's own Hessian) is what is checked."""
     planner = Planner(shape)
-    assert not planner.compiled  # tests run with SLUNG_COMPILE=0 (conftest)
-    _assert_same_derivatives(planner, kernels.assembled_derivatives(planner, compile_kernels=False), rng)
+    assert not planner.compiled  # tests run with SLUNG_COMPILE=0 (conftest): the same kernels on the VM
+    _assert_same_derivatives(planner, planner.derivatives(), rng)
 
 
 @pytest.fixture(scope="module")
@@ -66,15 +70,37 @@ def test_compiled_kernels_give_the_same_derivatives_and_are_compiled_once(privat
     assert again.compiled and list(private_cache.glob("*.so")) == libraries
 
 
+
+@pytest.mark.skipif(kernels.c_compiler() is None, reason="no C compiler on this machine (set CC)")
+def test_a_damaged_cached_library_is_compiled_again(private_cache, monkeypatch):
+    shape = ProblemShape(2, 1, 10, 2, "dual", "euler")
+    on_vm = Planner(shape)  # SLUNG_COMPILE=0: gives the kernels without compiling them
+    functions = (kernels.derivative_kernels("slung_interval", on_vm.interval_block()[0])
+                 + kernels.derivative_kernels("slung_node", on_vm.node_block()[0]))
+    library = kernels.library_path(kernels.kernel_source(functions))
+    library.parent.mkdir(parents=True)
+    library.write_bytes(b"\x7fELF truncated")  # as a crash before the disk had it could leave it
+    monkeypatch.setenv("SLUNG_COMPILE", "1")
+    repaired = Planner(shape)
+    assert repaired.compiled and library.stat().st_size > 1000
+    assert not list(private_cache.glob(".*partial"))
+
+
 def test_a_plan_says_which_derivatives_it_used(sim2):
     plan = slung.plan(sim2, nodes=4, options={"interior_points": 0})
-    assert plan.stats["derivatives"] == "casadi"
+    assert plan.stats["derivatives"] == "virtual machine"
 
 
 def test_an_unknown_compile_mode_is_an_error_naming_the_variable(monkeypatch):
     monkeypatch.setenv("SLUNG_COMPILE", "yes")
     with pytest.raises(ValueError, match="SLUNG_COMPILE"):
         kernels.wanted()
+
+
+def test_a_cc_with_arguments_is_used_as_a_command(monkeypatch):
+    monkeypatch.setenv("CC", "env CCACHE_DISABLE=1 gcc")
+    command = kernels.c_compiler()
+    assert command is not None and command[0].endswith("env") and command[1:] == ["CCACHE_DISABLE=1", "gcc"]
 
 
 def test_without_a_compiler_auto_uses_the_virtual_machine_and_1_is_an_error(monkeypatch):

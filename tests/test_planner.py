@@ -141,16 +141,19 @@ def test_distance_baseline_solves(sim2):
     assert "obca_lambda" not in plan.multipliers
 
 
+def _assert_same_plan(loaded, plan) -> None:
+    for field in ("times", "states", "controls", "tensions"):
+        np.testing.assert_array_equal(getattr(loaded, field), getattr(plan, field))
+    assert loaded.t_final == plan.t_final and loaded.status is plan.status
+    assert loaded.scenario.to_toml() == plan.scenario.to_toml()
+    assert loaded.options == plan.options
+    for key, value in plan.multipliers.items():
+        np.testing.assert_array_equal(loaded.multipliers[key], value)
+
+
 def test_save_load_identical(sim2_plan, tmp_path):
     path = sim2_plan.save(tmp_path / "plan.npz")
-    loaded = slung.Plan.load(path)
-    for field in ("times", "states", "controls", "tensions"):
-        np.testing.assert_array_equal(getattr(loaded, field), getattr(sim2_plan, field))
-    assert loaded.t_final == sim2_plan.t_final and loaded.status is sim2_plan.status
-    assert loaded.scenario.to_toml() == sim2_plan.scenario.to_toml()
-    assert loaded.options == sim2_plan.options
-    for key, value in sim2_plan.multipliers.items():
-        np.testing.assert_array_equal(loaded.multipliers[key], value)
+    _assert_same_plan(slung.Plan.load(path), sim2_plan)
     assert not list(tmp_path.glob(".*.tmp"))
 
 
@@ -166,10 +169,19 @@ def test_damaged_or_mismatched_plan_files_are_clear_errors(sim2_plan, tmp_path):
     damaged = {"truncated": raw[: len(raw) // 2], "empty": b""}
     for at in np.linspace(0, len(raw) - 16, 150).astype(int):  # headers, deflate streams, CRCs
         damaged[f"flipped-{at}"] = raw[:at] + bytes(b ^ 0xFF for b in raw[at:at + 16]) + raw[at + 16:]
+    errors = 0
     for name, data in damaged.items():
         (tmp_path / f"{name}.npz").write_bytes(data)
-        with pytest.raises(slung.SlungError, match="not a slung plan"):
-            slung.Plan.load(tmp_path / f"{name}.npz")
+        try:
+            loaded = slung.Plan.load(tmp_path / f"{name}.npz")
+        except slung.SlungError as exc:
+            assert "not a slung plan" in str(exc), name
+            errors += 1
+            continue
+        # bytes no reader uses (a member's local header repeats what the central directory
+        # says): the plan must then be the very same, never silently different
+        _assert_same_plan(loaded, sim2_plan)
+    assert errors >= len(damaged) - 5
     short = dataclasses.replace(sim2_plan, states=sim2_plan.states[:, :5])
     with pytest.raises(slung.SlungError, match="'states' has shape"):
         slung.Plan.load(short.save(tmp_path / "short.npz"))

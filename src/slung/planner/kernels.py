@@ -10,9 +10,11 @@ node are generated as C (~1 MB), compiled once per problem shape and machine (ca
 and the NLP's derivatives are assembled from N and N-1 calls of them (``Function.map``) plus a
 constant scatter matrix. The values are those of CasADi's own derivatives to rounding (tested).
 
-``SLUNG_COMPILE`` chooses: ``auto`` (default: compile when a C compiler is found, else the
-virtual machine), ``0`` (never), ``1`` (always; an error when it cannot). ``SLUNG_CACHE_DIR``
-(default ``$XDG_CACHE_HOME/slung`` or ``~/.cache/slung``) holds the compiled libraries.
+``SLUNG_COMPILE`` chooses: ``auto`` (default: compile when a C compiler is found, else evaluate
+the same kernels on CasADi's virtual machine), ``0`` (never), ``1`` (always; an error when it
+cannot). Either way the values are the same, so a plan does not depend on whether a compiler
+is installed. The libraries are kept in :func:`cache_dir` (``$SLUNG_CACHE_DIR/kernels``, by
+default ``~/.cache/slung/kernels``).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -36,6 +39,7 @@ COMPILE_ENV = "SLUNG_COMPILE"
 # -O1: the kernels are long straight-line code; -O2 took twice as long to compile and ran no faster
 # (paper-sim2's interval Hessian: 33 us per evaluation at -O1, 43 us at -O2, 165 us on the VM).
 CFLAGS = ("-O1", "-shared", "-fPIC")
+COMPILE_TIMEOUT_S = 600
 
 
 def compile_mode() -> str:
@@ -46,21 +50,27 @@ def compile_mode() -> str:
     return mode
 
 
-def c_compiler() -> str | None:
-    """The C compiler to use (``$CC``, then gcc, cc, clang), or None."""
-    for name in (os.environ.get("CC"), "gcc", "cc", "clang"):
-        if name and shutil.which(name):
-            return shutil.which(name)
+def c_compiler() -> list[str] | None:
+    """The C compiler command (``$CC``, which may carry arguments such as ``ccache gcc``; else
+    gcc, cc, clang), or None when none is found."""
+    candidates = [shlex.split(os.environ["CC"])] if os.environ.get("CC", "").strip() else []
+    candidates += [["gcc"], ["cc"], ["clang"]]
+    for command in candidates:
+        found = shutil.which(command[0])
+        if found:
+            return [found, *command[1:]]
     return None
 
 
 def cache_dir() -> Path:
+    """Where compiled kernel libraries are kept: ``$SLUNG_CACHE_DIR/kernels``, else
+    ``$XDG_CACHE_HOME/slung/kernels`` or ``~/.cache/slung/kernels``."""
     base = os.environ.get("SLUNG_CACHE_DIR") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "slung"
     return Path(base) / "kernels"
 
 
 def wanted() -> bool:
-    """Whether the next :class:`Planner` should use compiled kernels."""
+    """Whether the next :class:`Planner` should compile its kernels."""
     mode = compile_mode()
     if mode == "1" and c_compiler() is None:
         raise RuntimeError(f"{COMPILE_ENV}=1 but no C compiler was found (set CC)")
@@ -78,29 +88,64 @@ def derivative_kernels(name: str, rows: ca.Function) -> list[ca.Function]:
             ca.Function(f"{name}_hess", [y, p, lam], [hess])]
 
 
-def compiled(functions: list[ca.Function]) -> list[ca.Function]:
-    """The same functions, from a shared library compiled from their C (cached by its hash)."""
+def kernel_source(functions: list[ca.Function]) -> str:
+    """The C of ``functions`` (CasADi's code generator, deterministic for the same expressions)."""
     with tempfile.TemporaryDirectory() as tmp:
         gen = ca.CodeGenerator("slung_kernels.c", {"with_header": False})
         for f in functions:
             gen.add(f)
-        source = Path(gen.generate(tmp + os.sep)).read_text()
-    compiler = c_compiler()
-    # the machine and compiler are part of the key: a cache folder may be shared between machines
-    key = "\n".join([source, " ".join(CFLAGS), str(compiler), platform.system(), platform.machine()])
-    library = cache_dir() / f"slung_{hashlib.sha256(key.encode()).hexdigest()[:20]}.so"
-    if not library.exists():
-        library.parent.mkdir(parents=True, exist_ok=True)
-        if compiler is None:
-            raise RuntimeError("no C compiler found for the planner's kernels (set CC, or SLUNG_COMPILE=0)")
-        with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
-            src, out = Path(tmp) / "kernels.c", Path(tmp) / "kernels.so"
-            src.write_text(source)
-            done = subprocess.run([compiler, *CFLAGS, str(src), "-o", str(out), "-lm"], capture_output=True, text=True)
-            if done.returncode != 0:
-                raise RuntimeError(f"compiling the planner's kernels failed: {done.stderr[-2000:]}")
-            os.replace(out, library)  # atomic: another process sees the whole library or none
-    return [ca.external(f.name(), str(library)) for f in functions]
+        return Path(gen.generate(tmp + os.sep)).read_text()
+
+
+def library_path(source: str) -> Path:
+    """Where the library compiled from ``source`` is cached: keyed by a hash of the source, the
+    flags, the compiler and the machine (a cache folder may be shared between machines)."""
+    key = "\n".join([source, " ".join(CFLAGS), str(c_compiler()), platform.system(), platform.machine()])
+    return cache_dir() / f"slung_{hashlib.sha256(key.encode()).hexdigest()[:20]}.so"
+
+
+def load_compiled(functions: list[ca.Function]) -> list[ca.Function]:
+    """The same functions, from a shared library compiled from their C (cached, see
+    :func:`library_path`). A cached library that does not load (damaged) is compiled again once."""
+    source = kernel_source(functions)
+    library = library_path(source)
+    for attempt in range(2):
+        if not library.exists():
+            _compile(source, c_compiler(), library)
+        try:
+            return [ca.external(f.name(), str(library)) for f in functions]
+        except RuntimeError:
+            if attempt:
+                raise
+            library.unlink(missing_ok=True)
+    raise AssertionError("unreachable")
+
+
+def _compile(source: str, compiler: list[str] | None, library: Path) -> None:
+    """Compile ``source`` into ``library``: in a private temporary folder, then copied next to
+    it and renamed, so another process sees the whole library or none."""
+    if compiler is None:
+        raise RuntimeError("no C compiler found for the planner's kernels (set CC, or SLUNG_COMPILE=0)")
+    library.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        src, out = Path(tmp) / "kernels.c", Path(tmp) / "kernels.so"
+        src.write_text(source)
+        try:
+            done = subprocess.run([*compiler, *CFLAGS, str(src), "-o", str(out), "-lm"],
+                                  capture_output=True, text=True, timeout=COMPILE_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            raise RuntimeError(f"compiling the planner's kernels took over {COMPILE_TIMEOUT_S} s") from None
+        if done.returncode != 0:
+            raise RuntimeError(f"compiling the planner's kernels failed: {done.stderr[-2000:]}")
+        partial = library.with_name(f".{library.name}.{os.getpid()}.partial")
+        try:
+            with open(out, "rb") as source_file, open(partial, "wb") as target:
+                shutil.copyfileobj(source_file, target)
+                target.flush()
+                os.fsync(target.fileno())
+            os.replace(partial, library)
+        finally:
+            partial.unlink(missing_ok=True)
 
 
 # ---- assembly ---------------------------------------------------------------------------------
@@ -132,7 +177,7 @@ class _Block:
 def _gather(shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray) -> tuple[ca.Sparsity, ca.DM]:
     """The sparsity of the entries (rows, cols) (duplicates summed) and the constant 0/1 matrix
     that maps the entries' values, in the given order, to its nonzeros."""
-    linear = cols.astype(np.int64) * shape[0] + rows
+    linear = cols.astype(np.int64) * shape[0] + rows.astype(np.int64)
     unique, where = np.unique(linear, return_inverse=True)
     sparsity = ca.Sparsity.triplet(shape[0], shape[1], (unique % shape[0]).tolist(), (unique // shape[0]).tolist())
     scatter = ca.DM(ca.Sparsity(unique.size, linear.size, list(range(linear.size + 1)), where.tolist()),
@@ -160,12 +205,13 @@ def assembled_derivatives(planner: Planner, compile_kernels: bool = True) -> dic
     node_rows, node_cols = planner.node_block()
     kernels = derivative_kernels("slung_interval", interval_rows) + derivative_kernels("slung_node", node_rows)
     if compile_kernels:
-        kernels = compiled(kernels)
+        kernels = load_compiled(kernels)
     n_intervals = interval_cols.shape[1]
     blocks = [_Block(interval_rows, interval_cols, 0, *kernels[:2]),
               _Block(node_rows, node_cols, n_intervals * interval_rows.size1_out(0), *kernels[2:])]
     if blocks[1].row0 + blocks[1].count * blocks[1].ni != ng:
         raise ValueError("the interval and node kernels do not cover g")
+    blocks = [b for b in blocks if b.count]  # N = 1 has no interior node
 
     x, p = ca.MX.sym("x", nw + 1), ca.MX.sym("p", planner.np)
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)

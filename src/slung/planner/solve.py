@@ -398,7 +398,7 @@ def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, 
         "constraint_violation": violation,
         "return_status": stats.get("return_status", "unknown"),
         "warm_start": bool(warm),
-        "derivatives": "compiled" if planner.compiled else "casadi",
+        "derivatives": "compiled" if planner.compiled else "virtual machine",
         "n_variables": planner.nw,
         "n_constraints": int(planner.g.numel()),
     }
