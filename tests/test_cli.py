@@ -41,7 +41,7 @@ def test_plan_paper_sim2_text_report(solved):
     text = solved["stdout"]
     assert "scenario   paper-sim2 (3 UAVs, 5 obstacles)" in text
     assert "status     solved" in text
-    assert "t_N " in text and "build " in text and "solve " in text
+    assert "t_N " in text and "build " in text and "solve " in text and "(derivatives: virtual machine)" in text
     assert ("verify: " in text) or ("verify skipped" in text)
     assert f"wrote {solved['out']}" in text and f"wrote {solved['png']}" in text
 

@@ -160,7 +160,8 @@ def text_report(plan, report, verify_s: float, written: dict[str, str], notes: l
         f"t_N        {plan.t_final:.3f} s",
         f"iterations {s.get('iterations', '?')}",
         f"time       build {_seconds(s.get('build_time_s'))}, solve {_seconds(s.get('solve_time_s'))}"
-        + (f", verify {verify_s:.2f} s" if report is not None else ""),
+        + (f", verify {verify_s:.2f} s" if report is not None else "")
+        + (f" (derivatives: {s['derivatives']})" if s.get("derivatives") else ""),
     ]
     if report is not None:
         lines += ["", report.table()]
