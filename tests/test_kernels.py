@@ -70,7 +70,6 @@ def test_compiled_kernels_give_the_same_derivatives_and_are_compiled_once(privat
     assert again.compiled and list(private_cache.glob("*.so")) == libraries
 
 
-
 @pytest.mark.skipif(kernels.c_compiler() is None, reason="no C compiler on this machine (set CC)")
 def test_a_damaged_cached_library_is_compiled_again(private_cache, monkeypatch):
     shape = ProblemShape(2, 1, 10, 2, "dual", "euler")
@@ -83,7 +82,7 @@ def test_a_damaged_cached_library_is_compiled_again(private_cache, monkeypatch):
     monkeypatch.setenv("SLUNG_COMPILE", "1")
     repaired = Planner(shape)
     assert repaired.compiled and library.stat().st_size > 1000
-    assert not list(private_cache.glob(".*partial"))
+    assert not list(private_cache.glob(".*.tmp"))  # slung.atomic's temporary files
 
 
 def test_a_plan_says_which_derivatives_it_used(sim2):

@@ -32,6 +32,8 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from slung.atomic import atomic_write
+
 if TYPE_CHECKING:
     from slung.planner.problem import Planner
 
@@ -71,10 +73,10 @@ def cache_dir() -> Path:
 
 def wanted() -> bool:
     """Whether the next :class:`Planner` should compile its kernels."""
-    mode = compile_mode()
-    if mode == "1" and c_compiler() is None:
+    mode, found = compile_mode(), c_compiler() is not None
+    if mode == "1" and not found:
         raise RuntimeError(f"{COMPILE_ENV}=1 but no C compiler was found (set CC)")
-    return mode == "1" or (mode == "auto" and c_compiler() is not None)
+    return mode == "1" or (mode == "auto" and found)
 
 
 # ---- the kernels ------------------------------------------------------------------------------
@@ -122,11 +124,10 @@ def load_compiled(functions: list[ca.Function]) -> list[ca.Function]:
 
 
 def _compile(source: str, compiler: list[str] | None, library: Path) -> None:
-    """Compile ``source`` into ``library``: in a private temporary folder, then copied next to
-    it and renamed, so another process sees the whole library or none."""
+    """Compile ``source`` into ``library``: in a private temporary folder, then written into the
+    cache atomically (a temporary file beside it, fsync, rename)."""
     if compiler is None:
         raise RuntimeError("no C compiler found for the planner's kernels (set CC, or SLUNG_COMPILE=0)")
-    library.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         src, out = Path(tmp) / "kernels.c", Path(tmp) / "kernels.so"
         src.write_text(source)
@@ -137,15 +138,8 @@ def _compile(source: str, compiler: list[str] | None, library: Path) -> None:
             raise RuntimeError(f"compiling the planner's kernels took over {COMPILE_TIMEOUT_S} s") from None
         if done.returncode != 0:
             raise RuntimeError(f"compiling the planner's kernels failed: {done.stderr[-2000:]}")
-        partial = library.with_name(f".{library.name}.{os.getpid()}.partial")
-        try:
-            with open(out, "rb") as source_file, open(partial, "wb") as target:
-                shutil.copyfileobj(source_file, target)
-                target.flush()
-                os.fsync(target.fileno())
-            os.replace(partial, library)
-        finally:
-            partial.unlink(missing_ok=True)
+        with open(out, "rb") as built:  # slung.atomic: another process sees all of it or none
+            atomic_write(library, lambda target: shutil.copyfileobj(built, target))
 
 
 # ---- assembly ---------------------------------------------------------------------------------
@@ -164,14 +158,19 @@ class _Block:
 
     def jac_entries(self) -> tuple[np.ndarray, np.ndarray]:
         """Global (row, column) of each nonzero of the mapped Jacobian, in its storage order."""
-        r, c = (np.asarray(v) for v in self.jac.sparsity_out(0).get_triplet())
-        k = np.repeat(np.arange(self.count), r.size)
-        return self.row0 + np.tile(r, self.count) + k * self.ni, self.columns[np.tile(c, self.count), k]
+        r, c, k = self._tiled(self.jac.sparsity_out(0))
+        return self.row0 + r + k * self.ni, self.columns[c, k]
 
     def hess_entries(self) -> tuple[np.ndarray, np.ndarray]:
-        r, c = (np.asarray(v) for v in self.hess.sparsity_out(0).get_triplet())
-        k = np.repeat(np.arange(self.count), r.size)
-        return self.columns[np.tile(r, self.count), k], self.columns[np.tile(c, self.count), k]
+        """Global (row, column) of each nonzero of the mapped Hessian, in its storage order."""
+        r, c, k = self._tiled(self.hess.sparsity_out(0))
+        return self.columns[r, k], self.columns[c, k]
+
+    def _tiled(self, sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Local (row, column) of every instance's nonzeros one instance after another (how
+        ``Function.map`` stores them) and the instance each belongs to."""
+        r, c = (np.asarray(v, dtype=int) for v in sparsity.get_triplet())
+        return np.tile(r, self.count), np.tile(c, self.count), np.repeat(np.arange(self.count), r.size)
 
 
 def _gather(shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray) -> tuple[ca.Sparsity, ca.DM]:

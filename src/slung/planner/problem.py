@@ -101,6 +101,17 @@ def hermite_state(x0, x1, a0, a1, h, tau: float):
     return ca.vertcat(q, v)
 
 
+def _row_collector() -> tuple[list[ca.SX], Any]:
+    """``(groups, add)``: an ``add(expr, lo, hi)`` for the row builders that keeps only the
+    expressions, for the blocks whose bounds are the whole NLP's (:meth:`Planner.interval_block`)."""
+    groups: list[ca.SX] = []
+
+    def add(expr, lo=0.0, hi=np.inf):
+        groups.append(ca.vertcat(expr))
+
+    return groups, add
+
+
 class Planner:
     """The transcribed problem for one :class:`ProblemShape` (build once, solve many)."""
 
@@ -203,8 +214,8 @@ class Planner:
         u, acc, acc_end = ca.SX.sym("u", nu), ca.SX.sym("acc", st * nq), ca.SX.sym("acc_end", nq)
         sy = self._with_variables(self._parameter_symbols(ca.SX.sym("p", self.np)), t_final=t_final, X=[x0, x1],
                                   Us=[u], acc=[[acc[j * nq: (j + 1) * nq] for j in range(st)]], acc_end=[acc_end])
-        groups: list[ca.SX] = []
-        self._interval(lambda expr, lo=0.0, hi=np.inf: groups.append(ca.vertcat(expr)), sy, 0)
+        groups, add = _row_collector()
+        self._interval(add, sy, 0)
         y = ca.vertcat(t_final, x0, x1, u, acc, acc_end)
         columns = np.stack([np.concatenate([[0], np.arange(self.ix + k * nx, self.ix + (k + 2) * nx),
                                             np.arange(self.iu + k * nu, self.iu + (k + 1) * nu),
@@ -222,11 +233,7 @@ class Planner:
         q, z = ca.SX.sym("q", nq), ca.SX.sym("z", nz)
         sy = self._parameter_symbols(ca.SX.sym("p", self.np))
         w_local = ca.vertcat(ca.SX.zeros(self.triple_index(1, 0, 0)), z)  # node 1's multipliers at their offset
-        groups: list[ca.SX] = []
-
-        def add(expr, lo=0.0, hi=np.inf):
-            groups.append(ca.vertcat(expr))
-
+        groups, add = _row_collector()
         self._separation(add, sy.model, q, sy.theta, sy.d_u, s.n)
         self._collision(add, 1, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, w_local, sy.d_s)
         columns = np.array([np.concatenate([np.arange(self.ix + k * self.nx, self.ix + k * self.nx + nq),
