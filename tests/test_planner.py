@@ -256,6 +256,8 @@ def test_bad_arguments_raise_validation_errors(sim2):
 
 @pytest.mark.parametrize("kwargs, field", [
     ({"options": {"prune_margin": -1.0}}, "options.prune_margin"),  # would drop every obstacle
+    ({"options": {"node_prune_margin": -0.1}}, "options.node_prune_margin"),
+    ({"options": {"node_prune_margin": "far"}}, "options.node_prune_margin"),
     ({"options": {"regularization": -1}}, "options.regularization"),
     ({"options": {"steps": 1.7}}, "options.steps"),
     ({"options": {"interior_points": None}}, "options.interior_points"),
@@ -284,6 +286,7 @@ def test_valid_option_values_of_numpy_types_and_keep_all_pass_the_checks():
                                            "prune_margin": float("inf"), "cable_samples": 0}))
     assert opts["steps"] == 2 and opts["prune_margin"] == float("inf")
     assert check_options({"prune_margin": None})["prune_margin"] is None
+    assert check_options({})["node_prune_margin"] is None and check_options({"node_prune_margin": 0})["node_prune_margin"] == 0
 
 
 def test_angle_rates_are_free_so_their_rows_between_the_nodes_are_left_out(sim2):

@@ -60,6 +60,10 @@ DEFAULT_IPOPT: dict[str, Any] = {
 }
 
 
+#: rows of ``g`` per (node, obstacle, cuboid) of the dual model: clearance, equality (3), norm
+OBCA_ROWS = 5
+
+
 @dataclass(frozen=True)
 class ProblemShape:
     """What fixes the NLP's structure; everything else is a parameter or a bound."""
@@ -161,11 +165,14 @@ class Planner:
 
         for k in range(self.shape.nodes):
             self._interval(add, sy, k)
+        interval_rows = sum(e.numel() for e, _, _ in groups)
         for k in range(1, self.shape.nodes):
             q = sy.X[k][: self.nq]
             self._separation(add, sy.model, q, sy.theta, sy.d_u, self.shape.n)
             self._collision(add, k, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, sy.w, sy.d_s)
         self.g = ca.vertcat(*[e for e, _, _ in groups])
+        self.rows_per_interval = interval_rows // self.shape.nodes
+        self.rows_per_node = (self.g.numel() - interval_rows) // max(self.shape.nodes - 1, 1)
         self.lbg = np.concatenate([np.full(e.numel(), lo) for e, lo, _ in groups])
         self.ubg = np.concatenate([np.full(e.numel(), hi) for e, _, hi in groups])
         self.nlp = {"x": sy.w, "p": sy.p, "f": self._objective(sy), "g": self.g}
@@ -321,6 +328,15 @@ class Planner:
         """Offset in ``w`` of the multipliers of (node k in 1..N-1, obstacle o, cuboid i)."""
         s = self.shape
         return self.iz + (((k - 1) * s.n_obstacles + o) * s.n + i) * self.per_triple
+
+    def triple_rows(self, k: int, o: int, i: int) -> slice:
+        """Rows of ``g`` of (node k in 1..N-1, obstacle o, cuboid i): clearance, the three
+        rows of the certificate's equality and the multiplier norm (:meth:`_collision`)."""
+        s = self.shape
+        separation = s.n * (s.n - 1) // 2
+        r0 = (s.nodes * self.rows_per_interval + (k - 1) * self.rows_per_node + separation
+              + (o * s.n + i) * OBCA_ROWS)
+        return slice(r0, r0 + OBCA_ROWS)
 
     # ---- solvers ------------------------------------------------------------------------------
     # IPOPT factorises each iteration's KKT matrix first without a Hessian perturbation, and only

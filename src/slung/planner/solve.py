@@ -17,7 +17,14 @@ import numpy as np
 
 from slung.errors import ValidationError
 from slung.planner import collision as col
-from slung.planner.guess import WARM_START_OPTIONS, resample, straight_line_guess, time_lower_bound
+from slung.planner import pairs
+from slung.planner.guess import (
+    WARM_START_OPTIONS,
+    resample,
+    straight_line_guess,
+    time_lower_bound,
+    warm_start,
+)
 from slung.planner.problem import Planner, ProblemShape
 from slung.planner.result import Plan, PlanStatus, map_status
 from slung.planner.transcription import check_integrator
@@ -32,6 +39,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "steps": 1,               # RK4/Euler sub-steps per interval
     "sides": 8,               # prism sides standing for a cylinder obstacle (dual model)
     "prune_margin": 1.0,      # m; obstacles farther than this from the guess are left out (None: keep all)
+    "node_prune_margin": None,  # m; dual model: switch off (node, obstacle, cuboid) pairs this far apart (planner.pairs)
     "multiplier_guess": "face",  # dual model: "face" (closed-form certificate) or "zero"
     "regularization": 0.1,    # weight of sum |u_{k+1} - u_k|^2 / N (thrusts in weights); see below
     "t_final_max_factor": 4.0,  # t_N <= factor x the straight-line lower bound
@@ -96,13 +104,44 @@ def plan(scenario, *, collision: str = DEFAULT_COLLISION, integrator: str = DEFA
         return failed_plan(scenario, PlanStatus.INFEASIBLE, problem, nodes, record)
     guess = prepare_guess(scenario, nodes, initial_guess)
     kept = choose_obstacles(scenario, guess, opts, collision)
-    shape = problem_shape(scenario, len(kept), nodes, collision, integrator, opts)
-    prepare = time.perf_counter() - t0
+    result = solve_kept(scenario, kept, guess, opts, record, time_limit, time.perf_counter() - t0)
+    # obstacles left out at the guess that the plan comes near: plan again from it with them in
+    # (each round adds at least one, so this ends)
+    added: list[int] = []
+    while hit := left_out_hits(scenario, result, kept, opts):
+        left = None if time_limit is None else time_limit - (time.perf_counter() - t0)
+        if left is not None and left <= 0:
+            break
+        kept, added = sorted(kept + hit), added + hit
+        again = solve_kept(scenario, kept, warm_start(result, duals=False), opts, record, left, 0.0)
+        for key in ("iterations", "ipopt_time_s"):
+            again.stats[key] = again.stats.get(key, 0) + result.stats.get(key, 0)
+        result = again
+    if added:
+        result.stats["solve_time_s"] = time.perf_counter() - t0
+        result.stats["obstacles_added"] = sorted(added)
+    return result
+
+
+def solve_kept(scenario, kept: list[int], guess: dict[str, Any], opts: dict[str, Any], record: dict[str, Any],
+               time_limit: float | None, prepare: float) -> Plan:
+    """Build (cached) the NLP with the obstacles ``kept`` and solve it from ``guess``."""
+    shape = problem_shape(scenario, len(kept), record["nodes"], record["collision"], record["integrator"], opts)
     try:
         planner = get_planner(shape)
     except Exception as exc:  # noqa: BLE001 - a failed build is reported, not raised
-        return failed_plan(scenario, PlanStatus.ERROR, f"building the NLP failed: {exc}", nodes, record)
+        return failed_plan(scenario, PlanStatus.ERROR, f"building the NLP failed: {exc}", record["nodes"], record)
     return planner_solve(planner, scenario, kept, guess, opts, record, time_limit, prepare)
+
+
+def left_out_hits(scenario, result: Plan, kept: list[int], opts: dict[str, Any]) -> list[int]:
+    """Obstacles left out of ``result``'s NLP that its plan brings within the clearance at a node."""
+    left_out = [k for k in range(len(scenario.obstacles)) if k not in kept]
+    if not result.success or not left_out:
+        return []
+    dist = pairs.pair_distances(scenario, result.states, left_out, 1.0)  # (N-1, K, n)
+    near = (dist < pairs.switch_on_distance(scenario, opts)).any(axis=(0, 2))
+    return [k for k, hit in zip(left_out, near, strict=True) if hit]
 
 
 def problem_shape(scenario, kept_count: int, nodes: int, collision: str, integrator: str,
@@ -127,10 +166,12 @@ _NUMBERS = (int, float, np.integer, np.floating)
 # what each numeric option may be: (integer?, smallest allowed, whether the smallest is allowed)
 _OPTION_RANGES: dict[str, tuple[bool, float, bool]] = {
     "steps": (True, 1, True), "sides": (True, 3, True), "cable_samples": (True, 0, True),
-    "interior_points": (True, 0, True), "prune_margin": (False, 0.0, True),
+    "interior_points": (True, 0, True), "prune_margin": (False, 0.0, True), "node_prune_margin": (False, 0.0, True),
     "regularization": (False, 0.0, True), "t_final_max_factor": (False, 1.0, False),
     "clearance_margin": (False, 0.0, True),
 }
+
+_KEEP_ALL = {"prune_margin": "obstacle", "node_prune_margin": "pair"}  # options where None keeps everything
 
 
 def check_options(options: dict[str, Any] | None) -> dict[str, Any]:
@@ -151,7 +192,7 @@ def check_options(options: dict[str, Any] | None) -> dict[str, Any]:
         raise ValidationError("options.ipopt", f"must be a dict of IPOPT options, got {type(opts['ipopt']).__name__}")
     for key, (integer, low, inclusive) in _OPTION_RANGES.items():
         value = opts[key]
-        keep_all = key == "prune_margin" and (value is None or value == math.inf)  # keep every obstacle
+        keep_all = key in _KEEP_ALL and (value is None or value == math.inf)  # keep every obstacle / pair
         if keep_all:
             continue
         kinds = (int, np.integer) if integer else _NUMBERS
@@ -159,7 +200,7 @@ def check_options(options: dict[str, Any] | None) -> dict[str, Any]:
               and (value >= low if inclusive else value > low))
         if not ok:
             what = "an integer" if integer else "a finite number"
-            also = " (or None / inf: keep every obstacle)" if key == "prune_margin" else ""
+            also = f" (or None / inf: keep every {_KEEP_ALL[key]})" if key in _KEEP_ALL else ""
             raise ValidationError(f"options.{key}",
                                   f"must be {what} {'>=' if inclusive else '>'} {low}{also}, got {value!r}")
     return opts
@@ -354,43 +395,29 @@ def end_accelerations(scenario, guess: dict[str, Any]) -> np.ndarray:
 def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, Any],
                   opts: dict[str, Any], record: dict[str, Any], time_limit: float | None,
                   prepare_time: float = 0.0) -> Plan:
-    """Solve ``planner``'s NLP for ``scenario`` from ``guess``; never raises."""
+    """Solve ``planner``'s NLP for ``scenario`` from ``guess``; never raises.
+
+    With the dual model and ``node_prune_margin``, the pairs far from the guess are switched off
+    and the solve repeated from its own solution while it brings any of them near
+    (:mod:`slung.planner.pairs`); the statistics add up all rounds."""
     t0 = time.perf_counter()
     nodes = planner.shape.nodes
     try:
-        ipopt = dict(opts["ipopt"])
-        args: dict[str, Any] = {"p": parameters(planner, scenario, kept, opts), "lbg": planner.lbg,
-                                "ubg": planner.ubg}
-        args["lbx"], args["ubx"] = bounds(planner, scenario, opts)
-        # a full primal-dual point only when it fits this NLP (a plan of another NLP layout
-        # still gives its states and controls below)
-        warm = (guess.get("x") is not None and np.size(guess["x"]) == planner.nw
-                and np.size(guess.get("lam_g")) == planner.lbg.size)
-        if warm:
-            args["x0"] = np.asarray(guess["x"], float)
-            args["lam_g0"], args["lam_x0"] = np.asarray(guess["lam_g"]), np.asarray(guess["lam_x"])
-            ipopt = {**WARM_START_OPTIONS, **ipopt}
-        else:
-            args["x0"] = initial_point(planner, scenario, kept, guess, opts)
-        args["x0"] = np.clip(args["x0"], args["lbx"], args["ubx"])
-        if time_limit is not None:
-            ipopt["max_wall_time"] = float(time_limit)
-        solver = planner.get_solver(ipopt)
-        t_solve = time.perf_counter()
-        out = planner.solve(solver, args)
-        solve_wall = time.perf_counter() - t_solve
-        stats = solver.stats()
+        args, ipopt, warm = solve_inputs(planner, scenario, kept, guess, opts)
+        out, used, stats, rounds, off = solve_rounds(planner, scenario, kept, guess, opts, args, ipopt,
+                                                     None if time_limit is None else t0 + time_limit)
     except Exception as exc:  # noqa: BLE001 - CasADi/IPOPT errors become a status
         return failed_plan(scenario, PlanStatus.ERROR, f"solver error: {exc}", nodes, record)
     w, g = out["x"], out["g"]  # flat numpy arrays (Planner.solve)
-    violation = float(max(np.max(planner.lbg - g, initial=0.0), np.max(g - planner.ubg, initial=0.0)))
+    # measured against the bounds solved with: a switched-off pair's rows have none
+    violation = float(max(np.max(used["lbg"] - g, initial=0.0), np.max(g - used["ubg"], initial=0.0)))
     status = map_status(stats.get("return_status", "unknown"))
     built_now = getattr(planner, "built_now", False)
     planner.built_now = False
     info = {
-        "iterations": int(stats.get("iter_count", -1)),
+        "iterations": sum(int(r.get("iter_count", 0)) for r in rounds),
         "solve_time_s": time.perf_counter() - t0 + prepare_time,
-        "ipopt_time_s": solve_wall,
+        "ipopt_time_s": sum(r["wall_s"] for r in rounds),
         "prepare_time_s": prepare_time,
         "build_time_s": planner.build_time_s,
         "built_now": built_now,
@@ -401,6 +428,8 @@ def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, 
         "derivatives": "compiled" if planner.compiled else "virtual machine",
         "n_variables": planner.nw,
         "n_constraints": int(planner.g.numel()),
+        "rounds": len(rounds),
+        "pairs_off": 0 if off is None else int(off.sum()),
     }
     multipliers = {"x": w, "lam_g": out["lam_g"], "lam_x": out["lam_x"], "kept_obstacles": np.asarray(kept, int)}
     if planner.shape.collision == "dual" and planner.shape.n_obstacles:
@@ -408,6 +437,101 @@ def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, 
         multipliers["obca_lambda"], multipliers["obca_mu"] = z[..., : planner.shape.rows], z[..., planner.shape.rows:]
     message = _message(status, stats.get("return_status", "unknown"), violation, kept, scenario)
     return assemble(planner, scenario, w, status, message, record, info, multipliers)
+
+
+def solve_inputs(planner: Planner, scenario, kept: list[int], guess: dict[str, Any],
+                 opts: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any], bool]:
+    """``(args, ipopt, warm)``: the solver's arguments for ``guess`` (a primal-dual start when
+    it fits this NLP: a plan of another layout still gives its states and controls)."""
+    ipopt = dict(opts["ipopt"])
+    args: dict[str, Any] = {"p": parameters(planner, scenario, kept, opts)}
+    args["lbx"], args["ubx"] = bounds(planner, scenario, opts)
+    warm = (guess.get("x") is not None and np.size(guess["x"]) == planner.nw
+            and np.size(guess.get("lam_g")) == planner.lbg.size)
+    if warm:
+        args["x0"] = np.asarray(guess["x"], float)
+        args["lam_g0"], args["lam_x0"] = np.asarray(guess["lam_g"]), np.asarray(guess["lam_x"])
+        ipopt = {**WARM_START_OPTIONS, **ipopt}
+    else:
+        args["x0"] = initial_point(planner, scenario, kept, guess, opts)
+    return args, ipopt, warm
+
+
+def solve_rounds(planner: Planner, scenario, kept: list[int], guess: dict[str, Any], opts: dict[str, Any],
+                 args: dict[str, Any], ipopt: dict[str, Any], deadline: float | None):
+    """Solve, and while pairs are switched off (:mod:`slung.planner.pairs`) and the solution
+    comes near one of them, switch those on and solve again from the solution.
+
+    Returns ``(out, args used, stats, rounds, off)`` of the last solve; ``rounds`` holds each
+    solve's IPOPT statistics with its wall time (``wall_s``); ``off`` (N-1, K, n) or None."""
+    margin = pair_margin(planner, opts)
+    off = None if margin is None else pairs.far_pairs(
+        pairs.pair_distances(scenario, guess["states"], kept, margin), margin)
+    rounds: list[dict[str, Any]] = []
+    while True:
+        left = None if deadline is None else deadline - time.perf_counter()
+        out, used, stats, wall = solve_round(planner, args, ipopt, off, left)
+        rounds.append({**stats, "wall_s": wall})
+        solved = map_status(stats.get("return_status", "")) is PlanStatus.SOLVED
+        if off is None or not off.any() or not solved or (deadline is not None and time.perf_counter() >= deadline):
+            return out, used, stats, rounds, off
+        near = off & (pairs.pair_distances(scenario, _states(planner, out["x"]), kept, margin)
+                      < pairs.switch_on_distance(scenario, opts))
+        if not near.any():
+            return out, used, stats, rounds, off
+        # the last round solves with every pair on, so that no plan rests on a switched-off pair
+        switched_on = near if len(rounds) < pairs.MAX_ROUNDS - 1 else off
+        off = off & ~switched_on
+        args, ipopt = resume_inputs(planner, scenario, kept, out, opts, switched_on)
+
+
+def pair_margin(planner: Planner, opts: dict[str, Any]) -> float | None:
+    """The margin (m) that switches pairs off in this NLP, or None when every pair stays on."""
+    margin = opts["node_prune_margin"]
+    s = planner.shape
+    if margin is None or margin == math.inf or s.collision != "dual" or not s.n_obstacles or s.nodes < 2:
+        return None
+    return float(margin)
+
+
+def solve_round(planner: Planner, args: dict[str, Any], ipopt: dict[str, Any], off: np.ndarray | None,
+                time_limit: float | None) -> tuple[dict[str, np.ndarray], dict[str, Any], dict[str, Any], float]:
+    """One IPOPT solve with the pairs in ``off`` switched off: ``(out, args used, stats, wall s)``."""
+    used = {**args, "lbg": planner.lbg, "ubg": planner.ubg}
+    if off is not None:
+        used["lbx"], used["ubx"], used["lbg"], used["ubg"] = pairs.switch_off(
+            planner, off, args["lbx"], args["ubx"], planner.lbg, planner.ubg)
+    used["x0"] = np.clip(args["x0"], used["lbx"], used["ubx"])
+    ipopt = dict(ipopt)
+    if time_limit is not None:
+        ipopt["max_wall_time"] = max(float(time_limit), 1e-3)
+    solver = planner.get_solver(ipopt)
+    t_solve = time.perf_counter()
+    out = planner.solve(solver, used)
+    return out, used, solver.stats(), time.perf_counter() - t_solve
+
+
+def resume_inputs(planner: Planner, scenario, kept: list[int], out: dict[str, np.ndarray],
+                  opts: dict[str, Any], switched_on: np.ndarray) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Arguments that resume from a solution ``out`` with the pairs ``switched_on`` (N-1, K, n)
+    back: its primal-dual point, their multipliers from the certificate at its nodes."""
+    w = np.array(out["x"], float)
+    guess = {"t_final": float(w[0]), "states": _states(planner, w),
+             "controls": w[planner.iu: planner.ia].reshape(planner.shape.nodes, planner.nu)
+             * np.repeat(np.asarray(scenario.system.uav_mass) * scenario.system.g, 3)}
+    fresh = initial_point(planner, scenario, kept, guess, opts)
+    for k, o, i in zip(*np.nonzero(switched_on), strict=True):
+        z0 = planner.triple_index(int(k) + 1, int(o), int(i))
+        w[z0: z0 + planner.per_triple] = fresh[z0: z0 + planner.per_triple]
+    args: dict[str, Any] = {"p": parameters(planner, scenario, kept, opts), "x0": w,
+                            "lam_g0": np.asarray(out["lam_g"]), "lam_x0": np.asarray(out["lam_x"])}
+    args["lbx"], args["ubx"] = bounds(planner, scenario, opts)
+    return args, {**WARM_START_OPTIONS, **opts["ipopt"]}
+
+
+def _states(planner: Planner, w: np.ndarray) -> np.ndarray:
+    """The node states (N+1, nx) in a primal vector ``w``."""
+    return np.asarray(w)[planner.ix: planner.iu].reshape(planner.shape.nodes + 1, planner.nx)
 
 
 def assemble(planner: Planner, scenario, w: np.ndarray, status: PlanStatus, message: str,

@@ -1,0 +1,82 @@
+"""Switching (node, obstacle, cuboid) pairs of the dual model off by bounds (slung.planner.pairs)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import slung
+from slung.geometry import Cylinder
+from slung.planner import ProblemShape, pairs
+from slung.planner.problem import Planner
+
+
+@pytest.mark.parametrize("shape", [ProblemShape(2, 2, 10, 4, "dual", "rk4"),
+                                   ProblemShape(3, 3, 6, 3, "dual", "euler", steps=2, interior_points=1)])
+def test_triple_rows_are_the_rows_that_hold_the_triples_multipliers(shape):
+    planner = Planner(shape)
+    jac = ca.DM(ca.jacobian(planner.g, planner.nlp["x"]).sparsity(), 1).full() != 0
+    for k in range(1, shape.nodes):
+        for o in range(shape.n_obstacles):
+            for i in range(shape.n):
+                z0 = planner.triple_index(k, o, i)
+                holding = np.flatnonzero(jac[:, z0: z0 + planner.per_triple].any(axis=1))
+                assert holding.tolist() == list(range(planner.g.numel()))[planner.triple_rows(k, o, i)]
+
+
+def test_far_pairs_look_at_the_window_of_nodes_either_side():
+    d = np.full((9, 1, 2), 5.0)
+    d[4, 0, 0] = 0.1  # cuboid 0 near the obstacle at node index 4 only
+    far = pairs.far_pairs(d, 0.5, window=2)
+    assert far[:, 0, 1].all()
+    assert far[:, 0, 0].tolist() == [True, True, False, False, False, False, False, True, True]
+    assert pairs.far_pairs(d, 0.5, window=0)[:, 0, 0].sum() == 8
+
+
+@pytest.fixture(scope="module")
+def blocked():
+    """paper-sim1 with one more obstacle where its default plan's second UAV passes, ~0.6 m
+    from the straight-line guess: a pair switched off at the guess that the first solve hits."""
+    sim1 = slung.Scenario.load("paper-sim1")
+    return dataclasses.replace(sim1, obstacles=(*sim1.obstacles, Cylinder(center=(-1.05, -0.66), radius=0.15,
+                                                                          height=2.0, base=0.0)))
+
+
+def test_pairs_the_solution_comes_near_are_switched_on_again(blocked):
+    plan = slung.plan(blocked, options={"node_prune_margin": 0.3})
+    assert plan.success, plan.message
+    assert plan.stats["rounds"] >= 2 and plan.stats["pairs_off"] > 0
+    report = slung.verify(plan)
+    assert report.ok, report
+    # the multipliers of the pairs left off are exactly zero, the others certify the clearance
+    lam = plan.multipliers["obca_lambda"]
+    assert (np.abs(lam).sum(axis=-1) == 0).sum() == plan.stats["pairs_off"]
+
+
+def test_without_a_margin_every_pair_stays_on(blocked):
+    plan = slung.plan(blocked)
+    assert plan.stats["rounds"] == 1 and plan.stats["pairs_off"] == 0
+    assert plan.success and slung.verify(plan).ok
+
+
+def test_a_margin_of_zero_still_gives_a_plan_that_passes_verify():
+    plan = slung.plan(slung.Scenario.load("paper-sim2"), options={"node_prune_margin": 0.0})
+    assert plan.success and slung.verify(plan).ok
+    assert plan.stats["pairs_off"] > 0
+
+
+def test_an_obstacle_left_out_that_the_plan_comes_near_is_put_back():
+    """With a small ``prune_margin`` the straight-line guess keeps two of paper-sim1's obstacles
+    out of the NLP and the first plan passes through one of them: plan() plans again from it
+    with the obstacles it hits, until it hits none that were left out."""
+    sim1 = slung.Scenario.load("paper-sim1")
+    plan = slung.plan(sim1, options={"prune_margin": 0.5})
+    assert plan.success, plan.message
+    assert plan.stats["obstacles_added"], plan.stats
+    kept = set(plan.multipliers["kept_obstacles"].tolist())
+    assert set(plan.stats["obstacles_added"]) <= kept
+    report = slung.verify(plan)
+    assert report.ok, report
