@@ -10,7 +10,7 @@ import pytest
 
 import slung
 from slung.geometry import Cylinder
-from slung.planner import ProblemShape, pairs
+from slung.planner import PlanStatus, ProblemShape, pairs
 from slung.planner.problem import Planner
 
 
@@ -51,15 +51,61 @@ def test_pairs_the_solution_comes_near_are_switched_on_again(blocked):
     assert plan.stats["rounds"] >= 2 and plan.stats["pairs_off"] > 0
     report = slung.verify(plan)
     assert report.ok, report
-    # the multipliers of the pairs left off are exactly zero, the others certify the clearance
-    lam = plan.multipliers["obca_lambda"]
-    assert (np.abs(lam).sum(axis=-1) == 0).sum() == plan.stats["pairs_off"]
+    # the multipliers of the pairs left off are exactly zero
+    z = np.concatenate([plan.multipliers["obca_lambda"], plan.multipliers["obca_mu"]], axis=-1)
+    assert (np.abs(z).sum(axis=-1) == 0).sum() == plan.stats["pairs_off"]
 
 
 def test_without_a_margin_every_pair_stays_on(blocked):
     plan = slung.plan(blocked)
     assert plan.stats["rounds"] == 1 and plan.stats["pairs_off"] == 0
     assert plan.success and slung.verify(plan).ok
+
+
+def test_the_last_round_has_every_pair_on(blocked, monkeypatch):
+    monkeypatch.setattr(pairs, "MAX_ROUNDS", 2)
+    plan = slung.plan(blocked, options={"node_prune_margin": 0.3})
+    assert plan.stats["rounds"] == 2 and plan.stats["pairs_off"] == 0
+    assert plan.success and slung.verify(plan).ok
+
+
+def _slow_rounds(monkeypatch):
+    """Every IPOPT solve reports that it took the whole time limit and more."""
+    from slung.planner import solve
+
+    real = solve.solve_round
+
+    def slow(*args, **kwargs):
+        out, used, stats, _ = real(*args, **kwargs)
+        return out, used, stats, 1e6
+
+    monkeypatch.setattr(solve, "solve_round", slow)
+
+
+def test_a_time_limit_reached_near_a_switched_off_pair_is_not_a_success(blocked, monkeypatch):
+    _slow_rounds(monkeypatch)
+    plan = slung.plan(blocked, options={"node_prune_margin": 0.3}, time_limit=30.0)
+    assert plan.status is PlanStatus.TIME_LIMIT and not plan.success
+    assert plan.stats["rounds"] == 1 and "switched-off" in plan.message
+
+
+def test_a_time_limit_reached_near_a_left_out_obstacle_is_not_a_success(monkeypatch):
+    _slow_rounds(monkeypatch)
+    plan = slung.plan(slung.Scenario.load("paper-sim1"), options={"prune_margin": 0.5}, time_limit=30.0)
+    assert plan.status is PlanStatus.TIME_LIMIT and not plan.success
+    assert "left out" in plan.message and "obstacles_added" not in plan.stats
+
+
+def test_solves_under_a_time_limit_reuse_their_ipopt_instance():
+    from slung.planner.solve import check_options, get_planner, problem_shape
+
+    sim2 = slung.Scenario.load("paper-sim2")
+    first = slung.plan(sim2, time_limit=60.0)
+    planner = get_planner(problem_shape(sim2, len(first.multipliers["kept_obstacles"]), 25, "dual", "rk4",
+                                        check_options(None)))
+    before = len(planner._solvers)
+    slung.plan(sim2, time_limit=60.0)
+    assert len(planner._solvers) == before
 
 
 def test_a_margin_of_zero_still_gives_a_plan_that_passes_verify():

@@ -171,3 +171,25 @@ def reachable_obstacles(scenario, payload: np.ndarray, alpha: np.ndarray, beta: 
     eta = cable_directions(alpha, beta)
     dist = scenario.distance_engine().distances(payload, eta, distmax=margin + 1.0)
     return [k for k in range(len(scenario.obstacles)) if float(dist[:, :, k].min()) < margin]
+
+
+# ---- exact clearance at the nodes (what the NLP's rows hold there) ------------------------------
+def node_clearances(scenario, states: np.ndarray, obstacles: list[int], distmax: float = 2.0) -> np.ndarray:
+    """Exact distances (N-1, K, n) in m from each cable cuboid to each of ``obstacles`` (K
+    indices) at the interior nodes of ``states`` (N+1, nx) (MuJoCo, true geometry); clipped at
+    ``distmax``."""
+    sys = scenario.system
+    payload, alpha, beta = sys.unpack_q(np.asarray(states, float)[1:-1, : sys.nq])
+    dist = scenario.distance_engine().distances(payload, cable_directions(alpha, beta), distmax=distmax)
+    return np.transpose(dist[:, :, list(obstacles)], (0, 2, 1))  # (N-1, n, K) -> (N-1, K, n)
+
+
+def clearance_needed(scenario, opts: dict, obstacles: list[int]) -> float:
+    """The exact clearance (m) the NLP's rows hold at a node for ``obstacles``: d_s plus
+    ``clearance_margin`` plus how far an ``opts["sides"]``-sided prism circumscribing a cylinder
+    reaches beyond it (``r (1 / cos(pi / sides) - 1)``: 1.2 cm for r = 0.15 m and 8 sides), plus
+    1 cm for the solver's tolerance."""
+    widening = max((scenario.obstacles[k].radius * (1.0 / np.cos(np.pi / opts["sides"]) - 1.0)
+                    for k in obstacles if isinstance(scenario.obstacles[k], Cylinder)), default=0.0)
+    return scenario.limits.obstacle_clearance_min + opts["clearance_margin"] + widening + 0.01
+

@@ -171,8 +171,10 @@ class Planner:
             self._separation(add, sy.model, q, sy.theta, sy.d_u, self.shape.n)
             self._collision(add, k, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, sy.w, sy.d_s)
         self.g = ca.vertcat(*[e for e, _, _ in groups])
-        self.rows_per_interval = interval_rows // self.shape.nodes
-        self.rows_per_node = (self.g.numel() - interval_rows) // max(self.shape.nodes - 1, 1)
+        # every interval, and every interior node, adds the same rows (Planner.triple_rows)
+        self.rows_per_interval, rest = divmod(interval_rows, self.shape.nodes)
+        self.rows_per_node, rest_nodes = divmod(self.g.numel() - interval_rows, max(self.shape.nodes - 1, 1))
+        assert rest == rest_nodes == 0, "intervals or nodes with different rows"
         self.lbg = np.concatenate([np.full(e.numel(), lo) for e, lo, _ in groups])
         self.ubg = np.concatenate([np.full(e.numel(), hi) for e, _, hi in groups])
         self.nlp = {"x": sy.w, "p": sy.p, "f": self._objective(sy), "g": self.g}
@@ -351,20 +353,23 @@ class Planner:
     # IPOPT time on paper-sim1 (31 -> 37 iterations, ~30 % cheaper each), 0.67x on paper-sim2
     # (33 iterations both); forest-3uav val 0-23 cold: median 84 -> 78 iterations.
 
-    def get_solver(self, ipopt: dict[str, Any]) -> ca.Function:
+    def get_solver(self, ipopt: dict[str, Any], *, cache: bool = True) -> ca.Function:
         """An IPOPT instance with these options for the padded NLP (``nw + 1`` variables, see
-        above); the derivatives are built once (:meth:`derivatives`) and shared. Call it
-        through :meth:`solve`."""
+        above); the derivatives are built once (:meth:`derivatives`) and shared. Instances are
+        kept per set of options unless ``cache`` is False (for one-off options such as the time
+        left of a limit). Call it through :meth:`solve`."""
         opts = {**DEFAULT_IPOPT, **ipopt}
         key = repr(sorted(opts.items()))
-        if key not in self._solvers:
-            derivatives = dict(self.derivatives())
-            if opts.get("hessian_approximation") == "limited-memory":
-                derivatives.pop("hess_lag")
-            solver = ca.nlpsol("slung_plan", "ipopt", self._padded_nlp(),
-                               {"ipopt": opts, "print_time": False, "error_on_fail": False, **derivatives})
+        if key in self._solvers:
+            return self._solvers[key]
+        derivatives = dict(self.derivatives())
+        if opts.get("hessian_approximation") == "limited-memory":
+            derivatives.pop("hess_lag")
+        solver = ca.nlpsol("slung_plan", "ipopt", self._padded_nlp(),
+                           {"ipopt": opts, "print_time": False, "error_on_fail": False, **derivatives})
+        if cache:
             self._solvers[key] = solver
-        return self._solvers[key]
+        return solver
 
     def derivatives(self) -> dict[str, ca.Function]:
         """``grad_f``, ``jac_g``, ``hess_lag`` of the padded NLP, assembled from the interval and

@@ -1,4 +1,5 @@
-"""``plan(scenario, ...)``: guess, leave out unreachable obstacles, build (cached), solve, wrap.
+"""``plan(scenario, ...)``: guess, leave out unreachable obstacles, build (cached), solve, put
+back any left-out obstacle the plan comes near and plan again, wrap.
 
 Failures never raise: an invalid start/goal (possible with ``validate=False``), an infeasible or
 unfinished solve, or an exception inside CasADi all return a :class:`Plan` whose ``status`` and
@@ -8,10 +9,11 @@ unfinished solve, or an exception inside CasADi all return a :class:`Plan` whose
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -79,7 +81,9 @@ def plan(scenario, *, collision: str = DEFAULT_COLLISION, integrator: str = DEFA
         initial_guess: None (straight line), a previous :class:`Plan`, or a dict (see
             :mod:`slung.planner.guess`).
         options: planner options (see ``DEFAULT_OPTIONS``), ``"ipopt"`` for IPOPT's own.
-        time_limit: wall-clock limit of the solve (s) -> IPOPT ``max_wall_time``.
+        time_limit: wall-clock limit (s) of the solving, IPOPT's ``max_wall_time``, for all of
+            the call's solves together (the re-solves after putting back a left-out obstacle or
+            switching on a pair); building the NLP is not counted.
     Returns:
         a :class:`Plan`; check ``plan.success``.
     """
@@ -105,42 +109,53 @@ def plan(scenario, *, collision: str = DEFAULT_COLLISION, integrator: str = DEFA
     guess = prepare_guess(scenario, nodes, initial_guess)
     kept = choose_obstacles(scenario, guess, opts, collision)
     result = solve_kept(scenario, kept, guess, opts, record, time_limit, time.perf_counter() - t0)
-    # obstacles left out at the guess that the plan comes near: plan again from it with them in
-    # (each round adds at least one, so this ends)
+    return put_back_left_out(scenario, result, kept, opts, record, time_limit)
+
+
+def put_back_left_out(scenario, result: Plan, kept: list[int], opts: dict[str, Any], record: dict[str, Any],
+                      time_limit: float | None) -> Plan:
+    """``result``, or, while its plan comes near obstacles left out of its NLP, the plan made
+    again from it with them in (each round adds one at least, so this ends). Iterations and
+    times add up every solve; a time limit reached with such an obstacle still hit is a
+    ``time_limit`` plan, never a success."""
     added: list[int] = []
     while hit := left_out_hits(scenario, result, kept, opts):
-        left = None if time_limit is None else time_limit - (time.perf_counter() - t0)
+        left = None if time_limit is None else time_limit - result.stats["ipopt_time_s"]
         if left is not None and left <= 0:
-            break
+            return dataclasses.replace(result, status=PlanStatus.TIME_LIMIT, message=(
+                f"time limit reached with the plan within the clearance of obstacle(s) {hit}, "
+                "left out of the NLP at the guess"))
         kept, added = sorted(kept + hit), added + hit
-        again = solve_kept(scenario, kept, warm_start(result, duals=False), opts, record, left, 0.0)
-        for key in ("iterations", "ipopt_time_s"):
+        again = solve_kept(scenario, kept, warm_start(result, duals=False), opts, record, left, 0.0,
+                           cache_solver=False)
+        for key in ("iterations", "ipopt_time_s", "solve_time_s", "prepare_time_s"):
             again.stats[key] = again.stats.get(key, 0) + result.stats.get(key, 0)
+        again.stats["built_now"] = bool(again.stats.get("built_now")) or bool(result.stats.get("built_now"))
         result = again
     if added:
-        result.stats["solve_time_s"] = time.perf_counter() - t0
         result.stats["obstacles_added"] = sorted(added)
     return result
 
 
 def solve_kept(scenario, kept: list[int], guess: dict[str, Any], opts: dict[str, Any], record: dict[str, Any],
-               time_limit: float | None, prepare: float) -> Plan:
+               time_limit: float | None, prepare: float, cache_solver: bool = True) -> Plan:
     """Build (cached) the NLP with the obstacles ``kept`` and solve it from ``guess``."""
     shape = problem_shape(scenario, len(kept), record["nodes"], record["collision"], record["integrator"], opts)
     try:
         planner = get_planner(shape)
     except Exception as exc:  # noqa: BLE001 - a failed build is reported, not raised
         return failed_plan(scenario, PlanStatus.ERROR, f"building the NLP failed: {exc}", record["nodes"], record)
-    return planner_solve(planner, scenario, kept, guess, opts, record, time_limit, prepare)
+    return planner_solve(planner, scenario, kept, guess, opts, record, time_limit, prepare, cache_solver)
 
 
 def left_out_hits(scenario, result: Plan, kept: list[int], opts: dict[str, Any]) -> list[int]:
-    """Obstacles left out of ``result``'s NLP that its plan brings within the clearance at a node."""
+    """Obstacles left out of ``result``'s NLP that its plan brings within the clearance the NLP
+    holds at a node (:func:`slung.planner.collision.clearance_needed`)."""
     left_out = [k for k in range(len(scenario.obstacles)) if k not in kept]
     if not result.success or not left_out:
         return []
-    dist = pairs.pair_distances(scenario, result.states, left_out, 1.0)  # (N-1, K, n)
-    near = (dist < pairs.switch_on_distance(scenario, opts)).any(axis=(0, 2))
+    near = (col.node_clearances(scenario, result.states, left_out)
+            < col.clearance_needed(scenario, opts, left_out)).any(axis=(0, 2))
     return [k for k, hit in zip(left_out, near, strict=True) if hit]
 
 
@@ -357,17 +372,24 @@ def initial_point(planner: Planner, scenario, kept: list[int], guess: dict[str, 
     w0[planner.ia: planner.ie] = guess_accelerations(planner, scenario, guess).reshape(-1)
     w0[planner.ie: planner.iz] = end_accelerations(scenario, guess).reshape(-1)
     if s.collision == "dual" and s.n_obstacles and opts["multiplier_guess"] == "face":
-        payload, alpha, beta = sys.unpack_q(states[1:-1, : sys.nq])
-        from slung.system import cable_directions
-
-        par = [col.polytope_parameters(scenario.obstacles[k], opts["sides"], s.rows) for k in kept]
-        A = np.stack([p[: 3 * s.rows].reshape(s.rows, 3) for p in par])
-        b = np.stack([p[3 * s.rows:] for p in par])
-        lam, mu, _ = col.obca_multiplier_guess(payload, cable_directions(alpha, beta),
-                                               np.asarray(sys.cable_length), scenario.body.half_width,
-                                               scenario.body.end_margin, A, b)
-        w0[planner.iz:] = np.concatenate([lam, mu], axis=-1).reshape(-1)
+        w0[planner.iz:] = face_multipliers(planner, scenario, kept, states, opts).reshape(-1)
     return w0
+
+
+def face_multipliers(planner: Planner, scenario, kept: list[int], states: np.ndarray,
+                     opts: dict[str, Any]) -> np.ndarray:
+    """OBCA multipliers ``[lam, mu]`` (N-1, K, n, rows + 6) of the closed-form face certificate
+    (:func:`slung.planner.collision.obca_multiplier_guess`) at the interior nodes of ``states``."""
+    sys, s = scenario.system, planner.shape
+    payload, alpha, beta = sys.unpack_q(np.asarray(states, float)[1:-1, : sys.nq])
+    from slung.system import cable_directions
+
+    par = [col.polytope_parameters(scenario.obstacles[k], opts["sides"], s.rows) for k in kept]
+    A = np.stack([p[: 3 * s.rows].reshape(s.rows, 3) for p in par])
+    b = np.stack([p[3 * s.rows:] for p in par])
+    lam, mu, _ = col.obca_multiplier_guess(payload, cable_directions(alpha, beta), np.asarray(sys.cable_length),
+                                           scenario.body.half_width, scenario.body.end_margin, A, b)
+    return np.concatenate([lam, mu], axis=-1)
 
 
 def guess_accelerations(planner: Planner, scenario, guess: dict[str, Any]) -> np.ndarray:
@@ -394,48 +416,53 @@ def end_accelerations(scenario, guess: dict[str, Any]) -> np.ndarray:
 # ---- solve and wrap ---------------------------------------------------------------------------
 def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, Any],
                   opts: dict[str, Any], record: dict[str, Any], time_limit: float | None,
-                  prepare_time: float = 0.0) -> Plan:
+                  prepare_time: float = 0.0, cache_solver: bool = True) -> Plan:
     """Solve ``planner``'s NLP for ``scenario`` from ``guess``; never raises.
 
     With the dual model and ``node_prune_margin``, the pairs far from the guess are switched off
     and the solve repeated from its own solution while it brings any of them near
-    (:mod:`slung.planner.pairs`); the statistics add up all rounds."""
+    (:func:`solve_rounds`); the statistics add up all rounds. ``time_limit`` (s) bounds the
+    IPOPT time of all rounds together; ``max_iter`` applies to each round."""
     t0 = time.perf_counter()
     nodes = planner.shape.nodes
     try:
         args, ipopt, warm = solve_inputs(planner, scenario, kept, guess, opts)
-        out, used, stats, rounds, off = solve_rounds(planner, scenario, kept, guess, opts, args, ipopt,
-                                                     None if time_limit is None else t0 + time_limit)
+        solved = solve_rounds(planner, scenario, kept, guess, opts, args, ipopt, time_limit, cache_solver)
     except Exception as exc:  # noqa: BLE001 - CasADi/IPOPT errors become a status
         return failed_plan(scenario, PlanStatus.ERROR, f"solver error: {exc}", nodes, record)
-    w, g = out["x"], out["g"]  # flat numpy arrays (Planner.solve)
+    w, g, stats = solved.out["x"], solved.out["g"], solved.rounds[-1]
     # measured against the bounds solved with: a switched-off pair's rows have none
-    violation = float(max(np.max(used["lbg"] - g, initial=0.0), np.max(g - used["ubg"], initial=0.0)))
+    violation = float(max(np.max(solved.used["lbg"] - g, initial=0.0), np.max(g - solved.used["ubg"], initial=0.0)))
     status = map_status(stats.get("return_status", "unknown"))
+    message = _message(status, stats.get("return_status", "unknown"), violation, kept, scenario)
+    if solved.unresolved and status is PlanStatus.SOLVED:
+        status, message = PlanStatus.TIME_LIMIT, (
+            f"time limit reached with the plan within the clearance of {int(solved.unresolved)} switched-off "
+            f"(node, obstacle, cuboid) pair(s) ({message})")
     built_now = getattr(planner, "built_now", False)
     planner.built_now = False
     info = {
-        "iterations": sum(int(r.get("iter_count", 0)) for r in rounds),
+        "iterations": sum(int(r.get("iter_count", 0)) for r in solved.rounds),
         "solve_time_s": time.perf_counter() - t0 + prepare_time,
-        "ipopt_time_s": sum(r["wall_s"] for r in rounds),
+        "ipopt_time_s": sum(r["wall_s"] for r in solved.rounds),
         "prepare_time_s": prepare_time,
         "build_time_s": planner.build_time_s,
         "built_now": built_now,
-        "objective": float(out["f"][0]),
+        "objective": float(solved.out["f"][0]),
         "constraint_violation": violation,
         "return_status": stats.get("return_status", "unknown"),
         "warm_start": bool(warm),
         "derivatives": "compiled" if planner.compiled else "virtual machine",
         "n_variables": planner.nw,
         "n_constraints": int(planner.g.numel()),
-        "rounds": len(rounds),
-        "pairs_off": 0 if off is None else int(off.sum()),
+        "rounds": len(solved.rounds),
+        "pairs_off": 0 if solved.off is None else int(solved.off.sum()),
     }
-    multipliers = {"x": w, "lam_g": out["lam_g"], "lam_x": out["lam_x"], "kept_obstacles": np.asarray(kept, int)}
+    multipliers = {"x": w, "lam_g": solved.out["lam_g"], "lam_x": solved.out["lam_x"],
+                   "kept_obstacles": np.asarray(kept, int)}
     if planner.shape.collision == "dual" and planner.shape.n_obstacles:
         z = w[planner.iz:].reshape(nodes - 1, planner.shape.n_obstacles, planner.shape.n, planner.per_triple)
         multipliers["obca_lambda"], multipliers["obca_mu"] = z[..., : planner.shape.rows], z[..., planner.shape.rows:]
-    message = _message(status, stats.get("return_status", "unknown"), violation, kept, scenario)
     return assemble(planner, scenario, w, status, message, record, info, multipliers)
 
 
@@ -457,28 +484,40 @@ def solve_inputs(planner: Planner, scenario, kept: list[int], guess: dict[str, A
     return args, ipopt, warm
 
 
-def solve_rounds(planner: Planner, scenario, kept: list[int], guess: dict[str, Any], opts: dict[str, Any],
-                 args: dict[str, Any], ipopt: dict[str, Any], deadline: float | None):
-    """Solve, and while pairs are switched off (:mod:`slung.planner.pairs`) and the solution
-    comes near one of them, switch those on and solve again from the solution.
+class Rounds(NamedTuple):
+    """What :func:`solve_rounds` ends with."""
 
-    Returns ``(out, args used, stats, rounds, off)`` of the last solve; ``rounds`` holds each
-    solve's IPOPT statistics with its wall time (``wall_s``); ``off`` (N-1, K, n) or None."""
+    out: dict[str, np.ndarray]  # the last solve's x, f, g, lam_g, lam_x
+    used: dict[str, Any]        # the arguments (bounds) it was solved with
+    rounds: list[dict[str, Any]]  # each solve's IPOPT statistics and its wall time ``wall_s``
+    off: np.ndarray | None      # (N-1, K, n) pairs switched off in the last solve, or None
+    unresolved: int             # switched-off pairs the last solution is near (time ran out)
+
+
+def solve_rounds(planner: Planner, scenario, kept: list[int], guess: dict[str, Any], opts: dict[str, Any],
+                 args: dict[str, Any], ipopt: dict[str, Any], time_limit: float | None,
+                 cache_solver: bool = True) -> Rounds:
+    """Solve, and while pairs are switched off (:mod:`slung.planner.pairs`) and the solution
+    comes near one of them, switch those on and solve again from the solution. The first solve
+    gets ``time_limit`` itself (so its IPOPT instance is reused by later calls), the later ones
+    what is left of it (one-off instances)."""
     margin = pair_margin(planner, opts)
     off = None if margin is None else pairs.far_pairs(
-        pairs.pair_distances(scenario, guess["states"], kept, margin), margin)
+        col.node_clearances(scenario, guess["states"], kept, margin + 1.0), margin)
     rounds: list[dict[str, Any]] = []
     while True:
-        left = None if deadline is None else deadline - time.perf_counter()
-        out, used, stats, wall = solve_round(planner, args, ipopt, off, left)
+        left = None if time_limit is None else time_limit - sum(r["wall_s"] for r in rounds)
+        out, used, stats, wall = solve_round(planner, args, ipopt, off, left, cache_solver and not rounds)
         rounds.append({**stats, "wall_s": wall})
         solved = map_status(stats.get("return_status", "")) is PlanStatus.SOLVED
-        if off is None or not off.any() or not solved or (deadline is not None and time.perf_counter() >= deadline):
-            return out, used, stats, rounds, off
-        near = off & (pairs.pair_distances(scenario, _states(planner, out["x"]), kept, margin)
-                      < pairs.switch_on_distance(scenario, opts))
+        if off is None or not off.any() or not solved:
+            return Rounds(out, used, rounds, off, 0)
+        near = off & (col.node_clearances(scenario, _states(planner, out["x"]), kept)
+                      < col.clearance_needed(scenario, opts, kept))
         if not near.any():
-            return out, used, stats, rounds, off
+            return Rounds(out, used, rounds, off, 0)
+        if time_limit is not None and sum(r["wall_s"] for r in rounds) >= time_limit:
+            return Rounds(out, used, rounds, off, int(near.sum()))
         # the last round solves with every pair on, so that no plan rests on a switched-off pair
         switched_on = near if len(rounds) < pairs.MAX_ROUNDS - 1 else off
         off = off & ~switched_on
@@ -489,13 +528,14 @@ def pair_margin(planner: Planner, opts: dict[str, Any]) -> float | None:
     """The margin (m) that switches pairs off in this NLP, or None when every pair stays on."""
     margin = opts["node_prune_margin"]
     s = planner.shape
-    if margin is None or margin == math.inf or s.collision != "dual" or not s.n_obstacles or s.nodes < 2:
+    if margin is None or margin == math.inf or s.collision != "dual" or not s.n_obstacles:
         return None
     return float(margin)
 
 
 def solve_round(planner: Planner, args: dict[str, Any], ipopt: dict[str, Any], off: np.ndarray | None,
-                time_limit: float | None) -> tuple[dict[str, np.ndarray], dict[str, Any], dict[str, Any], float]:
+                time_limit: float | None, cache_solver: bool = True
+                ) -> tuple[dict[str, np.ndarray], dict[str, Any], dict[str, Any], float]:
     """One IPOPT solve with the pairs in ``off`` switched off: ``(out, args used, stats, wall s)``."""
     used = {**args, "lbg": planner.lbg, "ubg": planner.ubg}
     if off is not None:
@@ -505,7 +545,7 @@ def solve_round(planner: Planner, args: dict[str, Any], ipopt: dict[str, Any], o
     ipopt = dict(ipopt)
     if time_limit is not None:
         ipopt["max_wall_time"] = max(float(time_limit), 1e-3)
-    solver = planner.get_solver(ipopt)
+    solver = planner.get_solver(ipopt, cache=cache_solver)
     t_solve = time.perf_counter()
     out = planner.solve(solver, used)
     return out, used, solver.stats(), time.perf_counter() - t_solve
@@ -514,15 +554,11 @@ def solve_round(planner: Planner, args: dict[str, Any], ipopt: dict[str, Any], o
 def resume_inputs(planner: Planner, scenario, kept: list[int], out: dict[str, np.ndarray],
                   opts: dict[str, Any], switched_on: np.ndarray) -> tuple[dict[str, Any], dict[str, Any]]:
     """Arguments that resume from a solution ``out`` with the pairs ``switched_on`` (N-1, K, n)
-    back: its primal-dual point, their multipliers from the certificate at its nodes."""
+    back: its primal-dual point, their multipliers the face certificate at its nodes."""
     w = np.array(out["x"], float)
-    guess = {"t_final": float(w[0]), "states": _states(planner, w),
-             "controls": w[planner.iu: planner.ia].reshape(planner.shape.nodes, planner.nu)
-             * np.repeat(np.asarray(scenario.system.uav_mass) * scenario.system.g, 3)}
-    fresh = initial_point(planner, scenario, kept, guess, opts)
-    for k, o, i in zip(*np.nonzero(switched_on), strict=True):
-        z0 = planner.triple_index(int(k) + 1, int(o), int(i))
-        w[z0: z0 + planner.per_triple] = fresh[z0: z0 + planner.per_triple]
+    face = face_multipliers(planner, scenario, kept, _states(planner, w), opts)  # (N-1, K, n, P)
+    z = w[planner.iz:].reshape(face.shape)
+    z[switched_on] = face[switched_on]
     args: dict[str, Any] = {"p": parameters(planner, scenario, kept, opts), "x0": w,
                             "lam_g0": np.asarray(out["lam_g"]), "lam_x0": np.asarray(out["lam_x"])}
     args["lbx"], args["ubx"] = bounds(planner, scenario, opts)
