@@ -192,4 +192,3 @@ def clearance_needed(scenario, opts: dict, obstacles: list[int]) -> float:
     widening = max((scenario.obstacles[k].radius * (1.0 / np.cos(np.pi / opts["sides"]) - 1.0)
                     for k in obstacles if isinstance(scenario.obstacles[k], Cylinder)), default=0.0)
     return scenario.limits.obstacle_clearance_min + opts["clearance_margin"] + widening + 0.01
-

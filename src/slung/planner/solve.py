@@ -122,12 +122,15 @@ def put_back_left_out(scenario, result: Plan, kept: list[int], opts: dict[str, A
     while hit := left_out_hits(scenario, result, kept, opts):
         left = None if time_limit is None else time_limit - result.stats["ipopt_time_s"]
         if left is not None and left <= 0:
+            if added:
+                result.stats["obstacles_added"] = sorted(added)
             return dataclasses.replace(result, status=PlanStatus.TIME_LIMIT, message=(
                 f"time limit reached with the plan within the clearance of obstacle(s) {hit}, "
                 "left out of the NLP at the guess"))
         kept, added = sorted(kept + hit), added + hit
+        # a limit's remainder is a one-off option: no IPOPT instance kept for it
         again = solve_kept(scenario, kept, warm_start(result, duals=False), opts, record, left, 0.0,
-                           cache_solver=False)
+                           cache_solver=time_limit is None)
         for key in ("iterations", "ipopt_time_s", "solve_time_s", "prepare_time_s"):
             again.stats[key] = again.stats.get(key, 0) + result.stats.get(key, 0)
         again.stats["built_now"] = bool(again.stats.get("built_now")) or bool(result.stats.get("built_now"))
@@ -506,8 +509,11 @@ def solve_rounds(planner: Planner, scenario, kept: list[int], guess: dict[str, A
         col.node_clearances(scenario, guess["states"], kept, margin + 1.0), margin)
     rounds: list[dict[str, Any]] = []
     while True:
-        left = None if time_limit is None else time_limit - sum(r["wall_s"] for r in rounds)
-        out, used, stats, wall = solve_round(planner, args, ipopt, off, left, cache_solver and not rounds)
+        left = time_limit
+        if time_limit is not None and rounds:  # what is left, a one-off option: no instance kept for it
+            left = max(time_limit - sum(r["wall_s"] for r in rounds), 1e-3)
+        out, used, stats, wall = solve_round(planner, args, ipopt, off, left,
+                                             cache_solver and (not rounds or time_limit is None))
         rounds.append({**stats, "wall_s": wall})
         solved = map_status(stats.get("return_status", "")) is PlanStatus.SOLVED
         if off is None or not off.any() or not solved:
@@ -544,7 +550,7 @@ def solve_round(planner: Planner, args: dict[str, Any], ipopt: dict[str, Any], o
     used["x0"] = np.clip(args["x0"], used["lbx"], used["ubx"])
     ipopt = dict(ipopt)
     if time_limit is not None:
-        ipopt["max_wall_time"] = max(float(time_limit), 1e-3)
+        ipopt["max_wall_time"] = float(time_limit)
     solver = planner.get_solver(ipopt, cache=cache_solver)
     t_solve = time.perf_counter()
     out = planner.solve(solver, used)
@@ -554,11 +560,14 @@ def solve_round(planner: Planner, args: dict[str, Any], ipopt: dict[str, Any], o
 def resume_inputs(planner: Planner, scenario, kept: list[int], out: dict[str, np.ndarray],
                   opts: dict[str, Any], switched_on: np.ndarray) -> tuple[dict[str, Any], dict[str, Any]]:
     """Arguments that resume from a solution ``out`` with the pairs ``switched_on`` (N-1, K, n)
-    back: its primal-dual point, their multipliers the face certificate at its nodes."""
+    back: its primal-dual point, their multipliers the face certificate at its nodes (zero
+    with ``multiplier_guess="zero"``)."""
     w = np.array(out["x"], float)
-    face = face_multipliers(planner, scenario, kept, _states(planner, w), opts)  # (N-1, K, n, P)
-    z = w[planner.iz:].reshape(face.shape)
-    z[switched_on] = face[switched_on]
+    s = planner.shape
+    z = w[planner.iz:].reshape(s.nodes - 1, s.n_obstacles, s.n, planner.per_triple)  # a view into w
+    z[switched_on] = 0.0
+    if opts["multiplier_guess"] == "face":
+        z[switched_on] = face_multipliers(planner, scenario, kept, _states(planner, w), opts)[switched_on]
     args: dict[str, Any] = {"p": parameters(planner, scenario, kept, opts), "x0": w,
                             "lam_g0": np.asarray(out["lam_g"]), "lam_x0": np.asarray(out["lam_x"])}
     args["lbx"], args["ubx"] = bounds(planner, scenario, opts)
