@@ -168,9 +168,15 @@ def reachable_obstacles(scenario, payload: np.ndarray, alpha: np.ndarray, beta: 
     """
     if margin is None or not scenario.obstacles:
         return list(range(len(scenario.obstacles)))
-    eta = cable_directions(alpha, beta)
-    dist = scenario.distance_engine().distances(payload, eta, distmax=margin + 1.0)
+    dist = cuboid_distances(scenario, payload, alpha, beta, distmax=margin + 1.0)
     return [k for k in range(len(scenario.obstacles)) if float(dist[:, :, k].min()) < margin]
+
+
+def cuboid_distances(scenario, payload: np.ndarray, alpha: np.ndarray, beta: np.ndarray,
+                     distmax: float) -> np.ndarray:
+    """Exact distances (T, n, n_obstacles) in m from each cable cuboid to each obstacle for
+    payload positions (T, 3) and angles (T, n) (MuJoCo, true geometry), clipped at ``distmax``."""
+    return scenario.distance_engine().distances(payload, cable_directions(alpha, beta), distmax=distmax)
 
 
 # ---- exact clearance at the nodes (what the NLP's rows hold there) ------------------------------
@@ -180,7 +186,7 @@ def node_clearances(scenario, states: np.ndarray, obstacles: list[int], distmax:
     ``distmax``."""
     sys = scenario.system
     payload, alpha, beta = sys.unpack_q(np.asarray(states, float)[1:-1, : sys.nq])
-    dist = scenario.distance_engine().distances(payload, cable_directions(alpha, beta), distmax=distmax)
+    dist = cuboid_distances(scenario, payload, alpha, beta, distmax)
     return np.transpose(dist[:, :, list(obstacles)], (0, 2, 1))  # (N-1, n, K) -> (N-1, K, n)
 
 

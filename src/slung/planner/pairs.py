@@ -48,10 +48,10 @@ def switch_off(planner, off: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, lbg: 
     k, o, i = np.nonzero(off)
     if not len(k):
         return lbx, ubx, lbg, ubg
-    starts = np.array([planner.triple_index(kk + 1, oo, ii) for kk, oo, ii in zip(k, o, i, strict=True)])
-    columns = (starts[:, None] + np.arange(planner.per_triple)).ravel()
-    spans = [planner.triple_rows(kk + 1, oo, ii) for kk, oo, ii in zip(k, o, i, strict=True)]
-    rows = np.concatenate([np.arange(span.start, span.stop) for span in spans])
+    triples = [(planner.triple_index(kk + 1, oo, ii), planner.triple_rows(kk + 1, oo, ii))
+               for kk, oo, ii in zip(k, o, i, strict=True)]
+    columns = np.concatenate([np.arange(z0, z0 + planner.per_triple) for z0, _ in triples])
+    rows = np.concatenate([np.arange(span.start, span.stop) for _, span in triples])
     lbx[columns] = ubx[columns] = 0.0
     lbg[rows], ubg[rows] = -np.inf, np.inf
     return lbx, ubx, lbg, ubg

@@ -464,7 +464,7 @@ def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, 
     multipliers = {"x": w, "lam_g": solved.out["lam_g"], "lam_x": solved.out["lam_x"],
                    "kept_obstacles": np.asarray(kept, int)}
     if planner.shape.collision == "dual" and planner.shape.n_obstacles:
-        z = w[planner.iz:].reshape(nodes - 1, planner.shape.n_obstacles, planner.shape.n, planner.per_triple)
+        z = _triples(planner, w)
         multipliers["obca_lambda"], multipliers["obca_mu"] = z[..., : planner.shape.rows], z[..., planner.shape.rows:]
     return assemble(planner, scenario, w, status, message, record, info, multipliers)
 
@@ -508,13 +508,15 @@ def solve_rounds(planner: Planner, scenario, kept: list[int], guess: dict[str, A
     off = None if margin is None else pairs.far_pairs(
         col.node_clearances(scenario, guess["states"], kept, margin + 1.0), margin)
     rounds: list[dict[str, Any]] = []
+    spent = 0.0  # s of IPOPT so far
     while True:
         left = time_limit
         if time_limit is not None and rounds:  # what is left, a one-off option: no instance kept for it
-            left = max(time_limit - sum(r["wall_s"] for r in rounds), 1e-3)
+            left = max(time_limit - spent, 1e-3)
         out, used, stats, wall = solve_round(planner, args, ipopt, off, left,
                                              cache_solver and (not rounds or time_limit is None))
         rounds.append({**stats, "wall_s": wall})
+        spent += wall
         solved = map_status(stats.get("return_status", "")) is PlanStatus.SOLVED
         if off is None or not off.any() or not solved:
             return Rounds(out, used, rounds, off, 0)
@@ -522,12 +524,12 @@ def solve_rounds(planner: Planner, scenario, kept: list[int], guess: dict[str, A
                       < col.clearance_needed(scenario, opts, kept))
         if not near.any():
             return Rounds(out, used, rounds, off, 0)
-        if time_limit is not None and sum(r["wall_s"] for r in rounds) >= time_limit:
+        if time_limit is not None and spent >= time_limit:
             return Rounds(out, used, rounds, off, int(near.sum()))
         # the last round solves with every pair on, so that no plan rests on a switched-off pair
         switched_on = near if len(rounds) < pairs.MAX_ROUNDS - 1 else off
         off = off & ~switched_on
-        args, ipopt = resume_inputs(planner, scenario, kept, out, opts, switched_on)
+        args, ipopt = resume_inputs(planner, scenario, kept, args, out, opts, switched_on)
 
 
 def pair_margin(planner: Planner, opts: dict[str, Any]) -> float | None:
@@ -557,26 +559,30 @@ def solve_round(planner: Planner, args: dict[str, Any], ipopt: dict[str, Any], o
     return out, used, solver.stats(), time.perf_counter() - t_solve
 
 
-def resume_inputs(planner: Planner, scenario, kept: list[int], out: dict[str, np.ndarray],
+def resume_inputs(planner: Planner, scenario, kept: list[int], args: dict[str, Any], out: dict[str, np.ndarray],
                   opts: dict[str, Any], switched_on: np.ndarray) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Arguments that resume from a solution ``out`` with the pairs ``switched_on`` (N-1, K, n)
-    back: its primal-dual point, their multipliers the face certificate at its nodes (zero
-    with ``multiplier_guess="zero"``)."""
+    """``args`` (same parameters and bounds) resuming from a solution ``out`` with the pairs
+    ``switched_on`` (N-1, K, n) back: its primal-dual point, their multipliers the face
+    certificate at its nodes (zero with ``multiplier_guess="zero"``)."""
     w = np.array(out["x"], float)
-    s = planner.shape
-    z = w[planner.iz:].reshape(s.nodes - 1, s.n_obstacles, s.n, planner.per_triple)  # a view into w
+    z = _triples(planner, w)
     z[switched_on] = 0.0
     if opts["multiplier_guess"] == "face":
         z[switched_on] = face_multipliers(planner, scenario, kept, _states(planner, w), opts)[switched_on]
-    args: dict[str, Any] = {"p": parameters(planner, scenario, kept, opts), "x0": w,
-                            "lam_g0": np.asarray(out["lam_g"]), "lam_x0": np.asarray(out["lam_x"])}
-    args["lbx"], args["ubx"] = bounds(planner, scenario, opts)
-    return args, {**WARM_START_OPTIONS, **opts["ipopt"]}
+    resumed = {"p": args["p"], "lbx": args["lbx"], "ubx": args["ubx"], "x0": w,
+               "lam_g0": np.asarray(out["lam_g"]), "lam_x0": np.asarray(out["lam_x"])}
+    return resumed, {**WARM_START_OPTIONS, **opts["ipopt"]}
 
 
 def _states(planner: Planner, w: np.ndarray) -> np.ndarray:
     """The node states (N+1, nx) in a primal vector ``w``."""
     return np.asarray(w)[planner.ix: planner.iu].reshape(planner.shape.nodes + 1, planner.nx)
+
+
+def _triples(planner: Planner, w: np.ndarray) -> np.ndarray:
+    """The dual model's multipliers (N-1, K, n, rows + 6) in ``w``: a view (``Planner.triple_index``)."""
+    s = planner.shape
+    return w[planner.iz:].reshape(s.nodes - 1, s.n_obstacles, s.n, planner.per_triple)
 
 
 def assemble(planner: Planner, scenario, w: np.ndarray, status: PlanStatus, message: str,
@@ -585,7 +591,7 @@ def assemble(planner: Planner, scenario, w: np.ndarray, status: PlanStatus, mess
 
     sys, N = scenario.system, planner.shape.nodes
     t_final = float(w[0])
-    states = w[planner.ix: planner.iu].reshape(N + 1, planner.nx)
+    states = _states(planner, w)
     weight = np.repeat(np.asarray(sys.uav_mass) * sys.g, 3)
     controls = w[planner.iu: planner.ia].reshape(N, planner.nu) * weight
     q, qd = sys.split_x(states[:-1])
