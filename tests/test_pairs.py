@@ -69,15 +69,25 @@ def test_the_last_round_has_every_pair_on(blocked, monkeypatch):
     assert plan.success and slung.verify(plan).ok
 
 
-def _slow_rounds(monkeypatch):
-    """Every IPOPT solve reports that it took the whole time limit and more."""
+def _fake_clock(monkeypatch) -> list[float]:
+    """The time limit's clock, as a list whose one entry the test moves forward."""
     from slung.planner import solve
 
-    real = solve.solve_round
+    clock = [0.0]
+    monkeypatch.setattr(solve.TimeBudget, "clock", staticmethod(lambda: clock[0]))
+    return clock
+
+
+def _slow_rounds(monkeypatch):
+    """Every IPOPT solve takes the whole time limit and more (on the limit's clock)."""
+    from slung.planner import solve
+
+    clock, real = _fake_clock(monkeypatch), solve.solve_round
 
     def slow(*args, **kwargs):
-        out, used, stats, _ = real(*args, **kwargs)
-        return out, used, stats, 1e6
+        result = real(*args, **kwargs)
+        clock[0] += 1e6
+        return result
 
     monkeypatch.setattr(solve, "solve_round", slow)
 
@@ -94,6 +104,28 @@ def test_a_time_limit_reached_near_a_left_out_obstacle_is_not_a_success(monkeypa
     plan = slung.plan(slung.Scenario.load("paper-sim1"), options={"prune_margin": 0.5}, time_limit=30.0)
     assert plan.status is PlanStatus.TIME_LIMIT and not plan.success
     assert "left out" in plan.message and "obstacles_added" not in plan.stats
+
+
+def test_a_re_plans_nlp_build_counts_against_the_time_limit(monkeypatch):
+    """paper-sim1 with prune_margin 0.5 is planned again with two obstacles put back, in an NLP
+    of another shape: when building that NLP takes the rest of the limit, the re-plan's solve
+    gets no time and the plan is a ``time_limit`` one (when only IPOPT's time counted, it was
+    solved)."""
+    from slung.planner import solve
+
+    clock, real = _fake_clock(monkeypatch), solve.get_planner
+    builds = []
+
+    def slow_build(shape):
+        builds.append(shape)
+        if len(builds) > 1:
+            clock[0] += 100.0
+        return real(shape)
+
+    monkeypatch.setattr(solve, "get_planner", slow_build)
+    plan = slung.plan(slung.Scenario.load("paper-sim1"), options={"prune_margin": 0.5}, time_limit=30.0)
+    assert len(builds) == 2 and builds[1].n_obstacles > builds[0].n_obstacles
+    assert plan.status is PlanStatus.TIME_LIMIT and not plan.success
 
 
 def test_solves_under_a_time_limit_reuse_their_ipopt_instance():

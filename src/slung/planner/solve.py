@@ -67,6 +67,42 @@ DEFAULT_OPTIONS: dict[str, Any] = {
 _CACHE: dict[ProblemShape, Planner] = {}
 
 
+class TimeBudget:
+    """The caller's ``time_limit`` (s) over one :func:`plan` call, on the wall clock from the
+    start of the call's first IPOPT solve: what comes after it (the checks at the solution, a
+    re-plan's NLP build, a later solve's IPOPT instance) counts; building the first NLP does not.
+
+    The first solve gets the limit itself as IPOPT's ``max_wall_time``, so its IPOPT instance
+    is the cached one that every call with the same limit reuses; a later solve gets what is
+    left (at least 1 ms, so that an exhausted budget still ends in a ``time_limit`` plan)."""
+
+    clock = staticmethod(time.perf_counter)
+
+    def __init__(self, limit: float | None):
+        self.limit = limit
+        self.started: float | None = None
+
+    def next_solve(self) -> tuple[float | None, bool]:
+        """``(max_wall_time, first)`` for the solve about to start (None: no limit); ``first``
+        when it is the call's first solve, which alone gets the caller's limit itself."""
+        if self.started is None:
+            self.started = self.clock()
+            return self.limit, True
+        left = self.left()
+        return (None if left is None else max(left, 1e-3)), False
+
+    def left(self) -> float | None:
+        """Seconds left (<= 0 once spent), the whole limit before the first solve, or None."""
+        if self.limit is None:
+            return None
+        return self.limit if self.started is None else self.limit - (self.clock() - self.started)
+
+    def spent(self) -> bool:
+        """Whether the limit has run out."""
+        left = self.left()
+        return left is not None and left <= 0
+
+
 def plan(scenario, *, collision: str = DEFAULT_COLLISION, integrator: str = DEFAULT_INTEGRATOR,
          nodes: int = DEFAULT_NODES, solver: str = "ipopt", initial_guess: Any = None,
          options: dict[str, Any] | None = None, time_limit: float | None = None) -> Plan:
@@ -81,9 +117,11 @@ def plan(scenario, *, collision: str = DEFAULT_COLLISION, integrator: str = DEFA
         initial_guess: None (straight line), a previous :class:`Plan`, or a dict (see
             :mod:`slung.planner.guess`).
         options: planner options (see ``DEFAULT_OPTIONS``), ``"ipopt"`` for IPOPT's own.
-        time_limit: wall-clock limit (s) of the solving, IPOPT's ``max_wall_time``, for all of
-            the call's solves together (the re-solves after putting back a left-out obstacle or
-            switching on a pair); building the NLP is not counted.
+        time_limit: wall-clock limit (s) from the start of the first IPOPT solve to the end
+            of the call (:class:`TimeBudget`): the re-solves after putting back a left-out
+            obstacle or switching on a pair, and the NLP builds and IPOPT instances they need,
+            count; building the first NLP does not. A later solve overruns it by at most the
+            creation of its one-off IPOPT instance (~0.3 s).
     Returns:
         a :class:`Plan`; check ``plan.success``.
     """
@@ -108,29 +146,27 @@ def plan(scenario, *, collision: str = DEFAULT_COLLISION, integrator: str = DEFA
         return failed_plan(scenario, PlanStatus.INFEASIBLE, problem, nodes, record)
     guess = prepare_guess(scenario, nodes, initial_guess)
     kept = choose_obstacles(scenario, guess, opts, collision)
-    result = solve_kept(scenario, kept, guess, opts, record, time_limit, time.perf_counter() - t0)
-    return put_back_left_out(scenario, result, kept, opts, record, time_limit)
+    budget = TimeBudget(time_limit)
+    result = solve_kept(scenario, kept, guess, opts, record, budget, time.perf_counter() - t0)
+    return put_back_left_out(scenario, result, kept, opts, record, budget)
 
 
 def put_back_left_out(scenario, result: Plan, kept: list[int], opts: dict[str, Any], record: dict[str, Any],
-                      time_limit: float | None) -> Plan:
+                      budget: TimeBudget) -> Plan:
     """``result``, or, while its plan comes near obstacles left out of its NLP, the plan made
     again from it with them in (each round adds one at least, so this ends). Iterations and
     times add up every solve; a time limit reached with such an obstacle still hit is a
     ``time_limit`` plan, never a success."""
     added: list[int] = []
     while hit := left_out_hits(scenario, result, kept, opts):
-        left = None if time_limit is None else time_limit - result.stats["ipopt_time_s"]
-        if left is not None and left <= 0:
+        if budget.spent():
             if added:
                 result.stats["obstacles_added"] = sorted(added)
             return dataclasses.replace(result, status=PlanStatus.TIME_LIMIT, message=(
                 f"time limit reached with the plan within the clearance of obstacle(s) {hit}, "
                 "left out of the NLP at the guess"))
         kept, added = sorted(kept + hit), added + hit
-        # a limit's remainder is a one-off option: no IPOPT instance kept for it
-        again = solve_kept(scenario, kept, warm_start(result, duals=False), opts, record, left, 0.0,
-                           cache_solver=time_limit is None)
+        again = solve_kept(scenario, kept, warm_start(result, duals=False), opts, record, budget, 0.0)
         for key in ("iterations", "ipopt_time_s", "solve_time_s", "prepare_time_s"):
             again.stats[key] = again.stats.get(key, 0) + result.stats.get(key, 0)
         again.stats["built_now"] = bool(again.stats.get("built_now")) or bool(result.stats.get("built_now"))
@@ -141,14 +177,14 @@ def put_back_left_out(scenario, result: Plan, kept: list[int], opts: dict[str, A
 
 
 def solve_kept(scenario, kept: list[int], guess: dict[str, Any], opts: dict[str, Any], record: dict[str, Any],
-               time_limit: float | None, prepare: float, cache_solver: bool = True) -> Plan:
+               budget: TimeBudget, prepare: float) -> Plan:
     """Build (cached) the NLP with the obstacles ``kept`` and solve it from ``guess``."""
     shape = problem_shape(scenario, len(kept), record["nodes"], record["collision"], record["integrator"], opts)
     try:
         planner = get_planner(shape)
     except Exception as exc:  # noqa: BLE001 - a failed build is reported, not raised
         return failed_plan(scenario, PlanStatus.ERROR, f"building the NLP failed: {exc}", record["nodes"], record)
-    return planner_solve(planner, scenario, kept, guess, opts, record, time_limit, prepare, cache_solver)
+    return planner_solve(planner, scenario, kept, guess, opts, record, budget, prepare)
 
 
 def left_out_hits(scenario, result: Plan, kept: list[int], opts: dict[str, Any]) -> list[int]:
@@ -418,19 +454,20 @@ def end_accelerations(scenario, guess: dict[str, Any]) -> np.ndarray:
 
 # ---- solve and wrap ---------------------------------------------------------------------------
 def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, Any],
-                  opts: dict[str, Any], record: dict[str, Any], time_limit: float | None,
-                  prepare_time: float = 0.0, cache_solver: bool = True) -> Plan:
+                  opts: dict[str, Any], record: dict[str, Any], budget: TimeBudget | None = None,
+                  prepare_time: float = 0.0) -> Plan:
     """Solve ``planner``'s NLP for ``scenario`` from ``guess``; never raises.
 
     With the dual model and ``node_prune_margin``, the pairs far from the guess are switched off
     and the solve repeated from its own solution while it brings any of them near
-    (:func:`solve_rounds`); the statistics add up all rounds. ``time_limit`` (s) bounds the
-    IPOPT time of all rounds together; ``max_iter`` applies to each round."""
+    (:func:`solve_rounds`); the statistics add up all rounds. ``budget`` (None: no limit)
+    bounds all rounds together; ``max_iter`` applies to each round."""
     t0 = time.perf_counter()
+    budget = TimeBudget(None) if budget is None else budget
     nodes = planner.shape.nodes
     try:
         args, ipopt, warm = solve_inputs(planner, scenario, kept, guess, opts)
-        solved = solve_rounds(planner, scenario, kept, guess, opts, args, ipopt, time_limit, cache_solver)
+        solved = solve_rounds(planner, scenario, kept, guess, opts, args, ipopt, budget)
     except Exception as exc:  # noqa: BLE001 - CasADi/IPOPT errors become a status
         return failed_plan(scenario, PlanStatus.ERROR, f"solver error: {exc}", nodes, record)
     w, g, stats = solved.out["x"], solved.out["g"], solved.rounds[-1]
@@ -498,25 +535,19 @@ class Rounds(NamedTuple):
 
 
 def solve_rounds(planner: Planner, scenario, kept: list[int], guess: dict[str, Any], opts: dict[str, Any],
-                 args: dict[str, Any], ipopt: dict[str, Any], time_limit: float | None,
-                 cache_solver: bool = True) -> Rounds:
+                 args: dict[str, Any], ipopt: dict[str, Any], budget: TimeBudget) -> Rounds:
     """Solve, and while pairs are switched off (:mod:`slung.planner.pairs`) and the solution
-    comes near one of them, switch those on and solve again from the solution. The first solve
-    gets ``time_limit`` itself (so its IPOPT instance is reused by later calls), the later ones
-    what is left of it (one-off instances)."""
+    comes near one of them, switch those on and solve again from the solution, each solve
+    within what is left of ``budget``."""
     margin = pair_margin(planner, opts)
     off = None if margin is None else pairs.far_pairs(
         col.node_clearances(scenario, guess["states"], kept, margin + 1.0), margin)
     rounds: list[dict[str, Any]] = []
-    spent = 0.0  # s of IPOPT so far
     while True:
-        left = time_limit
-        if time_limit is not None and rounds:  # what is left, a one-off option: no instance kept for it
-            left = max(time_limit - spent, 1e-3)
-        out, used, stats, wall = solve_round(planner, args, ipopt, off, left,
-                                             cache_solver and (not rounds or time_limit is None))
+        left, first = budget.next_solve()
+        # a limit's remainder is a one-off option: no IPOPT instance kept for it
+        out, used, stats, wall = solve_round(planner, args, ipopt, off, left, cache_solver=first or left is None)
         rounds.append({**stats, "wall_s": wall})
-        spent += wall
         solved = map_status(stats.get("return_status", "")) is PlanStatus.SOLVED
         if off is None or not off.any() or not solved:
             return Rounds(out, used, rounds, off, 0)
@@ -524,7 +555,7 @@ def solve_rounds(planner: Planner, scenario, kept: list[int], guess: dict[str, A
                       < col.clearance_needed(scenario, opts, kept))
         if not near.any():
             return Rounds(out, used, rounds, off, 0)
-        if time_limit is not None and spent >= time_limit:
+        if budget.spent():
             return Rounds(out, used, rounds, off, int(near.sum()))
         # the last round solves with every pair on, so that no plan rests on a switched-off pair
         switched_on = near if len(rounds) < pairs.MAX_ROUNDS - 1 else off
