@@ -76,7 +76,7 @@ def test_a_damaged_cached_library_is_compiled_again(private_cache, monkeypatch):
     on_vm = Planner(shape)  # SLUNG_COMPILE=0: gives the kernels without compiling them
     functions = (kernels.derivative_kernels("slung_interval", on_vm.interval_block()[0])
                  + kernels.derivative_kernels("slung_node", on_vm.node_block()[0]))
-    library = kernels.library_path(kernels.kernel_source(functions))
+    library = kernels.library_path(kernels.kernel_source(functions), kernels.c_compiler())
     library.parent.mkdir(parents=True)
     library.write_bytes(b"\x7fELF truncated")  # as a crash before the disk had it could leave it
     monkeypatch.setenv("SLUNG_COMPILE", "1")

@@ -99,21 +99,22 @@ def kernel_source(functions: list[ca.Function]) -> str:
         return Path(gen.generate(tmp + os.sep)).read_text()
 
 
-def library_path(source: str) -> Path:
-    """Where the library compiled from ``source`` is cached: keyed by a hash of the source, the
-    flags, the compiler and the machine (a cache folder may be shared between machines)."""
-    key = "\n".join([source, " ".join(CFLAGS), str(c_compiler()), platform.system(), platform.machine()])
+def library_path(source: str, compiler: list[str] | None) -> Path:
+    """Where the library compiled from ``source`` by ``compiler`` (:func:`c_compiler`) is cached:
+    keyed by a hash of the source, the flags, the compiler and the machine (a cache folder may be
+    shared between machines)."""
+    key = "\n".join([source, " ".join(CFLAGS), str(compiler), platform.system(), platform.machine()])
     return cache_dir() / f"slung_{hashlib.sha256(key.encode()).hexdigest()[:20]}.so"
 
 
 def load_compiled(functions: list[ca.Function]) -> list[ca.Function]:
     """The same functions, from a shared library compiled from their C (cached, see
     :func:`library_path`). A cached library that does not load (damaged) is compiled again once."""
-    source = kernel_source(functions)
-    library = library_path(source)
+    source, compiler = kernel_source(functions), c_compiler()
+    library = library_path(source, compiler)  # the compiler that keys the library also builds it
     for attempt in range(2):
         if not library.exists():
-            _compile(source, c_compiler(), library)
+            _compile(source, compiler, library)
         try:
             return [ca.external(f.name(), str(library)) for f in functions]
         except RuntimeError:
