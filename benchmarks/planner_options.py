@@ -24,6 +24,7 @@ import json
 import os
 import statistics
 import sys
+from typing import NamedTuple
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -54,6 +55,17 @@ def paper_rows(sets: list[dict], runs: int) -> None:
         print(json.dumps(option_set), " | ".join(cells), flush=True)
 
 
+class SuiteRow(NamedTuple):
+    """One scenario's cold solve under one option set."""
+
+    iterations: int
+    t_final: float
+    status: str
+    verified: bool
+    ipopt_s: float
+    solved_again: bool  # pairs switched back on or an obstacle put back
+
+
 def suite_rows(sets: list[dict], suite_name: str, split: str, start: int, count: int, time_limit: float,
                planner_of: str | None) -> None:
     """Per option set: iterations, t_N and status of each scenario, then the medians and the
@@ -66,32 +78,33 @@ def suite_rows(sets: list[dict], suite_name: str, split: str, start: int, count:
 
     suite = Suite.load(suite_name)
     kw = policies.load(planner_of).planner_kwargs() if planner_of else {"options": {}}
-    rows: dict[str, list[tuple[int, float, str, bool, float, bool]]] = {json.dumps(s): [] for s in sets}
+    rows: dict[str, list[SuiteRow]] = {json.dumps(s): [] for s in sets}
     for i in range(start, start + count):
         scenario = suite.scenario(split, i)
         for option_set in sets:
             ipopt, planner = split_set(option_set)
             options = {**kw["options"], **planner, "ipopt": ipopt}
             plan = slung.plan(scenario, time_limit=time_limit, **{**kw, "options": options})
-            rows[json.dumps(option_set)].append((
+            rows[json.dumps(option_set)].append(SuiteRow(
                 int(plan.stats.get("iterations", -1)), float(plan.t_final), plan.status.value,
                 bool(slung.verify(plan).ok), float(plan.stats.get("ipopt_time_s", 0.0)),
                 int(plan.stats.get("rounds", 1)) > 1 or bool(plan.stats.get("obstacles_added"))))
-    base_t = np.array([r[1] for r in rows[json.dumps({})]])
+    base_t = np.array([r.t_final for r in rows[json.dumps({})]])
     for key, rs in rows.items():
-        it = [r[0] for r in rs]
-        change = (np.array([r[1] for r in rs]) - base_t) / base_t
+        it = [r.iterations for r in rs]
+        change = (np.array([r.t_final for r in rs]) - base_t) / base_t
         print(f"{key}: iterations median {statistics.median(it):.1f} mean {np.mean(it):.1f}; solved "
-              f"{sum(r[2] == 'solved' for r in rs)}/{len(rs)}; verify {sum(r[3] for r in rs)}/{len(rs)}; "
+              f"{sum(r.status == 'solved' for r in rs)}/{len(rs)}; verify {sum(r.verified for r in rs)}/{len(rs)}; "
               f"t_N vs defaults > 1 % slower {int((change > 0.01).sum())}, > 1 % faster "
-              f"{int((change < -0.01).sum())}, max {change.max():+.1%}; IPOPT {sum(r[4] for r in rs):.1f} s; "
-              f"solved more than once {sum(r[5] for r in rs)}")
-        print(f"    iterations {it}\n    t_N {[round(r[1], 3) for r in rs]}", flush=True)
+              f"{int((change < -0.01).sum())}, max {change.max():+.1%}; IPOPT {sum(r.ipopt_s for r in rs):.1f} s; "
+              f"solved more than once {sum(r.solved_again for r in rs)}")
+        print(f"    iterations {it}\n    t_N {[round(r.t_final, 3) for r in rs]}", flush=True)
 
 
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="benchmarks/planner_options.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("sets", nargs="*", help="JSON objects of IPOPT options, one per set")
+    p.add_argument("sets", nargs="*", help='JSON objects of IPOPT options, one per set ("planner": {...} '
+                   'for planner options)')
     p.add_argument("--runs", type=int, default=3, help="timed cold solves per paper scenario and set")
     p.add_argument("--suite", default=None, help="a suite instead of the paper scenarios")
     p.add_argument("--split", default="val", choices=["train", "val", "test"])

@@ -454,16 +454,15 @@ def end_accelerations(scenario, guess: dict[str, Any]) -> np.ndarray:
 
 # ---- solve and wrap ---------------------------------------------------------------------------
 def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, Any],
-                  opts: dict[str, Any], record: dict[str, Any], budget: TimeBudget | None = None,
+                  opts: dict[str, Any], record: dict[str, Any], budget: TimeBudget,
                   prepare_time: float = 0.0) -> Plan:
     """Solve ``planner``'s NLP for ``scenario`` from ``guess``; never raises.
 
     With the dual model and ``node_prune_margin``, the pairs far from the guess are switched off
     and the solve repeated from its own solution while it brings any of them near
-    (:func:`solve_rounds`); the statistics add up all rounds. ``budget`` (None: no limit)
-    bounds all rounds together; ``max_iter`` applies to each round."""
+    (:func:`solve_rounds`); the statistics add up all rounds. ``budget`` bounds all rounds
+    together; ``max_iter`` applies to each round."""
     t0 = time.perf_counter()
-    budget = TimeBudget(None) if budget is None else budget
     nodes = planner.shape.nodes
     try:
         args, ipopt, warm = solve_inputs(planner, scenario, kept, guess, opts)
