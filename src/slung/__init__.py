@@ -21,6 +21,7 @@ from slung.system import System
 if TYPE_CHECKING:
     from slung.dynamics import Model
     from slung.planner import Plan, plan
+    from slung.replanning import ReplanOptions, Replanner
     from slung.verification import Report, verify
 
 __version__ = "0.1.0"
@@ -37,6 +38,8 @@ _LAZY = {
     "Plan": "slung.planner",
     "verify": "slung.verification",
     "Report": "slung.verification",
+    "Replanner": "slung.replanning",
+    "ReplanOptions": "slung.replanning",
 }
 
 
@@ -53,5 +56,5 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'slung' has no attribute {name!r}")
 
 
-__all__ = ["Model", "Plan", "Report", "Scenario", "SlungError", "System", "ValidationError",
+__all__ = ["Model", "Plan", "ReplanOptions", "Replanner", "Report", "Scenario", "SlungError", "System", "ValidationError",
            "__version__", "plan", "plan_best", "verify"]

@@ -40,3 +40,26 @@ def uav_velocities(payload_velocity: np.ndarray, alpha: np.ndarray, beta: np.nda
     rad and their rates (..., n) rad/s, cable lengths (n,) or (..., n) m."""
     rates = cable_direction_rates(alpha, beta, alpha_rate, beta_rate)
     return payload_velocity[..., None, :] + np.asarray(lengths)[..., None] * rates
+
+
+def state_from_positions(payload: np.ndarray, payload_velocity: np.ndarray, uav: np.ndarray,
+                         uav_velocity: np.ndarray, near_alpha: np.ndarray | None = None) -> np.ndarray:
+    """The model state (..., 3 + 2n + 3 + 2n) = ``[p, a_1, b_1, .., pdot, adot_1, bdot_1, ..]``
+    of measured positions and velocities: payload (..., 3) m and m/s, UAVs (..., n, 3) m and
+    m/s. The angles are those of each payload-to-UAV vector (whatever its length: a measured
+    cable may be stretched by noise), their rates the rates of that vector's direction; the
+    azimuths within pi of ``near_alpha`` (..., n) rad when given (else in (-pi, pi])."""
+    r = np.asarray(uav, float) - np.asarray(payload, float)[..., None, :]
+    rd = np.asarray(uav_velocity, float) - np.asarray(payload_velocity, float)[..., None, :]
+    rho2 = np.maximum(r[..., 0] ** 2 + r[..., 1] ** 2, 1e-12)
+    rho = np.sqrt(rho2)
+    alpha = np.arctan2(r[..., 1], r[..., 0])
+    if near_alpha is not None:
+        alpha = near_alpha + np.remainder(alpha - near_alpha + np.pi, 2 * np.pi) - np.pi
+    beta = np.arctan2(r[..., 2], rho)
+    alpha_rate = (r[..., 0] * rd[..., 1] - r[..., 1] * rd[..., 0]) / rho2
+    rho_rate = (r[..., 0] * rd[..., 0] + r[..., 1] * rd[..., 1]) / rho
+    beta_rate = (rho * rd[..., 2] - r[..., 2] * rho_rate) / (rho2 + r[..., 2] ** 2)
+    angles = np.stack([alpha, beta], axis=-1).reshape(*alpha.shape[:-1], -1)
+    rates = np.stack([alpha_rate, beta_rate], axis=-1).reshape(*alpha.shape[:-1], -1)
+    return np.concatenate([payload, angles, payload_velocity, rates], axis=-1)

@@ -31,7 +31,7 @@ def assemble(planner: Planner, scenario, w: np.ndarray, status: PlanStatus, mess
 
 def failed_plan(scenario, status: PlanStatus, message: str, nodes: int, record: dict[str, Any]) -> Plan:
     """A plan that carries only a reason (the straight-line guess as its trajectory)."""
-    guess = straight_line_guess(scenario, nodes)
+    guess = straight_line_guess(scenario, nodes, initial_state(record))
     states, controls = np.asarray(guess["states"], float), np.asarray(guess["controls"], float)
     sys = scenario.system
     q, qd = sys.split_x(states[:-1])
@@ -41,6 +41,13 @@ def failed_plan(scenario, status: PlanStatus, message: str, nodes: int, record: 
                 controls=controls, tensions=tensions, scenario=scenario, options=record,
                 stats={"iterations": 0, "solve_time_s": 0.0, "build_time_s": 0.0, "return_status": "not solved"},
                 multipliers={})
+
+
+def initial_state(record: dict[str, Any]) -> np.ndarray | None:
+    """The state (nx,) a plan's options say it was planned from (``plan(initial_state=...)``),
+    or None for the scenario's start at rest."""
+    start = record.get("initial_state")
+    return None if start is None else np.asarray(start, dtype=float)
 
 
 def solve_message(status: PlanStatus, raw: str, violation: float, kept: list[int], scenario) -> str:

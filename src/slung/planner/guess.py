@@ -18,21 +18,33 @@ from typing import Any
 import numpy as np
 
 
-def time_lower_bound(scenario) -> float:
-    """``max_axis |goal - start| / v_max`` (s): no feasible plan is faster."""
-    delta = np.abs(np.subtract(scenario.goal.payload, scenario.start.payload))
+def start_state(scenario, start: np.ndarray | None = None) -> np.ndarray:
+    """The state (nx,) a plan starts from: ``start`` (a team in flight, see :func:`slung.plan`'s
+    ``initial_state``), else the scenario's start configuration at rest."""
+    if start is not None:
+        return np.asarray(start, dtype=float)
+    return np.concatenate([scenario.start.q(), np.zeros(scenario.system.nq)])
+
+
+def time_lower_bound(scenario, start: np.ndarray | None = None) -> float:
+    """``max_axis |goal - start| / v_max`` (s): no feasible plan is faster (``start`` (nx,):
+    the state planned from, else the scenario's start)."""
+    delta = np.abs(np.subtract(scenario.goal.payload, start_state(scenario, start)[:3]))
     return float(np.max(delta / np.asarray(scenario.limits.payload_velocity_max)))
 
 
-def straight_line_guess(scenario, nodes: int) -> dict[str, np.ndarray | float]:
-    """The default guess: ``t_final`` (s), ``states`` (N+1, nx), ``controls`` (N, nu)."""
+def straight_line_guess(scenario, nodes: int, start: np.ndarray | None = None) -> dict[str, np.ndarray | float]:
+    """The default guess: ``t_final`` (s), ``states`` (N+1, nx), ``controls`` (N, nu); from
+    ``start`` (nx,) when given (its first node is that state, rates included)."""
     sys = scenario.system
-    t_final = max(1.5 * time_lower_bound(scenario), 0.5)
+    t_final = max(1.5 * time_lower_bound(scenario, start), 0.5)
     tau = np.linspace(0.0, 1.0, nodes + 1)
     s, s_dot = 3 * tau**2 - 2 * tau**3, (6 * tau - 6 * tau**2) / t_final
-    q0, q1 = scenario.start.q(), scenario.goal.q()
+    x0 = start_state(scenario, start)
+    q0, q1 = x0[: sys.nq], scenario.goal.q()
     q = q0 + s[:, None] * (q1 - q0)
     qd = s_dot[:, None] * (q1 - q0)
+    qd[0] = x0[sys.nq:]
     _, alpha, beta = sys.unpack_q(q)
     controls = np.stack([sys.hover_control(alpha[k], beta[k]) for k in range(nodes)])
     return {"t_final": t_final, "states": np.concatenate([q, qd], axis=1), "controls": controls}

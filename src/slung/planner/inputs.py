@@ -17,7 +17,7 @@ import numpy as np
 from slung.dynamics import Model
 from slung.planner import collision as col
 from slung.planner.floor import payload_floor
-from slung.planner.guess import WARM_START_OPTIONS, time_lower_bound
+from slung.planner.guess import WARM_START_OPTIONS, start_state, time_lower_bound
 from slung.planner.layout import SCALARS
 from slung.planner.problem import Planner
 from slung.planner.transcription import stage_accelerations
@@ -61,19 +61,21 @@ def state_bounds(scenario, opts: dict[str, Any]) -> tuple[np.ndarray, np.ndarray
             np.concatenate([np.full(3, np.inf), a_hi, v, free]))
 
 
-def bounds(planner: Planner, scenario, opts: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+def bounds(planner: Planner, scenario, opts: dict[str, Any],
+           start: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Variable bounds ``(lbw, ubw)`` (nw,): t_N between the straight-line lower bound and
-    ``t_final_max_factor`` times it, start and goal fixed at rest, the state ranges between,
-    thrusts in weights, OBCA multipliers >= 0."""
+    ``t_final_max_factor`` times it, node 0 fixed at ``start`` (nx,; default the scenario's
+    start at rest), the goal at rest, the state ranges between, thrusts in weights, OBCA
+    multipliers >= 0."""
     sys, N, nq, w = scenario.system, planner.shape.nodes, planner.nq, planner.layout.w
     lbw, ubw = np.full(planner.nw, -np.inf), np.full(planner.nw, np.inf)
-    t_lb = time_lower_bound(scenario)
+    t_lb = time_lower_bound(scenario, start)
     w.t_final.view(lbw)[0] = max(t_lb, 1e-2)
     w.t_final.view(ubw)[0] = max(opts["t_final_max_factor"] * t_lb, 2.0)
     x_lo, x_hi = state_bounds(scenario, opts)
     X_lo, X_hi = np.tile(x_lo, (N + 1, 1)), np.tile(x_hi, (N + 1, 1))
-    for node, cfg in ((0, scenario.start), (N, scenario.goal)):
-        X_lo[node] = X_hi[node] = np.concatenate([cfg.q(), np.zeros(nq)])
+    X_lo[0] = X_hi[0] = start_state(scenario, start)
+    X_lo[N] = X_hi[N] = np.concatenate([scenario.goal.q(), np.zeros(nq)])
     w.states.view(lbw)[:], w.states.view(ubw)[:] = X_lo, X_hi
     weight = control_weight(sys)
     u_lo, u_hi = (b / weight for b in scenario.thrust_bounds())
@@ -133,12 +135,13 @@ def end_accelerations(scenario, guess: dict[str, Any]) -> np.ndarray:
 
 
 def solve_inputs(planner: Planner, scenario, kept: list[int], guess: dict[str, Any],
-                 opts: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any], bool]:
+                 opts: dict[str, Any], start: np.ndarray | None = None) -> tuple[dict[str, Any], dict[str, Any], bool]:
     """``(args, ipopt, warm)``: the solver's arguments for ``guess`` (a primal-dual start when
-    it fits this NLP: a plan of another layout still gives its states and controls)."""
+    it fits this NLP: a plan of another layout still gives its states and controls), planning
+    from ``start`` (nx,) when given."""
     ipopt = dict(opts["ipopt"])
     args: dict[str, Any] = {"p": parameters(planner, scenario, kept, opts)}
-    args["lbx"], args["ubx"] = bounds(planner, scenario, opts)
+    args["lbx"], args["ubx"] = bounds(planner, scenario, opts, start)
     warm = (guess.get("x") is not None and np.size(guess["x"]) == planner.nw
             and np.size(guess.get("lam_g", [])) == planner.lbg.size)
     if warm:

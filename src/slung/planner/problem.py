@@ -336,6 +336,13 @@ class Planner:
                 add(eq, 0.0, 0.0)
                 add(norm)
 
+    @property
+    def continuity_rows(self) -> slice:
+        """Rows of ``x_{k+1}`` = the step from ``x_k`` within each interval's block of ``g``
+        (:meth:`_interval` adds the stage residuals, then these)."""
+        first = self.stages * self.nq
+        return slice(first, first + self.nx)
+
     def triple_index(self, k: int, o: int, i: int) -> int:
         """Offset in ``w`` of the multipliers of (node k in 1..N-1, obstacle o, cuboid i)."""
         return self.layout.triple_index(k, o, i)

@@ -41,21 +41,22 @@ def check_search(search: str, restarts: int) -> None:
 
 def search_plans(scenario, nodes: int, search: str, attempt: Callable[[dict[str, Any]], Plan],
                  spent: Callable[[], bool], obstacles_for: Callable[[dict[str, Any]], list[int]],
-                 restarts: int = 0, seed: int = 0) -> Plan:
+                 restarts: int = 0, seed: int = 0, start: np.ndarray | None = None) -> Plan:
     """The straight line, then (``search="auto"``: only if it fails) the detours and ``restarts``
     random ones, each planned by ``attempt``; with ``"auto"`` the first success, with ``"best"``
     the fastest. Without a success, the straight line's plan. ``obstacles_for(guess)`` gives the
     obstacles a guess would keep: the detours share their union (one problem shape, one build).
-    Stops when ``spent()``. ``stats["search"]`` lists each attempt when there was more than one."""
+    Stops when ``spent()``. ``stats["search"]`` lists each attempt when there was more than one.
+    ``start`` (nx,): the state planned from (default the scenario's start at rest)."""
     started = time.perf_counter()
-    first = attempt(straight_line_guess(scenario, nodes))
+    first = attempt(straight_line_guess(scenario, nodes, start))
     if search == "auto" and (first.success or spent()):
         return first
     rng = np.random.default_rng(seed)
     names = list(DETOURS) + ["random"] * int(restarts)
     guesses: list[tuple[str, dict[str, Any]]] = []
     for name in names:
-        guess = detour_guess(scenario, nodes, name, rng)
+        guess = detour_guess(scenario, nodes, name, rng, start)
         if guess is not None:  # else no obstacle to pass that way
             guesses.append((name, guess))
     union = sorted({k for _, g in guesses for k in obstacles_for(g)})
@@ -83,25 +84,29 @@ def _summary(guess: str, result: Plan, wall: float) -> dict[str, Any]:
             "iterations": int(result.stats.get("iterations", 0)), "wall_s": wall}
 
 
-def detour_guess(scenario, nodes: int, kind: str, rng: np.random.Generator | None = None) -> dict[str, Any] | None:
+def detour_guess(scenario, nodes: int, kind: str, rng: np.random.Generator | None = None,
+                 start: np.ndarray | None = None) -> dict[str, Any] | None:
     """The straight-line guess bent by ``offset (3,) sin(pi s)`` (m) at path parameter s, with
     the time law stretched for its length: ``"over"`` lifts it above the tallest obstacle near
     the line, ``"left"`` / ``"right"`` push it past the corridor's obstacles sideways,
     ``"random"`` picks a direction and size at random. None when ``kind`` has no obstacle to
-    pass (its guess would be the straight line); ``"straight"`` is the straight line."""
-    base = straight_line_guess(scenario, nodes)
+    pass (its guess would be the straight line); ``"straight"`` is the straight line. From
+    ``start`` (nx,) when given, else the scenario's start at rest."""
+    base = straight_line_guess(scenario, nodes, start)
     if kind == "straight":
         return base
-    offset = _offset(scenario, kind, rng or np.random.default_rng(0))
+    p0 = np.asarray(base["states"][0, :3], float)
+    offset = _offset(scenario, kind, rng or np.random.default_rng(0), p0)
     if offset is None:
         return None
-    return _bent(scenario, base, offset, nodes)
+    return _bent(scenario, base, offset, nodes, p0, start)
 
 
-def _corridor(scenario) -> tuple[np.ndarray, np.ndarray, float, list[int]]:
+def _corridor(scenario, p0: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, list[int]]:
     """``(start (3,), horizontal unit side vector (3,), reach (m), obstacles near the line)``:
-    the obstacles whose footprint comes within the formation's horizontal reach of the segment."""
-    p0, p1 = np.asarray(scenario.start.payload, float), np.asarray(scenario.goal.payload, float)
+    the obstacles whose footprint comes within the formation's horizontal reach of the segment
+    from the payload's start ``p0`` (3,) to the goal."""
+    p1 = np.asarray(scenario.goal.payload, float)
     d = p1 - p0
     horizontal = np.array([d[0], d[1], 0.0])
     side = np.array([-horizontal[1], horizontal[0], 0.0])
@@ -136,13 +141,13 @@ def _footprint(obstacle) -> tuple[np.ndarray, float]:
     return np.array([cx, cy]), float(radius)
 
 
-def _offset(scenario, kind: str, rng: np.random.Generator) -> np.ndarray | None:
-    p0, side, reach, near = _corridor(scenario)
+def _offset(scenario, kind: str, rng: np.random.Generator, p0: np.ndarray) -> np.ndarray | None:
+    p0, side, reach, near = _corridor(scenario, p0)
     if not near:
         return None
     if kind == "over":
         # the whole system above the tallest obstacle: the payload's cable bodies clear its top
-        low = min(scenario.start.payload[2], scenario.goal.payload[2])
+        low = min(p0[2], scenario.goal.payload[2])
         lift = max(obstacle_cylinder(scenario.obstacles[k])[4] for k in near) + deepest_reach(scenario) \
             + scenario.limits.obstacle_clearance_min + 0.2 - low
         return np.array([0.0, 0.0, lift]) if lift > 0 else None
@@ -157,20 +162,23 @@ def _offset(scenario, kind: str, rng: np.random.Generator) -> np.ndarray | None:
     return direction / np.linalg.norm(direction) * rng.uniform(0.3, 1.5) * reach
 
 
-def _bent(scenario, base: dict[str, Any], offset: np.ndarray, nodes: int) -> dict[str, Any]:
+def _bent(scenario, base: dict[str, Any], offset: np.ndarray, nodes: int, p0: np.ndarray,
+          start: np.ndarray | None) -> dict[str, Any]:
     """``base`` with its payload path bent by ``offset sin(pi s)`` and its time law stretched so
-    the bent path keeps within the per-axis velocity limit (peak 1.5 x the mean, as the base)."""
+    the bent path keeps within the per-axis velocity limit (peak 1.5 x the mean, as the base);
+    its first node stays ``base``'s (the state planned from)."""
     sys = scenario.system
     tau = np.linspace(0.0, 1.0, nodes + 1)
     s, ds = 3 * tau**2 - 2 * tau**3, 6 * tau - 6 * tau**2  # ds / dtau
-    p0, p1 = np.asarray(scenario.start.payload, float), np.asarray(scenario.goal.payload, float)
+    p1 = np.asarray(scenario.goal.payload, float)
     dpath = (p1 - p0)[None] + np.pi * np.cos(np.pi * s)[:, None] * offset[None]  # d payload / ds
     v_max = np.asarray(scenario.limits.payload_velocity_max)
     peak = float(np.max(np.abs(dpath) / v_max[None]) * 1.5)  # s along the path, per unit tau
-    t_final = max(peak, 1.5 * time_lower_bound(scenario), 0.5)
+    t_final = max(peak, 1.5 * time_lower_bound(scenario, start), 0.5)
     states = np.array(base["states"], float)
     nq = sys.nq
     states[:, :3] = p0 + s[:, None] * (p1 - p0) + np.sin(np.pi * s)[:, None] * offset
     states[:, nq: nq + 3] = dpath * (ds / t_final)[:, None]
     states[:, nq + 3:] *= float(base["t_final"]) / t_final  # the angles' rates on the new time law
+    states[0] = base["states"][0]
     return {"t_final": t_final, "states": states, "controls": np.asarray(base["controls"], float)}

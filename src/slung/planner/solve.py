@@ -22,8 +22,8 @@ import numpy as np
 from slung.choices import Collision, Integrator, Search
 from slung.errors import ValidationError
 from slung.planner import collision as col
-from slung.planner.assemble import assemble, failed_plan, solve_message
-from slung.planner.guess import resample, straight_line_guess, time_lower_bound, warm_start
+from slung.planner.assemble import assemble, failed_plan, initial_state, solve_message
+from slung.planner.guess import resample, start_state, straight_line_guess, time_lower_bound, warm_start
 from slung.planner.inputs import solve_inputs, triples_of
 from slung.planner.options import NUMBERS, PlannerOptions, check_options
 from slung.planner.problem import Planner, ProblemShape
@@ -33,6 +33,7 @@ from slung.planner.rounds import TimeBudget, solve_rounds
 from slung.planner.search import check_search, search_plans
 from slung.planner.transcription import check_integrator
 from slung.scenario import Scenario, lift_shortfall
+from slung.kinematics import cable_directions, uav_positions
 
 DEFAULT_COLLISION: Collision = "dual"
 DEFAULT_INTEGRATOR: Integrator = "rk4"
@@ -52,7 +53,7 @@ def plan(scenario: Scenario, *, collision: Collision = DEFAULT_COLLISION,
          solver: Literal["ipopt"] = "ipopt", initial_guess: Any = None,
          options: PlannerOptions | dict[str, Any] | None = None,
          time_limit: float | None = None, search: Search = "auto",
-         restarts: int = 0, seed: int = 0) -> Plan:
+         restarts: int = 0, seed: int = 0, initial_state: Any = None) -> Plan:
     """Time-optimal, collision-free plan for ``scenario`` (paper problem (26)).
 
     A plan is a success only when it passes :func:`slung.verify` (:mod:`slung.planner.refine`
@@ -78,6 +79,11 @@ def plan(scenario: Scenario, *, collision: Collision = DEFAULT_COLLISION,
             the first success; ``"best"`` every detour, keeping the fastest success.
         restarts: random detours tried after the others (``search`` "auto" or "best").
         seed: their seed.
+        initial_state: the state (nx,) = ``[q, qdot]`` to plan from (a team in flight:
+            payload position and velocity, cable angles and their rates; the layout of
+            :attr:`slung.Plan.states`), or None for the scenario's start at rest. The goal is
+            reached at rest either way; the swing ranges stay centred on the scenario's start
+            angles. It is a bound of the built NLP, so planning from another state builds nothing.
     Returns:
         a :class:`Plan`; check ``plan.success``.
     """
@@ -95,10 +101,13 @@ def plan(scenario: Scenario, *, collision: Collision = DEFAULT_COLLISION,
     check_search(search, restarts)
     if not isinstance(scenario, Scenario):
         raise ValidationError("scenario", f"must be a slung.Scenario (Scenario.load(name)), got {type(scenario).__name__}")
+    start = check_initial_state(scenario, initial_state)
     t0 = time.perf_counter()
     record = {"collision": collision, "integrator": integrator, "nodes": nodes, "solver": solver,
               **{k: v for k, v in opts.items() if k != "ipopt"}, "ipopt": dict(opts["ipopt"])}
-    problem = precheck(scenario)
+    if start is not None:
+        record["initial_state"] = start.tolist()
+    problem = precheck(scenario, start)
     if problem:
         return failed_plan(scenario, PlanStatus.INFEASIBLE, problem, nodes, record)
     budget = TimeBudget(time_limit)
@@ -108,9 +117,26 @@ def plan(scenario: Scenario, *, collision: Collision = DEFAULT_COLLISION,
         return plan_from(scenario, guess, opts, record, budget, prepare.pop() if prepare else 0.0)
 
     if initial_guess is not None or search == "straight":
-        return attempt(prepare_guess(scenario, nodes, initial_guess))
+        return attempt(prepare_guess(scenario, nodes, initial_guess, start))
     return search_plans(scenario, nodes, search, attempt, budget.spent,
-                        lambda guess: choose_obstacles(scenario, guess, opts, collision), restarts, seed)
+                        lambda guess: choose_obstacles(scenario, guess, opts, collision), restarts, seed, start)
+
+
+def check_initial_state(scenario, initial_state: Any) -> np.ndarray | None:
+    """``initial_state`` as a finite float array (nx,), or None; a :class:`ValidationError`
+    naming it otherwise."""
+    if initial_state is None:
+        return None
+    nx = scenario.system.nx
+    try:
+        start = np.asarray(initial_state, dtype=float)
+    except (TypeError, ValueError):
+        raise ValidationError("initial_state", f"must be {nx} numbers [q, qdot], got {initial_state!r}") from None
+    if start.shape != (nx,):
+        raise ValidationError("initial_state", f"must have shape ({nx},) = [q, qdot], got {start.shape}")
+    if not np.all(np.isfinite(start)):
+        raise ValidationError("initial_state", "must be finite")
+    return start
 
 
 def plan_best(scenario: Scenario, **kwargs: Any) -> Plan:
@@ -198,47 +224,69 @@ def get_planner(shape: ProblemShape) -> Planner:
     return _CACHE[shape]
 
 
-def precheck(scenario) -> str:
-    """A readable reason why no plan can exist (the team cannot lift itself, or start or goal
-    violates a limit), or ``""``. A scenario of the wrong sizes or types (made by ``replace()``,
-    which skips validation) raises :class:`ValidationError` naming the field."""
+def precheck(scenario, start: np.ndarray | None = None) -> str:
+    """A readable reason why no plan can exist (the team cannot lift itself, or the state
+    planned from (``start`` (nx,), else the scenario's start) or the goal violates a limit), or
+    ``""``. A scenario of the wrong sizes or types (made by ``replace()``, which skips
+    validation) raises :class:`ValidationError` naming the field."""
     scenario.check_structure()
     lim, sys = scenario.limits, scenario.system
     reason = lift_shortfall(sys, lim)
     if reason:
         return f"limits.thrust_z_max_weight: {reason}"
-    t_lb = time_lower_bound(scenario)
+    t_lb = time_lower_bound(scenario, start)
     if t_lb > MAX_FLIGHT_S:
         return (f"limits.payload_velocity_max: start to goal takes at least {t_lb:.3g} s at this velocity "
                 f"limit, beyond any flight ({MAX_FLIGHT_S:g} s)")
-    lo, hi = scenario.angle_bounds()
-    for which in ("start", "goal"):
-        cfg = getattr(scenario, which)
-        angles = np.stack([cfg.alpha, cfg.beta], axis=1).reshape(-1)
-        if np.any(angles < lo - 1e-9) or np.any(angles > hi + 1e-9):
-            return f"{which} cable angles lie outside the swing ranges around the start angles"
-        uav = cfg.uav_positions(sys)
-        for i in range(sys.n):
-            for j in range(i + 1, sys.n):
-                d = float(np.linalg.norm(uav[i] - uav[j]))
-                if d < lim.uav_separation_min - 1e-9:
-                    return f"{which}: UAVs {i} and {j} are {d:.3f} m apart, below d_u = {lim.uav_separation_min} m"
-        if scenario.obstacles:
-            from slung.system import cable_directions
-
-            eta = cable_directions(np.asarray(cfg.alpha), np.asarray(cfg.beta))[None]
-            dist = scenario.distance_engine().distances(np.asarray(cfg.payload)[None], eta)[0]
-            i, k = np.unravel_index(np.argmin(dist), dist.shape)
-            if dist[i, k] < lim.obstacle_clearance_min:
-                where = "inside" if dist[i, k] < 0 else f"{dist[i, k]:.3f} m from"
-                return (f"{which}: cable body {i} is {where} obstacle {k} "
-                        f"(needs clearance >= d_s = {lim.obstacle_clearance_min} m)")
+    x0 = start_state(scenario, start)
+    which_start = "start" if start is None else "initial_state"
+    if start is not None and np.any(np.abs(x0[sys.nq: sys.nq + 3]) > np.asarray(lim.payload_velocity_max) + 1e-9):
+        return "initial_state: the payload's velocity exceeds limits.payload_velocity_max"
+    payload0, alpha0, beta0 = sys.unpack_q(x0[: sys.nq])
+    ends = ((which_start, payload0, alpha0, beta0, False),
+            ("goal", np.asarray(scenario.goal.payload), np.asarray(scenario.goal.alpha), np.asarray(scenario.goal.beta),
+             True))
+    for which, payload, alpha, beta, at_goal in ends:
+        problem = _end_problem(scenario, which, payload, alpha, beta, at_goal)
+        if problem:
+            return problem
     return ""
 
 
-def prepare_guess(scenario, nodes: int, initial_guess: Any) -> dict[str, Any]:
+def _end_problem(scenario, which: str, payload: np.ndarray, alpha: np.ndarray, beta: np.ndarray,
+                 at_goal: bool) -> str:
+    """Why the configuration (payload (3,), angles (n,)) an end of the plan is held at breaks a
+    limit (swing ranges, UAV separation, clearance), or ``""``. At the goal the obstacles that
+    move are left to the plan's own check (where they are at t_N depends on t_N)."""
+    lim, sys = scenario.limits, scenario.system
+    lo, hi = scenario.angle_bounds()
+    angles = np.stack([alpha, beta], axis=1).reshape(-1)
+    if np.any(angles < lo - 1e-9) or np.any(angles > hi + 1e-9):
+        return f"{which} cable angles lie outside the swing ranges around the start angles"
+    uav = uav_positions(np.asarray(payload, float), alpha, beta, np.asarray(sys.cable_length))
+    for i in range(sys.n):
+        for j in range(i + 1, sys.n):
+            d = float(np.linalg.norm(uav[i] - uav[j]))
+            if d < lim.uav_separation_min - 1e-9:
+                return f"{which}: UAVs {i} and {j} are {d:.3f} m apart, below d_u = {lim.uav_separation_min} m"
+    if scenario.obstacles:
+        eta = cable_directions(alpha, beta)[None]
+        dist = scenario.distance_engine().distances(np.asarray(payload)[None], eta)[0]
+        if at_goal:
+            dist[:, [k for k, o in enumerate(scenario.obstacles) if getattr(o, "moving", False)]] = np.inf
+        i, k = np.unravel_index(np.argmin(dist), dist.shape)
+        if dist[i, k] < lim.obstacle_clearance_min:
+            where = "inside" if dist[i, k] < 0 else f"{dist[i, k]:.3f} m from"
+            return (f"{which}: cable body {i} is {where} obstacle {k} "
+                    f"(needs clearance >= d_s = {lim.obstacle_clearance_min} m)")
+    return ""
+
+
+def prepare_guess(scenario, nodes: int, initial_guess: Any, start: np.ndarray | None = None) -> dict[str, Any]:
+    """The guess dict for ``initial_guess`` (None: the straight line from ``start``, a Plan, or a
+    dict whose missing entries the straight line fills), resampled onto ``nodes`` intervals."""
     if initial_guess is None:
-        return straight_line_guess(scenario, nodes)
+        return straight_line_guess(scenario, nodes, start)
     if isinstance(initial_guess, Plan):
         from slung.planner.guess import warm_start
 
@@ -248,7 +296,7 @@ def prepare_guess(scenario, nodes: int, initial_guess: Any) -> dict[str, Any]:
     guess = dict(initial_guess)
     missing = [k for k in ("t_final", "states", "controls") if k not in guess]
     if missing:
-        base = straight_line_guess(scenario, nodes)
+        base = straight_line_guess(scenario, nodes, start)
         guess.update({k: base[k] for k in missing})
     _check_guess_arrays(scenario, guess)
     if len(guess["controls"]) != nodes:
@@ -310,7 +358,7 @@ def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, 
     t0 = time.perf_counter()
     nodes = planner.shape.nodes
     try:
-        args, ipopt, warm = solve_inputs(planner, scenario, kept, guess, opts)
+        args, ipopt, warm = solve_inputs(planner, scenario, kept, guess, opts, initial_state(record))
         solved = solve_rounds(planner, scenario, kept, guess, opts, args, ipopt, budget)
     except Exception as exc:  # noqa: BLE001 - CasADi/IPOPT errors become a status
         return failed_plan(scenario, PlanStatus.ERROR, f"solver error: {exc}", nodes, record)

@@ -45,6 +45,7 @@ from slung.errors import ValidationError
 METRICS = ("rmse", "peak_swing", "residual_swing", "flight_swing", "peak_swing_at", "time_to_deliver", "final_error")
 EXPERT = "expert"
 TRACKER = "plan-tracker"
+REPLAN = "replan"
 
 
 @dataclass
@@ -110,6 +111,61 @@ def tracker_controller(backend: str = "mujoco") -> Controller:
     return Controller(TRACKER, _track_env_maker(backend, "residual-tracker"),
                       lambda env, obs: np.zeros(env.action_space.shape, np.float32),
                       meta={"kind": "tracker", "action": "residual-tracker (zero residual)"})
+
+
+def replan_controller(backend: str = "mujoco", options=None) -> Controller:
+    """The re-planner (:class:`~slung.replanning.Replanner`): the planner re-run from the
+    measured state every period, warm-started, the newest plan flown by the plan tracker with
+    an integral term; thrusts in the env's force mode. ``meta["replans"]`` collects every
+    episode's re-plan log (times, iterations, wall times)."""
+    from slung.replanning import Replanner, ReplanOptions
+
+    options = options or ReplanOptions()
+    state: dict[str, Any] = {"env": None}
+    log: list[dict[str, Any]] = []
+
+    def act(env, obs):
+        episodes = env.unwrapped.episodes
+        core, dt = episodes.core, episodes.config.control_dt
+        k = int(core.step_index[0])
+        if state["env"] is not env or k == 0:
+            state["env"], state["replanner"] = env, Replanner(episodes.scenario, episodes.plan, dt, options,
+                                                              hold=episodes.config.hold)
+            log.append({"scenario": episodes.scenario.name, "replans": state["replanner"].log})
+        s, t = core.observed, k * dt
+        obstacles = episodes.scenario.obstacles_at(t) if getattr(episodes.scenario, "moving", False) else None
+        force = state["replanner"].thrust(t, s.payload[0], s.payload_vel[0], s.uav[0], s.uav_vel[0], obstacles)
+        return core.force_to_action(force[None]).reshape(-1).astype(np.float32)
+
+    return Controller(REPLAN, _track_env_maker(backend, "force"), act,
+                      meta={"kind": "replan", "action": "force", "options": asdict(options), "replans": log})
+
+
+def replan_log(controller: Controller) -> list[dict[str, Any]]:
+    """The re-plans of every episode a :func:`replan_controller` flew, as JSON-ready rows:
+    per episode the scenario and, per re-plan, its time (s), status, IPOPT iterations, wall
+    time (s), t_N (s) and whether it took effect."""
+    rows = []
+    for episode in controller.meta.get("replans", []):
+        replans = episode["replans"]
+        rows.append({"scenario": episode["scenario"], "t": [r.t for r in replans],
+                     "status": [r.status for r in replans], "iterations": [r.iterations for r in replans],
+                     "wall_s": [r.wall_s for r in replans], "t_final": [r.t_final for r in replans],
+                     "used": [math.isfinite(r.effective_at) for r in replans]})
+    return rows
+
+
+def replan_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """Medians and p95 over every re-plan of :func:`replan_log`'s rows: IPOPT iterations and
+    wall time (s), and the share of re-plans that took effect."""
+    its = np.array([i for r in rows for i in r["iterations"]], float)
+    wall = np.array([w for r in rows for w in r["wall_s"]], float)
+    used = np.array([u for r in rows for u in r["used"]], float)
+    if not its.size:
+        return {"replans": 0}
+    return {"replans": int(its.size), "iterations_median": float(np.median(its)),
+            "iterations_p95": float(np.percentile(its, 95)), "wall_median_s": float(np.median(wall)),
+            "wall_p95_s": float(np.percentile(wall, 95)), "used_rate": float(used.mean())}
 
 
 def policy_controller(name: str, policy, backend: str = "mujoco") -> Controller:

@@ -43,6 +43,10 @@ def add_evaluate_commands(subparsers: Any) -> None:
     p.add_argument("--no-expert", action="store_true", help="leave the expert out")
     p.add_argument("--tracker", action="store_true",
                    help="also fly the plan tracker (thrust feed-forward, payload and cable PDs) alone")
+    p.add_argument("--controller", action="append", default=[], choices=["tracker", "replan"],
+                   help="also fly a built-in controller (repeatable): tracker (as --tracker) or replan "
+                        "(slung.control.Replanner: the planner re-run from the measured state at up to 10 Hz, "
+                        "its compute delay simulated)")
     p.add_argument("--json", type=Path, default=None, help="write rows + summary here")
     p.add_argument("--plots", type=Path, default=None, help="folder for tracking_boxes.png and tracking_curves.png")
     p.add_argument("--report", type=Path, default=None, help="no flying: table and plots of an earlier JSON")
@@ -104,8 +108,12 @@ def _controllers(args: argparse.Namespace) -> tuple[list, dict[str, dict]]:
     )
 
     controllers = [] if args.no_expert else [expert_controller(args.backend)]
-    if args.tracker:
+    if args.tracker or "tracker" in args.controller:
         controllers.append(tracker_controller(args.backend))
+    if "replan" in args.controller:
+        from slung.learn.tracking.evaluate import replan_controller
+
+        controllers.append(replan_controller(args.backend))
     curves = {}
     for name in args.policy:
         policy = policies.load(name)
@@ -172,6 +180,11 @@ def _run(args: argparse.Namespace, te) -> tuple[list, dict[str, Any], dict[str, 
     meta = {"command": "slung " + " ".join(sys.argv[1:]), "suite": args.suite, "split": args.split,
             "scenarios": [int(i) for i, _, _ in cases], "seeds": args.seeds, "backend": args.backend,
             "options": options, "plans_from": str(folder) if folder.exists() else "slung.plan",
-            "planner_failures": failed, "controllers": {c.name: c.meta for c in controllers},
-            "wall_s": time.perf_counter() - t0}
+            "planner_failures": failed, "wall_s": time.perf_counter() - t0,
+            "controllers": {c.name: {k: v for k, v in c.meta.items() if k != "replans"} for c in controllers}}
+    for c in controllers:
+        if c.name == te.REPLAN:
+            meta["replans"] = te.replan_log(c)
+            meta["replan_statistics"] = te.replan_statistics(meta["replans"])
+            print("re-plans: " + json.dumps(meta["replan_statistics"]))
     return results, meta, curves

@@ -1,0 +1,246 @@
+"""Re-planning in closed loop: the time-optimal planner as a receding-horizon controller.
+
+A layer above :mod:`slung.planner` and :mod:`slung.control` (which the simulators import, so it
+cannot import the planner itself): ``slung.Replanner``.
+
+Every ``period`` seconds :class:`Replanner` takes the measured (noisy) state, plans from it to
+the goal (:func:`slung.plan` with ``initial_state``), warm-started with its newest plan shifted
+to now (primal and dual, :func:`slung.planner.shift.shifted_guess`), under ``time_limit``; a
+:class:`~slung.control.PlanTracker` flies the newest plan, with an integral term on the payload's
+error that takes out what no plan knows about (a heavier payload, a longer cable, a steady
+wind). With moving obstacles every re-plan sees them where they are now and as they are
+predicted to move (``obstacles``: ``"known"`` velocities, or ``"constant-velocity"`` estimated
+from the last two measurements).
+
+Honest timing: the new plan takes effect only ``delay`` after its state was measured, by
+default the wall time its solve took (``delay="measured"``; a number of seconds makes runs
+reproducible), and the simulated world moves on meanwhile: the plan's clock starts at the
+measurement, so the tracker picks it up that far along, and the next re-plan starts only then
+(one solver). A re-plan that fails or runs over its time limit leaves the plan in force. Below ``min_remaining`` seconds to go no
+more re-plans are made: the newest plan is flown to its end and the goal held.
+
+Every re-plan is logged (:attr:`Replanner.log`, :class:`Replan`): when, from where, its status,
+IPOPT iterations, wall time and t_N.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from slung.control.reference import Reference
+from slung.control.tracker import PlanTracker, TrackerGains
+from slung.errors import ValidationError
+from slung.kinematics import state_from_positions
+from slung.planner.inputs import state_bounds
+from slung.planner.options import check_options
+from slung.planner.shift import shifted_guess
+from slung.planner.solve import plan as plan_task
+
+ObstaclePrediction = Literal["known", "constant-velocity"]
+
+
+@dataclass(frozen=True)
+class ReplanOptions:
+    """How :class:`Replanner` re-plans (times in s).
+
+    Attributes:
+        period: time between re-plans (10 Hz by default).
+        time_limit: wall-clock limit of one re-plan (:func:`slung.plan`'s ``time_limit``).
+        delay: ``"measured"`` (a plan takes effect its solve's wall time after its
+            measurement) or a fixed delay in s.
+        min_remaining: no re-plan when the newest plan has less than this left.
+        obstacles: what a re-plan assumes of the obstacles' future: ``"known"`` (their
+            velocities) or ``"constant-velocity"`` (estimated from the last two measured poses).
+        integral_gain: N per (m s) of integrated payload error, on every UAV.
+        integral_limit: bound (N) of the integral term per axis and UAV.
+        ipopt: IPOPT options of the re-plans, over the planner's (see :data:`REPLAN_IPOPT`).
+        planner_options: other :func:`slung.plan` options of the re-plans.
+    """
+
+    period: float = 0.1
+    time_limit: float = 0.5
+    delay: float | Literal["measured"] = "measured"
+    min_remaining: float = 0.4
+    obstacles: ObstaclePrediction = "known"
+    integral_gain: float = 6.0
+    integral_limit: float = 3.0
+    ipopt: dict[str, Any] = field(default_factory=dict)
+    planner_options: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("period", "time_limit", "min_remaining", "integral_gain", "integral_limit"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                    or value < 0 or (name in ("period", "time_limit") and value == 0):
+                raise ValidationError(name, f"must be a finite number >= 0 (> 0 for period and time_limit), got {value!r}")
+        if self.delay != "measured" and (isinstance(self.delay, bool) or not isinstance(self.delay, (int, float))
+                                         or not math.isfinite(self.delay) or self.delay < 0):
+            raise ValidationError("delay", f"must be 'measured' or a number of seconds >= 0, got {self.delay!r}")
+        if self.obstacles not in ("known", "constant-velocity"):
+            raise ValidationError("obstacles", f"must be 'known' or 'constant-velocity', got {self.obstacles!r}")
+
+
+#: a re-plan starts next to its optimum: stop once two iterations in a row are acceptable
+REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1}
+
+
+@dataclass
+class Replan:
+    """One re-plan: measured at ``t`` (s, the episode's clock), its plan's status, IPOPT
+    iterations, wall time (s), t_N (s) and when it took effect (NaN: it did not)."""
+
+    t: float
+    status: str
+    iterations: int
+    wall_s: float
+    t_final: float
+    effective_at: float
+    plan: Any = field(default=None, repr=False)
+
+
+class Replanner:
+    """A receding-horizon controller: thrusts (n, 3) N for one team, re-planning as it flies.
+
+    Args:
+        scenario: the task (its obstacles at t = 0 of the episode).
+        plan: the first plan (from the scenario's start, e.g. ``slung.plan(scenario)``).
+        dt: control period (s).
+        options: :class:`ReplanOptions`.
+        gains: the plan tracker's :class:`TrackerGains`.
+        hold: how long (s) the goal is held after a plan's t_N (the reference's tail).
+    """
+
+    def __init__(self, scenario, plan, dt: float, options: ReplanOptions | None = None,
+                 gains: TrackerGains | None = None, hold: float = 5.0) -> None:
+        if not plan.success:
+            raise ValidationError("plan", f"a re-planner starts from a successful plan, got {plan.status.value}")
+        self.scenario, self.dt, self.hold = scenario, float(dt), float(hold)
+        self.options = options or ReplanOptions()
+        self.gains = gains
+        opts = check_options(self.options.planner_options)
+        self._planner_options = {**self.options.planner_options}
+        self._ipopt = {**REPLAN_IPOPT, **self.options.ipopt}
+        lo, hi = state_bounds(scenario, opts)
+        nq = scenario.system.nq
+        # a measured state is brought just inside the bounds every state after it must keep
+        self._x_lo, self._x_hi = lo.copy(), hi.copy()
+        self._x_lo[3:] += 1e-3 * np.isfinite(lo[3:])
+        self._x_hi[3:] -= 1e-3 * np.isfinite(hi[3:])
+        self._nq = nq
+        self._nodes = plan.nodes
+        self._first = plan
+        self.reset()
+
+    # ---- state ------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the first plan, the clock at 0, no integral, an empty log."""
+        self.log: list[Replan] = []
+        self._use(self._first, 0.0)
+        self._pending: tuple[Any, float, float] | None = None  # (plan, origin, effective at)
+        self._next_replan = self.options.period
+        self._integral = np.zeros(3)
+        self._last_obstacles: tuple[float, np.ndarray] | None = None
+
+    def _use(self, plan, origin: float) -> None:
+        self.plan, self.origin = plan, float(origin)
+        self.reference = Reference.from_plan(plan, self.dt, self.hold)
+        self.tracker = PlanTracker(self.reference, self.gains)
+
+    # ---- control ----------------------------------------------------------------------------
+    def thrust(self, t: float, payload: np.ndarray, payload_vel: np.ndarray, uav: np.ndarray,
+               uav_vel: np.ndarray, obstacles: tuple | None = None) -> np.ndarray:
+        """Thrusts (n, 3) N at episode time ``t`` (s) for the measured payload position and
+        velocity (3,) and UAV positions and velocities (n, 3); re-plans first when one is due.
+        ``obstacles``: the obstacles as measured now (``obstacles="constant-velocity"``)."""
+        self._take_pending(t)
+        if t + 1e-9 >= self._next_replan:
+            self._next_replan = t + self.options.period
+            if self.plan.t_final - (t - self.origin) > self.options.min_remaining:
+                self._replan(t, state_from_positions(payload, payload_vel, uav, uav_vel,
+                                                     near_alpha=self._alpha_now(t)), obstacles)
+                self._take_pending(t)
+        k = np.array([int(round((t - self.origin) / self.dt))])
+        force = self.tracker(k, uav[None], uav_vel[None], payload[None], payload_vel[None])[0]
+        error = self.reference.payload_pos(k[0] + 1) - payload
+        limit = self.options.integral_limit
+        self._integral = np.clip(self._integral + self.options.integral_gain * error * self.dt, -limit, limit)
+        return force + self._integral[None]
+
+    def _alpha_now(self, t: float) -> np.ndarray:
+        k = int(round((t - self.origin) / self.dt))
+        return self.reference.states[self.reference.index(k), 3: self._nq: 2]
+
+    def _take_pending(self, t: float) -> None:
+        if self._pending is not None and t + 1e-9 >= self._pending[2]:
+            plan, origin, _ = self._pending
+            self._pending = None
+            self._use(plan, origin)
+
+    def _replan(self, t: float, measured: np.ndarray, obstacles: tuple | None) -> None:
+        """Plan from ``measured`` (nx,) at ``t``; queue the plan to take effect after its delay."""
+        start = np.clip(measured, self._x_lo, self._x_hi)
+        start[:3] = measured[:3]
+        scenario = self._world_at(t, obstacles)
+        since = t - self.origin
+        guess = shifted_guess(self.plan, min(since, self.plan.t_final * (1 - 1e-9)), start)
+        t0 = time.perf_counter()
+        new = plan_task(scenario, nodes=self._nodes, initial_state=start, initial_guess=guess, search="straight",
+                        time_limit=self.options.time_limit,
+                        options={**self._planner_options, "ipopt": self._ipopt})
+        wall = time.perf_counter() - t0
+        delay = wall if self.options.delay == "measured" else float(self.options.delay)
+        effective = t + delay
+        # one solver: the next re-plan starts once this one is done
+        self._next_replan = max(self._next_replan, effective)
+        self.log.append(Replan(t, new.status.value, int(new.stats.get("iterations", 0)), wall,
+                               float(new.t_final), effective if new.success else math.nan, new))
+        if new.success:
+            self._pending = (new, t, effective)
+
+    def _world_at(self, t: float, obstacles: tuple | None):
+        """The scenario a re-plan at ``t`` plans in: its obstacles where they are now, moving
+        as known or as estimated from the last two measurements."""
+        if not getattr(self.scenario, "moving", False):
+            return self.scenario
+        if self.options.obstacles == "known" or obstacles is None:
+            return self.scenario.at_time(t)
+        return self._estimated_world(t, obstacles)
+
+    def _estimated_world(self, t: float, obstacles: tuple):
+        """The scenario with ``obstacles`` (measured now), each moving at the velocity of its
+        centre between the previous measurement and this one (zero at the first)."""
+        import dataclasses
+
+        centres = np.array([obstacle_centre(o) for o in obstacles])
+        velocities = np.zeros_like(centres)
+        if self._last_obstacles is not None and t > self._last_obstacles[0]:
+            velocities = (centres - self._last_obstacles[1]) / (t - self._last_obstacles[0])
+        self._last_obstacles = (t, centres)
+        moved = tuple(dataclasses.replace(o, velocity=tuple(v)) for o, v in zip(obstacles, velocities, strict=True))
+        return self.scenario.replace(obstacles=moved)
+
+    # ---- figures ----------------------------------------------------------------------------
+    def statistics(self) -> dict[str, float]:
+        """Median and p95 of the re-plans' iterations and wall times, their count and the share
+        that took effect."""
+        if not self.log:
+            return {"replans": 0}
+        its = np.array([r.iterations for r in self.log], float)
+        wall = np.array([r.wall_s for r in self.log], float)
+        used = np.array([math.isfinite(r.effective_at) for r in self.log])
+        return {"replans": len(self.log), "used_rate": float(used.mean()),
+                "iterations_median": float(np.median(its)), "iterations_p95": float(np.percentile(its, 95)),
+                "wall_median_s": float(np.median(wall)), "wall_p95_s": float(np.percentile(wall, 95))}
+
+
+def obstacle_centre(obstacle) -> np.ndarray:
+    """A reference point (3,) m of an obstacle that moves with it (a box's centre, a
+    cylinder's axis at its base)."""
+    if hasattr(obstacle, "half_size"):
+        return np.asarray(obstacle.center, float)
+    return np.array([*obstacle.center, obstacle.base], float)

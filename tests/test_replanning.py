@@ -1,0 +1,109 @@
+"""Plans from any state, the shifted warm start and the re-planner (slung.replanning)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import slung
+from slung.errors import ValidationError
+from slung.kinematics import state_from_positions, uav_positions, uav_velocities
+from slung.planner.shift import overlap_weights, shifted_guess
+
+
+@pytest.fixture(scope="module")
+def sim2_plan():
+    scenario = slung.Scenario.load("paper-sim2")
+    plan = slung.plan(scenario)
+    assert plan.success
+    return plan
+
+
+def test_replan_from_the_plans_own_state_reproduces_the_rest_of_it(sim2_plan):
+    """From the plan's state at t (no disturbance) the re-plan's t_N is the plan's remaining
+    t_N - t within 1 %, warm-started from the shifted plan in a handful of iterations."""
+    plan = sim2_plan
+    for t in (0.2, 1.0):
+        x = plan.sample(np.array([t]))[0]
+        again = slung.plan(plan.scenario, initial_state=x, initial_guess=shifted_guess(plan, t), search="straight")
+        assert again.success, again.message
+        remaining = plan.t_final - t
+        assert abs(again.t_final - remaining) / remaining < 0.01
+        assert again.stats["iterations"] <= 20
+        np.testing.assert_allclose(again.states[0], x)
+        assert again.options["initial_state"] == pytest.approx(list(x))
+        assert slung.verify(again).ok
+
+
+def test_plan_from_a_state_in_flight_cold(sim2_plan):
+    """Without a warm start, from the straight line out of the state in flight."""
+    x = sim2_plan.sample(np.array([1.0]))[0]
+    again = slung.plan(sim2_plan.scenario, initial_state=x, search="straight")
+    assert again.success
+    assert abs(again.t_final - (sim2_plan.t_final - 1.0)) / (sim2_plan.t_final - 1.0) < 0.01
+
+
+def test_shift_by_zero_is_the_plan_itself(sim2_plan):
+    guess = shifted_guess(sim2_plan, 0.0)
+    np.testing.assert_allclose(guess["states"], sim2_plan.states, atol=1e-9)
+    np.testing.assert_allclose(guess["controls"], sim2_plan.controls, atol=1e-9)
+    assert guess["x"].shape == sim2_plan.multipliers["x"].shape
+    np.testing.assert_allclose(guess["lam_g"], sim2_plan.multipliers["lam_g"], atol=1e-9)
+
+
+def test_overlap_weights_average_the_old_thrusts():
+    old = np.array([0.0, 1.0, 2.0])
+    w = overlap_weights(old, np.array([0.5, 1.0, 1.5]))
+    np.testing.assert_allclose(w, [[1.0, 0.0], [0.0, 1.0]])
+    w = overlap_weights(old, np.array([0.5, 1.5]))
+    np.testing.assert_allclose(w, [[0.5, 0.5]])
+
+
+@pytest.mark.parametrize("bad, field", [(np.zeros(3), "initial_state"), (np.full(18, np.nan), "initial_state"),
+                                        ("x", "initial_state")])
+def test_initial_state_is_checked(sim2_plan, bad, field):
+    with pytest.raises(ValidationError, match=field):
+        slung.plan(sim2_plan.scenario, initial_state=bad)
+
+
+def test_initial_state_outside_the_velocity_limit_is_infeasible_with_a_reason(sim2_plan):
+    x = sim2_plan.states[0].copy()
+    x[sim2_plan.scenario.system.nq] = 100.0
+    result = slung.plan(sim2_plan.scenario, initial_state=x)
+    assert not result.success and "initial_state" in result.message
+
+
+def test_state_from_positions_inverts_the_kinematics(sim2_plan):
+    sys = sim2_plan.scenario.system
+    x = sim2_plan.sample(np.array([0.7, 1.9]))
+    lengths = np.asarray(sys.cable_length)
+    p, a, b = sys.unpack_q(x[:, : sys.nq])
+    v, ad, bd = sys.unpack_q(x[:, sys.nq:])
+    back = state_from_positions(p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths),
+                                near_alpha=a)
+    np.testing.assert_allclose(back, x, atol=1e-9)
+
+
+def test_replanner_delivers_in_closed_loop_and_logs_its_replans(sim2_plan):
+    """The analytic simulator flies the re-planner's thrusts from a displaced start (a fixed
+    compute delay keeps it reproducible): it re-plans, uses its plans and delivers."""
+    from slung.sim.analytic import AnalyticSim
+
+    plan, dt = sim2_plan, 0.02
+    sys = plan.scenario.system
+    replanner = slung.Replanner(plan.scenario, plan, dt, slung.ReplanOptions(delay=0.05, period=0.2))
+    sim = AnalyticSim(sys, 1, dt=dt / 4, substeps=4)
+    x0 = plan.states[0].copy()
+    x0[:3] += [0.05, -0.05, 0.03]
+    sim.set_state(x0[None], np.array([0]))
+    steps = int((plan.t_final + 3.0) / dt)
+    for k in range(steps):
+        p, pv = sim.payload_position()[0], sim.payload_velocity()[0]
+        u, uv = sim.uav_kinematics()
+        force = replanner.thrust(k * dt, p, pv, u[0], uv[0])
+        sim.step(force.reshape(1, -1))
+    assert np.all(np.isfinite(sim.x))
+    assert np.linalg.norm(sim.payload_position()[0] - np.asarray(plan.scenario.goal.payload)) < 0.05
+    stats = replanner.statistics()
+    assert stats["replans"] >= 5 and stats["used_rate"] > 0.5
+    assert all(r.t_final > 0 for r in replanner.log)
