@@ -21,9 +21,16 @@ import numpy as np
 
 from slung.choices import Collision, Integrator, Search
 from slung.errors import ValidationError
+from slung.kinematics import cable_directions, uav_positions
 from slung.planner import collision as col
 from slung.planner.assemble import assemble, failed_plan, initial_state, solve_message
-from slung.planner.guess import resample, start_state, straight_line_guess, time_lower_bound, warm_start
+from slung.planner.guess import (
+    resample,
+    start_state,
+    straight_line_guess,
+    time_lower_bound,
+    warm_start,
+)
 from slung.planner.inputs import solve_inputs, triples_of
 from slung.planner.options import NUMBERS, PlannerOptions, check_options
 from slung.planner.problem import Planner, ProblemShape
@@ -33,7 +40,6 @@ from slung.planner.rounds import TimeBudget, solve_rounds
 from slung.planner.search import check_search, search_plans
 from slung.planner.transcription import check_integrator
 from slung.scenario import Scenario, lift_shortfall
-from slung.kinematics import cable_directions, uav_positions
 
 DEFAULT_COLLISION: Collision = "dual"
 DEFAULT_INTEGRATOR: Integrator = "rk4"
