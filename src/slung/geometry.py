@@ -10,12 +10,14 @@
   ``R = 2 a a^T - I``) and the translation ``p`` (the payload), so it spans payload to UAV.
 * Exact distances between the true shapes (boxes and round cylinders) come from MuJoCo's
   convex collision engine (``mj_geomDistance``), so verification never trusts the prism.
+* An obstacle may move at constant ``velocity`` (m/s): its fields give its pose at t = 0 (the
+  scenario's start) and :meth:`Cylinder.at` / :meth:`Box.at` its pose at time t.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -44,16 +46,20 @@ class Cylinder:
         radius: radius (m), > 0.
         height: height (m), > 0.
         base: z of the bottom face (m).
+        velocity: (vx, vy, vz) in m/s; the cylinder is at ``center``/``base`` at t = 0 and
+            translates by ``velocity * t`` (a vertical component moves its base).
     """
 
     center: tuple[float, float]
     radius: float
     height: float
     base: float = 0.0
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     kind = "cylinder"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "velocity", _velocity(self.velocity))
         object.__setattr__(self, "center", _floats("center", self.center))
         if len(self.center) != 2:
             raise ValidationError("center", f"a cylinder centre is [x, y], got {self.center}")
@@ -75,6 +81,24 @@ class Cylinder:
     def top(self) -> float:
         return self.base + self.height
 
+    @property
+    def moving(self) -> bool:
+        """Whether any velocity component is nonzero."""
+        return any(self.velocity)
+
+    @property
+    def geom_center(self) -> tuple[float, float, float]:
+        """World centre (3,) of the solid in m (the axis at mid-height)."""
+        return (self.center[0], self.center[1], self.base + 0.5 * self.height)
+
+    def at(self, t: float) -> Cylinder:
+        """This cylinder at time ``t`` (s): translated by ``velocity * t``, same velocity."""
+        if not self.moving:
+            return self
+        vx, vy, vz = self.velocity
+        t = float(t)
+        return replace(self, center=(self.center[0] + vx * t, self.center[1] + vy * t), base=self.base + vz * t)
+
     def polytope(self, sides: int = 8) -> Polytope:
         """Regular prism with ``sides`` faces circumscribing the cylinder, plus top and bottom."""
         if sides < 3:
@@ -88,19 +112,22 @@ class Cylinder:
 
     def to_dict(self) -> dict:
         return {"type": "cylinder", "center": list(self.center), "radius": self.radius,
-                "height": self.height, "base": self.base}
+                "height": self.height, "base": self.base, **_velocity_entry(self)}
 
 
 @dataclass(frozen=True)
 class Box:
-    """An axis-aligned box obstacle: ``center`` (3,) and ``half_size`` (3,) in m."""
+    """An axis-aligned box obstacle: ``center`` (3,) and ``half_size`` (3,) in m; ``velocity``
+    (3,) in m/s: at ``center`` at t = 0, translated by ``velocity * t``."""
 
     center: tuple[float, float, float]
     half_size: tuple[float, float, float]
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     kind = "box"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "velocity", _velocity(self.velocity))
         center, half = _floats("center", self.center), _floats("half_size", self.half_size)
         if len(center) != 3 or not all(math.isfinite(c) for c in center):
             raise ValidationError("center", f"a box centre is [x, y, z], got {self.center}")
@@ -109,16 +136,54 @@ class Box:
         object.__setattr__(self, "center", center)
         object.__setattr__(self, "half_size", half)
 
+    @property
+    def moving(self) -> bool:
+        """Whether any velocity component is nonzero."""
+        return any(self.velocity)
+
+    @property
+    def geom_center(self) -> tuple[float, float, float]:
+        """World centre (3,) of the solid in m."""
+        return self.center
+
+    def at(self, t: float) -> Box:
+        """This box at time ``t`` (s): translated by ``velocity * t``, same velocity."""
+        if not self.moving:
+            return self
+        t = float(t)
+        return replace(self, center=tuple(c + v * t for c, v in zip(self.center, self.velocity)))
+
     def polytope(self, sides: int = 8) -> Polytope:  # noqa: ARG002 - same signature as Cylinder
         A = np.vstack([np.eye(3), -np.eye(3)])
         c, h = np.array(self.center), np.array(self.half_size)
         return Polytope(A, np.concatenate([c + h, -(c - h)]))
 
     def to_dict(self) -> dict:
-        return {"type": "box", "center": list(self.center), "half_size": list(self.half_size)}
+        return {"type": "box", "center": list(self.center), "half_size": list(self.half_size),
+                **_velocity_entry(self)}
 
 
 Obstacle = Cylinder | Box
+
+
+def obstacles_at(obstacles, t: float) -> tuple:
+    """The obstacles (a sequence) at time ``t`` (s)."""
+    return tuple(o.at(t) for o in obstacles)
+
+
+def _velocity(value) -> tuple[float, float, float]:
+    """``value`` as three finite floats (m/s), or a :class:`ValidationError` naming ``velocity``."""
+    if isinstance(value, (str, bytes)):
+        raise ValidationError("velocity", f"must be [vx, vy, vz] (m/s), got {value!r}")
+    velocity = _floats("velocity", value)
+    if len(velocity) != 3 or not all(math.isfinite(v) for v in velocity):
+        raise ValidationError("velocity", f"must be three finite numbers [vx, vy, vz] (m/s), got {value!r}")
+    return tuple(v + 0.0 for v in velocity)  # -0.0 -> 0.0
+
+
+def _velocity_entry(obstacle) -> dict:
+    """``{"velocity": [..]}`` for a moving obstacle, else nothing (static files stay as they were)."""
+    return {"velocity": list(obstacle.velocity)} if obstacle.moving else {}
 
 
 def cable_box_bounds(length, half_width: float, end_margin: float) -> np.ndarray:
@@ -167,7 +232,8 @@ class DistanceEngine:
     """Exact signed distances between the n cable cuboids and the obstacles (MuJoCo).
 
     Negative values are penetration depths. Built once per (cable lengths, body size, obstacle
-    set) and reused for any number of configurations.
+    set) and reused for any number of configurations. The obstacles stand at their t = 0 pose;
+    :meth:`distances` with ``times`` moves the moving ones to their pose at each sample's time.
     """
 
     def __init__(self, cable_lengths, half_width: float, end_margin: float, obstacles) -> None:
@@ -181,11 +247,10 @@ class DistanceEngine:
             half_len = 0.5 * length + end_margin
             geoms.append(f'<geom name="cable{i}" type="box" size="{half_width} {half_width} {half_len}"/>')
         for k, obs in enumerate(self.obstacles):
+            pos = " ".join(repr(float(c)) for c in obs.geom_center)
             if isinstance(obs, Cylinder):
-                pos = f"{obs.center[0]} {obs.center[1]} {obs.base + 0.5 * obs.height}"
                 geoms.append(f'<geom name="obs{k}" type="cylinder" size="{obs.radius} {0.5 * obs.height}" pos="{pos}"/>')
             else:
-                pos = " ".join(str(c) for c in obs.center)
                 size = " ".join(str(h) for h in obs.half_size)
                 geoms.append(f'<geom name="obs{k}" type="box" size="{size}" pos="{pos}"/>')
         xml = f"<mujoco><worldbody>{''.join(geoms)}</worldbody></mujoco>"
@@ -193,24 +258,44 @@ class DistanceEngine:
         self._model = mujoco.MjModel.from_xml_string(xml)
         self._data = mujoco.MjData(self._model)
         mujoco.mj_forward(self._model, self._data)
+        # the moving obstacles: their geom rows, t = 0 centres (m) and velocities (m/s)
+        self._moving = np.array([k for k, o in enumerate(self.obstacles) if o.moving], dtype=int)
+        self._centres0 = np.array([self.obstacles[k].geom_center for k in self._moving], float).reshape(-1, 3)
+        self._velocities = np.array([self.obstacles[k].velocity for k in self._moving], float).reshape(-1, 3)
 
-    def distances(self, payload: np.ndarray, eta: np.ndarray, distmax: float = 10.0) -> np.ndarray:
+    def distances(self, payload: np.ndarray, eta: np.ndarray, distmax: float = 10.0,
+                  times: np.ndarray | None = None) -> np.ndarray:
         """Signed distances (T, n, n_obstacles) for payload positions (T, 3) and cable unit
-        vectors (T, n, 3). Distances beyond ``distmax`` (m) are reported as ``distmax``."""
+        vectors (T, n, 3). Distances beyond ``distmax`` (m) are reported as ``distmax``.
+        ``times`` (T,) in s places each moving obstacle at its pose at each sample's time;
+        without it every obstacle stands at its t = 0 pose."""
         payload, eta = np.atleast_2d(payload), np.asarray(eta, dtype=float).reshape(-1, len(self.lengths), 3)
         n, n_obs = len(self.lengths), len(self.obstacles)
         out = np.full((payload.shape[0], n, n_obs), float(distmax))
         if n_obs == 0:
             return out
+        moved = None
+        if times is not None and len(self._moving):
+            times = np.asarray(times, dtype=float).reshape(-1)
+            if times.shape != (payload.shape[0],) or not np.all(np.isfinite(times)):
+                raise ValidationError("times", f"needs {payload.shape[0]} finite times (s), got shape {times.shape}")
+            moved = self._centres0[None] + times[:, None, None] * self._velocities[None]  # (T, m, 3)
         rotations = cable_rotation(eta)
         centres = cable_box_center(payload, eta, self.lengths)
         geom_distance, m, d = self._mujoco.mj_geomDistance, self._model, self._data
-        for t in range(payload.shape[0]):
-            for i in range(n):
-                d.geom_xpos[i] = centres[t, i]
-                d.geom_xmat[i] = rotations[t, i].reshape(-1)
-                for k in range(n_obs):
-                    out[t, i, k] = geom_distance(m, d, i, n + k, distmax, None)
+        rows = n + self._moving
+        try:
+            for t in range(payload.shape[0]):
+                if moved is not None:
+                    d.geom_xpos[rows] = moved[t]
+                for i in range(n):
+                    d.geom_xpos[i] = centres[t, i]
+                    d.geom_xmat[i] = rotations[t, i].reshape(-1)
+                    for k in range(n_obs):
+                        out[t, i, k] = geom_distance(m, d, i, n + k, distmax, None)
+        finally:
+            if moved is not None:  # back to t = 0 for the next call
+                d.geom_xpos[rows] = self._centres0
         return out
 
 

@@ -21,6 +21,8 @@ File layout (all keys listed; unknown keys are errors)::
     [body]        half_width (m), end_margin (m): the cuboid around each cable
     [[obstacles]] type = "cylinder": center = [x, y], radius, height, base
                   type = "box": center = [x, y, z], half_size = [hx, hy, hz]
+                  either may add velocity = [vx, vy, vz] (m/s, default 0): the obstacle is
+                  where the file puts it at t = 0 (the start) and moves at constant velocity
 
 Plausible ranges (:data:`PLAUSIBLE`, inclusive; a value outside is a unit slip or a typo, and
 near the float limits masses and distances overflow without a sign)::
@@ -29,6 +31,7 @@ near the float limits masses and distances overflow without a sign)::
     system.cable_length        0.05 .. 100 m       system.g                0.1 .. 100 m/s^2
     coordinates (payload, obstacle centres, bases)                       -10^4 .. 10^4 m
     obstacle radius, height, half_size             0.001 .. 10^4 m
+    obstacle speed |velocity|                      0 .. 10 m/s
     body.half_width            0.001 .. 10 m       body.end_margin         0 .. 10 m
     ranges.alpha, ranges.beta  0 .. 180 deg        limits.tilt_max         (0, 90) deg
     limits.thrust_*_weight     0 .. 100 (x weight; xy and z max > 0, z min < z max)
@@ -53,7 +56,7 @@ import numpy as np
 
 from slung.atomic import atomic_write_text
 from slung.errors import SlungError, ValidationError
-from slung.geometry import Box, Cylinder, DistanceEngine, Obstacle, cable_body_bottom
+from slung.geometry import Box, Cylinder, DistanceEngine, Obstacle, cable_body_bottom, obstacles_at
 from slung.resources import shipped_dirs
 from slung.system import System, cable_directions
 from slung.untrusted import parse_toml, read_text, short_repr
@@ -257,6 +260,21 @@ class Scenario:
         return cable_body_bottom(payload, cable_directions(alpha, beta), self.system.cable_length,
                                  self.body.half_width, self.body.end_margin)
 
+    # ---- moving obstacles -------------------------------------------------------------------
+    @property
+    def moving(self) -> bool:
+        """Whether any obstacle moves."""
+        return any(o.moving for o in self.obstacles)
+
+    def obstacles_at(self, t: float) -> tuple[Obstacle, ...]:
+        """The obstacles at time ``t`` (s after the start); the same tuple when none moves."""
+        return obstacles_at(self.obstacles, t) if self.moving else tuple(self.obstacles)
+
+    def at_time(self, t: float) -> Scenario:
+        """This task with every obstacle moved to time ``t`` (s), same velocities: what a
+        re-planner starting at ``t`` plans in (its t = 0 is this scenario's ``t``)."""
+        return replace(self, obstacles=self.obstacles_at(t)) if self.moving else self
+
     def distance_engine(self) -> DistanceEngine:
         """Exact distance computer for this scenario's cable bodies and obstacles."""
         return DistanceEngine(self.system.cable_length, self.body.half_width, self.body.end_margin, self.obstacles)
@@ -347,6 +365,7 @@ PLAUSIBLE: dict[str, tuple[float, float]] = {
     "system.g": (0.1, 100.0),
     "coordinate": (-1e4, 1e4),
     "obstacle_size": (1e-3, 1e4),
+    "obstacle_speed": (0.0, 10.0),
     "body.half_width": (1e-3, 10.0),
     "body.end_margin": (0.0, 10.0),
     "ranges": (0.0, math.pi),
@@ -430,6 +449,8 @@ def _check_plausible(sc: Scenario) -> None:
         else:
             values += [(f"obstacles[{k}].center", "coordinate", obs.center),
                        (f"obstacles[{k}].half_size", "obstacle_size", obs.half_size)]
+        if obs.moving:
+            values.append((f"obstacles[{k}].velocity", "obstacle_speed", float(np.linalg.norm(obs.velocity))))
     for where, key, value in values:
         lo, hi = PLAUSIBLE[key]
         array = np.atleast_1d(np.asarray(value, dtype=float))
@@ -557,14 +578,26 @@ def _obstacle(where: str, raw: Any) -> Obstacle:
     kind = data.get("type", "cylinder")
     with _within(where):
         if kind == "cylinder":
-            _check_keys(where, data, {"type", "center", "radius", "height", "base"}, required={"center", "radius", "height"})
+            _check_keys(where, data, {"type", "center", "radius", "height", "base", "velocity"},
+                        required={"center", "radius", "height"})
             return Cylinder(tuple(_number_list(f"{where}.center", data["center"])), _number(f"{where}.radius", data["radius"]),
-                            _number(f"{where}.height", data["height"]), _number(f"{where}.base", data.get("base", 0.0)))
+                            _number(f"{where}.height", data["height"]), _number(f"{where}.base", data.get("base", 0.0)),
+                            _obstacle_velocity(where, data))
         if kind == "box":
-            _check_keys(where, data, {"type", "center", "half_size"}, required={"center", "half_size"})
+            _check_keys(where, data, {"type", "center", "half_size", "velocity"}, required={"center", "half_size"})
             return Box(tuple(_number_list(f"{where}.center", data["center"])),
-                       tuple(_number_list(f"{where}.half_size", data["half_size"])))
+                       tuple(_number_list(f"{where}.half_size", data["half_size"])), _obstacle_velocity(where, data))
     raise ValidationError(f"{where}.type", f"must be 'cylinder' or 'box', got {kind!r}")
+
+
+def _obstacle_velocity(where: str, data: dict) -> tuple[float, float, float]:
+    """An obstacle's optional ``velocity = [vx, vy, vz]`` (m/s), zero when absent."""
+    if "velocity" not in data:
+        return (0.0, 0.0, 0.0)
+    velocity = _number_list(f"{where}.velocity", data["velocity"])
+    if len(velocity) != 3:
+        raise ValidationError(f"{where}.velocity", f"needs [vx, vy, vz] (m/s), got {len(velocity)} values")
+    return tuple(velocity)
 
 
 @contextmanager

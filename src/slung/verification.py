@@ -16,7 +16,8 @@ planned node (what a tracking controller realises; the open-loop rollout would m
 instability instead of the plan):
 
 * obstacles: exact distance between each cable cuboid and each obstacle's *true* geometry (a
-  cylinder, not the planner's prism; MuJoCo's ``mj_geomDistance``) against d_s;
+  cylinder, not the planner's prism; MuJoCo's ``mj_geomDistance``) against d_s, each moving
+  obstacle where it is at each sample's time;
 * floor: the lowest point of every cable cuboid (it holds the payload and UAV ends) against the
   scenario's ``floor`` plus ``limits.floor_clearance_min``;
 * inter-UAV distances against d_u, cable tensions against T_min, swing angles against their
@@ -194,7 +195,7 @@ def verify(plan, *, substeps: int = 20, tolerances: dict[str, float] | None = No
     defect = _defects(plan, pieces[:, -1])
     checks: list[Check] = []
     checks += _accuracy_checks(plan, times, open_loop, substeps, accuracy, defect)
-    clearance = _clearance(sc, q)
+    clearance = _clearance(sc, q, times)
     separation, pairs = _separation(model, q)
     tensions = model.tension(q, qd, controls)
     checks += _safety_checks(sc, times, clearance, separation, pairs, tensions, tol)
@@ -240,12 +241,14 @@ def _nan_to_inf(values: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(values), np.inf, values)
 
 
-def _clearance(scenario, q: np.ndarray) -> np.ndarray:
+def _clearance(scenario, q: np.ndarray, times: np.ndarray | None = None) -> np.ndarray:
+    """Cuboid-to-obstacle distances (T, n, n_obs) in m for coordinates q (T, nq) at ``times``
+    (T,) s (each moving obstacle where it is then; at t = 0 without ``times``)."""
     sys = scenario.system
     payload, alpha, beta = sys.unpack_q(q)
     if not scenario.obstacles:
         return np.zeros((len(q), sys.n, 0))
-    return scenario.distance_engine().distances(payload, cable_directions(alpha, beta))
+    return scenario.distance_engine().distances(payload, cable_directions(alpha, beta), times=times)
 
 
 def _separation(model: Model, q: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]]]:
