@@ -187,3 +187,139 @@ def test_a_static_scenario_verifies_as_before(sim2_plan):
     explicit = sc.replace(obstacles=tuple(dataclasses.replace(o, velocity=(0.0, 0.0, 0.0)) for o in sc.obstacles))
     assert slung.verify(dataclasses.replace(sim2_plan, scenario=explicit)).figures() == report.figures()
     assert report.ok
+
+
+# ---- the simulators and the environments ----------------------------------------------------------
+def _approaching(sim2, speed: float) -> slung.Scenario:
+    """paper-sim2 without its forest and with one cylinder 2.5 m to the +x side of the start,
+    coming at the team at ``speed`` m/s (standing still for 0)."""
+    x, y, _ = sim2.start.payload
+    cylinder = Cylinder((x + 2.5, y), 0.2, 3.0, velocity=(-speed, 0.0, 0.0))
+    return sim2.replace(obstacles=(cylinder,), name="approaching").validate()
+
+
+def _hover(scenario, backend: str, steps: int = 300) -> dict:
+    """Hold the start (zero setpoint actions) until the episode ends; the last info."""
+    env = slung.envs.TransportEnv(scenario=scenario, task="reach", backend=backend, action="setpoint",
+                                  time_limit=steps * 0.02, start_noise_pos=0.0, start_noise_angle_deg=0.0)
+    env.reset(seed=0)
+    for _ in range(steps):
+        _, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape, np.float32))
+        if terminated or truncated:
+            break
+    env.close()
+    return info
+
+
+@pytest.mark.parametrize("backend", ["analytic", "mujoco"])
+def test_a_moving_obstacle_hits_a_hovering_team_where_the_same_obstacle_standing_does_not(sim2, backend):
+    hit = _hover(_approaching(sim2, 0.6), backend)
+    assert hit["termination"] == "collision" and "obstacle" in hit["collision"]
+    # it covers the 2.5 m less the team's reach (UAV at 1.5 m cos 62.5 deg + rotor + radius) at 0.6 m/s
+    assert 2.0 < hit["t"] < 4.0
+    standing = _hover(_approaching(sim2, 0.0), backend)
+    assert standing["termination"] != "collision" and standing["t"] == pytest.approx(6.0)
+
+
+def test_the_mujoco_obstacle_is_where_the_clock_puts_it_and_returns_at_set_state(sim2):
+    from slung.sim.mujoco_backend import MujocoSim
+
+    scenario = _approaching(sim2, 0.5)
+    sim = MujocoSim(scenario)
+    geom = sim.model.geom("obstacle_0").id
+    start = np.array(scenario.obstacles[0].geom_center)
+    np.testing.assert_allclose(sim.data.geom_xpos[geom], start)
+    hover = sim.system.hover_control(np.asarray(scenario.start.alpha), np.asarray(scenario.start.beta))
+    for _ in range(50):
+        sim.step(hover)
+    assert sim.sim_time == pytest.approx(1.0)
+    np.testing.assert_allclose(sim.data.geom_xpos[geom], start + [-0.5, 0.0, 0.0], atol=1e-9)
+    moved = slung.sim.geometry_checks.cable_obstacle_clearance(sim.payload_position(), sim.uav_positions(),
+                                                               scenario.obstacles_at(1.0))
+    np.testing.assert_allclose(sim.clearance, moved, atol=1e-12)
+    sim.set_state(np.concatenate([scenario.start.q(), np.zeros(sim.system.nq)]))
+    assert sim.sim_time == 0.0
+    np.testing.assert_allclose(sim.data.geom_xpos[geom], start)
+    assert 'mocap="true"' in sim.xml and 'mocap' not in MujocoSim(sim2).xml  # static obstacles stay world geoms
+
+
+def test_checks_at_times_equal_each_copy_against_the_obstacles_at_its_time(rng):
+    from slung.envs.observe import closest_points
+    from slung.sim.geometry_checks import cable_obstacle_clearance, point_obstacle_distance
+
+    obstacles = (Cylinder((0.0, 0.0), 0.3, 2.0, velocity=(0.5, 0.2, 0.0)), Cylinder((2.0, 1.0), 0.2, 1.5),
+                 Box((-1.0, 1.0, 1.0), (0.3, 0.4, 0.5), velocity=(0.0, -0.4, 0.1)))
+    B = 16
+    payload = rng.uniform(-2.0, 2.0, (B, 3)) + np.array([0.0, 0.0, 1.0])
+    uav = payload[:, None] + rng.normal(size=(B, 3, 3))
+    times = rng.choice([0.0, 0.5, 1.7, 3.0], B)
+    for far in (None, 0.5):
+        got = cable_obstacle_clearance(payload, uav, obstacles, far=far, times=times)
+        for b in range(B):
+            one = cable_obstacle_clearance(payload[b:b + 1], uav[b:b + 1], slung.geometry.obstacles_at(obstacles, times[b]), far=far)
+            close = one < (np.inf if far is None else far)
+            np.testing.assert_allclose(got[b:b + 1][close], one[close], atol=1e-12)
+    points = uav
+    dist = point_obstacle_distance(points, obstacles, times[:, None])
+    vec = closest_points(points, obstacles, times[:, None])
+    for b in range(B):
+        at = slung.geometry.obstacles_at(obstacles, times[b])
+        np.testing.assert_allclose(dist[b], point_obstacle_distance(points[b], at), atol=1e-12)
+        np.testing.assert_allclose(vec[b], closest_points(points[b], at), atol=1e-12)
+    # without times (or static obstacles) nothing changes
+    np.testing.assert_array_equal(cable_obstacle_clearance(payload, uav, obstacles[1:2], times=times),
+                                  cable_obstacle_clearance(payload, uav, obstacles[1:2]))
+
+
+def test_vector_copies_at_different_times_see_the_obstacles_where_they_are(sim2):
+    from slung.envs.observe import nearest_obstacles
+
+    scenario = _approaching(sim2, 0.6)
+    envs = slung.envs.TransportVectorEnv(2, scenario=scenario, task="reach", action="setpoint",
+                                         start_noise_pos=0.0, start_noise_angle_deg=0.0)
+    envs.reset(seed=0)
+    zero = np.zeros(envs.action_space.shape, np.float32)
+    for _ in range(130):
+        envs.step(zero)
+    episodes = envs.episodes
+    episodes.reset(np.random.default_rng(0), index=np.array([1]))  # copy 1 back at t = 0
+    core = episodes.core
+    np.testing.assert_allclose(core.times(), [2.6, 0.0])
+    snap = core.snapshot
+    for b, t in enumerate(core.times()):
+        at = scenario.obstacles_at(t)
+        clearance = slung.sim.geometry_checks.cable_obstacle_clearance(snap.payload[b:b + 1], snap.uav[b:b + 1], at)
+        if b == 0:  # close: measured exactly
+            assert clearance.min() < core._far and snap.clearance[b] == pytest.approx(clearance.min(), abs=1e-5)
+        else:  # far (the broad phase's lower bound stands in)
+            assert clearance.min() > core._far and snap.clearance[b] > core._far
+        expected = nearest_obstacles(snap.payload[b:b + 1].astype(np.float32), at, 1)
+        obs = episodes.observation()[b]
+        k = 6 + 7 * scenario.system.n
+        np.testing.assert_allclose(obs[k:k + 4], expected[0], atol=1e-5)
+
+
+def test_a_recorded_flight_is_checked_against_the_obstacles_at_its_times(sim2):
+    from slung.sim.flight import geometric_collision
+
+    scenario = _approaching(sim2, 0.6)
+    q = np.tile(scenario.start.q(), (301, 1))
+    payload = q[:, :3]
+    uav = np.stack([scenario.start.uav_positions(scenario.system)] * 301)
+    times = np.arange(301) * 0.02
+    assert geometric_collision(scenario, payload, uav, times)[0]
+    assert not geometric_collision(scenario, payload, uav)[0]  # where it stands at t = 0
+
+
+def test_the_renderer_draws_a_moving_obstacle_where_it_is(sim2):
+    from slung.envs.render import Renderer, gl_available
+
+    if not gl_available():
+        pytest.skip("no OpenGL context (MUJOCO_GL=egl/osmesa unavailable)")
+    scenario = _approaching(sim2, 0.6)
+    renderer = Renderer(scenario, 160, 120, camera="top")
+    x = np.concatenate([scenario.start.q(), np.zeros(scenario.system.nq)])
+    first, later, again = renderer.draw_state(x), renderer.draw_state(x, 3.0), renderer.draw_state(x, 0.0)
+    renderer.close()
+    assert np.abs(first.astype(int) - later).sum() > 0
+    np.testing.assert_array_equal(first, again)

@@ -101,6 +101,7 @@ class TransportCore:
         self.slack_time = np.zeros((num, self.n))
         self._warned_clip = False
         self.disturbances = Disturbances(scenario, config, num)
+        self._moving = scenario.moving
         from slung.sim.mujoco_backend import CABLE_RADIUS, PAYLOAD_RADIUS, UAV_RADIUS
 
         # clearances beyond every threshold the task compares them with need not be exact
@@ -110,6 +111,14 @@ class TransportCore:
         self.observed: Snapshot | None = None  # the same as the sensors report it (noise)
 
     # ---- state --------------------------------------------------------------------------------
+    def times(self) -> np.ndarray:
+        """Each copy's time since its reset (B,) in s: where the moving obstacles are for it."""
+        return self.step_index * self.config.control_dt
+
+    def obstacle_times(self) -> np.ndarray | None:
+        """:meth:`times` for a scenario with moving obstacles, else None (every obstacle stands)."""
+        return self.times() if self._moving else None
+
     def reset(self, x: np.ndarray, index: np.ndarray, rng: np.random.Generator | None = None) -> None:
         """Place copies ``index`` (k,) at model states x (k, nx), at rest in rotation, clocks 0;
         with disturbances on, draw their flown parameters from ``rng`` first."""
@@ -219,7 +228,8 @@ class TransportCore:
             beta = x[:, 4:self.scenario.system.nq:2]
             # float32 geometry: ~1e-7 m of rounding against mm-scale contact thresholds, half the cost
             p32, u32 = p.astype(np.float32), u.astype(np.float32)
-            clearance = cable_obstacle_clearance(p32, u32, self.scenario.obstacles, far=self._far)
+            clearance = cable_obstacle_clearance(p32, u32, self.scenario.obstacles, far=self._far,
+                                                 times=self.obstacle_times())
         else:
             p32, u32 = p, u
             rel = u - p[:, None, :]
@@ -251,8 +261,11 @@ class TransportCore:
             uav_hit = np.zeros(self.num, dtype=bool)
             payload_hit = np.zeros(self.num, dtype=bool)
             if near.size:
-                uav_hit[near] = point_obstacle_distance(u[near], obstacles).min(axis=(1, 2)) < UAV_RADIUS
-                payload_hit[near] = point_obstacle_distance(p[near], obstacles).min(axis=1) < PAYLOAD_RADIUS
+                times = self.obstacle_times()
+                t_near = None if times is None else times[near]
+                uav_hit[near] = point_obstacle_distance(
+                    u[near], obstacles, None if t_near is None else t_near[:, None]).min(axis=(1, 2)) < UAV_RADIUS
+                payload_hit[near] = point_obstacle_distance(p[near], obstacles, t_near).min(axis=1) < PAYLOAD_RADIUS
             kinds += [("cable-obstacle", clearance < CABLE_RADIUS), ("uav-obstacle", uav_hit),
                       ("payload-obstacle", payload_hit)]
         kinds += [("uav-uav", separation < 2 * UAV_RADIUS),

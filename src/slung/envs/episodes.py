@@ -232,12 +232,14 @@ class Episodes:
     def observation(self) -> np.ndarray:
         """Centralised observations (B, obs_size) float32, within +-:data:`~slung.envs.observe.OBS_BOUND`."""
         return observe.centralised(self.core.observed, self.goal, self.weight, self.obstacles,
-                                   self.config.obstacles_observed, self._elapsed(), self._track_pieces(), self.slots)
+                                   self.config.obstacles_observed, self._elapsed(), self._track_pieces(), self.slots,
+                                   self.core.obstacle_times())
 
     def agent_observations(self) -> np.ndarray:
         """Per-agent observations (B, n, agent_obs_size) float32, finite."""
         return observe.per_agent(self.core.observed, self.goal, self.weight, self.obstacles,
-                                 self.config.obstacles_observed, self._elapsed(), self._track_pieces(), self.agent_slots)
+                                 self.config.obstacles_observed, self._elapsed(), self._track_pieces(), self.agent_slots,
+                                 self.core.obstacle_times())
 
     # ---- expert -------------------------------------------------------------------------------
     def expert_action(self) -> np.ndarray:

@@ -190,7 +190,7 @@ class TransportEnv(gym.Env):
             self._renderer = Renderer(self.episodes.scenario, width, height, self.camera, plan=self.episodes.plan)
         if core.backend == "mujoco":
             return self._renderer.draw_data(core.sims[0].data)
-        return self._renderer.draw_state(core.states()[0])
+        return self._renderer.draw_state(core.states()[0], float(core.times()[0]))
 
     def _render_human(self, core) -> None:
         import mujoco.viewer

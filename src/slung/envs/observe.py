@@ -16,6 +16,9 @@ velocity (3) in the order i+1, i+2, ... (cyclic), nearest obstacles to the UAV (
 fraction (1); track task: own planned position - own (3), own planned velocity (3), planned
 payload look-ahead - payload (3L), and in residual-force or -tracker mode its planned thrust / (m_i g) (3).
 
+Moving obstacles are observed where they are at each copy's time (``times``); the sizes do not
+change.
+
 Every entry is clipped to [-OBS_BOUND, OBS_BOUND] (:data:`OBS_BOUND` = 100, in the entry's own
 unit: m, m/s, or a ratio); within the terminations' bounds (10 m from start and goal, 10 m/s)
 nothing but a tension spike on the step that ends an episode comes near it.
@@ -27,16 +30,27 @@ import numpy as np
 
 from slung._reduce import clip
 from slung.geometry import Box, Cylinder
-from slung.sim.geometry_checks import cylinder_table
+from slung.sim.geometry_checks import cylinder_table, moving_columns, shift_back
 
 OBS_BOUND = 100.0  # every observation entry lies in [-OBS_BOUND, OBS_BOUND]
 SLOT_FADE = 0.5  # m: a sticky slot fades out over this much before its obstacle leaves the set
 
 
-def closest_points(points: np.ndarray, obstacles) -> np.ndarray:
+def closest_points(points: np.ndarray, obstacles, times=None) -> np.ndarray:
     """Vectors (..., k, 3) from points (..., 3) to the closest surface point of each obstacle
-    (zero inside one). Vertical cylinders are handled together (one array operation)."""
+    (zero inside one). Vertical cylinders are handled together (one array operation).
+    ``times`` (s, broadcastable to ``points.shape[:-1]``): the obstacles where they are then."""
     points = np.asarray(points)
+    moving = moving_columns(obstacles, times)
+    if moving:  # a vector is unchanged by moving both ends: the point shifted back instead
+        out = np.zeros((*points.shape[:-1], len(obstacles), 3), dtype=points.dtype)
+        static = [j for j in range(len(obstacles)) if j not in moving]
+        if static:
+            out[..., static, :] = closest_points(points, [obstacles[j] for j in static])
+        times = np.broadcast_to(times, points.shape[:-1])
+        for j in moving:
+            out[..., j, :] = closest_points(points - shift_back(obstacles[j], times, points.dtype), [obstacles[j]])[..., 0, :]
+        return out
     out = np.zeros((*points.shape[:-1], len(obstacles), 3), dtype=points.dtype)
     cyl = [j for j, o in enumerate(obstacles) if isinstance(o, Cylinder)]
     if cyl:
@@ -57,12 +71,13 @@ def closest_points(points: np.ndarray, obstacles) -> np.ndarray:
     return out
 
 
-def nearest_obstacles(points: np.ndarray, obstacles, count: int) -> np.ndarray:
+def nearest_obstacles(points: np.ndarray, obstacles, count: int, times=None) -> np.ndarray:
     """The ``count`` nearest obstacles of each point (..., 3) as (..., 4 count): vector to the
-    closest surface point and a present flag, nearest first, zero-padded."""
+    closest surface point and a present flag, nearest first, zero-padded; ``times`` as for
+    :func:`closest_points`."""
     out = np.zeros((*points.shape[:-1], count, 4), dtype=np.float32)
     if count and obstacles:
-        vec = closest_points(points, obstacles)
+        vec = closest_points(points, obstacles, times)
         m = min(count, len(obstacles))
         if len(obstacles) > 1:
             order = np.argsort(np.einsum("...i,...i->...", vec, vec), axis=-1)[..., :m]
@@ -105,16 +120,17 @@ class ObstacleSlots:
         else:
             self.slot[rows] = -1
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        """Slot values (P, 4K) float32 for points (P, 3): vector to the obstacle's closest
-        surface point (3) and a present flag; updates the sticky assignment."""
+    def __call__(self, points: np.ndarray, times=None) -> np.ndarray:
+        """Slot values (P, 4K) float32 for points (P, 3) at ``times`` (P,) s (None: every
+        obstacle at t = 0): vector to the obstacle's closest surface point (3) and a present
+        flag; updates the sticky assignment."""
         P, K = len(points), self.count
         out = np.zeros((P, K, 4), dtype=np.float32)
         if not K or not self.obstacles:
             return out.reshape(P, 4 * K)
         if self.mode == "nearest":
-            return nearest_obstacles(points, self.obstacles, K)
-        vec = closest_points(points, self.obstacles)  # (P, k, 3)
+            return nearest_obstacles(points, self.obstacles, K, times)
+        vec = closest_points(points, self.obstacles, times)  # (P, k, 3)
         k = len(self.obstacles)
         dist = np.einsum("pki,pki->pk", vec, vec)
         m = min(K, k)
@@ -153,12 +169,12 @@ class ObstacleSlots:
 
 
 def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, elapsed: np.ndarray,
-                track: dict | None, slots: ObstacleSlots | None = None) -> np.ndarray:
+                track: dict | None, slots: ObstacleSlots | None = None, times: np.ndarray | None = None) -> np.ndarray:
     """Centralised observations (B, dim) float32 (layout in the module docstring).
 
     ``track`` holds the reference pieces: ``payload_ahead`` (B, L, 3), ``uav_pos`` and
     ``uav_vel`` (B, n, 3), optionally ``uav_thrust`` (B, n, 3). ``slots`` (B points) assigns
-    the obstacle slots (nearest first if None)."""
+    the obstacle slots (nearest first if None). ``times`` (B,) s places moving obstacles."""
     B, n = snap.uav.shape[:2]
     L = 0 if track is None else track["payload_ahead"].shape[1]
     thrust = track is not None and "uav_thrust" in track
@@ -170,8 +186,8 @@ def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, el
     out[:, k:k + n] = snap.tension / weight
     k += n
     payload32 = snap.payload.astype(np.float32)
-    out[:, k:k + 4 * count] = (nearest_obstacles(payload32, obstacles, count) if slots is None
-                               else slots(payload32))
+    out[:, k:k + 4 * count] = (nearest_obstacles(payload32, obstacles, count, times) if slots is None
+                               else slots(payload32, times))
     k += 4 * count
     out[:, k] = elapsed
     k += 1
@@ -186,15 +202,16 @@ def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, el
 
 
 def per_agent(snap, goal: np.ndarray, weight: float, obstacles, count: int, elapsed: np.ndarray,
-              track: dict | None, slots: ObstacleSlots | None = None) -> np.ndarray:
+              track: dict | None, slots: ObstacleSlots | None = None, times: np.ndarray | None = None) -> np.ndarray:
     """Per-agent observations (B, n, dim) float32 (layout in the module docstring); ``slots``
-    (B n points, row b n + i for UAV i of copy b) assigns the obstacle slots."""
+    (B n points, row b n + i for UAV i of copy b) assigns the obstacle slots; ``times`` (B,) s
+    places moving obstacles."""
     B, n = snap.uav.shape[:2]
     uav32 = snap.uav.astype(np.float32)
     if slots is None:
-        near = nearest_obstacles(uav32, obstacles, count)
+        near = nearest_obstacles(uav32, obstacles, count, None if times is None else np.asarray(times)[:, None])
     else:
-        near = slots(uav32.reshape(B * n, 3)).reshape(B, n, -1)
+        near = slots(uav32.reshape(B * n, 3), None if times is None else np.repeat(times, n)).reshape(B, n, -1)
     rows = []
     for i in range(n):
         others = [(i + j) % n for j in range(1, n)]

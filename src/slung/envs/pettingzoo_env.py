@@ -132,7 +132,7 @@ class TransportParallelEnv(ParallelEnv):
         core = self.episodes.core
         if core.backend == "mujoco":
             return self._renderer.draw_data(core.sims[0].data)
-        return self._renderer.draw_state(core.states()[0])
+        return self._renderer.draw_state(core.states()[0], float(core.times()[0]))
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -55,9 +55,11 @@ class Renderer:
             raise SlungError(f"rendering needs OpenGL (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {exc}; "
                              "try MUJOCO_GL=egl or MUJOCO_GL=osmesa") from exc
 
-    def draw_state(self, x: np.ndarray) -> np.ndarray:
-        """Picture of the model state x (nx,)."""
+    def draw_state(self, x: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """Picture of the model state x (nx,) at time ``t`` (s; where moving obstacles are)."""
         self.display.set_state(np.asarray(x, float)[None])
+        if t:
+            self.display.set_time(t)
         return self.draw_data(self.display.data)
 
     def draw_data(self, data) -> np.ndarray:
@@ -149,6 +151,8 @@ def write_flight_gif(flight: Flight, scenario, path, fps: int = 10, width: int =
         x = state_from_bodies(flight.payload[k:k + 1], zeros, flight.uav[k:k + 1], np.zeros_like(flight.uav[k:k + 1]))
         force = flight.force[min(k, len(flight.force) - 1)]
         renderer.display.set_state(x, force=force)
+        if scenario.moving:
+            renderer.display.set_time(flight.times[k])
         frames.append(Image.fromarray(renderer.draw_data(renderer.display.data)))
     renderer.close()
     buffer = io.BytesIO()

@@ -106,7 +106,7 @@ def fly_plan(plan, backend: Backend = "mujoco", *, control_dt: float = 0.02, hol
     flight = Flight(backend, times, payload, ref.states[:, :3], uav, ref.uav_pos, tension, slack, force,
                     np.asarray(scenario.goal.payload, float), ref.t_final, collided, reason)
     if backend == "analytic":  # no contact engine: collisions from the geometry alone
-        collided, reason = geometric_collision(scenario, payload, uav)
+        collided, reason = geometric_collision(scenario, payload, uav, times)
         flight = Flight(**{**flight.__dict__, "collided": collided, "collision_reason": reason})
     return Flight(**{**flight.__dict__, "metrics": flight_metrics(flight, scenario, control_dt)})
 
@@ -120,18 +120,21 @@ def slack_cables(sim) -> np.ndarray:
     return sim.tension < SLACK_TENSION
 
 
-def geometric_collision(scenario, payload: np.ndarray, uav: np.ndarray) -> tuple[bool, str]:
-    """Whether a recorded trajectory (payload (T, 3), UAVs (T, n, 3)) hits an obstacle or another
-    UAV, by the bodies' sizes in :mod:`slung.sim.mujoco_backend`; and what first."""
+def geometric_collision(scenario, payload: np.ndarray, uav: np.ndarray,
+                        times: np.ndarray | None = None) -> tuple[bool, str]:
+    """Whether a recorded trajectory (payload (T, 3), UAVs (T, n, 3) at ``times`` (T,) s, which
+    place moving obstacles) hits an obstacle or another UAV, by the bodies' sizes in
+    :mod:`slung.sim.mujoco_backend`; and what first."""
     from slung.sim.mujoco_backend import CABLE_RADIUS, PAYLOAD_RADIUS, UAV_RADIUS
 
     obstacles = scenario.obstacles
     if obstacles:
-        if cable_obstacle_clearance(payload, uav, obstacles).min() < CABLE_RADIUS:
+        if cable_obstacle_clearance(payload, uav, obstacles, times=times).min() < CABLE_RADIUS:
             return True, "cable-obstacle"
-        if point_obstacle_distance(uav, obstacles).min() < UAV_RADIUS:
+        uav_times = None if times is None else np.asarray(times)[:, None]
+        if point_obstacle_distance(uav, obstacles, uav_times).min() < UAV_RADIUS:
             return True, "uav-obstacle"
-        if point_obstacle_distance(payload, obstacles).min() < PAYLOAD_RADIUS:
+        if point_obstacle_distance(payload, obstacles, times).min() < PAYLOAD_RADIUS:
             return True, "payload-obstacle"
     if min_separation(uav).min() < 2 * UAV_RADIUS:
         return True, "uav-uav"
@@ -162,7 +165,7 @@ def flight_metrics(flight: Flight, scenario, control_dt: float) -> dict:
     """The demo's flight figures: final payload error (m), payload error at t_N (m), largest
     deviation from the planned payload path (m), min cable-obstacle clearance (m), min UAV
     distance (m), max swing against the planned cables (deg), time with a slack cable (s)."""
-    clearance = cable_obstacle_clearance(flight.payload, flight.uav, scenario.obstacles, refine=12)
+    clearance = cable_obstacle_clearance(flight.payload, flight.uav, scenario.obstacles, refine=12, times=flight.times)
     at_tn = int(round(flight.t_final / control_dt))
     slack = np.any(flight.slack[1:], axis=-1)
     return {

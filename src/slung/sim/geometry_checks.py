@@ -6,6 +6,11 @@ run at every control step of many environments; these checks sample each cable s
 boxes). For a segment of length l the sampled distance exceeds the true one by at most
 ``l / (2 (samples - 1))`` of arc, about 5 cm for 1.5 m and 16 samples; the point-to-shape part
 is exact.
+
+Moving obstacles: with ``times`` each copy (or point) is measured against the obstacles where
+they are at its time. A distance is unchanged by moving both shapes by the same amount, so a
+moving obstacle is measured at its t = 0 pose against the team shifted back by
+``velocity * t``: one batched call per moving obstacle, whatever the copies' times.
 """
 
 from __future__ import annotations
@@ -16,10 +21,32 @@ from slung._reduce import clip, max_last
 from slung.geometry import Box, Cylinder
 
 
-def point_obstacle_distance(points: np.ndarray, obstacles) -> np.ndarray:
+def moving_columns(obstacles, times) -> list[int]:
+    """Indices of the moving obstacles when ``times`` is given, else none (all at t = 0)."""
+    return [] if times is None else [j for j, o in enumerate(obstacles) if o.moving]
+
+
+def shift_back(obstacle, times, dtype) -> np.ndarray:
+    """The displacement ``velocity * t`` (..., 3) of ``obstacle`` at ``times`` (...) in m."""
+    return (np.asarray(times, dtype=float)[..., None] * np.asarray(obstacle.velocity)).astype(dtype)
+
+
+def point_obstacle_distance(points: np.ndarray, obstacles, times=None) -> np.ndarray:
     """Signed distances (..., k) from points (..., 3) to each obstacle (negative inside).
-    Vertical cylinders are handled together (one array operation)."""
+    Vertical cylinders are handled together (one array operation). ``times`` (s), broadcastable
+    to ``points.shape[:-1]``: each point against the obstacles where they are at its time."""
     points = _as_float(points)
+    moving = moving_columns(obstacles, times)
+    if moving:
+        out = np.empty((*points.shape[:-1], len(obstacles)), dtype=points.dtype)
+        static = [j for j in range(len(obstacles)) if j not in moving]
+        if static:
+            out[..., static] = point_obstacle_distance(points, [obstacles[j] for j in static])
+        times = np.broadcast_to(times, points.shape[:-1])
+        for j in moving:
+            shift = shift_back(obstacles[j], times, points.dtype)
+            out[..., j] = point_obstacle_distance(points - shift, [obstacles[j]])[..., 0]
+        return out
     out = np.empty((*points.shape[:-1], len(obstacles)), dtype=points.dtype)
     cyl = [j for j, o in enumerate(obstacles) if isinstance(o, Cylinder)]
     if cyl:
@@ -41,9 +68,10 @@ def point_obstacle_distance(points: np.ndarray, obstacles) -> np.ndarray:
 
 
 def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, samples: int = 16,
-                             refine: int = 0, far: float | None = None) -> np.ndarray:
+                             refine: int = 0, far: float | None = None, times=None) -> np.ndarray:
     """Smallest distance (B, n, k) from each cable segment (payload (B, 3) -> UAV (B, n, 3)) to
-    each obstacle; (B, n, 0) without obstacles.
+    each obstacle; (B, n, 0) without obstacles. ``times`` (B,) or a scalar (s): each copy
+    against the obstacles where they are at its time (at t = 0 without it).
 
     Vertical cylinders in closed form at three candidate points of the segment (nearest the axis
     in the horizontal plane, crossing the top plane, crossing the bottom plane): exact when the
@@ -63,6 +91,18 @@ def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, sa
     k = len(obstacles)
     out = np.empty((*uav.shape[:-1], k), dtype=uav.dtype)
     if not k:
+        return out
+    moving = moving_columns(obstacles, times)
+    if moving:
+        static = [j for j in range(k) if j not in moving]
+        if static:
+            out[..., static] = cable_obstacle_clearance(payload, uav, [obstacles[j] for j in static], samples,
+                                                        refine, far)
+        times = np.broadcast_to(times, payload.shape[:-1])
+        for j in moving:
+            shift = shift_back(obstacles[j], times, uav.dtype)
+            out[..., j] = cable_obstacle_clearance(payload - shift, uav - shift[:, None], [obstacles[j]], samples,
+                                                   refine, far)[..., 0]
         return out
     cyl = [j for j, o in enumerate(obstacles) if isinstance(o, Cylinder)]
     if cyl:
@@ -151,6 +191,7 @@ def _cylinder_clearance(payload: np.ndarray, uav: np.ndarray, table: np.ndarray,
 
 
 _TABLES: dict = {}
+_TABLES_MAX = 256
 
 
 def cylinder_table(cylinders: tuple, dtype=np.float64) -> np.ndarray:
@@ -158,6 +199,8 @@ def cylinder_table(cylinders: tuple, dtype=np.float64) -> np.ndarray:
     key = (cylinders, np.dtype(dtype).str)
     table = _TABLES.get(key)
     if table is None:
+        if len(_TABLES) >= _TABLES_MAX:  # bounded: callers may pass ever new (moved) obstacle sets
+            _TABLES.clear()
         table = np.array([[c.center[0], c.center[1], c.radius, c.base, c.base + c.height] for c in cylinders],
                          dtype=dtype).T.copy()
         _TABLES[key] = table

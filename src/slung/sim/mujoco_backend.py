@@ -9,7 +9,9 @@ The MJCF is generated from a :class:`~slung.Scenario` by :func:`build_mjcf`:
 * the payload a small sphere of the payload mass (a point mass for the dynamics);
 * cable i a spatial tendon UAV i -> payload with ``limited="true" range="0 l_i"``: it holds
   the payload when taut and goes slack freely; it never pushes;
-* obstacles as cylinders / boxes, a floor (a plane at the scenario's ``floor`` height), contacts on.
+* obstacles as cylinders / boxes, a floor (a plane at the scenario's ``floor`` height), contacts on;
+  a moving obstacle is a mocap body (its geom collides as a static one does) placed at its pose
+  at the simulation time before every physics step (the clock is 0 after :meth:`MujocoSim.set_state`).
 
 A collision is a contact between a UAV or the payload and an obstacle, between two UAVs, of a
 UAV with the floor, or a cable passing through an obstacle (cables are not MuJoCo geoms; their
@@ -75,13 +77,7 @@ def build_mjcf(scenario: Scenario, *, timestep: float = 0.002, x0: np.ndarray | 
         '    <camera name="top" pos="0 0 9" xyaxes="1 0 0 0 1 0" fovy="45"/>',
     ]
     for k, obs in enumerate(scenario.obstacles):
-        if isinstance(obs, Cylinder):
-            pos = [obs.center[0], obs.center[1], obs.base + 0.5 * obs.height]
-            parts.append(f'    <geom name="obstacle_{k}" type="cylinder" size="{_f([obs.radius, 0.5 * obs.height])}" '
-                         f'pos="{_f(pos)}" rgba=".45 .45 .5 1"/>')
-        elif isinstance(obs, Box):
-            parts.append(f'    <geom name="obstacle_{k}" type="box" size="{_f(obs.half_size)}" pos="{_f(obs.center)}" '
-                         'rgba=".45 .45 .5 1"/>')
+        parts += _obstacle_mjcf(k, obs)
     inertia = frame_inertia
     for i in range(sys.n):
         m = sys.uav_mass[i]
@@ -125,6 +121,22 @@ def build_mjcf(scenario: Scenario, *, timestep: float = 0.002, x0: np.ndarray | 
     parts += [f'    <gyro name="uav_{i}_gyro" site="uav_{i}_anchor"/>' for i in range(sys.n)]
     parts += ['  </sensor>', '</mujoco>']
     return "\n".join(parts) + "\n"
+
+
+def _obstacle_mjcf(k: int, obs) -> list[str]:
+    """MJCF lines of obstacle k: a world geom, or for a moving one a mocap body ``obstacle_k``
+    holding the geom (at its t = 0 pose)."""
+    if isinstance(obs, Cylinder):
+        shape = f'type="cylinder" size="{_f([obs.radius, 0.5 * obs.height])}"'
+    elif isinstance(obs, Box):
+        shape = f'type="box" size="{_f(obs.half_size)}"'
+    else:  # pragma: no cover - validation admits only the two kinds
+        raise TypeError(f"unknown obstacle {obs!r}")
+    if not obs.moving:
+        return [f'    <geom name="obstacle_{k}" {shape} pos="{_f(obs.geom_center)}" rgba=".45 .45 .5 1"/>']
+    return [f'    <body name="obstacle_{k}" mocap="true" pos="{_f(obs.geom_center)}">',
+            f'      <geom name="obstacle_{k}" {shape} rgba=".55 .4 .4 1"/>',
+            '    </body>']
 
 
 def _quat_to_mat(q: np.ndarray) -> np.ndarray:
@@ -192,6 +204,12 @@ class MujocoSim:
         gyro = [name(m, mujoco.mjtObj.mjOBJ_SENSOR, f"uav_{i}_gyro") for i in range(n)]
         self._gyro = (np.array([m.sensor_adr[s] for s in gyro])[:, None] + np.arange(3)).reshape(-1)
         self.tendon = np.array([name(m, mujoco.mjtObj.mjOBJ_TENDON, f"cable_{i}") for i in range(n)])
+        # moving obstacles: their mocap rows, t = 0 centres (m) and velocities (m/s)
+        moving = [k for k, o in enumerate(scenario.obstacles) if o.moving]
+        self._mocap = np.array([m.body_mocapid[name(m, mujoco.mjtObj.mjOBJ_BODY, f"obstacle_{k}")] for k in moving],
+                               dtype=int)
+        self._mocap_pos0 = np.array([scenario.obstacles[k].geom_center for k in moving], float).reshape(-1, 3)
+        self._mocap_vel = np.array([scenario.obstacles[k].velocity for k in moving], float).reshape(-1, 3)
         self.lengths = np.asarray(self.system.cable_length)
         # which geom pairs count as collisions
         geom_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(m.ngeom)]
@@ -259,7 +277,34 @@ class MujocoSim:
         self.collision_reason = ""
         self.contact_ground[:] = False
         self.tension = self._tensions()[None]
-        self.clearance = cable_obstacle_clearance(self.payload_position(), self.uav_positions(), self.scenario.obstacles)
+        self.clearance = self._clearance()
+
+    @property
+    def sim_time(self) -> float:
+        """The simulation clock (s): 0 at :meth:`set_state`; where the moving obstacles are."""
+        return float(self.data.time)
+
+    def obstacles_now(self) -> tuple:
+        """The scenario's obstacles where they are at :attr:`sim_time`."""
+        return self.scenario.obstacles_at(self.sim_time)
+
+    def set_time(self, t: float) -> None:
+        """Set the simulation clock to ``t`` (s) and the moving obstacles to their pose then,
+        keeping the bodies' state (to draw a recorded state at its time)."""
+        self.data.time = float(t)
+        self._place_obstacles()
+        mujoco.mj_kinematics(self.model, self.data)
+        self.clearance = self._clearance()
+
+    def _clearance(self) -> np.ndarray:
+        """Cable-obstacle distances (1, n, k) now (moving obstacles at the simulation time)."""
+        times = np.array([self.sim_time]) if len(self._mocap) else None
+        return cable_obstacle_clearance(self.payload_position(), self.uav_positions(), self.scenario.obstacles,
+                                        times=times)
+
+    def _place_obstacles(self) -> None:
+        """Put the moving obstacles' mocap bodies at their pose at the simulation time."""
+        self.data.mocap_pos[self._mocap] = self._mocap_pos0 + self.data.time * self._mocap_vel
 
     def set_parameters(self, payload_mass: float | np.ndarray, cable_length: np.ndarray) -> None:
         """Fly another payload mass (kg) and cable lengths (n,) m than the scenario's (the
@@ -299,6 +344,7 @@ class MujocoSim:
         f = force.tolist()
         quat_idx, gyro_idx, every = self._quat, self._gyro, self.attitude_every
         law = self._attitude_law
+        moving = len(self._mocap) > 0
         for _ in range(self.substeps // every):
             quat = d.qpos[quat_idx].tolist()
             gyro = d.sensordata[gyro_idx].tolist()
@@ -306,12 +352,22 @@ class MujocoSim:
             for i in range(n):
                 ctrl += law(i, quat[4 * i:4 * i + 4], gyro[3 * i:3 * i + 3], f[i])
             d.ctrl[:] = ctrl
-            mujoco.mj_step(m, d, every)
-            if d.ncon:
-                self._check_contacts()
+            if moving:  # one physics step at a time, each with the obstacles where they are
+                for _ in range(every):
+                    self._place_obstacles()
+                    mujoco.mj_step(m, d)
+                    if d.ncon:
+                        self._check_contacts()
+            else:
+                mujoco.mj_step(m, d, every)
+                if d.ncon:
+                    self._check_contacts()
+        if moving:  # where the renderer and the next step see them (the dynamics are not recomputed)
+            self._place_obstacles()
+            mujoco.mj_kinematics(m, d)
         self.time += self.control_dt
         self.tension = self._tensions()[None]
-        clearance = cable_obstacle_clearance(self.payload_position(), self.uav_positions(), self.scenario.obstacles)
+        clearance = self._clearance()
         self.clearance = clearance
         if clearance.size and clearance.min() < CABLE_RADIUS:
             if not self.collided[0]:
