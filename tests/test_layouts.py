@@ -11,8 +11,9 @@ from slung.families import ForestFamily, Suite, sample, shipped_suites
 from slung.geometry import Box, Cylinder
 from slung.layouts import LAYOUTS
 
+CROSSING = ["crossing-2uav", "crossing-3uav", "crossing-4uav"]
 ZOO = ["forest-6uav", "forest-8uav", "window-3uav", "boxes-3uav", "wall-3uav", "overhang-3uav",
-       "corridor-3uav", "dense-3uav", "mixed-3uav", "heights-3uav"]
+       "corridor-3uav", "dense-3uav", "mixed-3uav", "heights-3uav", *CROSSING]
 
 
 def _bottom(obstacle) -> float:
@@ -68,3 +69,70 @@ def test_the_forest_suites_draw_what_the_earlier_generator_drew():
 def test_an_unknown_layout_names_the_field():
     with pytest.raises(ValidationError, match="family.layout"):
         ForestFamily(layout="maze")
+
+
+# ---- obstacles crossing the corridor ---------------------------------------------------------------
+def _crossing_time(task, mover) -> tuple[float, float]:
+    """Where (fraction of the start-goal line) and when (s) the mover's axis crosses the line."""
+    start, goal = np.asarray(task.start.payload[:2]), np.asarray(task.goal.payload[:2])
+    c, v = np.asarray(mover.center), np.asarray(mover.velocity[:2])
+    # start + f (goal - start) = c + v t, solved for (f, t)
+    f, t = np.linalg.solve(np.stack([goal - start, -v], axis=1), c - start)
+    return float(f), float(t)
+
+
+@pytest.mark.parametrize("name", CROSSING)
+def test_crossing_suites_are_seeded_split_and_cross_the_path_while_start_and_goal_stay_clear(name):
+    from slung.planner.guess import time_lower_bound
+    from slung.system import cable_directions
+
+    suite = Suite.load(name)
+    family = suite.family
+    assert family.layout == "crossing" and len(suite.indices("test")) == 100
+    assert set(suite.indices("train")).isdisjoint(suite.indices("val"))
+    assert set(suite.indices("val")).isdisjoint(suite.indices("test"))
+    assert set(suite.indices("train")).isdisjoint(suite.indices("test"))
+    assert suite.scenario("test", 3) == Suite.load(name).scenario("test", 3)  # the seed fixes it
+    assert suite.scenario("test", 0) != suite.scenario("train", 0)
+    for split, k in (("train", 0), ("val", 1), ("test", 0), ("test", 1), ("test", 2)):
+        scenario = suite.scenario(split, k).validate()
+        assert scenario.moving and scenario.system.n == family.n
+        movers = [o for o in scenario.obstacles if o.moving]
+        assert len(movers) == family.crossing_count[0] and len(scenario.obstacles) == family.obstacle_count[0]
+        bound = time_lower_bound(scenario)
+        line = np.subtract(scenario.goal.payload[:2], scenario.start.payload[:2])
+        for mover in movers:
+            speed = float(np.linalg.norm(mover.velocity))
+            assert family.crossing_speed[0] <= speed <= family.crossing_speed[1] and mover.velocity[2] == 0.0
+            off_square = np.degrees(np.arcsin(abs(np.dot(mover.velocity[:2], line)) / (speed * np.linalg.norm(line))))
+            assert off_square <= family.crossing_angle_deg + 1e-9
+            where, when = _crossing_time(scenario, mover)
+            assert family.crossing_at[0] <= where <= family.crossing_at[1]
+            assert family.crossing_pace[0] * where * bound - 1e-9 <= when <= family.crossing_pace[1] * where * bound + 1e-9
+        # start and goal clear of every obstacle at every time up to 3 x the bound (exact, every 0.02 s)
+        times = np.arange(0.0, 3.0 * bound, 0.02)
+        engine = scenario.distance_engine()
+        for cfg in (scenario.start, scenario.goal):
+            eta = cable_directions(np.asarray(cfg.alpha), np.asarray(cfg.beta))
+            dist = engine.distances(np.tile(cfg.payload, (len(times), 1)), np.tile(eta, (len(times), 1, 1)), times=times)
+            assert dist.min() >= scenario.limits.obstacle_clearance_min
+
+
+def test_crossing_families_name_their_bad_fields():
+    with pytest.raises(ValidationError, match="family.crossing_count"):
+        ForestFamily(layout="crossing", crossing_count=(0.5, 2))
+    with pytest.raises(ValidationError, match="family.crossing_speed"):
+        ForestFamily(layout="crossing", crossing_speed=(0.2, 20.0))
+    from slung import SlungError
+
+    with pytest.raises(SlungError, match="crossing_count"):
+        sample(ForestFamily(layout="crossing", obstacle_count=(1, 1), crossing_count=(2, 2)), np.random.default_rng(0))
+    # a corridor too short for any crosser to keep clear of both ends
+    with pytest.raises(SlungError, match="clear of the start and the goal"):
+        sample(ForestFamily(layout="crossing", start_y=(-0.6, -0.6), goal_y=(0.6, 0.6), region_y=(-0.1, 0.1),
+                            obstacle_count=(1, 1), crossing_count=(1, 1)), np.random.default_rng(0))
+
+
+def test_static_families_draw_as_before_with_the_crossing_fields_added():
+    family = ForestFamily(n=3)
+    assert "crossing" not in repr(family)  # a scenario's source names its family: unchanged

@@ -3,7 +3,8 @@
 A :class:`ForestFamily` draws a transport task: a team of n UAVs in an even formation
 (azimuths ``alpha_0 + 2 pi i / n``) carries the payload from a start region on the -y side to a
 goal region on the +y side, with obstacles placed at random in between by its ``layout``
-(:mod:`slung.layouts`: a forest of cylinders, boxes, a mix, a wall with a gap, an overhang). Each draw comes from ``numpy.random.Generator`` only, and every returned scenario has
+(:mod:`slung.layouts`: a forest of cylinders, boxes, a mix, a wall with a gap, an overhang,
+cylinders crossing the corridor at constant velocity). Each draw comes from ``numpy.random.Generator`` only, and every returned scenario has
 passed :meth:`Scenario.validate` (draws that fail are rejected and redrawn, from the same
 generator, so the result is still a function of the seed).
 
@@ -27,6 +28,7 @@ from slung.layouts import LAYOUTS
 from slung.scenario import (
     MAX_OBSTACLES,
     MAX_UAVS,
+    PLAUSIBLE,
     CableBody,
     Configuration,
     Limits,
@@ -72,6 +74,14 @@ class ForestFamily:
     gap_width: tuple[float, float] = (2.0, 2.5)  # layout "wall": width of the gap (m)
     wall_thickness: float = 0.2  # layouts "wall" and "overhang": depth along y (m)
     overhang_base: tuple[float, float] = (2.1, 2.5)  # layout "overhang": height of its underside (m)
+    # layout "crossing" (slung.layouts.crossing): how many of the obstacles move, their speed (m/s),
+    # their heading off square to the start-goal line (deg), where along the line they cross it
+    # (fraction) and when (x the straight-line time to there)
+    crossing_count: tuple[int, int] = (1, 3)
+    crossing_speed: tuple[float, float] = (0.2, 0.6)
+    crossing_angle_deg: float = 20.0
+    crossing_at: tuple[float, float] = (0.35, 0.65)
+    crossing_pace: tuple[float, float] = (1.0, 1.6)
 
     def __post_init__(self) -> None:
         if isinstance(self.n, bool) or not isinstance(self.n, int) or not 2 <= self.n <= MAX_UAVS:
@@ -94,6 +104,14 @@ class ForestFamily:
             raise ValidationError("family.obstacle_count", f"needs integers 0 <= low <= high <= {MAX_OBSTACLES}, "
                                   f"got {list(count)}")
         object.__setattr__(self, "obstacle_count", (int(count[0]), int(count[1])))
+        movers = self.crossing_count
+        if not all(float(c).is_integer() for c in movers) or movers[0] < 0 or movers[1] > MAX_OBSTACLES:
+            raise ValidationError("family.crossing_count", f"needs integers 0 <= low <= high <= {MAX_OBSTACLES}, "
+                                  f"got {list(movers)}")
+        object.__setattr__(self, "crossing_count", (int(movers[0]), int(movers[1])))
+        if not (self.crossing_speed[0] >= 0 and self.crossing_speed[1] <= PLAUSIBLE["obstacle_speed"][1]):
+            raise ValidationError("family.crossing_speed", f"needs speeds within {list(PLAUSIBLE['obstacle_speed'])} m/s, "
+                                  f"got {list(self.crossing_speed)}")
         if self.layout not in LAYOUTS:
             raise ValidationError("family.layout", f"must be one of {', '.join(LAYOUTS)}, got {self.layout!r}")
 
@@ -117,7 +135,8 @@ class ForestFamily:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items() if v is not None}
 
 
-_LAYOUT_FIELDS = ("layout", "goal_z", "gap_width", "wall_thickness", "overhang_base")
+_LAYOUT_FIELDS = ("layout", "goal_z", "gap_width", "wall_thickness", "overhang_base", "crossing_count",
+                  "crossing_speed", "crossing_angle_deg", "crossing_at", "crossing_pace")
 
 
 def _family_number(where: str, value: Any) -> float | int:
@@ -164,20 +183,20 @@ def _draw(family: ForestFamily, rng: np.random.Generator, name: str) -> Scenario
                           _uniform(rng, family.goal_z or family.payload_z)), alpha, beta)
     count = int(rng.integers(family.obstacle_count[0], family.obstacle_count[1] + 1))
     half = math.radians(family.range_deg)
-    return Scenario(
+    task = Scenario(
         name=name,
         system=system,
         start=start,
         goal=goal,
         alpha_range=(half,) * n,
         beta_range=(half,) * n,
-        obstacles=LAYOUTS[family.layout](family, rng, count),
         limits=Limits(tilt_max=math.radians(family.tilt_max_deg),
                       payload_velocity_max=(family.payload_velocity_max,) * 3,
                       uav_separation_min=family.uav_separation_min),
         body=CableBody(),
         source=f"drawn from {family}",
     )
+    return task.replace(obstacles=LAYOUTS[family.layout](family, rng, count, task))
 
 
 _SUITE_KEYS = {"name", "description", "seed", "splits", "family"}

@@ -10,7 +10,18 @@ A layout places ``count`` obstacles between the start region (-y) and the goal r
   tall, standing on the floor) at a y drawn from ``region_y``, with a gap of ``gap_width`` at an
   x drawn from ``region_x``, and ``count - 2`` forest cylinders beside it;
 * ``overhang``: one box hanging over the corridor (its underside at ``overhang_base``, as wide
-  as ``region_x``) and ``count - 1`` forest cylinders under and around it.
+  as ``region_x``) and ``count - 1`` forest cylinders under and around it;
+* ``crossing``: ``count - m`` forest cylinders and ``m`` (drawn from ``crossing_count``) moving
+  cylinders that cross the straight start-goal line, within ``crossing_angle_deg`` of square
+  to it, at ``crossing_speed`` m/s, at the fraction ``crossing_at`` of the way and at the time
+  the team would be there: ``crossing_pace`` x that fraction of the straight-line time bound
+  (:func:`slung.planner.guess.time_lower_bound`). Each keeps clear of the start and the goal
+  configurations (exact distances, d_s plus a margin) for :data:`CROSSING_HORIZON` x that
+  bound; the corridor must be long enough for that (a crossing draw that finds no such
+  obstacle in :data:`_CROSSER_DRAWS` tries is a :class:`SlungError`).
+
+Each layout is called as ``layout(family, rng, count, task)``, ``task`` the drawn scenario
+without its obstacles (its start, goal, team and limits; only ``crossing`` reads it).
 
 Every obstacle's base is the floor (``0``) unless the layout says otherwise, so that nothing
 can be passed under through the ground.
@@ -24,9 +35,15 @@ from collections.abc import Callable
 import numpy as np
 
 from slung.errors import SlungError
-from slung.geometry import Box, Cylinder, Obstacle
+from slung.geometry import Box, Cylinder, DistanceEngine, Obstacle
+from slung.planner.guess import time_lower_bound
+from slung.system import cable_directions
 
 _MAX_DRAWS = 1000
+CROSSING_HORIZON = 3.0  # x the straight-line time bound: how long a crosser keeps clear of start and goal
+CROSSING_MARGIN = 0.1  # m beyond d_s that a crosser keeps from the start and goal configurations
+_CROSSER_DRAWS = 200
+_CLEAR_DT = 0.05  # s between the times a crosser is checked against start and goal
 
 
 def _uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
@@ -68,11 +85,11 @@ def _standing_box(family, c: tuple[float, float], half_x: float, half_y: float) 
     return Box((c[0], c[1], 0.5 * h), (half_x, half_y, 0.5 * h))
 
 
-def forest(family, rng: np.random.Generator, count: int) -> tuple[Obstacle, ...]:
+def forest(family, rng: np.random.Generator, count: int, _task=None) -> tuple[Obstacle, ...]:
     return _trees(family, rng, count)
 
 
-def boxes(family, rng: np.random.Generator, count: int) -> tuple[Obstacle, ...]:
+def boxes(family, rng: np.random.Generator, count: int, _task=None) -> tuple[Obstacle, ...]:
     def box(c: tuple[float, float]) -> Obstacle:
         half_x = _uniform(rng, family.obstacle_radius)
         return _standing_box(family, c, half_x, _uniform(rng, family.obstacle_radius))
@@ -80,7 +97,7 @@ def boxes(family, rng: np.random.Generator, count: int) -> tuple[Obstacle, ...]:
     return _placed(family, rng, count, box)
 
 
-def mixed(family, rng: np.random.Generator, count: int) -> tuple[Obstacle, ...]:
+def mixed(family, rng: np.random.Generator, count: int, _task=None) -> tuple[Obstacle, ...]:
     def either(c: tuple[float, float]) -> Obstacle:
         size = _uniform(rng, family.obstacle_radius)
         if rng.uniform() < 0.5:
@@ -90,7 +107,7 @@ def mixed(family, rng: np.random.Generator, count: int) -> tuple[Obstacle, ...]:
     return _placed(family, rng, count, either)
 
 
-def wall(family, rng: np.random.Generator, count: int) -> tuple[Obstacle, ...]:
+def wall(family, rng: np.random.Generator, count: int, _task=None) -> tuple[Obstacle, ...]:
     if count < 2:
         raise SlungError("family.obstacle_count: a wall layout needs >= 2 obstacles (the wall's two halves)")
     y = _uniform(rng, family.region_y)
@@ -106,7 +123,7 @@ def wall(family, rng: np.random.Generator, count: int) -> tuple[Obstacle, ...]:
     return halves + _trees(family, rng, count - 2, taken=line)
 
 
-def overhang(family, rng: np.random.Generator, count: int) -> tuple[Obstacle, ...]:
+def overhang(family, rng: np.random.Generator, count: int, _task=None) -> tuple[Obstacle, ...]:
     if count < 1:
         raise SlungError("family.obstacle_count: an overhang layout needs >= 1 obstacle (the overhang)")
     y = _uniform(rng, family.region_y)
@@ -116,6 +133,72 @@ def overhang(family, rng: np.random.Generator, count: int) -> tuple[Obstacle, ..
     return (roof,) + _trees(family, rng, count - 1)
 
 
+def crossing(family, rng: np.random.Generator, count: int, task) -> tuple[Obstacle, ...]:
+    movers = int(rng.integers(family.crossing_count[0], family.crossing_count[1] + 1))
+    if movers > count:
+        raise SlungError(f"family.crossing_count: {movers} crossing obstacles but family.obstacle_count "
+                         f"gives {count} obstacles in all")
+    return _trees(family, rng, count - movers) + tuple(_crosser(family, rng, task) for _ in range(movers))
+
+
+def _crosser(family, rng: np.random.Generator, task) -> Cylinder:
+    """One cylinder crossing the straight start-goal line (see the module docstring)."""
+    start, goal = np.asarray(task.start.payload[:2], float), np.asarray(task.goal.payload[:2], float)
+    path = goal - start
+    along = path / max(float(np.linalg.norm(path)), 1e-9)
+    across = np.array([-along[1], along[0]])
+    bound = time_lower_bound(task)
+    for _ in range(_CROSSER_DRAWS):  # the same draws in every try: the result is a function of the seed
+        fraction = _uniform(rng, family.crossing_at)
+        speed = _uniform(rng, family.crossing_speed)
+        angle = math.radians(_uniform(rng, (-family.crossing_angle_deg, family.crossing_angle_deg)))
+        side = 1.0 if rng.uniform() < 0.5 else -1.0
+        pace = _uniform(rng, family.crossing_pace)
+        radius = _uniform(rng, family.obstacle_radius)
+        direction = side * (math.cos(angle) * across + math.sin(angle) * along)
+        velocity = speed * direction
+        t_cross = pace * fraction * bound  # s: when the team, on the straight line, would be there
+        centre = start + fraction * path - velocity * t_cross
+        mover = Cylinder((float(centre[0]), float(centre[1])), radius, family.obstacle_height,
+                         velocity=(float(velocity[0]), float(velocity[1]), 0.0))
+        if clear_of_ends(task, mover, CROSSING_HORIZON * bound):
+            return mover
+    raise SlungError(f"family: no crossing obstacle keeps clear of the start and the goal in {_CROSSER_DRAWS} "
+                     "draws; lengthen the corridor (start_y, goal_y) or narrow crossing_at")
+
+
+def clear_of_ends(task, obstacle: Obstacle, horizon: float, margin: float = CROSSING_MARGIN) -> bool:
+    """Whether ``obstacle`` stays at least d_s + ``margin`` (m) from the start and the goal
+    configurations of ``task`` at every time in [0, ``horizon``] s (exact distances every
+    :data:`_CLEAR_DT` s, the step's travel added to the margin)."""
+    times = np.arange(0.0, horizon + _CLEAR_DT, _CLEAR_DT)
+    speed = float(np.linalg.norm(obstacle.velocity))
+    need = task.limits.obstacle_clearance_min + margin + 0.5 * speed * _CLEAR_DT
+    lengths = np.asarray(task.system.cable_length, float)
+    reach = float(lengths.max()) + task.body.end_margin + 2.0 * task.body.half_width  # horizontal, from the payload
+    engine = None
+    for cfg in (task.start, task.goal):
+        where = np.asarray(obstacle.at(0.0).geom_center[:2]) + times[:, None] * np.asarray(obstacle.velocity[:2])
+        gap = np.linalg.norm(where - np.asarray(cfg.payload[:2]), axis=1) - _footprint(obstacle) - reach
+        close = gap < need  # only these times can be too close: measure them exactly
+        if not close.any():
+            continue
+        engine = engine or DistanceEngine(lengths, task.body.half_width, task.body.end_margin, [obstacle])
+        eta = cable_directions(np.asarray(cfg.alpha), np.asarray(cfg.beta))
+        k = int(close.sum())
+        dist = engine.distances(np.tile(cfg.payload, (k, 1)), np.tile(eta, (k, 1, 1)), times=times[close])
+        if dist.min() < need:
+            return False
+    return True
+
+
+def _footprint(obstacle: Obstacle) -> float:
+    """Horizontal radius (m) of the smallest vertical cylinder around the obstacle's axis."""
+    if isinstance(obstacle, Cylinder):
+        return obstacle.radius
+    return math.hypot(obstacle.half_size[0], obstacle.half_size[1])
+
+
 LAYOUTS: dict[str, Callable[..., tuple[Obstacle, ...]]] = {
-    "forest": forest, "boxes": boxes, "mixed": mixed, "wall": wall, "overhang": overhang,
+    "forest": forest, "boxes": boxes, "mixed": mixed, "wall": wall, "overhang": overhang, "crossing": crossing,
 }
