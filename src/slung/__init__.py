@@ -21,7 +21,7 @@ from slung.system import System
 if TYPE_CHECKING:
     from slung.dynamics import Model
     from slung.planner import Plan, plan
-    from slung.replanning import ReplanOptions, Replanner
+    from slung.replanning import Replanner, ReplanOptions
     from slung.verification import Report, verify
 
 __version__ = "0.1.0"
