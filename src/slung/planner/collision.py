@@ -168,20 +168,27 @@ def reachable_obstacles(scenario, payload: np.ndarray, alpha: np.ndarray, beta: 
 
 
 def cuboid_distances(scenario, payload: np.ndarray, alpha: np.ndarray, beta: np.ndarray,
-                     distmax: float) -> np.ndarray:
+                     distmax: float, times: np.ndarray | None = None) -> np.ndarray:
     """Exact distances (T, n, n_obstacles) in m from each cable cuboid to each obstacle for
-    payload positions (T, 3) and angles (T, n) (MuJoCo, true geometry), clipped at ``distmax``."""
-    return scenario.distance_engine().distances(payload, cable_directions(alpha, beta), distmax=distmax)
+    payload positions (T, 3) and angles (T, n) (MuJoCo, true geometry), clipped at ``distmax``;
+    moving obstacles where they are at ``times`` (T,) s when given."""
+    return scenario.distance_engine().distances(payload, cable_directions(alpha, beta), distmax=distmax,
+                                                times=times)
 
 
 # ---- exact clearance at the nodes (what the NLP's rows hold there) ------------------------------
-def node_clearances(scenario, states: np.ndarray, obstacles: list[int], distmax: float = 2.0) -> np.ndarray:
+def node_clearances(scenario, states: np.ndarray, obstacles: list[int], distmax: float = 2.0,
+                    t_final: float | None = None) -> np.ndarray:
     """Exact distances (N-1, K, n) in m from each cable cuboid to each of ``obstacles`` (K
     indices) at the interior nodes of ``states`` (N+1, nx) (MuJoCo, true geometry); clipped at
-    ``distmax``."""
+    ``distmax``; moving obstacles where they are at the nodes' times of a ``t_final`` s plan."""
     sys = scenario.system
-    payload, alpha, beta = sys.unpack_q(np.asarray(states, float)[1:-1, : sys.nq])
-    dist = cuboid_distances(scenario, payload, alpha, beta, distmax)
+    states = np.asarray(states, float)
+    payload, alpha, beta = sys.unpack_q(states[1:-1, : sys.nq])
+    times = None
+    if t_final is not None and scenario.moving:
+        times = np.arange(1, len(states) - 1) * t_final / (len(states) - 1)
+    dist = cuboid_distances(scenario, payload, alpha, beta, distmax, times)
     return np.transpose(dist[:, :, list(obstacles)], (0, 2, 1))  # (N-1, n, K) -> (N-1, K, n)
 
 

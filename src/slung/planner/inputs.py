@@ -18,7 +18,7 @@ from slung.dynamics import Model
 from slung.planner import collision as col
 from slung.planner.floor import payload_floor
 from slung.planner.guess import WARM_START_OPTIONS, start_state, time_lower_bound
-from slung.planner.layout import SCALARS
+from slung.planner.layout import SCALARS, velocity_size
 from slung.planner.problem import Planner
 from slung.planner.transcription import stage_accelerations
 from slung.system import cable_directions
@@ -35,10 +35,14 @@ def parameters(planner: Planner, scenario, kept: list[int], opts: dict[str, Any]
                "regularization": opts["regularization"]}
     obstacles = []
     for k in kept:
+        obstacle = scenario.obstacles[k]
         if s.collision == "dual":
-            obstacles.append(col.polytope_parameters(scenario.obstacles[k], opts["sides"], s.rows))
+            row = col.polytope_parameters(obstacle, opts["sides"], s.rows)
         else:
-            obstacles.append(np.asarray(col.obstacle_cylinder(scenario.obstacles[k])[:3]))
+            row = np.asarray(col.obstacle_cylinder(obstacle)[:3])
+        if s.moving:
+            row = np.concatenate([row, np.asarray(obstacle.velocity, float)[: velocity_size(s.collision)]])
+        obstacles.append(row)
     # the same ranges bound x[3:] between the nodes, as parameters (+-1e3 standing for none)
     x_lo, x_hi = (np.clip(b[3:], -1e3, 1e3) for b in state_bounds(scenario, opts))
     return planner.layout.p.pack(theta=scenario.system.parameters(), scalars=[scalars[k] for k in SCALARS],
@@ -99,22 +103,37 @@ def initial_point(planner: Planner, scenario, kept: list[int], guess: dict[str, 
     w.stage_accelerations.view(w0)[:] = guess_accelerations(planner, scenario, guess)
     w.end_accelerations.view(w0)[:] = end_accelerations(scenario, guess)
     if s.collision == "dual" and s.n_obstacles and opts["multiplier_guess"] == "face":
-        w.multipliers.view(w0)[:] = face_multipliers(planner, scenario, kept, states, opts)
+        w.multipliers.view(w0)[:] = face_multipliers(planner, scenario, kept, states, opts, float(guess["t_final"]))
     return w0
 
 
 def face_multipliers(planner: Planner, scenario, kept: list[int], states: np.ndarray,
-                     opts: dict[str, Any]) -> np.ndarray:
+                     opts: dict[str, Any], t_final: float = 0.0) -> np.ndarray:
     """OBCA multipliers ``[lam, mu]`` (N-1, K, n, rows + 6) of the closed-form face certificate
-    (:func:`slung.planner.collision.obca_multiplier_guess`) at the interior nodes of ``states``."""
+    (:func:`slung.planner.collision.obca_multiplier_guess`) at the interior nodes of ``states``
+    (moving obstacles: where they are at each node's time, for a plan of ``t_final`` s)."""
     sys, s = scenario.system, planner.shape
     payload, alpha, beta = sys.unpack_q(np.asarray(states, float)[1:-1, : sys.nq])
-    par = [col.polytope_parameters(scenario.obstacles[k], opts["sides"], s.rows) for k in kept]
-    A = np.stack([p[: 3 * s.rows].reshape(s.rows, 3) for p in par])
-    b = np.stack([p[3 * s.rows:] for p in par])
-    lam, mu, _ = col.obca_multiplier_guess(payload, cable_directions(alpha, beta), np.asarray(sys.cable_length),
-                                           scenario.body.half_width, scenario.body.end_margin, A, b)
-    return np.concatenate([lam, mu], axis=-1)
+    eta, lengths = cable_directions(alpha, beta), np.asarray(sys.cable_length)
+    body = (scenario.body.half_width, scenario.body.end_margin)
+    if not s.moving:
+        A, b = _polytopes(scenario.obstacles, kept, opts["sides"], s.rows)
+        lam, mu, _ = col.obca_multiplier_guess(payload, eta, lengths, *body, A, b)
+        return np.concatenate([lam, mu], axis=-1)
+    # each node against the obstacles where they are at its time (the guess's t_N)
+    times = np.arange(1, s.nodes) * t_final / s.nodes
+    parts = []
+    for j, t in enumerate(times):
+        A, b = _polytopes(scenario.obstacles_at(float(t)), kept, opts["sides"], s.rows)
+        lam, mu, _ = col.obca_multiplier_guess(payload[j: j + 1], eta[j: j + 1], lengths, *body, A, b)
+        parts.append(np.concatenate([lam, mu], axis=-1))
+    return np.concatenate(parts, axis=0)
+
+
+def _polytopes(obstacles, kept: list[int], sides: int, rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """``A`` (K, rows, 3) and ``b`` (K, rows) of the obstacles ``kept``, padded to ``rows``."""
+    par = [col.polytope_parameters(obstacles[k], sides, rows) for k in kept]
+    return (np.stack([p[: 3 * rows].reshape(rows, 3) for p in par]), np.stack([p[3 * rows:] for p in par]))
 
 
 def guess_accelerations(planner: Planner, scenario, guess: dict[str, Any]) -> np.ndarray:
@@ -162,7 +181,8 @@ def resume_inputs(planner: Planner, scenario, kept: list[int], args: dict[str, A
     z = triples_of(planner, w)
     z[switched_on] = 0.0
     if opts["multiplier_guess"] == "face":
-        z[switched_on] = face_multipliers(planner, scenario, kept, states_of(planner, w), opts)[switched_on]
+        t_final = float(planner.layout.w.t_final.view(w)[0])
+        z[switched_on] = face_multipliers(planner, scenario, kept, states_of(planner, w), opts, t_final)[switched_on]
     resumed = {"p": args["p"], "lbx": args["lbx"], "ubx": args["ubx"], "x0": w,
                "lam_g0": np.asarray(out["lam_g"]), "lam_x0": np.asarray(out["lam_x"])}
     return resumed, {**WARM_START_OPTIONS, **opts["ipopt"]}

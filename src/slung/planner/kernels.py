@@ -142,8 +142,10 @@ def _compile(source: str, compiler: list[str] | None, library: Path) -> None:
 class _Block:
     """One kernel applied to many instances: where its inputs and outputs lie in the NLP."""
 
-    def __init__(self, rows: ca.Function, columns: np.ndarray, row0: int, jac: ca.Function, hess: ca.Function):
+    def __init__(self, rows: ca.Function, columns: np.ndarray, row0: int, jac: ca.Function, hess: ca.Function,
+                 extra: np.ndarray | None = None):
         self.columns, self.count = columns, columns.shape[1]
+        self.extra = extra  # (count,): one number per instance appended to p (the node's share of t_N)
         self.ni, self.row0 = rows.size1_out(0), row0
         self.jac, self.hess = jac, hess
         if np.any(np.diff(columns, axis=0) <= 0):
@@ -151,6 +153,12 @@ class _Block:
 
     def inputs(self, w: ca.MX) -> ca.MX:
         return ca.reshape(w[self.columns.reshape(-1, order="F").tolist()], self.columns.shape[0], self.count)
+
+    def parameters(self, p: ca.MX) -> ca.MX:
+        """``p`` for every instance: shared, or one column each with the instance's extra entry."""
+        if self.extra is None:
+            return p
+        return ca.vertcat(ca.repmat(p, 1, self.count), ca.DM(np.asarray(self.extra, float)).T)
 
     def jac_entries(self) -> tuple[np.ndarray, np.ndarray]:
         """Global (row, column) of each nonzero of the mapped Jacobian, in its storage order."""
@@ -209,6 +217,8 @@ class BlockedNLP(Protocol):
 
     def node_block(self) -> tuple[ca.Function, _Array]: ...
 
+    def node_fractions(self) -> _Array | None: ...
+
     def constraint_function(self) -> ca.Function: ...
 
 
@@ -223,7 +233,8 @@ def assembled_derivatives(planner: BlockedNLP, compile_kernels: bool = True) -> 
         kernels = load_compiled(kernels)
     n_intervals = interval_cols.shape[1]
     blocks = [_Block(interval_rows, interval_cols, 0, *kernels[:2]),
-              _Block(node_rows, node_cols, n_intervals * interval_rows.size1_out(0), *kernels[2:])]
+              _Block(node_rows, node_cols, n_intervals * interval_rows.size1_out(0), *kernels[2:],
+                     extra=planner.node_fractions())]
     if blocks[1].row0 + blocks[1].count * blocks[1].ni != ng:
         raise ValueError("the interval and node kernels do not cover g")
     blocks = [b for b in blocks if b.count]  # N = 1 has no interior node
@@ -239,10 +250,10 @@ def assembled_derivatives(planner: BlockedNLP, compile_kernels: bool = True) -> 
 
     jac_parts, hess_parts = [], []  # (global rows, global columns, values in the same order)
     for b in blocks:
-        y = b.inputs(w)
+        y, pb = b.inputs(w), b.parameters(p)
         lam = ca.reshape(lam_g[b.row0: b.row0 + b.count * b.ni], b.ni, b.count)
-        jac_parts.append((*b.jac_entries(), _nonzeros(b.jac.map(b.count)(y, p))))
-        hess_parts.append((*b.hess_entries(), _nonzeros(b.hess.map(b.count)(y, p, lam))))
+        jac_parts.append((*b.jac_entries(), _nonzeros(b.jac.map(b.count)(y, pb))))
+        hess_parts.append((*b.hess_entries(), _nonzeros(b.hess.map(b.count)(y, pb, lam))))
     fr, fc = (np.asarray(v) for v in f_sx.sparsity_out(2).get_triplet())
     hess_parts.append((fr, fc, lam_f * _nonzeros(hess_f)))
     jac = _assemble((ng, nw + 1), jac_parts)

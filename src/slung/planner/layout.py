@@ -12,7 +12,8 @@ Decision vector, in order (N intervals, nq = 3 + 2n, nx = 2 nq, nu = 3n)::
 Parameter vector, in order::
 
     theta (2n + 2): the system (slung.System.parameters) | scalars (SCALARS) |
-    obstacles (K, 4 rows) dual: [A row-major, b] / (K, 3) distance: [x, y, radius] |
+    obstacles (K, 4 rows) dual: [A row-major, b] / (K, 3) distance: [x, y, radius], each followed
+        by its velocity (dual: vx, vy, vz; distance: vx, vy; m/s) in a shape with moving obstacles |
     x_lo (nx - 3), x_hi (nx - 3): bounds of x[3:] at the points between the nodes
 
 Adding a parameter or a variable block means adding it here, once.
@@ -93,6 +94,12 @@ class Blocks:
         return out
 
 
+def velocity_size(collision: str) -> int:
+    """Entries of an obstacle's velocity in ``p``: 3 (dual model), 2 (the distance model's
+    cylinders move horizontally; their vertical extent is not in the NLP)."""
+    return 3 if collision == "dual" else 2
+
+
 @dataclass(frozen=True)
 class NlpLayout:
     """The blocks of ``w`` (:attr:`w`) and ``p`` (:attr:`p`) of one problem shape."""
@@ -107,14 +114,16 @@ class NlpLayout:
     p: Blocks
 
     @classmethod
-    def of(cls, n: int, nodes: int, n_obstacles: int, rows: int, collision: str, stages: int) -> NlpLayout:
+    def of(cls, n: int, nodes: int, n_obstacles: int, rows: int, collision: str, stages: int,
+           moving: bool = False) -> NlpLayout:
         """The layout for ``n`` UAVs, ``nodes`` intervals, ``n_obstacles`` obstacles in the NLP
-        (``rows`` half-spaces each, dual model), ``stages`` acceleration sets per interval."""
+        (``rows`` half-spaces each, dual model; with their velocities when ``moving``),
+        ``stages`` acceleration sets per interval."""
         nq = 3 + 2 * n
         nx, nu, N = 2 * nq, 3 * n, nodes
         per_triple = rows + 6
         triples = (N - 1, n_obstacles, n, per_triple) if collision == "dual" else (0,)
-        per_obstacle = 4 * rows if collision == "dual" else 3
+        per_obstacle = (4 * rows if collision == "dual" else 3) + (velocity_size(collision) if moving else 0)
         w = Blocks(("t_final", (1,)), ("states", (N + 1, nx)), ("controls", (N, nu)),
                    ("stage_accelerations", (N, stages, nq)), ("end_accelerations", (N, nq)),
                    ("multipliers", triples))

@@ -72,6 +72,8 @@ class ProblemShape:
     # Rows for the never-limited angle rates between nodes; True rebuilds the NLP the shipped
     # warm-start models use (see docs/design-notes/angle-rate-rows.md).
     angle_rate_rows: bool = False
+    # Obstacles moving at constant velocity: node k's clearance rows see them at t_k = k t_N / N
+    moving: bool = False
 
 
 def interior_taus(points: int, steps: int) -> list[float]:
@@ -161,7 +163,7 @@ class Planner:
         self.nq, self.nu = 3 + 2 * s.n, 3 * s.n
         self.nx = 2 * self.nq
         self.stages = stages_per_interval(s.integrator, s.steps)
-        self.layout = NlpLayout.of(s.n, s.nodes, s.n_obstacles, s.rows, s.collision, self.stages)
+        self.layout = NlpLayout.of(s.n, s.nodes, s.n_obstacles, s.rows, s.collision, self.stages, s.moving)
         w, p = self.layout.w, self.layout.p
         self.ix, self.iu, self.ia = w.states.start, w.controls.start, w.stage_accelerations.start
         self.ie, self.iz = w.end_accelerations.start, w.multipliers.start  # ie: accelerations at (x_{k+1}, u_k)
@@ -185,7 +187,8 @@ class Planner:
         for k in range(1, self.shape.nodes):
             q = sy.X[k][: self.nq]
             self._separation(add, sy.model, q, sy.theta, sy.d_u, self.shape.n)
-            self._collision(add, k, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, sy.w, sy.d_s)
+            t_k = sy.t_final * (k / self.shape.nodes)
+            self._collision(add, k, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, sy.w, sy.d_s, t_k)
         self.g = ca.vertcat(*[e for e, _, _ in groups])
         # every interval, and every interior node, adds the same rows (Planner.triple_rows)
         self.rows_per_interval, rest = divmod(interval_rows, self.shape.nodes)
@@ -251,20 +254,33 @@ class Planner:
 
     def node_block(self) -> tuple[ca.Function, np.ndarray]:
         """Node k's rows of ``g`` (separation and clearance, k = 1..N-1) as a function of its own
-        variables ``y = [q_k, multipliers of node k]``: ``(rows, columns (ny, N-1))`` as in
-        :meth:`interval_block`; they follow the ``N ni`` interval rows in ``g``."""
+        variables ``y = [q_k, multipliers of node k]`` (with moving obstacles ``[t_N, q_k,
+        multipliers]``, and ``p`` extended by the node's share of t_N, :meth:`node_fractions`):
+        ``(rows, columns (ny, N-1))`` as in :meth:`interval_block`; they follow the ``N ni``
+        interval rows in ``g``."""
         s, nq = self.shape, self.nq
         nz = s.n_obstacles * s.n * self.per_triple if s.collision == "dual" else 0
-        q, z = ca.SX.sym("q", nq), ca.SX.sym("z", nz)
-        sy = self._parameter_symbols(ca.SX.sym("p", self.np))
+        q, z, t_final = ca.SX.sym("q", nq), ca.SX.sym("z", nz), ca.SX.sym("t_final")
+        p = ca.SX.sym("p", self.np + (1 if s.moving else 0))
+        sy = self._parameter_symbols(p[: self.np])
         w_local = ca.vertcat(ca.SX.zeros(self.triple_index(1, 0, 0)), z)  # node 1's multipliers at their offset
         groups, add = _row_collector()
         self._separation(add, sy.model, q, sy.theta, sy.d_u, s.n)
-        self._collision(add, 1, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, w_local, sy.d_s)
-        columns = np.array([np.concatenate([np.arange(self.ix + k * self.nx, self.ix + k * self.nx + nq),
+        t_k = t_final * p[self.np] if s.moving else None
+        self._collision(add, 1, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, w_local, sy.d_s, t_k)
+        y = ca.vertcat(t_final, q, z) if s.moving else ca.vertcat(q, z)
+        columns = np.array([np.concatenate([[0] if s.moving else [],
+                                            np.arange(self.ix + k * self.nx, self.ix + k * self.nx + nq),
                                             np.arange(self.triple_index(k, 0, 0), self.triple_index(k, 0, 0) + nz)])
-                            for k in range(1, s.nodes)], dtype=int).reshape(s.nodes - 1, nq + nz).T
-        return ca.Function("slung_node", [ca.vertcat(q, z), sy.p], [ca.vertcat(*groups)]), columns
+                            for k in range(1, s.nodes)], dtype=int).reshape(s.nodes - 1, y.numel()).T
+        return ca.Function("slung_node", [y, p], [ca.vertcat(*groups)]), columns
+
+    def node_fractions(self) -> np.ndarray | None:
+        """With moving obstacles, each interior node's time as a share of t_N, ``k / N`` (N-1,):
+        the entry :meth:`node_block`'s parameter vector carries after ``p``; else None."""
+        if not self.shape.moving:
+            return None
+        return np.arange(1, self.shape.nodes) / self.shape.nodes
 
     def _interval(self, add, sy: SimpleNamespace, k: int) -> None:
         """Interval k: the transcribed dynamics, taut cables up to its end, the ranges and
@@ -315,7 +331,9 @@ class Planner:
                 diff = xi[:, i] - xi[:, j]
                 add(ca.dot(diff, diff) - d_u * d_u)
 
-    def _collision(self, add, k, q, lengths, half_width, end_margin, obs, w, d_s) -> None:
+    def _collision(self, add, k, q, lengths, half_width, end_margin, obs, w, d_s, t_k=None) -> None:
+        """Clearance rows of node k (configuration ``q``) for every obstacle in the NLP; with
+        moving obstacles each is where its velocity has taken it at ``t_k`` (s)."""
         s, n = self.shape, self.shape.n
         p = q[0:3]
         etas = [col.cable_unit_symbolic(q[3 + 2 * i], q[4 + 2 * i]) for i in range(n)]
@@ -323,10 +341,14 @@ class Planner:
             par = obs[o * self.per_obstacle: (o + 1) * self.per_obstacle]
             if s.collision == "distance":
                 points = col.distance_body_points(p, etas, [lengths[i] for i in range(n)], s.cable_samples)
+                if s.moving:
+                    par = ca.vertcat(par[0] + par[3] * t_k, par[1] + par[4] * t_k, par[2])
                 add(ca.vertcat(*col.distance_constraints(points, par, half_width, d_s)))
                 continue
             A = ca.reshape(par[: 3 * s.rows], 3, s.rows).T
-            b = par[3 * s.rows:]
+            b = par[3 * s.rows: 4 * s.rows]
+            if s.moving:  # {y : A (y - v t) <= b}
+                b = b + A @ (par[4 * s.rows: 4 * s.rows + 3] * t_k)
             for i in range(n):
                 z0 = self.triple_index(k, o, i)
                 lam, mu = w[z0: z0 + s.rows], w[z0 + s.rows: z0 + self.per_triple]

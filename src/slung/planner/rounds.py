@@ -71,7 +71,7 @@ def solve_rounds(planner: Planner, scenario, kept: list[int], guess: dict[str, A
     within what is left of ``budget``."""
     margin = pair_margin(planner, opts)
     off = None if margin is None else pairs.far_pairs(
-        col.node_clearances(scenario, guess["states"], kept, margin + 1.0), margin)
+        col.node_clearances(scenario, guess["states"], kept, margin + 1.0, float(guess["t_final"])), margin)
     rounds: list[dict[str, Any]] = []
     while True:
         out, used, stats, wall = solve_round(planner, args, ipopt, off, budget.next_solve())
@@ -79,7 +79,8 @@ def solve_rounds(planner: Planner, scenario, kept: list[int], guess: dict[str, A
         solved = map_status(stats.get("return_status", "")) is PlanStatus.SOLVED
         if off is None or not off.any() or not solved:
             return Rounds(out, used, rounds, off, 0)
-        near = off & (col.node_clearances(scenario, states_of(planner, out["x"]), kept)
+        t_final = float(planner.layout.w.t_final.view(out["x"])[0])
+        near = off & (col.node_clearances(scenario, states_of(planner, out["x"]), kept, 2.0, t_final)
                       < col.clearance_needed(scenario, opts, kept))
         if not near.any():
             return Rounds(out, used, rounds, off, 0)

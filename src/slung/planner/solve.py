@@ -209,7 +209,7 @@ def left_out_hits(scenario, result: Plan, kept: list[int], opts: dict[str, Any])
     left_out = [k for k in range(len(scenario.obstacles)) if k not in kept]
     if not result.success or not left_out:
         return []
-    near = (col.node_clearances(scenario, result.states, left_out)
+    near = (col.node_clearances(scenario, result.states, left_out, 2.0, result.t_final)
             < col.clearance_needed(scenario, opts, left_out)).any(axis=(0, 2))
     return [k for k, hit in zip(left_out, near, strict=True) if hit]
 
@@ -220,7 +220,7 @@ def problem_shape(scenario, kept_count: int, nodes: int, collision: str, integra
     under the planner options ``opts`` (as :func:`check_options` returns them)."""
     return ProblemShape(scenario.system.n, int(kept_count), col.obstacle_rows(scenario.obstacles, opts["sides"]),
                         int(nodes), collision, integrator, int(opts["steps"]), int(opts["cable_samples"]),
-                        int(opts["interior_points"]), bool(opts["angle_rate_rows"]))
+                        int(opts["interior_points"]), bool(opts["angle_rate_rows"]), bool(scenario.moving))
 
 
 def get_planner(shape: ProblemShape) -> Planner:
@@ -279,7 +279,7 @@ def _end_problem(scenario, which: str, payload: np.ndarray, alpha: np.ndarray, b
         eta = cable_directions(alpha, beta)[None]
         dist = scenario.distance_engine().distances(np.asarray(payload)[None], eta)[0]
         if at_goal:
-            dist[:, [k for k, o in enumerate(scenario.obstacles) if getattr(o, "moving", False)]] = np.inf
+            dist[:, [k for k, o in enumerate(scenario.obstacles) if o.moving]] = np.inf
         i, k = np.unravel_index(np.argmin(dist), dist.shape)
         if dist[i, k] < lim.obstacle_clearance_min:
             where = "inside" if dist[i, k] < 0 else f"{dist[i, k]:.3f} m from"
@@ -335,6 +335,8 @@ def choose_obstacles(scenario, guess: dict[str, Any], opts: dict[str, Any], coll
     states = np.asarray(guess["states"])
     payload, alpha, beta = scenario.system.unpack_q(states[:, : scenario.system.nq])
     kept = col.reachable_obstacles(scenario, payload, alpha, beta, opts["prune_margin"])
+    # where a moving obstacle will be depends on the plan's timing: always in the NLP
+    kept = sorted(set(kept) | {k for k, o in enumerate(scenario.obstacles) if o.moving})
     if collision == "distance":
         from slung.system import cable_directions
 
