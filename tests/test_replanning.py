@@ -107,3 +107,15 @@ def test_replanner_delivers_in_closed_loop_and_logs_its_replans(sim2_plan):
     stats = replanner.statistics()
     assert stats["replans"] >= 5 and stats["used_rate"] > 0.5
     assert all(r.t_final > 0 for r in replanner.log)
+
+
+def test_plot_replans_draws_every_episode(tmp_path):
+    from slung.plot.replanning import plot_replans
+
+    rows = [{"t": [0.1, 0.3, 0.5], "wall_s": [0.2, 0.1, 0.3], "iterations": [8, 4, 12], "used": [True, True, False]},
+            {"t": [0.1, 0.2], "wall_s": [0.05, 0.06], "iterations": [3, 2], "used": [True, True]}]
+    fig = plot_replans(rows, tmp_path / "replans.png", period=0.1)
+    assert (tmp_path / "replans.png").stat().st_size > 0
+    wall_ax = fig.axes[0]
+    assert len(wall_ax.lines) >= 2 * len(rows)
+    assert "5 re-plans" in wall_ax.get_title()

@@ -1,0 +1,46 @@
+"""Re-plans over time: each re-plan's solve wall time and IPOPT iterations against the episode's
+clock, from the log :func:`slung.learn.tracking.evaluate.replan_log` writes (``slung evaluate
+tracking --controller replan --json ...``, key ``meta.replans``)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from slung.plot.common import _finish
+
+
+def plot_replans(rows: Sequence[dict[str, Any]], path: str | os.PathLike | None = None, *,
+                 period: float | None = None) -> Figure:
+    """Two panels over the episode time (s): solve wall time (ms) and IPOPT iterations of every
+    re-plan of every episode in ``rows`` (one faint line per episode, re-plans that did not take
+    effect as crosses), with the medians; ``period`` (s) draws the re-planning period."""
+    fig = Figure(figsize=(8, 5.5))
+    wall_ax, its_ax = fig.subplots(2, 1, sharex=True)
+    for row in rows:
+        t, used = np.asarray(row["t"], float), np.asarray(row["used"], bool)
+        wall, its = 1000.0 * np.asarray(row["wall_s"], float), np.asarray(row["iterations"], float)
+        for ax, values in ((wall_ax, wall), (its_ax, its)):
+            ax.plot(t, values, color="tab:blue", alpha=0.25, linewidth=0.8)
+            ax.plot(t[~used], values[~used], "x", color="tab:red", markersize=4)
+    wall_all = np.concatenate([np.asarray(r["wall_s"], float) for r in rows]) * 1000.0 if rows else np.zeros(0)
+    its_all = np.concatenate([np.asarray(r["iterations"], float) for r in rows]) if rows else np.zeros(0)
+    if wall_all.size:
+        wall_ax.axhline(np.median(wall_all), color="black", linewidth=1.2,
+                        label=f"median {np.median(wall_all):.0f} ms, p95 {np.percentile(wall_all, 95):.0f} ms")
+        its_ax.axhline(np.median(its_all), color="black", linewidth=1.2, label=f"median {np.median(its_all):.0f}")
+    if period is not None:
+        wall_ax.axhline(1000.0 * period, color="tab:green", linestyle="--", linewidth=1.0, label="period")
+    wall_ax.set_ylabel("solve wall time (ms)")
+    its_ax.set_ylabel("IPOPT iterations")
+    its_ax.set_xlabel("episode time (s)")
+    wall_ax.set_title(f"{len(rows)} episodes, {wall_all.size} re-plans (x: did not take effect)")
+    for ax in (wall_ax, its_ax):
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper right", fontsize=8)
+    return _finish(fig, path)
