@@ -209,3 +209,39 @@ def test_benchmark_table_explicit_metric_and_errors():
     assert info.value.field == "metrics[0]"
     with pytest.raises(ValidationError, match="not a plotted metric"):
         plot.plot_benchmark_table(BENCH_ROWS, metrics=["iterations"], log=["solve_time_s"])
+
+
+def test_a_moving_obstacle_is_drawn_at_its_start_with_its_swept_positions_and_an_arrow(sim2, tmp_path):
+    from slung.geometry import Cylinder
+
+    mover = Cylinder((2.5, 0.0), 0.2, 2.0, velocity=(-0.5, 0.1, 0.0))
+    moving = synthetic_plan(sim2.replace(obstacles=(*sim2.obstacles, mover)))
+    ax = plot.plot_top_view(moving).axes[0]
+    solid = [p for p in ax.patches if isinstance(p, Circle) and p.get_fill()]
+    ghosts = [p for p in ax.patches if isinstance(p, Circle) and not p.get_fill()]
+    assert {tuple(c.center) for c in solid} == {o.center for o in moving.scenario.obstacles}  # t = 0 poses
+    node_times = plot.plan.ghost_times(moving.times)
+    assert len(ghosts) == len(node_times) - 1
+    np.testing.assert_allclose([g.center for g in ghosts], [mover.at(t).center for t in node_times[1:]])
+    arrows = [t for t in ax.texts if getattr(t, "arrow_patch", None) is not None]
+    assert len(arrows) == 1 and arrows[0].xy == pytest.approx(mover.at(moving.t_final).center)
+    # static obstacles get neither
+    static_ax = plot.plot_top_view(synthetic_plan(sim2)).axes[0]
+    assert all(p.get_fill() for p in static_ax.patches) and not static_ax.texts
+    plot.plot_plan(moving, tmp_path / "moving.png")
+    assert_png(tmp_path / "moving.png")
+
+
+def test_clearance_panel_measures_a_moving_obstacle_where_it_is(sim2):
+    from slung.geometry import Cylinder
+
+    mover = Cylinder((2.5, 0.0), 0.2, 2.0, velocity=(-0.5, 0.1, 0.0))
+    scenario = sim2.replace(obstacles=(mover,))
+    moving = synthetic_plan(scenario)
+    curves = plot.sample_curves(moving, samples=30)
+    ax = plot.plot_clearance(moving, samples=30).axes[0]
+    cable = [line for line in ax.lines if line.get_label() == "cable 1"][0]
+    expected = scenario.distance_engine().distances(curves.payload, curves.eta, times=curves.times).min(axis=2)
+    np.testing.assert_allclose(cable.get_ydata(), expected[:, 0])
+    standing = scenario.distance_engine().distances(curves.payload, curves.eta).min(axis=2)
+    assert np.abs(expected[:, 0] - standing[:, 0]).max() > 0.1

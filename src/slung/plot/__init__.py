@@ -6,7 +6,9 @@
 * paths: :func:`plot_paths_3d` and :func:`plot_top_view` draw the obstacles (cylinders as
   cylinders, boxes as boxes), the payload and UAV paths and the cables at a few instants (the
   paper's Fig. 3, 4, 15; a second plan given as ``compare`` is drawn dashed, as the paper draws
-  its baseline);
+  its baseline); a moving obstacle is drawn at its t = 0 pose with dotted outlines where it is
+  at the plan's node times (3-D: at the cables' instants) and an arrow to its pose at t_N, and
+  the clearances measure it where it is at each time;
 * time series (the paper's Fig. 10, 16; limits as red dashed lines): :func:`plot_uav_distances`
   (d_u), :func:`plot_clearance` (cable cuboid to obstacle, exact geometry, d_s),
   :func:`plot_goal_distance`, :func:`plot_payload_velocity`, :func:`plot_swing_angles`

@@ -16,28 +16,18 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle, Rectangle
 
-from slung.geometry import Box, Cylinder
-from slung.plot.common import LIMIT_STYLE, OBSTACLE_COLOR, save_figure
+from slung.plot.common import LIMIT_STYLE, save_figure
+from slung.plot.plan import draw_obstacles_top, ghost_times
 from slung.sim.flight import Flight, min_separation
 from slung.sim.geometry_checks import cable_obstacle_clearance
-
-
-def _obstacles_top(ax, scenario) -> None:
-    for obs in scenario.obstacles:
-        if isinstance(obs, Cylinder):
-            ax.add_patch(Circle(obs.center, obs.radius, color=OBSTACLE_COLOR))
-        elif isinstance(obs, Box):
-            c, h = obs.center, obs.half_size
-            ax.add_patch(Rectangle((c[0] - h[0], c[1] - h[1]), 2 * h[0], 2 * h[1], color=OBSTACLE_COLOR))
 
 
 def plot_flight_paths(flight: Flight, scenario, path=None) -> Figure:
     """Top (x-y) and side (y-z) views of planned and flown paths."""
     fig = Figure(figsize=(11, 5))
     top, side = fig.subplots(1, 2)
-    _obstacles_top(top, scenario)
+    draw_obstacles_top(top, scenario.obstacles, ghost_times(flight.times))
     for ax, (i, j) in ((top, (0, 1)), (side, (1, 2))):
         ax.plot(flight.payload_ref[:, i], flight.payload_ref[:, j], "k--", lw=1, label="payload planned")
         ax.plot(flight.payload[:, i], flight.payload[:, j], "k-", lw=1.5, label="payload flown")
@@ -96,9 +86,10 @@ def plot_flight_safety(flight: Flight, scenario, path=None) -> Figure:
     sep.set_ylabel("min UAV distance (m)")
     sep.legend(fontsize=8)
     if scenario.obstacles:
-        flown = cable_obstacle_clearance(flight.payload, flight.uav, scenario.obstacles, refine=12).min(axis=(1, 2))
+        flown = cable_obstacle_clearance(flight.payload, flight.uav, scenario.obstacles, refine=12,
+                                         times=flight.times).min(axis=(1, 2))
         plan = cable_obstacle_clearance(flight.payload_ref, flight.uav_ref, scenario.obstacles,
-                                        refine=12).min(axis=(1, 2))
+                                        refine=12, times=flight.times).min(axis=(1, 2))
         clear.plot(flight.times, flown, "C0-", label="flown")
         clear.plot(flight.times, plan, "k--", lw=1, label="planned")
         clear.axhline(0.0, **LIMIT_STYLE, label="contact")

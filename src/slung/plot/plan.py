@@ -20,6 +20,8 @@ from slung.geometry import Box, Cylinder
 from slung.plot.common import LIMIT_STYLE, OBSTACLE_COLOR, PAYLOAD_COLOR, _finish
 
 DEFAULT_SAMPLES = 200
+GHOSTS_MAX = 12  # swept positions drawn per moving obstacle (at node times, thinned to this many)
+GHOST_STYLE = {"fill": False, "edgecolor": "0.35", "linestyle": ":", "linewidth": 0.8}
 
 
 # ---- sampled curves ----------------------------------------------------------------------------
@@ -84,8 +86,9 @@ def uav_distances(curves: PlanCurves) -> tuple[np.ndarray, list[tuple[int, int]]
 
 
 def clearances(plan, curves: PlanCurves) -> np.ndarray:
-    """Exact signed distances (T, n, n_obs) in m from each cable cuboid to each obstacle."""
-    return plan.scenario.distance_engine().distances(curves.payload, curves.eta)
+    """Exact signed distances (T, n, n_obs) in m from each cable cuboid to each obstacle (each
+    moving obstacle where it is at each sample's time)."""
+    return plan.scenario.distance_engine().distances(curves.payload, curves.eta, times=curves.times)
 
 
 # ---- helpers --------------------------------------------------------------------------------------
@@ -116,7 +119,17 @@ def _stairs(ax, times: np.ndarray, values: np.ndarray, **style: Any) -> None:
 
 
 # ---- obstacles ---------------------------------------------------------------------------------------
-def _draw_obstacles_3d(ax, obstacles) -> None:
+def ghost_times(times: np.ndarray, count: int = GHOSTS_MAX) -> np.ndarray:
+    """At most ``count`` of ``times`` (s), evenly spread, the first and the last included: where
+    a moving obstacle's swept positions are drawn."""
+    times = np.asarray(times, float)
+    if len(times) <= count:
+        return times
+    return times[np.unique(np.linspace(0, len(times) - 1, count).round().astype(int))]
+
+
+def _draw_obstacles_3d(ax, obstacles, times: np.ndarray = ()) -> None:
+    """Obstacles at t = 0; a moving one also as rings at ``times`` (s) and its centre's track."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     for obs in obstacles:
@@ -128,6 +141,25 @@ def _draw_obstacles_3d(ax, obstacles) -> None:
         elif isinstance(obs, Box):
             ax.add_collection3d(Poly3DCollection(_box_faces(obs), facecolor=OBSTACLE_COLOR,
                                                  alpha=0.3, edgecolor="0.3", linewidth=0.5))
+        if obs.moving and len(times):
+            _draw_sweep_3d(ax, obs, np.asarray(times, float))
+
+
+def _draw_sweep_3d(ax, obs, times: np.ndarray) -> None:
+    """A moving obstacle's outline (its top edge) at ``times`` and an arrow along its track."""
+    theta = np.linspace(0, 2 * np.pi, 32)
+    for t in times[1:]:
+        moved = obs.at(t)
+        if isinstance(moved, Cylinder):
+            ring = np.stack([moved.center[0] + moved.radius * np.cos(theta),
+                             moved.center[1] + moved.radius * np.sin(theta), np.full_like(theta, moved.top)])
+        else:
+            c, h = np.asarray(moved.center), np.asarray(moved.half_size)
+            corners = [(-1, -1), (1, -1), (1, 1), (-1, 1), (-1, -1)]
+            ring = np.array([[c[0] + sx * h[0], c[1] + sy * h[1], c[2] + h[2]] for sx, sy in corners]).T
+        ax.plot(*ring, color="0.35", linestyle=":", linewidth=0.8)
+    start, end = np.asarray(obs.geom_center), np.asarray(obs.at(times[-1]).geom_center)
+    ax.quiver(*start, *(end - start), color="0.25", linewidth=1.0, arrow_length_ratio=0.15)
 
 
 def _box_faces(box: Box) -> list[np.ndarray]:
@@ -137,14 +169,27 @@ def _box_faces(box: Box) -> list[np.ndarray]:
     return [corners[f] for f in faces]
 
 
-def _draw_obstacles_top(ax, obstacles) -> None:
+def _footprint_patch(obs, **style: Any):
+    """The obstacle's x-y outline as a patch: a disc or a rectangle."""
+    if isinstance(obs, Cylinder):
+        return Circle(obs.center, obs.radius, **style)
+    corner = (obs.center[0] - obs.half_size[0], obs.center[1] - obs.half_size[1])
+    return Rectangle(corner, 2 * obs.half_size[0], 2 * obs.half_size[1], **style)
+
+
+def draw_obstacles_top(ax, obstacles, times: np.ndarray = ()) -> None:
+    """Obstacles seen from above at t = 0 (discs and rectangles); a moving one also as dotted
+    outlines at ``times`` (s) and an arrow from its t = 0 pose to its pose at the last time."""
     for obs in obstacles:
-        if isinstance(obs, Cylinder):
-            ax.add_patch(Circle(obs.center, obs.radius, facecolor=OBSTACLE_COLOR, edgecolor="0.3", alpha=0.6))
-        elif isinstance(obs, Box):
-            corner = (obs.center[0] - obs.half_size[0], obs.center[1] - obs.half_size[1])
-            ax.add_patch(Rectangle(corner, 2 * obs.half_size[0], 2 * obs.half_size[1],
-                                   facecolor=OBSTACLE_COLOR, edgecolor="0.3", alpha=0.6))
+        if not isinstance(obs, (Cylinder, Box)):  # pragma: no cover - validation admits only the two kinds
+            continue
+        ax.add_patch(_footprint_patch(obs, facecolor=OBSTACLE_COLOR, edgecolor="0.3", alpha=0.6))
+        if obs.moving and len(times):
+            for t in np.asarray(times, float)[1:]:
+                ax.add_patch(_footprint_patch(obs.at(t), **GHOST_STYLE))
+            end = obs.at(float(times[-1])).geom_center
+            ax.annotate("", xy=end[:2], xytext=obs.geom_center[:2],
+                        arrowprops={"arrowstyle": "->", "color": "0.25", "linewidth": 1.0})
 
 
 # ---- path views ----------------------------------------------------------------------------------------
@@ -188,6 +233,7 @@ def _draw_ends(ax, plan, dims: int) -> None:
 
 
 def _set_equal_3d(ax, points: np.ndarray, obstacles) -> None:
+    """Equal axes around ``points`` (P, 3) and ``obstacles`` (moving ones: pass their swept poses too)."""
     lo, hi = points.min(axis=0), points.max(axis=0)
     for obs in obstacles:
         if isinstance(obs, Cylinder):
@@ -203,15 +249,23 @@ def _set_equal_3d(ax, points: np.ndarray, obstacles) -> None:
     ax.set_box_aspect(span)
 
 
+def _sweep_times(plan, instants: int) -> np.ndarray:
+    """Where the 3-D view draws moving obstacles: at the cables' ``instants`` (the node times
+    if none are drawn), and t_N."""
+    times = _instants(plan, instants) if instants >= 2 else ghost_times(plan.times)
+    return np.union1d(times, [0.0, plan.t_final])
+
+
 def draw_paths_3d(ax, plan, *, compare=None, replay=None, instants: int = 4, samples: int = DEFAULT_SAMPLES) -> None:
     """Draw the 3-D view on a 3-D axes ``ax`` (see :func:`plot_paths_3d`)."""
     curves = sample_curves(plan, samples)
-    _draw_obstacles_3d(ax, plan.scenario.obstacles)
+    sc = plan.scenario
+    _draw_obstacles_3d(ax, sc.obstacles, _sweep_times(plan, instants))
     _draw_paths(ax, plan, curves, instants, "-", "", 3)
     others = _draw_others(ax, plan, compare, replay_curves(plan, replay), samples, 3)
     _draw_ends(ax, plan, 3)
     points = [np.concatenate([c.payload, c.uav.reshape(-1, 3)]) for c in (curves, *others)]
-    _set_equal_3d(ax, np.concatenate(points), plan.scenario.obstacles)
+    _set_equal_3d(ax, np.concatenate(points), (*sc.obstacles, *sc.obstacles_at(plan.t_final)))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -221,7 +275,7 @@ def draw_paths_3d(ax, plan, *, compare=None, replay=None, instants: int = 4, sam
 def draw_top_view(ax, plan, *, compare=None, replay=None, instants: int = 4, samples: int = DEFAULT_SAMPLES) -> None:
     """Draw the top view (x-y) on ``ax`` (see :func:`plot_top_view`)."""
     curves = sample_curves(plan, samples)
-    _draw_obstacles_top(ax, plan.scenario.obstacles)
+    draw_obstacles_top(ax, plan.scenario.obstacles, ghost_times(plan.times))
     _draw_paths(ax, plan, curves, instants, "-", "", 2)
     _draw_others(ax, plan, compare, replay_curves(plan, replay), samples, 2)
     _draw_ends(ax, plan, 2)
