@@ -122,16 +122,9 @@ class Replanner:
         self.scenario, self.dt, self.hold = scenario, float(dt), float(hold)
         self.options = options or ReplanOptions()
         self.gains = gains
-        opts = check_options(self.options.planner_options)
         self._planner_options = {**self.options.planner_options}
         self._ipopt = {**REPLAN_IPOPT, **self.options.ipopt}
-        lo, hi = state_bounds(scenario, opts)
-        nq = scenario.system.nq
-        # a measured state is brought just inside the bounds every state after it must keep
-        self._x_lo, self._x_hi = lo.copy(), hi.copy()
-        self._x_lo[3:] += 1e-3 * np.isfinite(lo[3:])
-        self._x_hi[3:] -= 1e-3 * np.isfinite(hi[3:])
-        self._nq = nq
+        self._nq = scenario.system.nq
         self._nodes = plan.nodes
         self._first = plan
         self.reset()
@@ -183,8 +176,7 @@ class Replanner:
 
     def _replan(self, t: float, measured: np.ndarray, obstacles: tuple | None) -> None:
         """Plan from ``measured`` (nx,) at ``t``; queue the plan to take effect after its delay."""
-        start = np.clip(measured, self._x_lo, self._x_hi)
-        start[:3] = measured[:3]
+        start = admissible_start(self.scenario, measured, self._planner_options)
         scenario = self._world_at(t, obstacles)
         since = t - self.origin
         guess = shifted_guess(self.plan, min(since, self.plan.t_final * (1 - 1e-9)), start)
@@ -236,6 +228,20 @@ class Replanner:
         return {"replans": len(self.log), "used_rate": float(used.mean()),
                 "iterations_median": float(np.median(its)), "iterations_p95": float(np.percentile(its, 95)),
                 "wall_median_s": float(np.median(wall)), "wall_p95_s": float(np.percentile(wall, 95))}
+
+
+def admissible_start(scenario, measured: np.ndarray, planner_options: dict[str, Any] | None = None) -> np.ndarray:
+    """A measured state (nx,) brought 1 mm (or mrad, mm/s) inside the bounds every later state
+    of a plan must keep (swing ranges, payload velocity limit; :func:`slung.planner.inputs.state_bounds`):
+    the time-optimal plan rides its velocity limit, and sensor noise on top of it would make
+    the re-plan infeasible. The payload's position is kept as measured."""
+    lo, hi = state_bounds(scenario, check_options(planner_options))
+    lo, hi = lo.copy(), hi.copy()
+    lo[3:] += 1e-3 * np.isfinite(lo[3:])
+    hi[3:] -= 1e-3 * np.isfinite(hi[3:])
+    start = np.clip(np.asarray(measured, float), lo, hi)
+    start[:3] = measured[:3]
+    return start
 
 
 def obstacle_centre(obstacle) -> np.ndarray:

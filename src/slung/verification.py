@@ -31,6 +31,7 @@ margin is not a failure of the plan; what the tolerance hides is printed in the 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -86,7 +87,8 @@ class Report:
         checks: the figures, each against its limit.
         times: (T,) dense sample times (s); ``states``: (T, nx) the dense re-simulation, each
             interval from its planned node (the safety figures are measured on it).
-        planned: (T, nx) the plan's own states at the same times (:meth:`Plan.sample`).
+        planned: (T, nx) the plan's own states at the same times (:meth:`Plan.sample`; computed
+            on first use: the checks do not need it).
         open_loop: (T, nx) one open-loop rollout from the start (the accuracy figures).
         clearance: (T, n, n_obs) cuboid-to-obstacle distances (m) along the simulation.
         separation: (T, n(n-1)/2) inter-UAV distances (m); ``tensions``: (T, n) in N.
@@ -95,13 +97,17 @@ class Report:
     checks: tuple[Check, ...]
     times: np.ndarray
     states: np.ndarray
-    planned: np.ndarray
     open_loop: np.ndarray
     clearance: np.ndarray
     separation: np.ndarray
     tensions: np.ndarray
     plan_status: str = ""
     extras: dict[str, Any] = field(default_factory=dict)
+    plan: Any = field(default=None, repr=False, compare=False)
+
+    @functools.cached_property
+    def planned(self) -> np.ndarray:
+        return np.asarray(self.plan.sample(self.times))
 
     @property
     def ok(self) -> bool:
@@ -202,8 +208,7 @@ def verify(plan, *, substeps: int = 20, tolerances: dict[str, float] | None = No
     checks.append(_floor_check(sc, times, q, tol))
     checks += _state_checks(sc, times, q, qd, tol)
     checks += _control_checks(sc, plan_controls, tol)
-    planned = plan.sample(times)
-    return Report(checks=tuple(checks), times=times, states=states, planned=planned,
+    return Report(checks=tuple(checks), times=times, states=states, plan=plan,
                   open_loop=open_loop, clearance=clearance, separation=separation, tensions=tensions,
                   plan_status=getattr(plan.status, "value", str(plan.status)))
 
