@@ -15,6 +15,7 @@ TINY = {
     "pettingzoo_sb3.py": ["--steps", "192", "--n-envs", "1", "--n-steps", "64"],
     "bc_minari.py": ["--episodes", "2", "--epochs", "3", "--time-limit", "1.0"],
     "evaluate_shipped.py": ["--episodes", "1"],
+    "replan_closed_loop.py": ["--backend", "analytic"],
 }
 
 

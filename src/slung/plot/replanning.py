@@ -44,3 +44,36 @@ def plot_replans(rows: Sequence[dict[str, Any]], path: str | os.PathLike | None 
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="upper right", fontsize=8)
     return _finish(fig, path)
+
+
+def plot_replanned_path(scenario, flown: np.ndarray, replans: Sequence[Any], path: str | os.PathLike | None = None,
+                        *, first=None, duration: float | None = None) -> Figure:
+    """Top view of a closed-loop flight: the obstacles (moving ones with their swept poses),
+    the first plan's payload path (dashed), every re-plan that took effect (thin, coloured by
+    when it was made) and the flown payload path (thick). ``flown`` (T, 3) m; ``replans``:
+    :class:`slung.replanning.Replan` entries (``Replanner.log``)."""
+    from matplotlib import cm
+
+    from slung.plot.plan import draw_obstacles_top
+
+    fig = Figure(figsize=(7, 6))
+    ax = fig.subplots()
+    span = duration if duration is not None else (first.t_final if first is not None else 0.0)
+    draw_obstacles_top(ax, scenario.obstacles, np.linspace(0.0, span, 6) if span else ())
+    used = [r for r in replans if np.isfinite(r.effective_at) and r.plan is not None]
+    colours = cm.viridis(np.linspace(0.0, 1.0, max(len(used), 1)))
+    for r, colour in zip(used, colours, strict=False):
+        ax.plot(r.plan.states[:, 0], r.plan.states[:, 1], color=colour, linewidth=0.7, alpha=0.8)
+    if first is not None:
+        ax.plot(first.states[:, 0], first.states[:, 1], "--", color="tab:red", linewidth=1.2, label="first plan")
+    flown = np.asarray(flown, float)
+    ax.plot(flown[:, 0], flown[:, 1], color="black", linewidth=2.0, label="flown payload")
+    ax.plot(*scenario.start.payload[:2], "o", color="tab:green", label="start")
+    ax.plot(*scenario.goal.payload[:2], "*", color="tab:orange", markersize=12, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"{scenario.name}: {len(used)} re-plans in force (thin, dark = early)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return _finish(fig, path)
