@@ -151,7 +151,9 @@ class Box:
         if not self.moving:
             return self
         t = float(t)
-        return replace(self, center=tuple(c + v * t for c, v in zip(self.center, self.velocity)))
+        cx, cy, cz = self.center
+        vx, vy, vz = self.velocity
+        return replace(self, center=(cx + vx * t, cy + vy * t, cz + vz * t))
 
     def polytope(self, sides: int = 8) -> Polytope:  # noqa: ARG002 - same signature as Cylinder
         A = np.vstack([np.eye(3), -np.eye(3)])
@@ -178,7 +180,7 @@ def _velocity(value) -> tuple[float, float, float]:
     velocity = _floats("velocity", value)
     if len(velocity) != 3 or not all(math.isfinite(v) for v in velocity):
         raise ValidationError("velocity", f"must be three finite numbers [vx, vy, vz] (m/s), got {value!r}")
-    return tuple(v + 0.0 for v in velocity)  # -0.0 -> 0.0
+    return (velocity[0] + 0.0, velocity[1] + 0.0, velocity[2] + 0.0)  # -0.0 -> 0.0
 
 
 def _velocity_entry(obstacle) -> dict:

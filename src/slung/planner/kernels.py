@@ -232,8 +232,8 @@ def assembled_derivatives(planner: BlockedNLP, compile_kernels: bool = True) -> 
     if compile_kernels:
         kernels = load_compiled(kernels)
     n_intervals = interval_cols.shape[1]
-    blocks = [_Block(interval_rows, interval_cols, 0, *kernels[:2]),
-              _Block(node_rows, node_cols, n_intervals * interval_rows.size1_out(0), *kernels[2:],
+    blocks = [_Block(interval_rows, interval_cols, 0, kernels[0], kernels[1]),
+              _Block(node_rows, node_cols, n_intervals * interval_rows.size1_out(0), kernels[2], kernels[3],
                      extra=planner.node_fractions())]
     if blocks[1].row0 + blocks[1].count * blocks[1].ni != ng:
         raise ValueError("the interval and node kernels do not cover g")

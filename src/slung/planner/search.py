@@ -95,7 +95,7 @@ def detour_guess(scenario, nodes: int, kind: str, rng: np.random.Generator | Non
     base = straight_line_guess(scenario, nodes, start)
     if kind == "straight":
         return base
-    p0 = np.asarray(base["states"][0, :3], float)
+    p0 = np.asarray(base["states"], float)[0, :3]
     offset = _offset(scenario, kind, rng or np.random.default_rng(0), p0)
     if offset is None:
         return None

@@ -128,7 +128,7 @@ def ghost_times(times: np.ndarray, count: int = GHOSTS_MAX) -> np.ndarray:
     return times[np.unique(np.linspace(0, len(times) - 1, count).round().astype(int))]
 
 
-def _draw_obstacles_3d(ax, obstacles, times: np.ndarray = ()) -> None:
+def _draw_obstacles_3d(ax, obstacles, times: np.ndarray | Sequence[float] = ()) -> None:
     """Obstacles at t = 0; a moving one also as rings at ``times`` (s) and its centre's track."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
@@ -177,7 +177,7 @@ def _footprint_patch(obs, **style: Any):
     return Rectangle(corner, 2 * obs.half_size[0], 2 * obs.half_size[1], **style)
 
 
-def draw_obstacles_top(ax, obstacles, times: np.ndarray = ()) -> None:
+def draw_obstacles_top(ax, obstacles, times: np.ndarray | Sequence[float] = ()) -> None:
     """Obstacles seen from above at t = 0 (discs and rectangles); a moving one also as dotted
     outlines at ``times`` (s) and an arrow from its t = 0 pose to its pose at the last time."""
     for obs in obstacles:
