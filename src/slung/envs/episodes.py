@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from slung.choices import EXPERTS
 from slung.control import ExpertController, PlanTracker, Reference
 from slung.envs import observe, task
 from slung.envs.config import ACTIONS, BACKENDS, TASKS, EnvConfig, check_choice
@@ -43,13 +44,31 @@ class Episodes:
         config: :class:`EnvConfig`.
         plan: track task: the Plan (or a path to one) to follow; planned (and cached) if None.
             Reach task: optional, gives the expert a plan to fly.
+        expert: what :meth:`expert_action` flies: "plan" (the plan by the cascade PID with a
+            swing damper) or "replan" (a :class:`~slung.Replanner` per copy, thrusts: force
+            and residual-force / residual-tracker modes only).
+        replan_options: expert "replan": a dict of :class:`~slung.ReplanOptions` fields (or a
+            ReplanOptions).
     """
 
     def __init__(self, scenario, task: str = "track", backend: str = "analytic", action: str = "force",
-                 num: int = 1, config: EnvConfig | None = None, plan=None) -> None:
+                 num: int = 1, config: EnvConfig | None = None, plan=None, expert: str = "plan",
+                 replan_options=None) -> None:
         self.task = check_choice("task", task, TASKS)
         check_choice("backend", backend, BACKENDS)
         check_choice("action", action, ACTIONS)
+        self.expert_kind = check_choice("expert", expert, EXPERTS)
+        if expert == "replan" and RESIDUAL.get(action, action) != "force":
+            raise ValidationError("expert", f"'replan' commands thrusts: use action 'force', 'residual-force' or "
+                                  f"'residual-tracker' (not {action!r}), or expert 'plan'")
+        if expert != "replan" and replan_options is not None:
+            raise ValidationError("replan_options", "is read by expert='replan' only")
+        self.replan_options = None
+        if expert == "replan":  # the planner (CasADi) is loaded for this expert only
+            from slung.envs.replan_expert import check_replan_options
+
+            self.replan_options = check_replan_options(replan_options)
+        self.replanners = None  # expert "replan": a ReplanExpert, made with the expert
         self.config = config = config or EnvConfig()
         self.scenario = scenario
         self.core = TransportCore(scenario, backend, RESIDUAL.get(action, action), num, config,
@@ -62,6 +81,9 @@ class Episodes:
         self.plan = plan_for(scenario, plan) if (task == "track" or plan is not None) else None
         self.reference = Reference.from_plan(self.plan, config.control_dt, config.hold) if self.plan else None
         self.expert = ExpertController(self.reference, scenario) if self.reference else None
+        self._make_replanners()
+        self._base: tuple[int, np.ndarray] | None = None  # (state version, residual base) of this step
+        self._version = 0  # counts steps and resets: the residual base is computed once per state
         self.tracker = PlanTracker(self.reference) if action == "residual-tracker" else None
         if config.time_limit is not None:
             self.limit_steps = int(math.ceil(config.time_limit / config.control_dt - 1e-9))
@@ -128,7 +150,10 @@ class Episodes:
                 self.expert.reset(self.num)
             else:
                 self.expert.reset(self.num, index=index)
+        if self.replanners is not None:
+            self.replanners.reset(index)
         self.ended[index] = 0
+        self._version += 1
 
     # ---- step ---------------------------------------------------------------------------------
     def step(self, action: np.ndarray, active: np.ndarray | None = None):
@@ -143,6 +168,7 @@ class Episodes:
         else:
             flown = a
         snap = self.core.step(flown, active)
+        self._version += 1
         cfg = self.config
         ended = task.terminations(snap, self.scenario, cfg, self.core.slack_time, reach=not self.track)
         truncated = (ended == 0) & (self.core.step_index >= self.limit_steps)
@@ -244,13 +270,20 @@ class Episodes:
     # ---- expert -------------------------------------------------------------------------------
     def expert_action(self) -> np.ndarray:
         """The action (B, n * per_uav) in [-1, 1] that flies what the expert flies, for the
-        sensed states: force mode, its thrusts; setpoint mode, its setpoints; "residual" and
-        "residual-force", zero (the base action these modes correct *is* the expert's);
-        "residual-tracker", the correction from the plan tracker's thrusts to the expert's
-        (clipped). Reach without ``plan=`` plans the scenario on the first call (cached). Call
-        it once per step, before :meth:`step` (it advances the expert's PID)."""
+        sensed states. Expert "plan": force mode, its thrusts; setpoint mode, its setpoints;
+        "residual" and "residual-force", zero (the base action these modes correct *is* the
+        expert's); "residual-tracker", the correction from the plan tracker's thrusts to the
+        expert's (clipped). Expert "replan": force mode, the re-planners' thrusts (each copy
+        at its own time); the residual modes, the correction from the mode's base thrusts to
+        them (clipped). Reach without ``plan=`` plans the scenario on the first call (cached).
+        Call it once per step, before :meth:`step` (it advances the expert's PID and the
+        re-planners' clocks)."""
         self._ensure_expert()
-        if self.action in ("residual", "residual-force"):
+        if self.replanners is not None:
+            a = self._replan_force_action()
+            if self.action in RESIDUAL:
+                a = np.clip((a - self._residual_base()) / self.config.residual_scale, -1.0, 1.0)
+        elif self.action in ("residual", "residual-force"):
             a = np.zeros((self.num, self.n, self.action_size))
         elif self.action == "residual-tracker":
             a = np.clip((self._expert_force_action() - self._residual_base()) / self.config.residual_scale, -1.0, 1.0)
@@ -268,16 +301,35 @@ class Episodes:
         self.reference = Reference.from_plan(self.plan, self.config.control_dt, self.config.hold)
         self.expert = ExpertController(self.reference, self.scenario)
         self.expert.reset(self.num)
+        self._make_replanners()
+
+    def _make_replanners(self) -> None:
+        """Expert "replan" with a plan: one re-planner per copy, from that plan."""
+        if self.expert_kind == "replan" and self.plan is not None:
+            from slung.envs.replan_expert import ReplanExpert
+
+            self.replanners = ReplanExpert(self.scenario, self.plan, self.num, self.config.control_dt,
+                                           self.config.hold, self.replan_options)
+
+    def _replan_force_action(self) -> np.ndarray:
+        """The re-planners' thrust action (B, n, 3) for the sensed states at each copy's time."""
+        force = self.replanners.thrust(self.core.observed, self.core.step_index, self.core.hover)
+        return self.core.force_to_action(force)
 
     def _residual_base(self) -> np.ndarray:
         """The action a residual corrects (B, n, per_uav): the expert's setpoints or thrusts, or
-        the plan tracker's thrusts."""
+        the plan tracker's thrusts; computed once per state (the expert's PID advances once)."""
+        if self._base is not None and self._base[0] == self._version:
+            return self._base[1]
         if self.action == "residual":
-            return self._expert_setpoint_action()
-        if self.action == "residual-tracker":
+            base = self._expert_setpoint_action()
+        elif self.action == "residual-tracker":
             s, k = self.core.observed, self.core.step_index
-            return self.core.force_to_action(self.tracker(k, s.uav, s.uav_vel, s.payload, s.payload_vel))
-        return self._expert_force_action()
+            base = self.core.force_to_action(self.tracker(k, s.uav, s.uav_vel, s.payload, s.payload_vel))
+        else:
+            base = self._expert_force_action()
+        self._base = (self._version, base)
+        return base
 
     def _expert_force_action(self) -> np.ndarray:
         """The expert's thrust action (B, n, 3) for the sensed states; advances its PID."""

@@ -18,6 +18,15 @@ MuJoCo's viewer, mujoco backend with a display only), ``width`` / ``height`` (pi
 ``camera`` ("overview", "top" or None: a free side view) of the pictures, which show the goal
 (green) and the planned payload path (blue).
 
+``expert`` ("plan" | "replan") is what :meth:`TransportEnv.expert_action` flies: "plan" (the
+default) the plan by the cascade PID with a swing damper; "replan" a receding-horizon
+:class:`~slung.Replanner` per copy (re-planning every ``period`` from the sensed state, at the
+copy's own time, moving obstacles where they are now), restarted at each reset, in the modes
+that command thrusts ("force", "residual-force", "residual-tracker"; the setpoint modes raise).
+``replan_options``: a dict of :class:`~slung.ReplanOptions` fields for it (e.g.
+``{"delay": 0.05}``: a fixed compute delay, so runs do not depend on the machine's speed).
+Neither changes the spaces.
+
 ## Action space
 ``Box(-1, 1, (n * k,))``: force mode, k = 3 per UAV, the thrust vector per axis piecewise
 linear from the lower bound (-1) through the start's hover thrust (0) to the upper bound (1);
@@ -51,7 +60,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from slung.choices import Action, Backend, Split, Task
+from slung.choices import Action, Backend, Expert, Split, Task
 from slung.envs.config import DISTURBANCES, EnvConfig
 from slung.envs.core import as_real_array
 from slung.envs.episodes import Episodes
@@ -123,12 +132,14 @@ class TransportEnv(gym.Env):
     def __init__(self, scenario="paper-sim2", task: Task = "track", backend: Backend = "analytic",
                  action: Action = "force", plan=None, split: Split = "train", config: EnvConfig | None = None,
                  render_mode: str | None = None, solutions=None, width: int = 640, height: int = 480,
-                 camera: str | None = None, **overrides) -> None:
+                 camera: str | None = None, expert: Expert = "plan", replan_options: dict | None = None,
+                 **overrides) -> None:
         check_render(render_mode, backend, width, height, camera, human=True)
         self.render_size = (int(width), int(height))
         self.camera = camera
         self.source = ScenarioSource(scenario, split, solutions)
-        self.options = {"task": task, "backend": backend, "action": action, "config": make_config(config, overrides)}
+        self.options = {"task": task, "backend": backend, "action": action, "config": make_config(config, overrides),
+                        "expert": expert, "replan_options": replan_options}
         first, first_plan = self.source.first
         self.episodes = Episodes(first, plan=plan if first_plan is None else first_plan, **self.options)
         self.render_mode = render_mode

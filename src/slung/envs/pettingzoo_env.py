@@ -20,7 +20,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from slung.choices import Action, Backend, Split, Task
+from slung.choices import Action, Backend, Expert, Split, Task
 from slung.envs.config import EnvConfig
 from slung.envs.core import as_real_array
 from slung.envs.episodes import Episodes
@@ -39,11 +39,13 @@ class TransportParallelEnv(ParallelEnv):
     def __init__(self, scenario="paper-sim2", task: Task = "track", backend: Backend = "analytic",
                  action: Action = "force", plan=None, split: Split = "train", config: EnvConfig | None = None,
                  render_mode: str | None = None, solutions=None, width: int = 640, height: int = 480,
-                 camera: str | None = None, **overrides) -> None:
+                 camera: str | None = None, expert: Expert = "plan", replan_options: dict | None = None,
+                 **overrides) -> None:
         check_render(render_mode, backend, width, height, camera, human=False)
         self.render_size, self.camera = (int(width), int(height)), camera
         self.source = ScenarioSource(scenario, split, solutions)
-        self.options = {"task": task, "backend": backend, "action": action, "config": make_config(config, overrides)}
+        self.options = {"task": task, "backend": backend, "action": action, "config": make_config(config, overrides),
+                        "expert": expert, "replan_options": replan_options}
         first, first_plan = self.source.first
         self.episodes = Episodes(first, plan=plan if first_plan is None else first_plan, **self.options)
         self.render_mode = render_mode

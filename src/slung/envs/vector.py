@@ -15,7 +15,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from slung.choices import Action, Backend, Task
+from slung.choices import Action, Backend, Expert, Task
 from slung.envs import task
 from slung.envs.config import EnvConfig
 from slung.envs.core import as_real_array
@@ -33,7 +33,7 @@ class TransportVectorEnv(gym.vector.VectorEnv):
 
     def __init__(self, num_envs: int = 1, scenario="paper-sim2", task: Task = "track", backend: Backend = "analytic",
                  action: Action = "force", plan=None, config: EnvConfig | None = None, render_mode: str | None = None,
-                 **overrides) -> None:
+                 expert: Expert = "plan", replan_options: dict | None = None, **overrides) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValidationError("num_envs", f"must be an integer >= 1, got {num_envs!r}")
         if render_mode is not None:
@@ -42,7 +42,8 @@ class TransportVectorEnv(gym.vector.VectorEnv):
         if source.suite is not None:
             raise ValidationError("scenario", "a suite draws a scenario per reset; use vectorization_mode='sync'")
         self.num_envs = num_envs
-        self.episodes = Episodes(source.fixed, task, backend, action, num_envs, make_config(config, overrides), plan)
+        self.episodes = Episodes(source.fixed, task, backend, action, num_envs, make_config(config, overrides), plan,
+                                 expert=expert, replan_options=replan_options)
         self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.episodes.obs_size(),), np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (self.episodes.n * self.episodes.action_size,), np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)

@@ -1,0 +1,86 @@
+"""The re-planner as the environments' expert: one :class:`~slung.replanning.Replanner` per copy.
+
+With ``expert="replan"`` an environment's ``expert_action()`` flies the thrusts of a
+receding-horizon re-planner (:mod:`slung.replanning`) for each copy's sensed (noisy) state at
+that copy's own time, in place of the plan flown by the cascade PID. Each copy's re-planner
+starts again from the first plan at that copy's reset; with moving obstacles it is given the
+obstacles where they are at the copy's time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from slung.errors import ValidationError
+from slung.planner.options import check_options
+from slung.replanning import Replanner, ReplanOptions
+
+_FIELDS = tuple(f.name for f in dataclasses.fields(ReplanOptions))
+
+
+def check_replan_options(value: Any) -> ReplanOptions:
+    """``value`` (None, a dict of :class:`~slung.ReplanOptions` fields or a ReplanOptions) as
+    ReplanOptions; a ValidationError naming ``replan_options.<field>`` for a bad field."""
+    if value is None:
+        return ReplanOptions()
+    if isinstance(value, ReplanOptions):
+        options = value
+    else:
+        if not isinstance(value, dict):
+            raise ValidationError("replan_options", f"must be a dict of ReplanOptions fields ({', '.join(_FIELDS)}) "
+                                  f"or None, got {type(value).__name__}")
+        for key in value:
+            if key not in _FIELDS:
+                raise ValidationError(f"replan_options.{key}", f"unknown field; ReplanOptions fields: {', '.join(_FIELDS)}")
+        for key in ("ipopt", "planner_options"):
+            if key in value and not isinstance(value[key], dict):
+                raise ValidationError(f"replan_options.{key}", f"must be a dict, got {type(value[key]).__name__}")
+        try:
+            options = ReplanOptions(**value)
+        except ValidationError as exc:
+            raise ValidationError(f"replan_options.{exc.field}", exc.reason) from exc
+    try:
+        check_options(options.planner_options)
+    except ValidationError as exc:
+        field = exc.field.removeprefix("options").lstrip(".")
+        raise ValidationError(f"replan_options.planner_options{'.' + field if field else ''}", exc.reason) from exc
+    return options
+
+
+class ReplanExpert:
+    """Thrusts (B, n, 3) N of B re-planners, one per copy of a batched environment.
+
+    Args:
+        scenario: the task (obstacles at t = 0).
+        plan: the first plan of every copy (a successful :class:`~slung.Plan`).
+        num: B.
+        dt: control period (s).
+        hold: how long the goal is held after a plan's t_N (s).
+        options: :class:`~slung.ReplanOptions`.
+    """
+
+    def __init__(self, scenario, plan, num: int, dt: float, hold: float, options: ReplanOptions) -> None:
+        self.scenario, self.dt = scenario, float(dt)
+        self.replanners = [Replanner(scenario, plan, dt, options, hold=hold) for _ in range(num)]
+
+    def reset(self, index: np.ndarray) -> None:
+        """Start copies ``index`` again from the first plan, clock 0, empty logs."""
+        for b in np.asarray(index, dtype=int):
+            self.replanners[b].reset()
+
+    def thrust(self, observed, step_index: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+        """Thrusts (B, n, 3) N for the sensed snapshot ``observed`` at steps ``step_index`` (B,);
+        a copy whose sensed state is not finite (it diverged) gets ``fallback`` (n, 3) N."""
+        out = np.empty((len(self.replanners), *fallback.shape))
+        for b, replanner in enumerate(self.replanners):
+            pieces = (observed.payload[b], observed.payload_vel[b], observed.uav[b], observed.uav_vel[b])
+            if not all(np.isfinite(p).all() for p in pieces):
+                out[b] = fallback
+                continue
+            t = float(step_index[b]) * self.dt
+            obstacles = self.scenario.obstacles_at(t) if self.scenario.moving else None
+            out[b] = replanner.thrust(t, *pieces, obstacles)
+        return out
