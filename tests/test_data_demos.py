@@ -12,7 +12,8 @@ import pytest
 
 from slung.data import DatasetError, solve_dataset
 from slung.data.cli import main as cli_main
-from slung.data.demos import make_demos, replay
+from slung.data.demos import make_demos, make_env, replay
+from slung.errors import ValidationError
 
 HOVER = "slung.data.testing:hover_expert"
 COUNT = 3
@@ -39,7 +40,8 @@ def test_minari_dataset_loads_and_names_its_provenance(solutions):
     assert dataset.spec.env_spec.id == "slung/Track-v0"
     meta = dataset.storage.metadata["slung"]
     assert (meta["env_id"], meta["suite"], meta["split"], meta["task"]) == ("slung/Track-v0", "forest-3uav", "train", "track")
-    assert "cascade PID" in meta["expert"] and meta["solver_expert"] == HOVER
+    assert meta["expert"] == "plan" and meta["env_kwargs"]["expert"] == "plan"
+    assert "cascade PID" in meta["expert_description"] and meta["solver_expert"] == HOVER
     episodes = list(dataset.iterate_episodes())
     for ep in episodes:
         assert ep.observations.shape == (len(ep.actions) + 1, *dataset.observation_space.shape)
@@ -94,7 +96,7 @@ def test_requested_records_must_be_solved_first(solutions):
 
 def test_cli_demos_solves_then_flies(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the default solutions folder is out/datasets/<suite>-<split>
-    rc = cli_main(["demos", "forest-2uav", "--count", "2", "--backend", "analytic", "--expert", HOVER,
+    rc = cli_main(["demos", "forest-2uav", "--count", "2", "--backend", "analytic", "--solver-expert", HOVER,
                    "--option", "t_final=1.0", "--workers", "1", "--no-progress"])
     assert rc == 0
     assert "2 episodes" in capsys.readouterr().out
@@ -107,3 +109,41 @@ def test_a_relative_minari_path_works(solutions, tmp_path, monkeypatch):
     monkeypatch.setenv("MINARI_DATASETS_PATH", "rel/minari")
     summary = make_demos("forest-3uav", count=1, solutions=solutions, progress=False, backend="analytic")
     assert summary.episodes == 1 and (tmp_path / "rel" / "minari").is_dir()
+
+
+def test_cli_demos_fly_the_replanner_and_say_so(solutions, tmp_path, capsys):
+    # one re-plan per episode (at t = 0.5 s of the 1 s hover plans): a tiny, fast run
+    rc = cli_main(["demos", "forest-3uav", "--count", "2", "--backend", "analytic", "--solutions", str(solutions),
+                   "--expert", "replan", "--replan-option", "delay=0.05", "--replan-option", "period=0.5",
+                   "--dataset-id", "slung/replan-demos-v0", "--no-progress"])
+    assert rc == 0 and "2 episodes" in capsys.readouterr().out
+    dataset = minari.load_dataset("slung/replan-demos-v0")
+    meta = dataset.storage.metadata["slung"]
+    assert meta["expert"] == "replan" and "Replanner" in meta["expert_description"]
+    assert meta["env_kwargs"] == {"backend": "analytic", "action": "force", "expert": "replan",
+                                  "replan_options": {"delay": 0.05, "period": 0.5}}
+    assert meta["replan_options"]["delay"] == 0.05 and meta["replan_options"]["time_limit"] == 0.5  # in full
+    # the recorded actions are the re-planner's: the dataset's own environment flies them again
+    env = dataset.recover_environment()
+    assert env.unwrapped.episodes.expert_kind == "replan"
+    episode = next(iter(dataset.iterate_episodes([0])))
+    seed = int(next(iter(dataset.storage.get_episode_metadata([0])))["seed"])
+    env.reset(seed=seed)
+    for t in range(27):  # to t = 0.52 s, past the re-plan
+        action = env.unwrapped.expert_action()
+        if t < 25:  # before it: deterministic
+            np.testing.assert_allclose(action, episode.actions[t], atol=1e-6)
+        env.step(episode.actions[t])
+    assert [r.t for r in env.unwrapped.episodes.replanners.replanners[0].log] == pytest.approx([0.5])
+    env.close()
+    plan_env = make_env("track", dataset.storage.data_path.parent / "slung" / "scenario-00000.toml",
+                        dataset.storage.data_path.parent / "slung" / "plan-00000.npz", "analytic", "force")
+    plan_env.reset(seed=seed)
+    assert np.abs(plan_env.unwrapped.expert_action() - episode.actions[0]).max() > 1e-3  # not the PID's
+    plan_env.close()
+    with pytest.raises(ValidationError, match="expert"):
+        make_demos("forest-3uav", count=1, solutions=solutions, backend="analytic", action="setpoint",
+                   expert="replan", progress=False)
+    with pytest.raises(ValidationError, match="replan_options.dely"):
+        make_demos("forest-3uav", count=1, solutions=solutions, backend="analytic", expert="replan",
+                   replan_options={"dely": 0.05}, progress=False)

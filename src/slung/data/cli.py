@@ -16,6 +16,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from slung.choices import EXPERTS
 from slung.console import key_value, run_handler
 from slung.data.generate import default_out
 from slung.untrusted import check_seconds
@@ -39,7 +40,6 @@ def _planner_options(p: argparse.ArgumentParser) -> None:
                    help="any other planner option (VALUE parsed as JSON); repeatable")
     p.add_argument("--time-limit", type=float, default=120.0,
                    help="per-problem solver time limit in s (default 120)")
-    p.add_argument("--expert", default=None, help=argparse.SUPPRESS)  # dotted factory, for tests
 
 
 def _options(args: argparse.Namespace) -> dict[str, Any]:
@@ -66,6 +66,7 @@ def add_dataset_commands(subparsers: Any) -> argparse.ArgumentParser:
     solve.add_argument("--backend", choices=["process", "ray"], default="process")
     solve.add_argument("--address", default=None, help="Ray cluster address (--backend ray)")
     _planner_options(solve)
+    solve.add_argument("--expert", default=None, help=argparse.SUPPRESS)  # dotted factory, for tests
     solve.add_argument("--guard", type=float, default=None,
                        help="kill a worker stuck this many s on one problem (default 2 x time limit + 60)")
     solve.add_argument("--shard-size", type=int, default=25, help="records per shard (default 25)")
@@ -86,7 +87,14 @@ def add_dataset_commands(subparsers: Any) -> argparse.ArgumentParser:
                             "stored under $MINARI_DATASETS_PATH (default ~/.minari/datasets)")
     demos.add_argument("--solutions", type=Path, default=None,
                        help="take the plans from this solutions folder instead of solving")
+    demos.add_argument("--expert", choices=list(EXPERTS), default="plan",
+                       help="what is flown: the plan by the cascade PID ('plan', default) or the re-planner "
+                            "('replan', force actions only); recorded in the dataset's metadata")
+    demos.add_argument("--replan-option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
+                       help="--expert replan: a slung.ReplanOptions field (VALUE parsed as JSON), e.g. "
+                            "delay=0.05 for runs that do not depend on the machine's speed; repeatable")
     _planner_options(demos)
+    demos.add_argument("--solver-expert", default=None, help=argparse.SUPPRESS)  # dotted factory, for tests
     demos.add_argument("--overwrite", action="store_true", help="replace an existing Minari dataset")
     demos.set_defaults(handler=_demos)
 
@@ -153,7 +161,8 @@ def _demos(args: argparse.Namespace) -> int:
         args.suite, split=args.split, count=args.count, start=args.start, task=args.task,
         backend=args.backend, action=args.action, dataset_id=args.dataset_id, solutions=args.solutions,
         options=_options(args), time_limit=args.time_limit, workers=args.workers,
-        overwrite=args.overwrite, progress=not args.no_progress, expert=args.expert)
+        overwrite=args.overwrite, progress=not args.no_progress, expert=args.expert,
+        replan_options=dict(args.replan_option) if args.replan_option else None, solver_expert=args.solver_expert)
     print(summary.format())
     return 0
 

@@ -1,9 +1,12 @@
 """Expert demonstrations as a Minari dataset (``slung dataset demos``).
 
-The expert is the planner's plan flown by the environment's expert controller (cascade PID +
-swing damper, :meth:`slung.envs.TransportEnv.expert_action`). For each scenario of a suite's
-split with a solved plan, an episode of ``slung/Track-v0`` (or ``slung/Reach-v0``) is flown and
-its observations, actions, rewards, terminations, truncations and numeric infos recorded.
+The expert flown is the environment's (:meth:`slung.envs.TransportEnv.expert_action`): with
+``expert="plan"`` (the default) the planner's plan flown by the cascade PID + swing damper,
+with ``expert="replan"`` the re-planner (:class:`slung.Replanner`, started from that plan,
+re-planning from the sensed state as it flies; ``replan_options``). For each scenario of a
+suite's split with a solved plan, an episode of ``slung/Track-v0`` (or ``slung/Reach-v0``) is
+flown and its observations, actions, rewards, terminations, truncations and numeric infos
+recorded.
 
 Plans come from a solutions folder (``--solutions``, or the default
 ``out/datasets/<suite>-<split>``, solved first and resumable like ``slung dataset solve``), so
@@ -16,8 +19,11 @@ in the episode's metadata (``scenario_file``, ``plan_file``, relative to the dat
 with the reset ``seed``; :func:`replay` makes that environment again, resets it with the seed,
 steps the recorded actions and returns how far the observations are from the recorded ones.
 The dataset's own ``env_spec`` is episode 0's, so ``dataset.recover_environment()`` works.
-Dataset metadata (``dataset.storage.metadata["slung"]``) names the env id, suite, split, task,
-backend, action mode, expert, planner options and the solutions folder's manifest figures.
+Dataset metadata (``dataset.storage.metadata["slung"]``) names the env id and its keywords
+(``env_kwargs``: backend, action mode, expert and re-planner options), suite, split, task,
+expert (``"plan"`` or ``"replan"``, described in ``expert_description``, the re-planner's
+options in full in ``replan_options``), planner options and the solutions folder's manifest
+figures.
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from slung.choices import Action, Backend, Split, Task
+from slung.choices import EXPERTS, Action, Backend, Expert, Split, Task
 from slung.data.loader import Solutions, load_solutions
 from slung.data.shards import DatasetError
 from slung.errors import ValidationError
@@ -46,7 +52,12 @@ from slung.untrusted import check_seconds
 
 ENV_IDS = {"track": "slung/Track-v0", "reach": "slung/Reach-v0"}
 SIDECAR = "slung"  # folder inside the Minari dataset folder with each episode's scenario and plan
-EXPERT = "slung.plan (+ slung.verify) flown by the environment's expert controller (cascade PID + swing damper)"
+EXPERTS_DESCRIBED = {
+    "plan": "slung.plan (+ slung.verify) flown by the environment's expert controller (cascade PID + swing damper)",
+    "replan": "slung.Replanner started from slung.plan (+ slung.verify): re-planned from the sensed state as it "
+              "flies, the newest plan flown by the plan tracker with an integral term",
+}
+EXPERT = EXPERTS_DESCRIBED["plan"]
 
 
 @dataclass
@@ -85,13 +96,31 @@ def _absolute_datasets_path() -> None:
         os.environ["MINARI_DATASETS_PATH"] = os.path.abspath(root)
 
 
-def _check(task: str, backend: str, action: str) -> None:
+def _check(task: str, backend: str, action: str, expert: str = "plan", replan_options: dict | None = None) -> None:
     if task not in ENV_IDS:
         raise ValidationError("task", f"must be one of {', '.join(ENV_IDS)}, got {task!r}")
     if backend not in ("analytic", "mujoco"):
         raise ValidationError("backend", f"must be 'analytic' or 'mujoco', got {backend!r}")
     if action not in ("force", "setpoint"):
         raise ValidationError("action", f"must be 'force' or 'setpoint', got {action!r}")
+    if expert not in EXPERTS:
+        raise ValidationError("expert", f"must be one of {', '.join(EXPERTS)}, got {expert!r}")
+    if expert == "replan":
+        if action != "force":
+            raise ValidationError("expert", f"'replan' commands thrusts: use action 'force', not {action!r}")
+        from slung.envs.replan_expert import check_replan_options
+
+        check_replan_options(replan_options)
+    elif replan_options is not None:
+        raise ValidationError("replan_options", "is read by expert='replan' only")
+
+
+def _env_kwargs(backend: str, action: str, expert: str, replan_options: dict | None) -> dict[str, Any]:
+    """The environment's keywords besides scenario and plan (JSON-ready)."""
+    kwargs: dict[str, Any] = {"backend": backend, "action": action, "expert": expert}
+    if expert == "replan" and replan_options is not None:
+        kwargs["replan_options"] = dict(replan_options)
+    return kwargs
 
 
 def _solutions(suite: str, split: str, count: int | None, start: int, solutions: Path | None,
@@ -142,13 +171,14 @@ def _register() -> None:
     register_envs()  # idempotent; gymnasium's entry point does the same without slung imported
 
 
-def make_env(task: str, scenario_file: Path, plan_file: Path, backend: str, action: str) -> Any:
-    """The environment of one episode: the scenario and plan given as files (JSON kwargs)."""
+def make_env(task: str, scenario_file: Path, plan_file: Path, backend: str, action: str, **env_kwargs: Any) -> Any:
+    """The environment of one episode: the scenario and plan given as files (JSON kwargs);
+    ``env_kwargs``: further env options (``expert``, ``replan_options``)."""
     import gymnasium
 
     _register()
     return gymnasium.make(ENV_IDS[task], scenario=str(scenario_file), plan=str(plan_file),
-                          backend=backend, action=action)
+                          backend=backend, action=action, **env_kwargs)
 
 
 def fly(env: Any, seed: int) -> tuple[dict[str, Any], str]:
@@ -183,7 +213,8 @@ def make_demos(suite: str, *, split: Split = "train", count: int | None = None, 
                dataset_id: str | None = None, solutions: str | Path | None = None,
                options: dict[str, Any] | None = None, time_limit: float | None = 120.0,
                workers: int = 2, overwrite: bool = False, progress: bool = True,
-               expert: str | None = None) -> DemoSummary:
+               expert: Expert = "plan", replan_options: dict[str, Any] | None = None,
+               solver_expert: str | None = None) -> DemoSummary:
     """Record expert demonstrations of a suite's split as a Minari dataset.
 
     Args:
@@ -193,13 +224,17 @@ def make_demos(suite: str, *, split: Split = "train", count: int | None = None, 
             the expert).
         backend: ``"analytic"`` or ``"mujoco"`` simulation in the environment.
         action: the environment's action mode, ``"force"`` or ``"setpoint"``.
+        expert: what is flown: ``"plan"`` (the plan by the cascade PID) or ``"replan"`` (the
+            re-planner, force actions only); the env option ``expert``.
+        replan_options: expert ``"replan"``: a dict of :class:`~slung.ReplanOptions` fields
+            (e.g. ``{"delay": 0.05}`` for runs that do not depend on the machine's speed).
         dataset_id: Minari id (default :func:`default_dataset_id`).
         solutions: a solutions folder to take the plans from; None solves (or resumes) the
             default folder ``out/datasets/<suite>-<split>`` with ``options``, ``time_limit``,
             ``workers`` first.
         overwrite: replace an existing Minari dataset of that id.
         progress: progress bars (stderr).
-        expert: dotted expert factory for solving (default: the planner).
+        solver_expert: dotted expert factory for solving (default: the planner).
 
     Returns:
         a :class:`DemoSummary`.
@@ -213,7 +248,7 @@ def make_demos(suite: str, *, split: Split = "train", count: int | None = None, 
     from minari.storage import get_dataset_path
     from tqdm import tqdm
 
-    _check(task, backend, action)
+    _check(task, backend, action, expert, replan_options)
     check_seconds("time_limit", time_limit)
     _absolute_datasets_path()
     dataset_id = dataset_id or default_dataset_id(suite, task, backend, split)
@@ -223,13 +258,14 @@ def make_demos(suite: str, *, split: Split = "train", count: int | None = None, 
     from slung.data.expert import DEFAULT_EXPERT
 
     solve_kwargs = {"workers": workers, "options": dict(options or {}), "time_limit": time_limit,
-                    "progress": progress, "expert": expert or DEFAULT_EXPERT}
+                    "progress": progress, "expert": solver_expert or DEFAULT_EXPERT}
     began = time.monotonic()
     sols = _solutions(suite, split, count, start, Path(solutions) if solutions else None, solve_kwargs)
     rows, skipped = _pick(sols, start, count)
     if not rows:
         raise DatasetError(f"no scenario among the requested ones has a solved plan ({skipped})")
 
+    env_kwargs = _env_kwargs(backend, action, expert, replan_options)
     staging = Path(tempfile.mkdtemp(prefix="slung-demos-"))
     try:
         buffers, metas, endings = [], [], Counter()
@@ -240,7 +276,7 @@ def make_demos(suite: str, *, split: Split = "train", count: int | None = None, 
             (staging / SIDECAR).mkdir(exist_ok=True)
             sols.scenario(r).save(staging / files["scenario_file"])
             sols.plan(r).save(staging / files["plan_file"])
-            env = make_env(task, staging / files["scenario_file"], staging / files["plan_file"], backend, action)
+            env = make_env(task, staging / files["scenario_file"], staging / files["plan_file"], **env_kwargs)
             seed = int(sols.global_index[r])
             episode, ending = fly(env, seed)
             env.close()
@@ -251,19 +287,18 @@ def make_demos(suite: str, *, split: Split = "train", count: int | None = None, 
                           "verify_ok": bool(sols["verify/ok"][r])})
         if overwrite and root.exists():
             minari.delete_dataset(dataset_id)
-        env_kwargs = {"backend": backend, "action": action}
         # Minari takes the env spec from an Env instance without making it again (from an
         # EnvSpec it would make it, before episode 0's files are at their final place)
         first = make_env(task, staging / metas[0]["scenario_file"], staging / metas[0]["plan_file"],
-                         backend, action).unwrapped
+                         **env_kwargs).unwrapped
         first.spec = _spec(task, root, metas[0], env_kwargs)
         with warnings.catch_warnings():
             # Minari asks for a code link, an e-mail and an eval env; the metadata says what there is
             warnings.filterwarnings("ignore", message=r"`(code_permalink|author_email|eval_env)`",
                                     category=UserWarning)
             dataset = minari.create_dataset_from_buffers(
-                dataset_id, buffers, env=first, algorithm_name=EXPERT, author="slung",
-                description=_description(sols, suite, split, task, backend, action), data_format="hdf5",
+                dataset_id, buffers, env=first, algorithm_name=EXPERTS_DESCRIBED[expert], author="slung",
+                description=_description(sols, suite, split, task, backend, action, expert), data_format="hdf5",
                 requirements=[f"slung=={_version()}"])
         first.close()
         shutil.move(str(staging / SIDECAR), str(root / SIDECAR))
@@ -294,17 +329,25 @@ def _version() -> str:
 
 def _metadata(sols: Solutions, suite: str, split: str, task: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     job = sols.manifest["job"]
+    expert = env_kwargs["expert"]
+    replan = {}
+    if expert == "replan":
+        from slung.envs.replan_expert import check_replan_options
+
+        replan = {"replan_options": dataclasses.asdict(check_replan_options(env_kwargs.get("replan_options")))}
     return {"env_id": ENV_IDS[task], "env_kwargs": env_kwargs, "task": task, "suite": job["suite"],
-            "suite_seed": job["suite_seed"], "split": split, "expert": EXPERT,
+            "suite_seed": job["suite_seed"], "split": split, "expert": expert,
+            "expert_description": EXPERTS_DESCRIBED[expert], **replan,
             "solver_expert": job["expert"], "planner_options": job["options"],
             "time_limit_s": job["time_limit_s"], "solutions": str(Path(sols.directory).resolve()),
             "solutions_statuses": sols.manifest["statuses"], "slung_version": _version()}
 
 
-def _description(sols: Solutions, suite: str, split: str, task: str, backend: str, action: str) -> str:
+def _description(sols: Solutions, suite: str, split: str, task: str, backend: str, action: str,
+                 expert: str = "plan") -> str:
     return (f"Expert demonstrations of the {task} task ({ENV_IDS[task]}, {backend} backend, {action} "
             f"actions) on the {sols.manifest['job']['suite']} suite, {split} split: each episode flies "
-            f"the solved plan of one scenario with {EXPERT}. Scenario and plan of each episode are in "
+            f"the solved plan of one scenario with {EXPERTS_DESCRIBED[expert]}. Scenario and plan of each episode are in "
             f"the dataset folder ({SIDECAR}/); slung.data.demos.replay re-runs an episode.")
 
 
@@ -328,8 +371,7 @@ def replay(dataset_id: str, episodes: Iterable[int] | None = None) -> list[dict[
     metas = list(dataset.storage.get_episode_metadata(ids))
     results = []
     for episode, meta in zip(dataset.iterate_episodes(ids), metas, strict=True):
-        env = make_env(info["task"], root / meta["scenario_file"], root / meta["plan_file"],
-                       info["env_kwargs"]["backend"], info["env_kwargs"]["action"])
+        env = make_env(info["task"], root / meta["scenario_file"], root / meta["plan_file"], **info["env_kwargs"])
         obs, _ = env.reset(seed=int(meta["seed"]))
         obs_err, rew_err, same = float(np.max(np.abs(obs - episode.observations[0]))), 0.0, True
         for t, a in enumerate(episode.actions):
