@@ -13,8 +13,9 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 import slung.envs
 from slung import Scenario, ValidationError
 from slung.envs.episodes import Episodes
-from slung.envs.replan_expert import ReplanExpert, check_replan_options
+from slung.envs.replan_expert import ReplanExpert
 from slung.envs.scenarios import plan_for
+from slung.replan_options import check_replan_options
 from slung.replanning import Replanner, ReplanOptions
 
 FIXED = {"delay": 0.05}  # a fixed compute delay: the run does not depend on the machine's speed

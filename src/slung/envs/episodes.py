@@ -65,7 +65,7 @@ class Episodes:
             raise ValidationError("replan_options", "is read by expert='replan' only")
         self.replan_options = None
         if expert == "replan":  # the planner (CasADi) is loaded for this expert only
-            from slung.envs.replan_expert import check_replan_options
+            from slung.replan_options import check_replan_options
 
             self.replan_options = check_replan_options(replan_options)
         self.replanners = None  # expert "replan": a ReplanExpert, made with the expert
