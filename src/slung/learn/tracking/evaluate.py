@@ -114,30 +114,31 @@ def tracker_controller(backend: str = "mujoco") -> Controller:
 
 
 def replan_controller(backend: str = "mujoco", options=None) -> Controller:
-    """The re-planner (:class:`~slung.replanning.Replanner`): the planner re-run from the
-    measured state every period, warm-started, the newest plan flown by the plan tracker with
-    an integral term; thrusts in the env's force mode. ``meta["replans"]`` collects every
-    episode's re-plan log (times, iterations, wall times)."""
-    from slung.replanning import Replanner, ReplanOptions
+    """The re-planner (:class:`~slung.replanning.Replanner`): slung/Track-v0 in force mode with
+    ``expert="replan"``, flown by its ``expert_action()`` (the planner re-run from the measured
+    state every period, warm-started, the newest plan flown by the plan tracker with an
+    integral term). ``meta["replans"]`` collects every episode's re-plan log."""
+    from slung.replanning import ReplanOptions
 
     options = options or ReplanOptions()
-    state: dict[str, Any] = {"env": None}
     log: list[dict[str, Any]] = []
+
+    def make_env(scenario, plan, env_options):
+        import gymnasium
+
+        import slung.envs  # noqa: F401 - registers the ids
+
+        return gymnasium.make("slung/Track-v0", scenario=scenario, plan=plan, backend=backend, action="force",
+                              expert="replan", replan_options=asdict(options), **env_options)
 
     def act(env, obs):
         episodes = env.unwrapped.episodes
-        core, dt = episodes.core, episodes.config.control_dt
-        k = int(core.step_index[0])
-        if state["env"] is not env or k == 0:
-            state["env"], state["replanner"] = env, Replanner(episodes.scenario, episodes.plan, dt, options,
-                                                              hold=episodes.config.hold)
-            log.append({"scenario": episodes.scenario.name, "replans": state["replanner"].log})
-        s, t = core.observed, k * dt
-        obstacles = episodes.scenario.obstacles_at(t) if getattr(episodes.scenario, "moving", False) else None
-        force = state["replanner"].thrust(t, s.payload[0], s.payload_vel[0], s.uav[0], s.uav_vel[0], obstacles)
-        return core.force_to_action(force[None]).reshape(-1).astype(np.float32)
+        action = env.unwrapped.expert_action()  # makes the re-planners on the first call
+        if int(episodes.core.step_index[0]) == 0:
+            log.append({"scenario": episodes.scenario.name, "replans": episodes.replanners.replanners[0].log})
+        return action
 
-    return Controller(REPLAN, _track_env_maker(backend, "force"), act,
+    return Controller(REPLAN, make_env, act,
                       meta={"kind": "replan", "action": "force", "options": asdict(options), "replans": log})
 
 
