@@ -91,3 +91,17 @@ def test_cli_end_to_end(solutions, tmp_path, capsys):
     options = json.loads((out / "a.json").read_text())["meta"]["options"]
     assert options["wind_gust"] == 0 and options["cable_length_error"] == DISTURBANCES["cable_length_error"]
     assert slung_main(ablation + ["--option", "no_such_option=1"]) == 2
+
+
+def test_cli_flies_the_replanner_and_records_its_replans(solutions, tmp_path, capsys):
+    out = tmp_path / "replan.json"
+    argv = ["evaluate", "tracking", "--suite", "forest-3uav", "--split", "test", "--solutions", str(solutions),
+            "--count", "1", "--seeds", "1", "--backend", "analytic", "--hold", "1.0", "--disturbances", "none",
+            "--controller", "replan", "--no-expert", "--json", str(out), "--no-progress"]
+    assert slung_main(argv) == 0
+    assert "| replan | 1 |" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert [r["controller"] for r in data["rows"]] == ["replan"]
+    (episode,) = data["meta"]["replans"]
+    assert episode["scenario"] == "forest-3uav/test/0" and len(episode["t"]) >= 1
+    assert data["meta"]["replan_statistics"]["replans"] == len(episode["t"])
