@@ -29,7 +29,6 @@ import numpy as np  # noqa: E402
 VARIANTS = {
     "adaptive": {"acceptable_iter": 1},
     "replan": None,  # the re-planner's defaults
-    "monotone-1e-5": {"acceptable_iter": 1, "mu_strategy": "monotone", "mu_init": 1e-5},
     "monotone-1e-4": {"acceptable_iter": 1, "mu_strategy": "monotone", "mu_init": 1e-4},
 }
 

@@ -85,8 +85,11 @@ class ReplanOptions:
             raise ValidationError("obstacles", f"must be 'known' or 'constant-velocity', got {self.obstacles!r}")
 
 
-#: a re-plan starts next to its optimum: stop once two iterations in a row are acceptable
-REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1}
+#: a re-plan starts next to its optimum: a small barrier parameter held (monotone) rather than
+#: adapted, and a stop at the first acceptable iterate (benchmarks/replan_speed.py: forest-3uav
+#: test 0-2, 124 re-plans, iterations median 3 and wall median 160 ms against 4 and 186 ms
+#: adaptive; see docs/replanning.md)
+REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "mu_strategy": "monotone", "mu_init": 1e-5}
 
 
 @dataclass

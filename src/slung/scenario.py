@@ -275,9 +275,19 @@ class Scenario:
         re-planner starting at ``t`` plans in (its t = 0 is this scenario's ``t``)."""
         return replace(self, obstacles=self.obstacles_at(t)) if self.moving else self
 
+    def __getstate__(self) -> dict[str, Any]:
+        """The fields only: a cached distance engine (MuJoCo) stays out of pickles and copies."""
+        return {k: v for k, v in self.__dict__.items() if k != "_distance_engine"}
+
     def distance_engine(self) -> DistanceEngine:
-        """Exact distance computer for this scenario's cable bodies and obstacles."""
-        return DistanceEngine(self.system.cable_length, self.body.half_width, self.body.end_margin, self.obstacles)
+        """Exact distance computer for this scenario's cable bodies and obstacles, built on
+        first use and kept with the scenario (frozen: its bodies and obstacles cannot change)."""
+        engine = self.__dict__.get("_distance_engine")
+        if engine is None:
+            engine = DistanceEngine(self.system.cable_length, self.body.half_width, self.body.end_margin,
+                                    self.obstacles)
+            object.__setattr__(self, "_distance_engine", engine)
+        return engine
 
     # ---- derived quantities ---------------------------------------------------------------
     def thrust_bounds(self) -> tuple[np.ndarray, np.ndarray]:
