@@ -9,6 +9,7 @@ import slung
 from slung.errors import ValidationError
 from slung.kinematics import state_from_positions, uav_positions, uav_velocities
 from slung.planner.shift import overlap_weights, shifted_guess
+from slung.replanning import REPLAN_IPOPT
 
 
 @pytest.fixture(scope="module")
@@ -25,11 +26,12 @@ def test_replan_from_the_plans_own_state_reproduces_the_rest_of_it(sim2_plan):
     plan = sim2_plan
     for t in (0.2, 1.0):
         x = plan.sample(np.array([t]))[0]
-        again = slung.plan(plan.scenario, initial_state=x, initial_guess=shifted_guess(plan, t), search="straight")
+        again = slung.plan(plan.scenario, initial_state=x, initial_guess=shifted_guess(plan, t), search="straight",
+                           options={"ipopt": REPLAN_IPOPT})
         assert again.success, again.message
         remaining = plan.t_final - t
         assert abs(again.t_final - remaining) / remaining < 0.01
-        assert again.stats["iterations"] <= 20
+        assert again.stats["iterations"] <= 8  # 7 and 6 (a cold plan of paper-sim2 takes 33)
         np.testing.assert_allclose(again.states[0], x)
         assert again.options["initial_state"] == pytest.approx(list(x))
         assert slung.verify(again).ok
