@@ -18,6 +18,7 @@ verified) and records the lowest cable body above the floor.
 
     .venv/bin/python benchmarks/expert_quality.py --suite forest-3uav --split test --count 200 \\
         --search auto --json benchmarks/results/expert-forest-3uav-test.json
+    .venv/bin/python benchmarks/expert_quality.py --merge a.json b.json --json ab.json   # chunks as one
     .venv/bin/python benchmarks/expert_quality.py --suite forest-3uav --split test --count 30 --restarts 8
 
 ``--workers`` solves scenarios in parallel processes (each builds its own NLP once).
@@ -119,7 +120,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--time-limit", type=float, default=None, help="s per scenario, all attempts together")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--merge", type=Path, nargs="+", default=None,
+                        help="no solving: the summary of the records of these earlier --json files together")
     args = parser.parse_args(argv)
+    if args.merge:
+        return merge(args.merge, args.json)
     jobs = [(args.suite, args.split, args.first + k, args.search, args.restarts, args.time_limit)
             for k in range(args.count)]
     records = []
@@ -137,6 +142,28 @@ def main(argv: list[str] | None = None) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(args.json, json.dumps({"suite": args.suite, "split": args.split, "summary": summary,
                                                  "records": records}, indent=1))
+    return 0
+
+
+def merge(paths: list[Path], out: Path | None) -> int:
+    """Summarise the records of several runs (chunks of one split) as one; every run must share
+    the suite, split and restarts, and no scenario may appear twice."""
+    runs = [json.loads(p.read_text()) for p in paths]
+    keys = {(r["suite"], r["split"], r["summary"]["restarts"]) for r in runs}
+    if len(keys) != 1:
+        raise SystemExit(f"--merge: the runs differ in suite, split or restarts: {sorted(keys)}")
+    records = sorted((rec for r in runs for rec in r["records"]), key=lambda rec: rec["index"])
+    indices = [rec["index"] for rec in records]
+    if len(set(indices)) != len(indices):
+        raise SystemExit("--merge: a scenario appears in more than one run")
+    suite, split, restarts = keys.pop()
+    summary = summarise(records, restarts)
+    print(json.dumps({"indices": f"{len(indices)} scenarios, {indices[0]}..{indices[-1]}", **summary}, indent=2))
+    if out is not None:
+        from slung.atomic import atomic_write_text
+
+        atomic_write_text(out, json.dumps({"suite": suite, "split": split, "summary": summary, "records": records,
+                                           "merged": [str(p) for p in paths]}, indent=1))
     return 0
 
 
