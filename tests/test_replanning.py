@@ -139,3 +139,16 @@ def test_constant_velocity_prediction_recovers_the_obstacles_motion():
         np.testing.assert_allclose(seen.center, true.center, atol=1e-12)
     known = slung.Replanner(scenario, plan, 0.02)._world_at(0.7, None)
     assert known.obstacles == scenario.obstacles_at(0.7)
+
+
+def test_the_ablation_never_replans(sim2_plan):
+    replanner = slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02, slung.ReplanOptions(replan=False))
+    x = sim2_plan.states[0]
+    sys = sim2_plan.scenario.system
+    p, a, b = sys.unpack_q(x[: sys.nq])
+    uav = uav_positions(p, a, b, np.asarray(sys.cable_length))
+    for k in range(20):
+        force = replanner.thrust(0.02 * k, p, np.zeros(3), uav, np.zeros_like(uav))
+    assert replanner.log == [] and np.all(np.isfinite(force))
+    with pytest.raises(ValidationError, match="replan"):
+        slung.ReplanOptions(replan="yes")

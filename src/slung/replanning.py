@@ -60,6 +60,8 @@ class ReplanOptions:
         integral_limit: bound (N) of the integral term per axis and UAV.
         ipopt: IPOPT options of the re-plans, over the planner's (see :data:`REPLAN_IPOPT`).
         planner_options: other :func:`slung.plan` options of the re-plans.
+        replan: False flies the first plan with the tracker and its integral term and never
+            re-plans: the ablation that tells what the re-plans add.
     """
 
     period: float = 0.1
@@ -71,6 +73,7 @@ class ReplanOptions:
     integral_limit: float = 3.0
     ipopt: dict[str, Any] = field(default_factory=dict)
     planner_options: dict[str, Any] = field(default_factory=dict)
+    replan: bool = True
 
     def __post_init__(self) -> None:
         for name in ("period", "time_limit", "min_remaining", "integral_gain", "integral_limit"):
@@ -81,6 +84,8 @@ class ReplanOptions:
         if self.delay != "measured" and (isinstance(self.delay, bool) or not isinstance(self.delay, (int, float))
                                          or not math.isfinite(self.delay) or self.delay < 0):
             raise ValidationError("delay", f"must be 'measured' or a number of seconds >= 0, got {self.delay!r}")
+        if not isinstance(self.replan, bool):
+            raise ValidationError("replan", f"must be True or False, got {self.replan!r}")
         if self.obstacles not in ("known", "constant-velocity"):
             raise ValidationError("obstacles", f"must be 'known' or 'constant-velocity', got {self.obstacles!r}")
 
@@ -154,7 +159,7 @@ class Replanner:
         velocity (3,) and UAV positions and velocities (n, 3); re-plans first when one is due.
         ``obstacles``: the obstacles as measured now (``obstacles="constant-velocity"``)."""
         self._take_pending(t)
-        if t + 1e-9 >= self._next_replan:
+        if self.options.replan and t + 1e-9 >= self._next_replan:
             self._next_replan = t + self.options.period
             if self.plan.t_final - (t - self.origin) > self.options.min_remaining:
                 self._replan(t, state_from_positions(payload, payload_vel, uav, uav_vel,

@@ -46,6 +46,7 @@ METRICS = ("rmse", "peak_swing", "residual_swing", "flight_swing", "peak_swing_a
 EXPERT = "expert"
 TRACKER = "plan-tracker"
 REPLAN = "replan"
+INTEGRAL_TRACKER = "tracker+integral"
 
 
 @dataclass
@@ -111,6 +112,16 @@ def tracker_controller(backend: str = "mujoco") -> Controller:
     return Controller(TRACKER, _track_env_maker(backend, "residual-tracker"),
                       lambda env, obs: np.zeros(env.action_space.shape, np.float32),
                       meta={"kind": "tracker", "action": "residual-tracker (zero residual)"})
+
+
+def integral_tracker_controller(backend: str = "mujoco") -> Controller:
+    """The re-planner's ablation: its tracker and integral term flying the first plan, with no
+    re-plan (``ReplanOptions(replan=False)``)."""
+    from slung.replanning import ReplanOptions
+
+    controller = replan_controller(backend, ReplanOptions(replan=False))
+    return Controller(INTEGRAL_TRACKER, controller.make_env, controller.act,
+                      meta={**controller.meta, "kind": "tracker+integral"})
 
 
 def replan_controller(backend: str = "mujoco", options=None) -> Controller:

@@ -43,10 +43,11 @@ def add_evaluate_commands(subparsers: Any) -> None:
     p.add_argument("--no-expert", action="store_true", help="leave the expert out")
     p.add_argument("--tracker", action="store_true",
                    help="also fly the plan tracker (thrust feed-forward, payload and cable PDs) alone")
-    p.add_argument("--controller", action="append", default=[], choices=["tracker", "replan"],
-                   help="also fly a built-in controller (repeatable): tracker (as --tracker) or replan "
-                        "(slung.control.Replanner: the planner re-run from the measured state at up to 10 Hz, "
-                        "its compute delay simulated)")
+    p.add_argument("--controller", action="append", default=[], choices=["tracker", "replan", "tracker-integral"],
+                   help="also fly a built-in controller (repeatable): tracker (as --tracker), replan "
+                        "(slung.Replanner: the planner re-run from the measured state at up to 10 Hz, its compute "
+                        "delay simulated) or tracker-integral (its ablation: the first plan, the re-planner's "
+                        "tracker and integral term, no re-plan)")
     p.add_argument("--json", type=Path, default=None, help="write rows + summary here")
     p.add_argument("--plots", type=Path, default=None, help="folder for tracking_boxes.png and tracking_curves.png")
     p.add_argument("--report", type=Path, default=None, help="no flying: table and plots of an earlier JSON")
@@ -114,6 +115,10 @@ def _controllers(args: argparse.Namespace) -> tuple[list, dict[str, dict]]:
         from slung.learn.tracking.evaluate import replan_controller
 
         controllers.append(replan_controller(args.backend))
+    if "tracker-integral" in args.controller:
+        from slung.learn.tracking.evaluate import integral_tracker_controller
+
+        controllers.append(integral_tracker_controller(args.backend))
     curves = {}
     for name in args.policy:
         policy = policies.load(name)
