@@ -152,3 +152,26 @@ def test_the_ablation_never_replans(sim2_plan):
     assert replanner.log == [] and np.all(np.isfinite(force))
     with pytest.raises(ValidationError, match="replan"):
         slung.ReplanOptions(replan="yes")
+
+
+def test_an_event_trigger_replans_only_off_the_plan(sim2_plan):
+    """With ``trigger`` a payload on its plan causes no re-plan; one 0.2 m off it does."""
+    sys = sim2_plan.scenario.system
+    options = slung.ReplanOptions(trigger=0.1, delay=0.0)
+    replanner = slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02, options)
+    lengths = np.asarray(sys.cable_length)
+
+    def fly_to(t, offset):
+        x = sim2_plan.sample(np.array([t]))[0]
+        p, a, b = sys.unpack_q(x[: sys.nq])
+        v, ad, bd = sys.unpack_q(x[sys.nq:])
+        replanner.thrust(t, p + offset, v, uav_positions(p + offset, a, b, lengths),
+                         uav_velocities(v, a, b, ad, bd, lengths))
+
+    for k in range(1, 11):
+        fly_to(0.02 * k * 5, np.zeros(3))
+    assert replanner.log == []
+    fly_to(1.1, np.array([0.2, 0.0, 0.0]))
+    assert len(replanner.log) == 1
+    with pytest.raises(ValidationError, match="trigger"):
+        slung.ReplanOptions(trigger=-1.0)

@@ -62,6 +62,9 @@ class ReplanOptions:
         planner_options: other :func:`slung.plan` options of the re-plans.
         replan: False flies the first plan with the tracker and its integral term and never
             re-plans: the ablation that tells what the re-plans add.
+        trigger: None re-plans every period; a distance (m) re-plans only when the measured
+            payload is farther than that from where the plan in force puts it (event-triggered:
+            a plan that is being flown well is left alone).
     """
 
     period: float = 0.1
@@ -74,8 +77,12 @@ class ReplanOptions:
     ipopt: dict[str, Any] = field(default_factory=dict)
     planner_options: dict[str, Any] = field(default_factory=dict)
     replan: bool = True
+    trigger: float | None = None
 
     def __post_init__(self) -> None:
+        if self.trigger is not None and (isinstance(self.trigger, bool) or not isinstance(self.trigger, (int, float))
+                                         or not math.isfinite(self.trigger) or self.trigger < 0):
+            raise ValidationError("trigger", f"must be None or a distance in m >= 0, got {self.trigger!r}")
         for name in ("period", "time_limit", "min_remaining", "integral_gain", "integral_limit"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
@@ -161,7 +168,7 @@ class Replanner:
         self._take_pending(t)
         if self.options.replan and t + 1e-9 >= self._next_replan:
             self._next_replan = t + self.options.period
-            if self.plan.t_final - (t - self.origin) > self.options.min_remaining:
+            if self.plan.t_final - (t - self.origin) > self.options.min_remaining and self._off_plan(t, payload):
                 self._replan(t, state_from_positions(payload, payload_vel, uav, uav_vel,
                                                      near_alpha=self._alpha_now(t)), obstacles)
                 self._take_pending(t)
@@ -171,6 +178,14 @@ class Replanner:
         limit = self.options.integral_limit
         self._integral = np.clip(self._integral + self.options.integral_gain * error * self.dt, -limit, limit)
         return force + self._integral[None]
+
+    def _off_plan(self, t: float, payload: np.ndarray) -> bool:
+        """Whether a re-plan is due: always without a ``trigger``, else when the measured
+        payload is farther than it from the plan in force at ``t``."""
+        if self.options.trigger is None:
+            return True
+        k = int(round((t - self.origin) / self.dt))
+        return float(np.linalg.norm(self.reference.payload_pos(k) - payload)) > self.options.trigger
 
     def _alpha_now(self, t: float) -> np.ndarray:
         k = int(round((t - self.origin) / self.dt))

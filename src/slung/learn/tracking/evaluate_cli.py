@@ -48,6 +48,9 @@ def add_evaluate_commands(subparsers: Any) -> None:
                         "(slung.Replanner: the planner re-run from the measured state at up to 10 Hz, its compute "
                         "delay simulated) or tracker-integral (its ablation: the first plan, the re-planner's "
                         "tracker and integral term, no re-plan)")
+    p.add_argument("--replan-option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
+                   help="a slung.ReplanOptions field for --controller replan (repeatable; e.g. trigger=0.1 "
+                        "for event-triggered re-plans, delay=0.05 for a fixed compute delay)")
     p.add_argument("--json", type=Path, default=None, help="write rows + summary here")
     p.add_argument("--plots", type=Path, default=None, help="folder for tracking_boxes.png and tracking_curves.png")
     p.add_argument("--report", type=Path, default=None, help="no flying: table and plots of an earlier JSON")
@@ -113,8 +116,9 @@ def _controllers(args: argparse.Namespace) -> tuple[list, dict[str, dict]]:
         controllers.append(tracker_controller(args.backend))
     if "replan" in args.controller:
         from slung.learn.tracking.evaluate import replan_controller
+        from slung.replan_options import check_replan_options
 
-        controllers.append(replan_controller(args.backend))
+        controllers.append(replan_controller(args.backend, check_replan_options(dict(args.replan_option))))
     if "tracker-integral" in args.controller:
         from slung.learn.tracking.evaluate import integral_tracker_controller
 
