@@ -125,14 +125,14 @@ def test_plot_replans_draws_every_episode(tmp_path):
 
 def test_constant_velocity_prediction_recovers_the_obstacles_motion():
     """With ``obstacles="constant-velocity"`` a re-plan sees each obstacle where it was measured,
-    moving at the velocity of its last two measurements (zero at the first)."""
+    moving at the velocity of its last two measurements (at the first, the first plan's)."""
     from slung.families import Suite
 
     scenario = Suite.load("crossing-3uav").scenario("test", 0)
     plan = slung.plan(scenario, options={"verify": False})
     replanner = slung.Replanner(scenario, plan, 0.02, slung.ReplanOptions(obstacles="constant-velocity"))
-    first = replanner._world_at(0.5, scenario.obstacles_at(0.5))
-    assert all(not o.moving for o in first.obstacles)
+    first = replanner._world_at(0.5, scenario.obstacles_at(0.5))  # the first plan's prediction
+    assert [o.velocity for o in first.obstacles] == [o.velocity for o in plan.scenario.obstacles]
     second = replanner._world_at(0.7, scenario.obstacles_at(0.7))
     for seen, true in zip(second.obstacles, scenario.obstacles_at(0.7), strict=True):
         np.testing.assert_allclose(seen.velocity, true.velocity, atol=1e-9)

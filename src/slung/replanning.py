@@ -228,11 +228,12 @@ class Replanner:
 
     def _estimated_world(self, t: float, obstacles: tuple):
         """The scenario with ``obstacles`` (measured now), each moving at the velocity of its
-        centre between the previous measurement and this one (zero at the first)."""
+        centre between the previous measurement and this one (at the first, the velocities the
+        first plan was made with: the prior prediction)."""
         import dataclasses
 
         centres = np.array([obstacle_centre(o) for o in obstacles])
-        velocities = np.zeros_like(centres)
+        velocities = np.array([o.velocity for o in self._first.scenario.obstacles], float)
         if self._last_obstacles is not None and t > self._last_obstacles[0]:
             velocities = (centres - self._last_obstacles[1]) / (t - self._last_obstacles[0])
         self._last_obstacles = (t, centres)
