@@ -25,6 +25,7 @@ IPOPT iterations, wall time and t_N.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -172,7 +173,7 @@ class Replanner:
                 self._replan(t, state_from_positions(payload, payload_vel, uav, uav_vel,
                                                      near_alpha=self._alpha_now(t)), obstacles)
                 self._take_pending(t)
-        k = np.array([int(round((t - self.origin) / self.dt))])
+        k = np.array([self._step(t)])
         force = self.tracker(k, uav[None], uav_vel[None], payload[None], payload_vel[None])[0]
         error = self.reference.payload_pos(k[0] + 1) - payload
         limit = self.options.integral_limit
@@ -184,12 +185,15 @@ class Replanner:
         payload is farther than it from the plan in force at ``t``."""
         if self.options.trigger is None:
             return True
-        k = int(round((t - self.origin) / self.dt))
-        return float(np.linalg.norm(self.reference.payload_pos(k) - payload)) > self.options.trigger
+        return float(np.linalg.norm(self.reference.payload_pos(self._step(t)) - payload)) > self.options.trigger
+
+    def _step(self, t: float) -> int:
+        """The control step of the plan in force at episode time ``t`` (its clock starts at its
+        measurement)."""
+        return int(round((t - self.origin) / self.dt))
 
     def _alpha_now(self, t: float) -> np.ndarray:
-        k = int(round((t - self.origin) / self.dt))
-        return self.reference.states[self.reference.index(k), 3: self._nq: 2]
+        return self.reference.states[self.reference.index(self._step(t)), 3: self._nq: 2]
 
     def _take_pending(self, t: float) -> None:
         if self._pending is not None and t + 1e-9 >= self._pending[2]:
@@ -230,8 +234,6 @@ class Replanner:
         """The scenario with ``obstacles`` (measured now), each moving at the velocity of its
         centre between the previous measurement and this one (at the first, the velocities the
         first plan was made with: the prior prediction)."""
-        import dataclasses
-
         centres = np.array([obstacle_centre(o) for o in obstacles])
         velocities = np.array([o.velocity for o in self._first.scenario.obstacles], float)
         if self._last_obstacles is not None and t > self._last_obstacles[0]:
