@@ -7,7 +7,8 @@ the re-planner does, :func:`slung.replanning.admissible_start`) with the newest 
 as the warm start, until less than ``--min-remaining`` s are left. Every option set runs the
 same chains, one chain of each in turn (A B A B ...), so that the machine's drift hits them
 alike. Per option set: re-plans, IPOPT iterations median / p95, whole ``slung.plan`` wall time
-median / p95 (verify included), and the chains' failures.
+median / p95 (verify included, on the re-planner's 5 steps per interval), and the chains'
+failures.
 
     .venv/bin/python benchmarks/replan_speed.py --suite forest-3uav --count 3 \\
         --variants replan adaptive --json benchmarks/results/replan_speed-forest-3uav.json
@@ -38,7 +39,7 @@ def chain(scenario, first, ipopt: dict, period: float, noise: float, min_remaini
     (s), status and t_N."""
     import slung
     from slung.planner.shift import shifted_guess
-    from slung.replanning import admissible_start
+    from slung.replanning import REPLAN_PLANNER_OPTIONS, admissible_start
 
     rng = np.random.default_rng(seed)
     nq = scenario.system.nq
@@ -51,7 +52,7 @@ def chain(scenario, first, ipopt: dict, period: float, noise: float, min_remaini
         guess = shifted_guess(plan, period, x)
         t0 = time.perf_counter()
         new = slung.plan(scenario, nodes=first.nodes, initial_state=x, initial_guess=guess, search="straight",
-                         options={"ipopt": ipopt})
+                         options={**REPLAN_PLANNER_OPTIONS, "ipopt": ipopt})
         rows.append({"iterations": int(new.stats.get("iterations", 0)), "wall_s": time.perf_counter() - t0,
                      "status": new.status.value, "t_final": float(new.t_final)})
         if not new.success:

@@ -104,6 +104,11 @@ class ReplanOptions:
 #: adaptive; see docs/replanning.md)
 REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "mu_strategy": "monotone", "mu_init": 1e-5}
 
+#: planner options of a re-plan, under ReplanOptions.planner_options: its verify on 5 RK4 steps
+#: per interval instead of 20 (124 re-plans of forest-3uav test 0-2: the same verdict as the full
+#: verify on every one, and the re-plan's wall median 131 ms instead of 172 ms)
+REPLAN_PLANNER_OPTIONS: dict[str, Any] = {"verify_substeps": 5}
+
 
 @dataclass
 class Replan:
@@ -138,7 +143,7 @@ class Replanner:
         self.scenario, self.dt, self.hold = scenario, float(dt), float(hold)
         self.options = options or ReplanOptions()
         self.gains = gains
-        self._planner_options = {**self.options.planner_options}
+        self._planner_options = {**REPLAN_PLANNER_OPTIONS, **self.options.planner_options}
         self._ipopt = {**REPLAN_IPOPT, **self.options.ipopt}
         self._nq = scenario.system.nq
         self._nodes = plan.nodes
@@ -203,11 +208,11 @@ class Replanner:
 
     def _replan(self, t: float, measured: np.ndarray, obstacles: tuple | None) -> None:
         """Plan from ``measured`` (nx,) at ``t``; queue the plan to take effect after its delay."""
+        t0 = time.perf_counter()  # the delay counts all the re-plan's work, its warm start included
         start = admissible_start(self.scenario, measured, self._planner_options)
         scenario = self._world_at(t, obstacles)
         since = t - self.origin
         guess = shifted_guess(self.plan, min(since, self.plan.t_final * (1 - 1e-9)), start)
-        t0 = time.perf_counter()
         new = plan_task(scenario, nodes=self._nodes, initial_state=start, initial_guess=guess, search="straight",
                         time_limit=self.options.time_limit,
                         options={**self._planner_options, "ipopt": self._ipopt})

@@ -38,6 +38,7 @@ class PlannerOptions(TypedDict, total=False):
     interior_points: int
     angle_rate_rows: bool
     verify: bool
+    verify_substeps: int
     ipopt: dict[str, Any]
 
 
@@ -59,6 +60,7 @@ DEFAULT_OPTIONS: PlannerOptions = {
     "velocity_margin": 0.0,   # m/s taken off the payload velocity limit in the NLP
     "angle_margin": 0.0,      # rad taken off both ends of every swing range away from start and goal
     "verify": True,           # False: success is IPOPT's convergence alone, unchecked (coarse plans for data)
+    "verify_substeps": 20,    # RK4 steps per interval of the verify every converged plan passes (slung.verify's substeps)
     "interior_points": 3,     # Hermite points per interval with angle/velocity/separation limits
     "angle_rate_rows": False,  # True: the never-active angle-rate rows of older NLPs (ProblemShape)
     "ipopt": {},
@@ -74,6 +76,7 @@ NUMBERS = (int, float, np.integer, np.floating)
 # what each numeric option may be: (integer?, smallest allowed, whether the smallest is allowed)
 _OPTION_RANGES: dict[str, tuple[bool, float, bool]] = {
     "steps": (True, 1, True), "sides": (True, 3, True), "cable_samples": (True, 0, True),
+    "verify_substeps": (True, 2, True),
     "interior_points": (True, 0, True), "prune_margin": (False, 0.0, True), "node_prune_margin": (False, 0.0, True),
     "regularization": (False, 0.0, True), "t_final_max_factor": (False, 1.0, False),
     "clearance_margin": (False, 0.0, True), "floor_margin": (False, 0.0, True),

@@ -61,7 +61,7 @@ def verified(result: Plan, kept: list[int], opts: dict[str, Any], solve: Solve, 
     checked = 0.0
     while result.success:
         t0 = time.perf_counter()
-        report = verify(result)
+        report = verify(result, substeps=int(opts["verify_substeps"]))
         checked += time.perf_counter() - t0
         if report.ok:
             return _with_stats(result, True, rounds, checked)
