@@ -175,3 +175,13 @@ def test_an_event_trigger_replans_only_off_the_plan(sim2_plan):
     assert len(replanner.log) == 1
     with pytest.raises(ValidationError, match="trigger"):
         slung.ReplanOptions(trigger=-1.0)
+
+
+def test_margins_of_the_replans_remake_the_first_plan(sim2_plan):
+    """Every plan a re-planner flies holds its margins: the first one is made again with them."""
+    options = slung.ReplanOptions(planner_options={"tension_margin": 0.3})
+    replanner = slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02, options)
+    first = replanner.plan
+    assert first is not sim2_plan and first.success and first.options["tension_margin"] == 0.3
+    assert first.tensions.min() >= sim2_plan.scenario.limits.tension_min + 0.3 - 1e-3
+    assert slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02).plan is sim2_plan

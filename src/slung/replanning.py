@@ -147,8 +147,19 @@ class Replanner:
         self._ipopt = {**REPLAN_IPOPT, **self.options.ipopt}
         self._nq = scenario.system.nq
         self._nodes = plan.nodes
-        self._first = plan
+        self._first = self._preflight(plan)
         self.reset()
+
+    def _preflight(self, plan):
+        """The first plan, made again from itself under the re-plans' margins when
+        ``planner_options`` sets any (so that every plan flown holds the same ones); the given
+        plan if that fails or none is set."""
+        margins = {k: v for k, v in self.options.planner_options.items() if k.endswith("_margin")}
+        if not margins or all(plan.options.get(k) == v for k, v in margins.items()):
+            return plan
+        again = plan_task(self.scenario, nodes=plan.nodes, initial_guess=plan, search="straight",
+                          options=self._planner_options)
+        return again if again.success else plan
 
     # ---- state ------------------------------------------------------------------------------
     def reset(self) -> None:
