@@ -162,7 +162,7 @@ def test_an_event_trigger_replans_only_off_the_plan(sim2_plan):
     lengths = np.asarray(sys.cable_length)
 
     def fly_to(t, offset):
-        x = sim2_plan.sample(np.array([t]))[0]
+        x = replanner.plan.sample(np.array([t]))[0]  # the plan in force (made again with the margins)
         p, a, b = sys.unpack_q(x[: sys.nq])
         v, ad, bd = sys.unpack_q(x[sys.nq:])
         replanner.thrust(t, p + offset, v, uav_positions(p + offset, a, b, lengths),
@@ -184,4 +184,4 @@ def test_margins_of_the_replans_remake_the_first_plan(sim2_plan):
     first = replanner.plan
     assert first is not sim2_plan and first.success and first.options["tension_margin"] == 0.3
     assert first.tensions.min() >= sim2_plan.scenario.limits.tension_min + 0.3 - 1e-3
-    assert slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02).plan is sim2_plan
+    assert slung.Replanner(sim2_plan.scenario, first, 0.02, options).plan is first  # has them already

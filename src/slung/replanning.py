@@ -106,8 +106,10 @@ REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "mu_strategy": "monotone",
 
 #: planner options of a re-plan, under ReplanOptions.planner_options: its verify on 5 RK4 steps
 #: per interval instead of 20 (124 re-plans of forest-3uav test 0-2: the same verdict as the full
-#: verify on every one, and the re-plan's wall median 131 ms instead of 172 ms)
-REPLAN_PLANNER_OPTIONS: dict[str, Any] = {"verify_substeps": 5}
+#: verify on every one, and the re-plan's wall median 131 ms instead of 172 ms), and 0.3 N of
+#: tension kept in hand, so that a plan made from a disturbed state does not brake on slack
+#: cables (forest-3uav closed loop: 100 % delivered, no contact, against 92 % and 2 contacts)
+REPLAN_PLANNER_OPTIONS: dict[str, Any] = {"verify_substeps": 5, "tension_margin": 0.3}
 
 
 @dataclass
@@ -151,10 +153,10 @@ class Replanner:
         self.reset()
 
     def _preflight(self, plan):
-        """The first plan, made again from itself under the re-plans' margins when
-        ``planner_options`` sets any (so that every plan flown holds the same ones); the given
-        plan if that fails or none is set."""
-        margins = {k: v for k, v in self.options.planner_options.items() if k.endswith("_margin")}
+        """The first plan, made again from itself under the re-plans' margins when they differ
+        from its own (so that every plan flown holds the same ones: :data:`REPLAN_PLANNER_OPTIONS`
+        and ``planner_options``); the given plan if that fails or it has them already."""
+        margins = {k: v for k, v in self._planner_options.items() if k.endswith("_margin")}
         if not margins or all(plan.options.get(k) == v for k, v in margins.items()):
             return plan
         again = plan_task(self.scenario, nodes=plan.nodes, initial_guess=plan, search="straight",

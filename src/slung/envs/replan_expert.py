@@ -28,7 +28,8 @@ class ReplanExpert:
 
     def __init__(self, scenario, plan, num: int, dt: float, hold: float, options: ReplanOptions) -> None:
         self.scenario, self.dt = scenario, float(dt)
-        self.replanners = [Replanner(scenario, plan, dt, options, hold=hold) for _ in range(num)]
+        first = Replanner(scenario, plan, dt, options, hold=hold)  # may remake the plan with its margins, once
+        self.replanners = [first] + [Replanner(scenario, first.plan, dt, options, hold=hold) for _ in range(num - 1)]
 
     def reset(self, index: np.ndarray) -> None:
         """Start copies ``index`` again from the first plan, clock 0, empty logs."""
