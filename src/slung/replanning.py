@@ -159,7 +159,8 @@ class Replanner:
         margins = {k: v for k, v in self._planner_options.items() if k.endswith("_margin")}
         if not margins or all(plan.options.get(k) == v for k, v in margins.items()):
             return plan
-        again = plan_task(self.scenario, nodes=plan.nodes, initial_guess=plan, search="straight",
+        # in the plan's own world: what was believed before flight, not what the re-plans measure
+        again = plan_task(plan.scenario, nodes=plan.nodes, initial_guess=plan, search="straight",
                           options=self._planner_options)
         return again if again.success else plan
 
