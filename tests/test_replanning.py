@@ -185,3 +185,14 @@ def test_margins_of_the_replans_remake_the_first_plan(sim2_plan):
     assert first is not sim2_plan and first.success and first.options["tension_margin"] == 0.3
     assert first.tensions.min() >= sim2_plan.scenario.limits.tension_min + 0.3 - 1e-3
     assert slung.Replanner(sim2_plan.scenario, first, 0.02, options).plan is first  # has them already
+
+
+def test_the_first_plan_is_remade_in_its_own_world(sim2_plan):
+    """The margins remake the first plan where it was believed to fly, not in the measured world
+    the re-planner is given (which may know more, e.g. the true speed of an obstacle)."""
+    from slung.geometry import Cylinder
+
+    world = sim2_plan.scenario.replace(obstacles=(*sim2_plan.scenario.obstacles,
+                                                  Cylinder(center=(9.0, 9.0), radius=0.1, height=1.0)))
+    replanner = slung.Replanner(world, sim2_plan, 0.02, slung.ReplanOptions(planner_options={"tension_margin": 0.3}))
+    assert replanner.plan.scenario == sim2_plan.scenario and replanner.plan.success
