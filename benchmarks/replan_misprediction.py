@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     from slung.envs import DISTURBANCES
     from slung.families import Suite
     from slung.learn.tracking import evaluate as te
-    from slung.replanning import ReplanOptions
+    from slung.replanning import ReplanOptions, replan_statistics
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suite", default="crossing-3uav")
@@ -62,11 +62,11 @@ def main(argv: list[str] | None = None) -> int:
     summary = te.summarise(results)
     print(te.table(summary))
     replans = te.replan_log(controllers[1])
-    print("re-plans: " + json.dumps(te.replan_statistics(replans)))
+    print("re-plans: " + json.dumps(replan_statistics(replans)))
     if args.json is not None:
         meta = {"suite": args.suite, "speed_factor": args.speed_factor, "obstacles": args.obstacles,
                 "scenarios": [i for i, _, _ in cases], "first_plans_failed": failed, "seeds": args.seeds,
-                "replans": replans, "replan_statistics": te.replan_statistics(replans)}
+                "replans": replans, "replan_statistics": replan_statistics(replans)}
         te.write_json(args.json, results, summary, meta)
     return 0
 

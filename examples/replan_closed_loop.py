@@ -21,6 +21,7 @@ import slung
 from slung.envs import DISTURBANCES
 from slung.families import Suite
 from slung.plot.replanning import plot_replanned_path, plot_replans
+from slung.replanning import replan_record
 
 
 def main() -> None:
@@ -55,10 +56,7 @@ def main() -> None:
           f"{stats['replans']} re-plans, iterations median {stats['iterations_median']:.0f}, "
           f"solve median {1000 * stats['wall_median_s']:.0f} ms, {100 * stats['used_rate']:.0f} % took effect")
     args.out.mkdir(parents=True, exist_ok=True)
-    rows = [{"t": [r.t for r in replanner.log], "wall_s": [r.wall_s for r in replanner.log],
-             "iterations": [r.iterations for r in replanner.log],
-             "used": [bool(np.isfinite(r.effective_at)) for r in replanner.log]}]
-    plot_replans(rows, args.out / "replans.png", period=replanner.options.period)
+    plot_replans([replan_record(replanner.log)], args.out / "replans.png", period=replanner.options.period)
     plot_replanned_path(scenario, np.array(flown), replanner.log, args.out / "path.png", first=plan,
                         duration=len(flown) * dt)
     print(f"wrote {args.out / 'replans.png'} and {args.out / 'path.png'}")

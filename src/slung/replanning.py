@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -243,7 +244,7 @@ class Replanner:
     def _world_at(self, t: float, obstacles: tuple | None):
         """The scenario a re-plan at ``t`` plans in: its obstacles where they are now, moving
         as known or as estimated from the last two measurements."""
-        if not getattr(self.scenario, "moving", False):
+        if not self.scenario.moving:
             return self.scenario
         if self.options.obstacles == "known" or obstacles is None:
             return self.scenario.at_time(t)
@@ -263,16 +264,30 @@ class Replanner:
 
     # ---- figures ----------------------------------------------------------------------------
     def statistics(self) -> dict[str, float]:
-        """Median and p95 of the re-plans' iterations and wall times, their count and the share
-        that took effect."""
-        if not self.log:
-            return {"replans": 0}
-        its = np.array([r.iterations for r in self.log], float)
-        wall = np.array([r.wall_s for r in self.log], float)
-        used = np.array([math.isfinite(r.effective_at) for r in self.log])
-        return {"replans": len(self.log), "used_rate": float(used.mean()),
-                "iterations_median": float(np.median(its)), "iterations_p95": float(np.percentile(its, 95)),
-                "wall_median_s": float(np.median(wall)), "wall_p95_s": float(np.percentile(wall, 95))}
+        """:func:`replan_statistics` of this re-planner's log."""
+        return replan_statistics([replan_record(self.log)])
+
+
+def replan_record(replans: Sequence[Replan]) -> dict[str, list]:
+    """A re-plan log (:attr:`Replanner.log`) as JSON-ready columns: per re-plan its time (s),
+    status, IPOPT iterations, wall time (s), t_N (s) and whether it took effect."""
+    return {"t": [r.t for r in replans], "status": [r.status for r in replans],
+            "iterations": [r.iterations for r in replans], "wall_s": [r.wall_s for r in replans],
+            "t_final": [r.t_final for r in replans], "used": [math.isfinite(r.effective_at) for r in replans]}
+
+
+def replan_statistics(records: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """Over every re-plan of ``records`` (:func:`replan_record` columns, e.g. one per episode):
+    their count, the median and p95 of IPOPT iterations and wall time (s), and the share that
+    took effect."""
+    its = np.array([i for r in records for i in r["iterations"]], float)
+    wall = np.array([w for r in records for w in r["wall_s"]], float)
+    used = np.array([u for r in records for u in r["used"]], float)
+    if not its.size:
+        return {"replans": 0}
+    return {"replans": int(its.size), "iterations_median": float(np.median(its)),
+            "iterations_p95": float(np.percentile(its, 95)), "wall_median_s": float(np.median(wall)),
+            "wall_p95_s": float(np.percentile(wall, 95)), "used_rate": float(used.mean())}
 
 
 def admissible_start(scenario, measured: np.ndarray, planner_options: dict[str, Any] | None = None) -> np.ndarray:

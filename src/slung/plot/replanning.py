@@ -1,6 +1,6 @@
 """Re-plans over time: each re-plan's solve wall time and IPOPT iterations against the episode's
-clock, from the log :func:`slung.learn.tracking.evaluate.replan_log` writes (``slung evaluate
-tracking --controller replan --json ...``, key ``meta.replans``)."""
+clock, from :func:`slung.replanning.replan_record` columns (one per episode; ``slung evaluate
+tracking --controller replan --json ...`` writes them under ``meta.replans``)."""
 
 from __future__ import annotations
 

@@ -154,30 +154,13 @@ def replan_controller(backend: str = "mujoco", options=None) -> Controller:
 
 
 def replan_log(controller: Controller) -> list[dict[str, Any]]:
-    """The re-plans of every episode a :func:`replan_controller` flew, as JSON-ready rows:
-    per episode the scenario and, per re-plan, its time (s), status, IPOPT iterations, wall
-    time (s), t_N (s) and whether it took effect."""
-    rows = []
-    for episode in controller.meta.get("replans", []):
-        replans = episode["replans"]
-        rows.append({"scenario": episode["scenario"], "t": [r.t for r in replans],
-                     "status": [r.status for r in replans], "iterations": [r.iterations for r in replans],
-                     "wall_s": [r.wall_s for r in replans], "t_final": [r.t_final for r in replans],
-                     "used": [math.isfinite(r.effective_at) for r in replans]})
-    return rows
+    """The re-plans of every episode a :func:`replan_controller` flew, as JSON-ready rows: per
+    episode the scenario and the :func:`slung.replanning.replan_record` columns (their
+    statistics: :func:`slung.replanning.replan_statistics`)."""
+    from slung.replanning import replan_record
 
-
-def replan_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, float]:
-    """Medians and p95 over every re-plan of :func:`replan_log`'s rows: IPOPT iterations and
-    wall time (s), and the share of re-plans that took effect."""
-    its = np.array([i for r in rows for i in r["iterations"]], float)
-    wall = np.array([w for r in rows for w in r["wall_s"]], float)
-    used = np.array([u for r in rows for u in r["used"]], float)
-    if not its.size:
-        return {"replans": 0}
-    return {"replans": int(its.size), "iterations_median": float(np.median(its)),
-            "iterations_p95": float(np.percentile(its, 95)), "wall_median_s": float(np.median(wall)),
-            "wall_p95_s": float(np.percentile(wall, 95)), "used_rate": float(used.mean())}
+    return [{"scenario": episode["scenario"], **replan_record(episode["replans"])}
+            for episode in controller.meta.get("replans", [])]
 
 
 def policy_controller(name: str, policy, backend: str = "mujoco") -> Controller:

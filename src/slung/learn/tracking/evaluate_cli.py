@@ -193,7 +193,9 @@ def _run(args: argparse.Namespace, te) -> tuple[list, dict[str, Any], dict[str, 
             "controllers": {c.name: {k: v for k, v in c.meta.items() if k != "replans"} for c in controllers}}
     for c in controllers:
         if c.name == te.REPLAN:
+            from slung.replanning import replan_statistics
+
             meta["replans"] = te.replan_log(c)
-            meta["replan_statistics"] = te.replan_statistics(meta["replans"])
+            meta["replan_statistics"] = replan_statistics(meta["replans"])
             print("re-plans: " + json.dumps(meta["replan_statistics"]))
     return results, meta, curves
