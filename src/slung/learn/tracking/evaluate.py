@@ -86,15 +86,16 @@ class Controller:
     meta: dict[str, Any] = field(default_factory=dict)
 
 
-def _track_env_maker(backend: str, action: str) -> Callable[[Any, Any, dict[str, Any]], Any]:
-    """``make_env(scenario, plan, options)`` of the built-in controllers: slung/Track-v0 in ``action`` mode."""
+def _track_env_maker(backend: str, action: str, **fixed: Any) -> Callable[[Any, Any, dict[str, Any]], Any]:
+    """``make_env(scenario, plan, options)`` of the built-in controllers: slung/Track-v0 in ``action``
+    mode, with the env options ``fixed`` (the controller's own) beside the episode's."""
     import gymnasium
 
     import slung.envs  # noqa: F401 - registers the ids
 
     def make_env(scenario, plan, options):
         return gymnasium.make("slung/Track-v0", scenario=scenario, plan=plan, backend=backend, action=action,
-                              **options)
+                              **fixed, **options)
 
     return make_env
 
@@ -134,14 +135,6 @@ def replan_controller(backend: str = "mujoco", options=None) -> Controller:
     options = options or ReplanOptions()
     log: list[dict[str, Any]] = []
 
-    def make_env(scenario, plan, env_options):
-        import gymnasium
-
-        import slung.envs  # noqa: F401 - registers the ids
-
-        return gymnasium.make("slung/Track-v0", scenario=scenario, plan=plan, backend=backend, action="force",
-                              expert="replan", replan_options=asdict(options), **env_options)
-
     def act(env, obs):
         episodes = env.unwrapped.episodes
         action = env.unwrapped.expert_action()  # makes the re-planners on the first call
@@ -149,7 +142,7 @@ def replan_controller(backend: str = "mujoco", options=None) -> Controller:
             log.append({"scenario": episodes.scenario.name, "replans": episodes.replanners.replanners[0].log})
         return action
 
-    return Controller(REPLAN, make_env, act,
+    return Controller(REPLAN, _track_env_maker(backend, "force", expert="replan", replan_options=asdict(options)), act,
                       meta={"kind": "replan", "action": "force", "options": asdict(options), "replans": log})
 
 
