@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import slung
+from slung import compiled
 from slung.planner import ProblemShape, kernels
 from slung.planner.problem import Planner
 
@@ -57,7 +58,7 @@ def private_cache(tmp_path, monkeypatch):
     return tmp_path / "kernels"
 
 
-@pytest.mark.skipif(kernels.c_compiler() is None, reason="no C compiler on this machine (set CC)")
+@pytest.mark.skipif(compiled.c_compiler() is None, reason="no C compiler on this machine (set CC)")
 def test_compiled_kernels_give_the_same_derivatives_and_are_compiled_once(private_cache, monkeypatch, rng):
     monkeypatch.setenv("SLUNG_COMPILE", "1")
     shape = ProblemShape(2, 1, 10, 3, "dual", "rk4")
@@ -70,13 +71,13 @@ def test_compiled_kernels_give_the_same_derivatives_and_are_compiled_once(privat
     assert again.compiled and list(private_cache.glob("*.so")) == libraries
 
 
-@pytest.mark.skipif(kernels.c_compiler() is None, reason="no C compiler on this machine (set CC)")
+@pytest.mark.skipif(compiled.c_compiler() is None, reason="no C compiler on this machine (set CC)")
 def test_a_damaged_cached_library_is_compiled_again(private_cache, monkeypatch):
     shape = ProblemShape(2, 1, 10, 2, "dual", "euler")
     on_vm = Planner(shape)  # SLUNG_COMPILE=0: gives the kernels without compiling them
     functions = (kernels.derivative_kernels("slung_interval", on_vm.interval_block()[0])
                  + kernels.derivative_kernels("slung_node", on_vm.node_block()[0]))
-    library = kernels.library_path(kernels.kernel_source(functions), kernels.c_compiler())
+    library = compiled.library_path(compiled.kernel_source(functions), compiled.c_compiler())
     library.parent.mkdir(parents=True)
     library.write_bytes(b"\x7fELF truncated")  # as a crash before the disk had it could leave it
     monkeypatch.setenv("SLUNG_COMPILE", "1")
@@ -93,22 +94,22 @@ def test_a_plan_says_which_derivatives_it_used(sim2):
 def test_an_unknown_compile_mode_is_an_error_naming_the_variable(monkeypatch):
     monkeypatch.setenv("SLUNG_COMPILE", "yes")
     with pytest.raises(ValueError, match="SLUNG_COMPILE"):
-        kernels.wanted()
+        compiled.wanted()
 
 
 def test_a_cc_with_arguments_is_used_as_a_command(monkeypatch):
     monkeypatch.setenv("CC", "env CCACHE_DISABLE=1 gcc")
-    command = kernels.c_compiler()
+    command = compiled.c_compiler()
     assert command is not None and command[0].endswith("env") and command[1:] == ["CCACHE_DISABLE=1", "gcc"]
 
 
 def test_without_a_compiler_auto_uses_the_virtual_machine_and_1_is_an_error(monkeypatch):
-    monkeypatch.setattr(kernels, "c_compiler", lambda: None)
+    monkeypatch.setattr(compiled, "c_compiler", lambda: None)
     monkeypatch.setenv("SLUNG_COMPILE", "auto")
-    assert not kernels.wanted()
+    assert not compiled.wanted()
     monkeypatch.setenv("SLUNG_COMPILE", "1")
     with pytest.raises(RuntimeError, match="no C compiler"):
-        kernels.wanted()
+        compiled.wanted()
 
 
 def test_a_failing_compiler_under_auto_warns_and_falls_back(private_cache, monkeypatch, tmp_path):
@@ -121,3 +122,29 @@ def test_a_failing_compiler_under_auto_warns_and_falls_back(private_cache, monke
         planner = Planner(ProblemShape(3, 0, 10, 3, "dual", "euler"))
     assert not planner.compiled and planner._derivatives is not None
     assert not list(private_cache.glob("*.so"))  # nothing half-written
+
+
+@pytest.mark.skipif(compiled.c_compiler() is None, reason="no C compiler on this machine (set CC)")
+def test_compiled_model_functions_give_the_numpy_values(private_cache, monkeypatch, rng):
+    """The model's compiled functions (accelerations, tensions, RK4 rollouts) against the numpy
+    batch and CasADi's VM, on a batch small enough to be compiled and on one that is not."""
+    from slung.dynamics import COMPILED_BATCH_MAX, Model
+
+    sc = slung.Scenario.load("paper-sim2")
+    monkeypatch.setenv("SLUNG_COMPILE", "1")
+    fast = Model(sc.system)
+    assert fast.numeric.compiled and list(private_cache.glob("*.so"))
+    monkeypatch.setenv("SLUNG_COMPILE", "0")
+    reference = Model(sc.system)
+    assert not reference.numeric.compiled
+    for count in (7, COMPILED_BATCH_MAX + 1):
+        q = sc.start.q() + rng.normal(0.0, 0.2, (count, sc.system.nq))
+        qd, u = rng.normal(0.0, 1.0, (count, sc.system.nq)), rng.normal(5.0, 3.0, (count, sc.system.nu))
+        for got, want in zip(fast.accelerations_and_tensions(q, qd, u), reference.accelerations_and_tensions(q, qd, u),
+                             strict=True):
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    x0 = np.concatenate([sc.start.q(), np.zeros(sc.system.nq)])
+    hover = sc.system.hover_control(np.asarray(sc.start.alpha), np.asarray(sc.start.beta))
+    controls = np.stack([hover * 1.01, hover * 0.99, hover])
+    np.testing.assert_allclose(fast.rollout(x0, controls, 0.01, 5), reference.rollout(x0, controls, 0.01, 5),
+                               rtol=1e-12, atol=1e-12)

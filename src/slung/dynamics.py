@@ -17,6 +17,8 @@ undefined); transport configurations keep ``b`` well away from it.
 
 from __future__ import annotations
 
+import warnings
+from dataclasses import dataclass
 from functools import cache
 
 import casadi as ca
@@ -24,6 +26,7 @@ import numpy as np
 
 from slung import kinematics
 from slung._sx_numpy import numpy_function
+from slung.compiled import compile_mode, load_compiled, wanted
 from slung.errors import ValidationError
 from slung.integrators import rk4_step
 from slung.system import System
@@ -31,6 +34,9 @@ from slung.system import System
 # numpy evaluation runs in chunks: large enough to amortise Python's per-instruction overhead,
 # small enough that the work registers stay in cache (measured: 4096 is fastest for n = 3)
 _CHUNK = 4096
+# batches up to this many states go to the compiled functions, larger ones to the numpy batch,
+# which is faster there (n = 3: 0.46 against 1.66 ms for 130 states, 25 against 18 ms for 8192)
+COMPILED_BATCH_MAX = 1024
 
 
 def cable_direction_symbolic(alpha, beta) -> ca.SX:
@@ -140,18 +146,50 @@ def symbolic_model(n: int) -> SymbolicModel:
     return SymbolicModel(n)
 
 
-@cache
-def rk4_interval(n: int, substeps: int) -> ca.Function:
-    """``(x (nx), u (nu), theta (2n+2), h) -> (nx, substeps)``: the states after each of
-    ``substeps`` classical RK4 steps of length ``h`` (s) with ``u`` held, for ``n`` UAVs. One call
-    per interval (CasADi's VM) instead of ``4 substeps`` numpy evaluations; inputs of one column
-    broadcast, and ``.map(K)`` runs K intervals at once."""
+def rk4_step_function(n: int) -> ca.Function:
+    """``(x (nx), u (nu), theta (2n+2), h) -> x``: one classical RK4 step of length ``h`` (s)
+    with ``u`` held, for ``n`` UAVs."""
     model = symbolic_model(n)
     nq = 3 + 2 * n
     x, u = ca.SX.sym("x", 2 * nq), ca.SX.sym("u", 3 * n)
     theta, h = ca.SX.sym("theta", 2 * n + 2), ca.SX.sym("h")
-    step = ca.Function("rk4_step", [x, u, theta, h], [rk4_step(lambda z: model.f(z, u, theta), x, h)])
-    return step.mapaccum("rk4_interval", substeps)
+    return ca.Function("rk4_step", [x, u, theta, h], [rk4_step(lambda z: model.f(z, u, theta), x, h)])
+
+
+@dataclass(frozen=True)
+class NumericFunctions:
+    """The model's CasADi functions that numeric code calls, compiled to C or on CasADi's VM
+    (:mod:`slung.compiled`; the same values either way)."""
+
+    batch: ca.Function  # (q, qd, u, theta) -> (qdd, tension); columns of a batch map
+    rk4_step: ca.Function  # rk4_step_function
+    compiled: bool
+
+
+@cache
+def numeric_functions(n: int, compiled: bool) -> NumericFunctions:
+    """The (cached) :class:`NumericFunctions` for ``n`` UAVs, compiled when ``compiled`` (a
+    failed compile under ``SLUNG_COMPILE=auto`` is a warning and the VM)."""
+    functions = [symbolic_model(n)._batch, rk4_step_function(n)]
+    if compiled:
+        try:
+            functions = load_compiled(functions)
+        except (RuntimeError, OSError) as exc:
+            if compile_mode() == "1":
+                raise
+            warnings.warn(f"model functions not compiled, evaluating them on CasADi's virtual machine: {exc}",
+                          stacklevel=3)
+            compiled = False
+    return NumericFunctions(functions[0], functions[1], compiled)
+
+
+@cache
+def rk4_interval(n: int, substeps: int, compiled: bool) -> ca.Function:
+    """``(x (nx), u (nu), theta (2n+2), h) -> (nx, substeps)``: the states after each of
+    ``substeps`` classical RK4 steps of length ``h`` (s) with ``u`` held, for ``n`` UAVs. One call
+    per interval (compiled when ``compiled``, else on CasADi's VM) instead of ``4 substeps``
+    numpy evaluations; inputs of one column broadcast, and ``.map(K)`` runs K intervals at once."""
+    return numeric_functions(n, compiled).rk4_step.mapaccum("rk4_interval", substeps)
 
 
 class Model:
@@ -170,6 +208,7 @@ class Model:
         self.system = system
         self.symbolic = symbolic_model(system.n)
         self.theta = system.parameters()[:, None]
+        self.numeric = numeric_functions(system.n, wanted())
 
     # ---- core dynamics ---------------------------------------------------------------------
     def qdd(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -202,7 +241,7 @@ class Model:
         """Open-loop RK4 rollout (K substeps + 1, nx) from ``x0`` (nx,) under zero-order-hold
         ``controls`` (K, nu), ``substeps`` steps of ``h`` (s) per control; NaN from where it
         diverges (non-finite or beyond 1e6)."""
-        interval = rk4_interval(self.system.n, int(substeps))
+        interval = rk4_interval(self.system.n, int(substeps), self.numeric.compiled)
         controls = np.asarray(controls, dtype=float)
         states = np.full((len(controls) * substeps + 1, self.system.nx), np.nan)
         states[0] = x = np.asarray(x0, dtype=float)
@@ -224,7 +263,7 @@ class Model:
         ``states`` (K, nx) under ``controls`` (K, nu), ``substeps`` RK4 steps of ``h`` (s)."""
         states, controls = np.asarray(states, dtype=float), np.asarray(controls, dtype=float)
         count = len(states)
-        interval = rk4_interval(self.system.n, int(substeps)).map(count)
+        interval = rk4_interval(self.system.n, int(substeps), self.numeric.compiled).map(count)
         out = np.asarray(interval(states.T, np.repeat(controls.T, substeps, axis=1), self.theta, h))
         return out.T.reshape(count, substeps, self.system.nx)
 
@@ -268,6 +307,9 @@ class Model:
         _check_last("u", u, sys.nu)
         count = int(np.prod(batch)) if batch else 1
         flat = [np.broadcast_to(a, (*batch, a.shape[-1])).reshape(count, -1).T for a in (q, qd, u)]
+        if self.numeric.compiled and count <= COMPILED_BATCH_MAX:
+            qdd, tension = (np.asarray(v) for v in self.numeric.batch(*flat, self.theta))
+            return qdd.T.reshape(*batch, sys.nq), tension.T.reshape(*batch, sys.n)
         qdd_out = np.empty((sys.nq, count))
         tension_out = np.empty((sys.n, count))
         evaluate = self.symbolic.batch_numpy()

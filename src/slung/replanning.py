@@ -102,8 +102,10 @@ class ReplanOptions:
 #: a re-plan starts next to its optimum: a small barrier parameter held (monotone) rather than
 #: adapted, and a stop at the first acceptable iterate (benchmarks/replan_speed.py: forest-3uav
 #: test 0-2, 124 re-plans, iterations median 3 and wall median 160 ms against 4 and 186 ms
-#: adaptive; see docs/replanning.md)
-REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "mu_strategy": "monotone", "mu_init": 1e-5}
+#: adaptive); MUMPS without its max-weight matching and scaling, whose analysis cost a third of
+#: a 4-iteration re-plan (docs/design-notes/replanning-warm-start.md)
+REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "mu_strategy": "monotone", "mu_init": 1e-5,
+                                "mumps_permuting_scaling": 0, "mumps_scaling": 0}
 
 #: planner options of a re-plan, under ReplanOptions.planner_options: its verify on 5 RK4 steps
 #: per interval instead of 20 (124 re-plans of forest-3uav test 0-2: the same verdict as the full
@@ -154,15 +156,14 @@ class Replanner:
         self.reset()
 
     def _preflight(self, plan):
-        """The first plan, made again from itself under the re-plans' margins when they differ
-        from its own (so that every plan flown holds the same ones: :data:`REPLAN_PLANNER_OPTIONS`
-        and ``planner_options``); the given plan if that fails or it has them already."""
-        margins = {k: v for k, v in self._planner_options.items() if k.endswith("_margin")}
-        if not margins or all(plan.options.get(k) == v for k, v in margins.items()):
-            return plan
+        """The first plan, solved again from itself (primal-dual) as a re-plan is: under the
+        re-plans' margins (so that every plan flown holds the same ones:
+        :data:`REPLAN_PLANNER_OPTIONS` and ``planner_options``) and their IPOPT options, so that
+        the first re-plan starts from a point on the re-plans' barrier path and finds their IPOPT
+        instance built. The given plan if that fails."""
         # in the plan's own world: what was believed before flight, not what the re-plans measure
         again = plan_task(plan.scenario, nodes=plan.nodes, initial_guess=plan, search="straight",
-                          options=self._planner_options)
+                          options={**self._planner_options, "ipopt": self._ipopt})
         return again if again.success else plan
 
     # ---- state ------------------------------------------------------------------------------

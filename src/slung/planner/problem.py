@@ -28,6 +28,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from slung.compiled import compile_mode, wanted
 from slung.dynamics import symbolic_model
 from slung.planner import collision as col
 from slung.planner import kernels
@@ -150,7 +151,7 @@ class Planner:
         self._solvers: dict[str, Any] = {}
         self._derivatives: dict[str, ca.Function] | None = None
         self._g_function: ca.Function | None = None
-        self.compiled = kernels.wanted()  # compiled kernels, or on CasADi's VM (slung.planner.kernels)
+        self.compiled = wanted()  # compiled kernels, or on CasADi's VM (slung.planner.kernels)
         self.built_now = True  # until the first solve of this build reports it (Plan.stats["built_now"])
         self._deadline: Deadline | None = None
         self.get_solver({})  # differentiate now, so build time is paid here
@@ -419,7 +420,7 @@ class Planner:
             try:
                 self._derivatives = kernels.assembled_derivatives(self, compile_kernels=self.compiled)
             except (RuntimeError, OSError) as exc:
-                if not self.compiled or kernels.compile_mode() == "1":
+                if not self.compiled or compile_mode() == "1":
                     raise
                 import warnings
 
