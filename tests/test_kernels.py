@@ -75,8 +75,7 @@ def test_compiled_kernels_give_the_same_derivatives_and_are_compiled_once(privat
 def test_a_damaged_cached_library_is_compiled_again(private_cache, monkeypatch):
     shape = ProblemShape(2, 1, 10, 2, "dual", "euler")
     on_vm = Planner(shape)  # SLUNG_COMPILE=0: gives the kernels without compiling them
-    functions = (kernels.derivative_kernels("slung_interval", on_vm.interval_block()[0])
-                 + kernels.derivative_kernels("slung_node", on_vm.node_block()[0]))
+    functions = kernels.kernel_functions(on_vm.interval_block()[0], on_vm.node_block()[0])
     library = compiled.library_path(compiled.kernel_source(functions), compiled.c_compiler())
     library.parent.mkdir(parents=True)
     library.write_bytes(b"\x7fELF truncated")  # as a crash before the disk had it could leave it
@@ -148,3 +147,15 @@ def test_compiled_model_functions_give_the_numpy_values(private_cache, monkeypat
     controls = np.stack([hover * 1.01, hover * 0.99, hover])
     np.testing.assert_allclose(fast.rollout(x0, controls, 0.01, 5), reference.rollout(x0, controls, 0.01, 5),
                                rtol=1e-12, atol=1e-12)
+
+
+def test_a_solve_evaluates_only_the_kernels_derivatives(sim2):
+    """IPOPT's derivatives come from the kernels alone: CasADi is never asked for its own
+    gradient of the Lagrangian (the multipliers of p), which compiled kernels could only give
+    by finite differences."""
+    from slung.planner.shift import planner_of
+
+    plan = slung.plan(sim2, nodes=4, options={"interior_points": 0})
+    solvers = list(planner_of(plan)._solvers.values())
+    assert solvers and all(s.stats().get("n_call_nlp_grad", 0) == 0 for s in solvers)
+    assert all(s.stats()["n_call_nlp_jac_g"] > 0 for s in solvers if s.stats().get("iter_count"))

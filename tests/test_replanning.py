@@ -183,6 +183,7 @@ def test_margins_of_the_replans_remake_the_first_plan(sim2_plan):
     replanner = slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02, options)
     first = replanner.plan
     assert first is not sim2_plan and first.success and first.options["tension_margin"] == 0.3
+    assert first.options["ipopt"] == slung.replanning.REPLAN_IPOPT  # re-centred as a re-plan
     assert first.tensions.min() >= sim2_plan.scenario.limits.tension_min + 0.3 - 1e-3
     assert slung.Replanner(sim2_plan.scenario, first, 0.02, options).plan is first  # has them already
 

@@ -86,16 +86,17 @@ def library_path(source: str, compiler: list[str] | None) -> Path:
     return cache_dir() / f"slung_{hashlib.sha256(key.encode()).hexdigest()[:20]}.so"
 
 
-def load_compiled(functions: list[ca.Function]) -> list[ca.Function]:
+def load_compiled(functions: list[ca.Function], options: dict | None = None) -> list[ca.Function]:
     """The same functions, from a shared library compiled from their C (cached, see
-    :func:`library_path`). A cached library that does not load (damaged) is compiled again once."""
+    :func:`library_path`), with ``options`` of :func:`casadi.external`. A cached library that
+    does not load (damaged) is compiled again once."""
     source, compiler = kernel_source(functions), c_compiler()
     library = library_path(source, compiler)  # the compiler that keys the library also builds it
     for attempt in range(2):
         if not library.exists():
             _compile(source, compiler, library)
         try:
-            return [ca.external(f.name(), str(library)) for f in functions]
+            return [ca.external(f.name(), str(library), options or {}) for f in functions]
         except RuntimeError:
             if attempt:
                 raise

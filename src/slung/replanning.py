@@ -37,6 +37,7 @@ import numpy as np
 from slung.control.reference import Reference
 from slung.control.tracker import PlanTracker, TrackerGains
 from slung.errors import ValidationError
+from slung.estimation import ObserverNoise, StateObserver
 from slung.kinematics import state_from_positions
 from slung.planner.inputs import state_bounds
 from slung.planner.options import check_options
@@ -67,6 +68,11 @@ class ReplanOptions:
         trigger: None re-plans every period; a distance (m) re-plans only when the measured
             payload is farther than that from where the plan in force puts it (event-triggered:
             a plan that is being flown well is left alone).
+        observer: True re-plans from the estimate of a :class:`~slung.estimation.StateObserver`
+            updated every control step (the model's prediction corrected by the measurements),
+            False from each raw measurement.
+        observer_noise: :class:`~slung.estimation.ObserverNoise` fields over its defaults
+            (the environments' sensor noise, the model's error).
     """
 
     period: float = 0.1
@@ -80,8 +86,16 @@ class ReplanOptions:
     planner_options: dict[str, Any] = field(default_factory=dict)
     replan: bool = True
     trigger: float | None = None
+    observer: bool = True
+    observer_noise: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.observer, bool):
+            raise ValidationError("observer", f"must be True or False, got {self.observer!r}")
+        if not isinstance(self.observer_noise, dict) or set(self.observer_noise) - set(ObserverNoise.__dataclass_fields__):
+            raise ValidationError("observer_noise", f"must be a dict of {', '.join(ObserverNoise.__dataclass_fields__)},"
+                                  f" got {self.observer_noise!r}")
+        ObserverNoise(**self.observer_noise)  # its values checked there
         if self.trigger is not None and (isinstance(self.trigger, bool) or not isinstance(self.trigger, (int, float))
                                          or not math.isfinite(self.trigger) or self.trigger < 0):
             raise ValidationError("trigger", f"must be None or a distance in m >= 0, got {self.trigger!r}")
@@ -100,12 +114,14 @@ class ReplanOptions:
 
 
 #: a re-plan starts next to its optimum: a small barrier parameter held (monotone) rather than
-#: adapted, and a stop at the first acceptable iterate (benchmarks/replan_speed.py: forest-3uav
-#: test 0-2, 124 re-plans, iterations median 3 and wall median 160 ms against 4 and 186 ms
-#: adaptive); MUMPS without its max-weight matching and scaling, whose analysis cost a third of
-#: a 4-iteration re-plan (docs/design-notes/replanning-warm-start.md)
-REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "mu_strategy": "monotone", "mu_init": 1e-5,
-                                "mumps_permuting_scaling": 0, "mumps_scaling": 0}
+#: adapted, and a stop at the first acceptable iterate, whatever the objective's last change
+#: (which otherwise sent 1 in 10 re-plans on to a smaller barrier for 5-7 more iterations);
+#: MUMPS without its max-weight matching and scaling (its analysis cost a third of a
+#: 4-iteration re-plan) and with 100 % spare workspace instead of IPOPT's 1000 % (page faults:
+#: a tenth of the solve). Measured in docs/design-notes/replanning-warm-start.md.
+REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "acceptable_obj_change_tol": 1e20, "mu_strategy": "monotone",
+                                "mu_init": 1e-5, "mumps_permuting_scaling": 0, "mumps_scaling": 0,
+                                "mumps_mem_percent": 100}
 
 #: planner options of a re-plan, under ReplanOptions.planner_options: its verify on 5 RK4 steps
 #: per interval instead of 20 (124 re-plans of forest-3uav test 0-2: the same verdict as the full
@@ -152,6 +168,8 @@ class Replanner:
         self._ipopt = {**REPLAN_IPOPT, **self.options.ipopt}
         self._nq = scenario.system.nq
         self._nodes = plan.nodes
+        self._observer = (StateObserver(scenario.system, self.dt, ObserverNoise(**self.options.observer_noise))
+                          if self.options.observer and self.options.replan else None)
         self._first = self._preflight(plan)
         self.reset()
 
@@ -160,7 +178,10 @@ class Replanner:
         re-plans' margins (so that every plan flown holds the same ones:
         :data:`REPLAN_PLANNER_OPTIONS` and ``planner_options``) and their IPOPT options, so that
         the first re-plan starts from a point on the re-plans' barrier path and finds their IPOPT
-        instance built. The given plan if that fails."""
+        instance built. The given plan if it was made so already, or if that fails."""
+        margins = {k: v for k, v in self._planner_options.items() if k.endswith("_margin")}
+        if plan.options.get("ipopt") == self._ipopt and all(plan.options.get(k) == v for k, v in margins.items()):
+            return plan
         # in the plan's own world: what was believed before flight, not what the re-plans measure
         again = plan_task(plan.scenario, nodes=plan.nodes, initial_guess=plan, search="straight",
                           options={**self._planner_options, "ipopt": self._ipopt})
@@ -175,6 +196,9 @@ class Replanner:
         self._next_replan = self.options.period
         self._integral = np.zeros(3)
         self._last_obstacles: tuple[float, np.ndarray] | None = None
+        self._last_thrust: np.ndarray | None = None  # (nu,) N commanded at the last step
+        if self._observer is not None:
+            self._observer.reset()
 
     def _use(self, plan, origin: float) -> None:
         self.plan, self.origin = plan, float(origin)
@@ -188,18 +212,28 @@ class Replanner:
         velocity (3,) and UAV positions and velocities (n, 3); re-plans first when one is due.
         ``obstacles``: the obstacles as measured now (``obstacles="constant-velocity"``)."""
         self._take_pending(t)
+        state = self._state(t, payload, payload_vel, uav, uav_vel) if self.options.replan else None
         if self.options.replan and t + 1e-9 >= self._next_replan:
             self._next_replan = t + self.options.period
             if self.plan.t_final - (t - self.origin) > self.options.min_remaining and self._off_plan(t, payload):
-                self._replan(t, state_from_positions(payload, payload_vel, uav, uav_vel,
-                                                     near_alpha=self._alpha_now(t)), obstacles)
+                self._replan(t, state, obstacles)
                 self._take_pending(t)
         k = np.array([self._step(t)])
         force = self.tracker(k, uav[None], uav_vel[None], payload[None], payload_vel[None])[0]
         error = self.reference.payload_pos(k[0] + 1) - payload
         limit = self.options.integral_limit
         self._integral = np.clip(self._integral + self.options.integral_gain * error * self.dt, -limit, limit)
-        return force + self._integral[None]
+        thrust = force + self._integral[None]
+        self._last_thrust = thrust.reshape(-1)
+        return thrust
+
+    def _state(self, t: float, payload, payload_vel, uav, uav_vel) -> np.ndarray:
+        """The state (nx,) a re-plan at ``t`` starts from: the measured one, or the observer's
+        estimate after this measurement."""
+        measured = state_from_positions(payload, payload_vel, uav, uav_vel, near_alpha=self._alpha_now(t))
+        if self._observer is None:
+            return measured
+        return self._observer.update(measured, self._last_thrust)
 
     def _off_plan(self, t: float, payload: np.ndarray) -> bool:
         """Whether a re-plan is due: always without a ``trigger``, else when the measured

@@ -34,13 +34,20 @@ def derivative_kernels(name: str, rows: ca.Function) -> list[ca.Function]:
             ca.Function(f"{name}_hess", [y, p, lam], [hess])]
 
 
+def kernel_functions(interval_rows: ca.Function, node_rows: ca.Function) -> list[ca.Function]:
+    """What is compiled for one NLP: the interval's and the node's rows, each followed by its
+    two :func:`derivative_kernels`."""
+    return ([interval_rows, *derivative_kernels("slung_interval", interval_rows)]
+            + [node_rows, *derivative_kernels("slung_node", node_rows)])
+
+
 # ---- assembly ---------------------------------------------------------------------------------
 class _Block:
     """One kernel applied to many instances: where its inputs and outputs lie in the NLP."""
 
     def __init__(self, rows: ca.Function, columns: np.ndarray, row0: int, jac: ca.Function, hess: ca.Function,
                  extra: np.ndarray | None = None):
-        self.columns, self.count = columns, columns.shape[1]
+        self.rows, self.columns, self.count = rows, columns, columns.shape[1]
         self.extra = extra  # (count,): one number per instance appended to p (the node's share of t_N)
         self.ni, self.row0 = rows.size1_out(0), row0
         self.jac, self.hess = jac, hess
@@ -120,16 +127,18 @@ class BlockedNLP(Protocol):
 
 def assembled_derivatives(planner: BlockedNLP, compile_kernels: bool = True) -> dict[str, ca.Function]:
     """``grad_f``, ``jac_g`` and ``hess_lag`` of ``planner``'s padded NLP (``nw + 1`` variables,
-    see :meth:`Planner.get_solver`) for ``nlpsol``, from the interval and node kernels."""
+    see :meth:`Planner.get_solver`) for ``nlpsol``, and ``g`` itself, from the interval and
+    node kernels (the rows, their Jacobians and Hessians, compiled together)."""
     nw, ng = planner.nw, int(planner.g.numel())
     interval_rows, interval_cols = planner.interval_block()
     node_rows, node_cols = planner.node_block()
-    kernels = derivative_kernels("slung_interval", interval_rows) + derivative_kernels("slung_node", node_rows)
+    kernels = kernel_functions(interval_rows, node_rows)
     if compile_kernels:
-        kernels = load_compiled(kernels)
+        # finite differences only so that CasADi can set up derivatives of g it never evaluates
+        kernels = load_compiled(kernels, {"enable_fd": True})
     n_intervals = interval_cols.shape[1]
-    blocks = [_Block(interval_rows, interval_cols, 0, kernels[0], kernels[1]),
-              _Block(node_rows, node_cols, n_intervals * interval_rows.size1_out(0), kernels[2], kernels[3],
+    blocks = [_Block(kernels[0], interval_cols, 0, kernels[1], kernels[2]),
+              _Block(kernels[3], node_cols, n_intervals * interval_rows.size1_out(0), kernels[4], kernels[5],
                      extra=planner.node_fractions())]
     if blocks[1].row0 + blocks[1].count * blocks[1].ni != ng:
         raise ValueError("the interval and node kernels do not cover g")
@@ -138,7 +147,8 @@ def assembled_derivatives(planner: BlockedNLP, compile_kernels: bool = True) -> 
     x, p = ca.MX.sym("x", nw + 1), ca.MX.sym("p", planner.np)
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
     w = x[:nw]
-    g = planner.constraint_function()(w, p)
+    # each instance's rows one after another: the order of g (interval k's rows at row0 + k ni)
+    g = ca.vertcat(*[ca.vec(b.rows.map(b.count)(b.inputs(w), b.parameters(p))) for b in blocks])
     f_sx = ca.Function("slung_f", [planner.nlp["x"], planner.nlp["p"]],
                        [planner.nlp["f"], ca.gradient(planner.nlp["f"], planner.nlp["x"]),
                         ca.triu(ca.hessian(planner.nlp["f"], planner.nlp["x"])[0])])
@@ -157,4 +167,5 @@ def assembled_derivatives(planner: BlockedNLP, compile_kernels: bool = True) -> 
     return {"grad_f": ca.Function("nlp_grad_f", [x, p], [f, ca.vertcat(grad, 0)], ["x", "p"], ["f", "grad_f_x"]),
             "jac_g": ca.Function("nlp_jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac_g_x"]),
             "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess],
-                                    ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])}
+                                    ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+            "g": ca.Function("nlp_g", [x, p], [g], ["x", "p"], ["g"])}

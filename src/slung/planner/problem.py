@@ -394,10 +394,12 @@ class Planner:
         if key in self._solvers:
             return self._solvers[key]
         derivatives = dict(self.derivatives())
+        constraints = derivatives.pop("g")
         if opts.get("hessian_approximation") == "limited-memory":
             derivatives.pop("hess_lag")
-        solver = ca.nlpsol("slung_plan", "ipopt", self._padded_nlp(),
-                           {"ipopt": opts, "print_time": False, "error_on_fail": False,
+        # calc_lam_p: the multipliers of p would need derivatives the kernels do not provide
+        solver = ca.nlpsol("slung_plan", "ipopt", self._kernel_nlp(constraints),
+                           {"ipopt": opts, "print_time": False, "error_on_fail": False, "calc_lam_p": False,
                             "iteration_callback": self.deadline, **derivatives})
         if cache:
             self._solvers[key] = solver
@@ -411,7 +413,7 @@ class Planner:
         return self._deadline
 
     def derivatives(self) -> dict[str, ca.Function]:
-        """``grad_f``, ``jac_g``, ``hess_lag`` of the padded NLP, assembled from the interval and
+        """``grad_f``, ``jac_g``, ``hess_lag`` and ``g`` of the padded NLP, assembled from the interval and
         node kernels (:mod:`slung.planner.kernels`): compiled when :attr:`compiled`, else on
         CasADi's virtual machine; the same values either way, so plans do not depend on
         whether a C compiler is installed. A failed compile under ``SLUNG_COMPILE=auto`` is a
@@ -437,8 +439,16 @@ class Planner:
         return self._g_function
 
     def _padded_nlp(self) -> dict[str, ca.SX]:
+        """The padded NLP as one SX graph (the reference the kernels are tested against)."""
         free = ca.SX.sym("free")
         return {**self.nlp, "x": ca.vertcat(self.nlp["x"], free)}
+
+    def _kernel_nlp(self, constraints: ca.Function) -> dict[str, ca.MX]:
+        """The padded NLP that IPOPT evaluates: ``g`` from the (compiled) kernels,
+        ``constraints(x (nw + 1,), p)``, instead of the whole SX graph on CasADi's VM."""
+        x, p = ca.MX.sym("x", self.nw + 1), ca.MX.sym("p", self.np)
+        objective = ca.Function("slung_objective", [self.nlp["x"], self.nlp["p"]], [self.nlp["f"]])
+        return {"x": x, "p": p, "f": objective(x[: self.nw], p), "g": constraints(x, p)}
 
     def solve(self, solver: ca.Function, args: dict[str, Any], deadline: float | None = None) -> dict[str, np.ndarray]:
         """Run ``solver`` (from :meth:`get_solver`) on ``args`` in terms of ``w`` (nw,): pads
