@@ -60,5 +60,5 @@ def test_bad_noise_levels_name_their_field():
         ObserverNoise(velocity=0.0)
     with pytest.raises(ValidationError, match="observer_noise"):
         slung.ReplanOptions(observer_noise={"bogus": 1.0})
-    with pytest.raises(ValidationError, match="noise.position"):
+    with pytest.raises(ValidationError, match="observer_noise.position"):
         slung.ReplanOptions(observer_noise={"position": -1.0})

@@ -197,3 +197,32 @@ def test_the_first_plan_is_remade_in_its_own_world(sim2_plan):
                                                   Cylinder(center=(9.0, 9.0), radius=0.1, height=1.0)))
     replanner = slung.Replanner(world, sim2_plan, 0.02, slung.ReplanOptions(planner_options={"tension_margin": 0.3}))
     assert replanner.plan.scenario == sim2_plan.scenario and replanner.plan.success
+
+
+def _fly_on_plan(replanner, times):
+    """Call the re-planner at ``times`` with the state of its plan in force (no disturbance)."""
+    sys = replanner.scenario.system
+    lengths = np.asarray(sys.cable_length)
+    for t in times:
+        x = replanner.plan.sample(np.array([t]))[0]
+        p, a, b = sys.unpack_q(x[: sys.nq])
+        v, ad, bd = sys.unpack_q(x[sys.nq:])
+        replanner.thrust(t, p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths))
+
+
+@pytest.mark.parametrize("resume", [True, False])
+def test_a_replan_cut_by_its_time_limit_hands_its_iterate_to_the_next(sim2_plan, resume):
+    """With ``resume`` the re-plan after one its time limit cut starts from that one's last
+    iterate, shifted by the time between their measurements; without, from the plan in force.
+    Every logged problem can be solved again (what benchmarks/replan_replay.py does)."""
+    from slung.replanning import REPLAN_PLANNER_OPTIONS, solve_replan
+
+    options = slung.ReplanOptions(time_limit=1e-4, delay=0.0, resume=resume)
+    replanner = slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02, options)
+    _fly_on_plan(replanner, [0.1, 0.2])
+    first, second = replanner.log
+    assert first.status == second.status == "time_limit"
+    assert second.problem.warm_from is (first.plan if resume else replanner.plan)
+    assert second.problem.shift == pytest.approx(0.1 if resume else 0.2)
+    again = solve_replan(second.problem, REPLAN_PLANNER_OPTIONS, REPLAN_IPOPT)
+    assert again.success and again.t_final < sim2_plan.t_final - 0.1

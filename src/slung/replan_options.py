@@ -29,7 +29,7 @@ def check_replan_options(value: Any) -> ReplanOptions:
         for key in value:
             if key not in FIELDS:
                 raise ValidationError(f"replan_options.{key}", f"unknown field; ReplanOptions fields: {', '.join(FIELDS)}")
-        for key in ("ipopt", "planner_options"):
+        for key in ("ipopt", "planner_options", "observer_noise"):
             if key in value and not isinstance(value[key], dict):
                 raise ValidationError(f"replan_options.{key}", f"must be a dict, got {type(value[key]).__name__}")
         try:

@@ -41,6 +41,7 @@ from slung.estimation import ObserverNoise, StateObserver
 from slung.kinematics import state_from_positions
 from slung.planner.inputs import state_bounds
 from slung.planner.options import check_options
+from slung.planner.result import PlanStatus
 from slung.planner.shift import shifted_guess
 from slung.planner.solve import plan as plan_task
 
@@ -53,7 +54,9 @@ class ReplanOptions:
 
     Attributes:
         period: time between re-plans (10 Hz by default).
-        time_limit: wall-clock limit of one re-plan (:func:`slung.plan`'s ``time_limit``).
+        time_limit: wall-clock limit of one re-plan (:func:`slung.plan`'s ``time_limit``): 0.2 s
+            keeps a re-plan's wall time under 250 ms, and cuts about one re-plan in five
+            (forest-3uav closed loop; docs/replanning.md).
         delay: ``"measured"`` (a plan takes effect its solve's wall time after its
             measurement) or a fixed delay in s.
         min_remaining: no re-plan when the newest plan has less than this left.
@@ -73,10 +76,13 @@ class ReplanOptions:
             False from each raw measurement.
         observer_noise: :class:`~slung.estimation.ObserverNoise` fields over its defaults
             (the environments' sensor noise, the model's error).
+        resume: True warm-starts the re-plan after one its time limit cut from that one's last
+            iterate (the work done carries over, as in real-time iteration schemes), False from
+            the plan in force again.
     """
 
     period: float = 0.1
-    time_limit: float = 0.5
+    time_limit: float = 0.2
     delay: float | Literal["measured"] = "measured"
     min_remaining: float = 0.4
     obstacles: ObstaclePrediction = "known"
@@ -88,14 +94,19 @@ class ReplanOptions:
     trigger: float | None = None
     observer: bool = True
     observer_noise: dict[str, float] = field(default_factory=dict)
+    resume: bool = True
 
     def __post_init__(self) -> None:
-        if not isinstance(self.observer, bool):
-            raise ValidationError("observer", f"must be True or False, got {self.observer!r}")
+        for name in ("observer", "resume"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
         if not isinstance(self.observer_noise, dict) or set(self.observer_noise) - set(ObserverNoise.__dataclass_fields__):
             raise ValidationError("observer_noise", f"must be a dict of {', '.join(ObserverNoise.__dataclass_fields__)},"
                                   f" got {self.observer_noise!r}")
-        ObserverNoise(**self.observer_noise)  # its values checked there
+        try:
+            ObserverNoise(**self.observer_noise)
+        except ValidationError as exc:
+            raise ValidationError(f"observer_noise.{exc.field.removeprefix('noise.')}", exc.reason) from exc
         if self.trigger is not None and (isinstance(self.trigger, bool) or not isinstance(self.trigger, (int, float))
                                          or not math.isfinite(self.trigger) or self.trigger < 0):
             raise ValidationError("trigger", f"must be None or a distance in m >= 0, got {self.trigger!r}")
@@ -131,10 +142,36 @@ REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "acceptable_obj_change_tol
 REPLAN_PLANNER_OPTIONS: dict[str, Any] = {"verify_substeps": 5, "tension_margin": 0.3}
 
 
+@dataclass(frozen=True)
+class ReplanProblem:
+    """What one re-plan solves: a plan from ``start`` (nx,) to the goal in ``world`` (the
+    scenario as the re-plan sees it), warm-started with the plan ``warm_from`` (the plan in
+    force, or the last iterate of a re-plan its time limit cut) shifted by ``shift`` s along
+    it (:func:`solve_replan`)."""
+
+    world: Any
+    warm_from: Any
+    shift: float
+    start: np.ndarray
+
+
+def solve_replan(problem: ReplanProblem, planner_options: dict[str, Any], ipopt: dict[str, Any],
+                 time_limit: float | None = None):
+    """The plan of ``problem`` (a :class:`slung.Plan`): :func:`slung.plan` from its start on the
+    N of the plan in force, warm-started with that plan shifted
+    (:func:`~slung.planner.shift.shifted_guess`), under ``planner_options``, IPOPT options
+    ``ipopt`` and ``time_limit`` (s)."""
+    warm = problem.warm_from
+    guess = shifted_guess(warm, min(problem.shift, warm.t_final * (1 - 1e-9)), problem.start)
+    return plan_task(problem.world, nodes=warm.nodes, initial_state=problem.start, initial_guess=guess,
+                     search="straight", time_limit=time_limit, options={**planner_options, "ipopt": ipopt})
+
+
 @dataclass
 class Replan:
     """One re-plan: measured at ``t`` (s, the episode's clock), its plan's status, IPOPT
-    iterations, wall time (s), t_N (s) and when it took effect (NaN: it did not)."""
+    iterations, wall time (s), t_N (s), when it took effect (NaN: it did not), its plan and
+    the problem it solved (which ``benchmarks/replan_replay.py`` solves again)."""
 
     t: float
     status: str
@@ -143,6 +180,7 @@ class Replan:
     t_final: float
     effective_at: float
     plan: Any = field(default=None, repr=False)
+    problem: ReplanProblem | None = field(default=None, repr=False)
 
 
 class Replanner:
@@ -167,7 +205,6 @@ class Replanner:
         self._planner_options = {**REPLAN_PLANNER_OPTIONS, **self.options.planner_options}
         self._ipopt = {**REPLAN_IPOPT, **self.options.ipopt}
         self._nq = scenario.system.nq
-        self._nodes = plan.nodes
         self._observer = (StateObserver(scenario.system, self.dt, ObserverNoise(**self.options.observer_noise))
                           if self.options.observer and self.options.replan else None)
         self._first = self._preflight(plan)
@@ -193,6 +230,7 @@ class Replanner:
         self.log: list[Replan] = []
         self._use(self._first, 0.0)
         self._pending: tuple[Any, float, float] | None = None  # (plan, origin, effective at)
+        self._unfinished: tuple[Any, float] | None = None  # (iterate of a cut re-plan, its measurement time)
         self._next_replan = self.options.period
         self._integral = np.zeros(3)
         self._last_obstacles: tuple[float, np.ndarray] | None = None
@@ -259,20 +297,21 @@ class Replanner:
     def _replan(self, t: float, measured: np.ndarray, obstacles: tuple | None) -> None:
         """Plan from ``measured`` (nx,) at ``t``; queue the plan to take effect after its delay."""
         t0 = time.perf_counter()  # the delay counts all the re-plan's work, its warm start included
-        start = admissible_start(self.scenario, measured, self._planner_options)
-        scenario = self._world_at(t, obstacles)
-        since = t - self.origin
-        guess = shifted_guess(self.plan, min(since, self.plan.t_final * (1 - 1e-9)), start)
-        new = plan_task(scenario, nodes=self._nodes, initial_state=start, initial_guess=guess, search="straight",
-                        time_limit=self.options.time_limit,
-                        options={**self._planner_options, "ipopt": self._ipopt})
+        warm_from, origin = self.plan, self.origin
+        if self._unfinished is not None and t - self._unfinished[1] < self._unfinished[0].t_final:
+            warm_from, origin = self._unfinished
+        problem = ReplanProblem(self._world_at(t, obstacles), warm_from, t - origin,
+                                admissible_start(self.scenario, measured, self._planner_options))
+        new = solve_replan(problem, self._planner_options, self._ipopt, self.options.time_limit)
         wall = time.perf_counter() - t0
+        cut = new.status == PlanStatus.TIME_LIMIT and new.multipliers.get("x") is not None
+        self._unfinished = (new, t) if cut and self.options.resume else None
         delay = wall if self.options.delay == "measured" else float(self.options.delay)
         effective = t + delay
         # one solver: the next re-plan starts once this one is done
         self._next_replan = max(self._next_replan, effective)
         self.log.append(Replan(t, new.status.value, int(new.stats.get("iterations", 0)), wall,
-                               float(new.t_final), effective if new.success else math.nan, new))
+                               float(new.t_final), effective if new.success else math.nan, new, problem))
         if new.success:
             self._pending = (new, t, effective)
 
