@@ -226,3 +226,24 @@ def test_a_replan_cut_by_its_time_limit_hands_its_iterate_to_the_next(sim2_plan,
     assert second.problem.shift == pytest.approx(0.1 if resume else 0.2)
     again = solve_replan(second.problem, REPLAN_PLANNER_OPTIONS, REPLAN_IPOPT)
     assert again.success and again.t_final < sim2_plan.t_final - 0.1
+
+
+@pytest.mark.parametrize("observer", [True, False])
+def test_a_replan_starts_from_the_observers_estimate_or_the_raw_measurement(sim2_plan, observer):
+    """A measurement 5 cm off the plan: with the observer the re-plan starts from an estimate
+    pulled only part of the way towards it, without it from the measurement itself."""
+    sys = sim2_plan.scenario.system
+    lengths = np.asarray(sys.cable_length)
+    replanner = slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02, slung.ReplanOptions(observer=observer, delay=0.0))
+    for t, offset in ((0.04, 0.0), (0.06, 0.0), (0.08, 0.0), (0.1, 0.05)):
+        x = replanner.plan.sample(np.array([t]))[0]
+        p, a, b = sys.unpack_q(x[: sys.nq])
+        v, ad, bd = sys.unpack_q(x[sys.nq:])
+        shifted = p + np.array([offset, 0.0, 0.0])
+        replanner.thrust(t, shifted, v, uav_positions(shifted, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths))
+    (replan,) = replanner.log
+    moved = replan.problem.start[0] - p[0]  # towards the measurement, 0.05 m off the plan
+    if observer:
+        assert 0.0 < moved < 0.03
+    else:
+        assert moved == pytest.approx(0.05, abs=1e-9)

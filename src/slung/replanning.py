@@ -265,6 +265,11 @@ class Replanner:
         self._last_thrust = thrust.reshape(-1)
         return thrust
 
+    @property
+    def last_thrust(self) -> np.ndarray | None:
+        """The thrusts (nu,) N the last :meth:`thrust` call returned (None before the first)."""
+        return None if self._last_thrust is None else self._last_thrust.copy()
+
     def _state(self, t: float, payload, payload_vel, uav, uav_vel) -> np.ndarray:
         """The state (nx,) a re-plan at ``t`` starts from: the measured one, or the observer's
         estimate after this measurement."""
