@@ -14,6 +14,7 @@ from slung.data import DatasetError, solve_dataset
 from slung.data.cli import main as cli_main
 from slung.data.demos import make_demos, make_env, replay
 from slung.errors import ValidationError
+from slung.replanning import ReplanOptions
 
 HOVER = "slung.data.testing:hover_expert"
 COUNT = 3
@@ -122,7 +123,8 @@ def test_cli_demos_fly_the_replanner_and_say_so(solutions, tmp_path, capsys):
     assert meta["expert"] == "replan" and "Replanner" in meta["expert_description"]
     assert meta["env_kwargs"] == {"backend": "analytic", "action": "force", "expert": "replan",
                                   "replan_options": {"delay": 0.05, "period": 0.5}}
-    assert meta["replan_options"]["delay"] == 0.05 and meta["replan_options"]["time_limit"] == 0.5  # in full
+    # in full: the defaults recorded beside the options given
+    assert meta["replan_options"]["delay"] == 0.05 and meta["replan_options"]["time_limit"] == ReplanOptions().time_limit
     # the recorded actions are the re-planner's: the dataset's own environment flies them again
     env = dataset.recover_environment()
     assert env.unwrapped.episodes.expert_kind == "replan"

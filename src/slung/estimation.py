@@ -27,12 +27,11 @@ class ObserverNoise:
     and the model's acceleration error (m/s^2 on the payload, rad/s^2 on the angles). The
     defaults: the environments' sensor noise, and the model errors that gave the smallest
     estimation errors in closed loop under their default disturbances
-    (docs/design-notes/replanning-warm-start.md): the payload's model is the less trusted
-    (its mass is off by up to 20 %)."""
+    (``benchmarks/observer_errors.py``, docs/design-notes/replanning-warm-start.md)."""
 
     position: float = 0.01
     velocity: float = 0.05
-    payload_acceleration: float = 4.0
+    payload_acceleration: float = 1.0
     angle_acceleration: float = 1.0
 
     def __post_init__(self) -> None:

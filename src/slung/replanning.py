@@ -3,9 +3,11 @@
 A layer above :mod:`slung.planner` and :mod:`slung.control` (which the simulators import, so it
 cannot import the planner itself): ``slung.Replanner``.
 
-Every ``period`` seconds :class:`Replanner` takes the measured (noisy) state, plans from it to
-the goal (:func:`slung.plan` with ``initial_state``), warm-started with its newest plan shifted
-to now (primal and dual, :func:`slung.planner.shift.shifted_guess`), under ``time_limit``; a
+Every ``period`` seconds :class:`Replanner` takes the team's state (the estimate of a
+:class:`~slung.estimation.StateObserver` fed with the noisy measurements at every control
+step), plans from it to the goal (:func:`slung.plan` with ``initial_state``), warm-started with
+its newest plan shifted to now (primal and dual, :func:`slung.planner.shift.shifted_guess`),
+under ``time_limit``; a
 :class:`~slung.control.PlanTracker` flies the newest plan, with an integral term on the payload's
 error that takes out what no plan knows about (a heavier payload, a longer cable, a steady
 wind). With moving obstacles every re-plan sees them where they are now and as they are
@@ -16,11 +18,13 @@ Honest timing: the new plan takes effect only ``delay`` after its state was meas
 default the wall time its solve took (``delay="measured"``; a number of seconds makes runs
 reproducible), and the simulated world moves on meanwhile: the plan's clock starts at the
 measurement, so the tracker picks it up that far along, and the next re-plan starts only then
-(one solver). A re-plan that fails or runs over its time limit leaves the plan in force. Below ``min_remaining`` seconds to go no
-more re-plans are made: the newest plan is flown to its end and the goal held.
+(one solver). A re-plan that fails or runs over its time limit leaves the plan in force; the
+next one then starts from the cut one's last iterate (``resume``). Below ``min_remaining``
+seconds to go no more re-plans are made: the newest plan is flown to its end and the goal held.
 
-Every re-plan is logged (:attr:`Replanner.log`, :class:`Replan`): when, from where, its status,
-IPOPT iterations, wall time and t_N.
+Every re-plan is logged (:attr:`Replanner.log`, :class:`Replan`): when, its status, IPOPT
+iterations, wall time, t_N and the problem it solved (:class:`ReplanProblem`, which
+:func:`solve_replan` solves again).
 """
 
 from __future__ import annotations
@@ -251,7 +255,7 @@ class Replanner:
         ``obstacles``: the obstacles as measured now (``obstacles="constant-velocity"``)."""
         self._take_pending(t)
         state = self._state(t, payload, payload_vel, uav, uav_vel) if self.options.replan else None
-        if self.options.replan and t + 1e-9 >= self._next_replan:
+        if state is not None and t + 1e-9 >= self._next_replan:
             self._next_replan = t + self.options.period
             if self.plan.t_final - (t - self.origin) > self.options.min_remaining and self._off_plan(t, payload):
                 self._replan(t, state, obstacles)

@@ -257,7 +257,8 @@ def train_warmstart(targets: Targets, layout: Layout, setup: PlannerSetup, *, se
     P = layout.per_triple
     tri.out.fit(targets.triple_y[~in_val], blocks=[P, P, layout.g_per_triple])
     tdata = [f32(targets.triple_x), tri.out(f32(targets.triple_y))]
-    r_tri = fit(tri, _mse, [d[~in_val] for d in tdata], [d[in_val] for d in tdata],
+    train_mask, val_mask = torch.as_tensor(~in_val), torch.as_tensor(in_val)
+    r_tri = fit(tri, _mse, [d[train_mask] for d in tdata], [d[val_mask] for d in tdata],
                 triple_fit or FitConfig(max_epochs=60, batch_size=1024, lr=2e-3, patience=8),
                 seed=seed, desc="triple net", progress=progress)
 
