@@ -21,6 +21,7 @@ import shlex
 import shutil
 import subprocess
 import tempfile
+import warnings
 from pathlib import Path
 
 import casadi as ca
@@ -102,6 +103,22 @@ def load_compiled(functions: list[ca.Function], options: dict | None = None) -> 
                 raise
             library.unlink(missing_ok=True)
     raise AssertionError("unreachable")
+
+
+def compiled_or_vm(functions: list[ca.Function], what: str, options: dict | None = None,
+                   stacklevel: int = 2) -> tuple[list[ca.Function], bool]:
+    """``(functions compiled, True)`` (:func:`load_compiled` with ``options``); when compiling
+    fails under ``SLUNG_COMPILE=auto``, a warning naming ``what`` (``stacklevel`` as
+    :func:`warnings.warn`'s, from the caller) and ``(functions, False)``: the same functions on
+    CasADi's virtual machine. Under ``SLUNG_COMPILE=1`` the failure is raised."""
+    try:
+        return load_compiled(functions, options), True
+    except (RuntimeError, OSError) as exc:
+        if compile_mode() == "1":
+            raise
+        warnings.warn(f"{what} not compiled, evaluating them on CasADi's virtual machine: {exc}",
+                      stacklevel=stacklevel + 1)
+        return functions, False
 
 
 def _compile(source: str, compiler: list[str] | None, library: Path) -> None:

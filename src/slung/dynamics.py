@@ -17,7 +17,6 @@ undefined); transport configurations keep ``b`` well away from it.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 from functools import cache
 
@@ -26,7 +25,7 @@ import numpy as np
 
 from slung import kinematics
 from slung._sx_numpy import numpy_function
-from slung.compiled import compile_mode, load_compiled, wanted
+from slung.compiled import compiled_or_vm, wanted
 from slung.errors import ValidationError
 from slung.integrators import rk4_step
 from slung.system import System
@@ -171,15 +170,8 @@ def numeric_functions(n: int, compiled: bool) -> NumericFunctions:
     """The (cached) :class:`NumericFunctions` for ``n`` UAVs, compiled when ``compiled`` (a
     failed compile under ``SLUNG_COMPILE=auto`` is a warning and the VM)."""
     functions = [symbolic_model(n)._batch, rk4_step_function(n)]
-    if compiled:
-        try:
-            functions = load_compiled(functions)
-        except (RuntimeError, OSError) as exc:
-            if compile_mode() == "1":
-                raise
-            warnings.warn(f"model functions not compiled, evaluating them on CasADi's virtual machine: {exc}",
-                          stacklevel=3)
-            compiled = False
+    if compiled:  # points at the code that made the Model
+        functions, compiled = compiled_or_vm(functions, "model functions", stacklevel=3)
     return NumericFunctions(functions[0], functions[1], compiled)
 
 

@@ -20,7 +20,7 @@ from typing import Any, Protocol
 import casadi as ca
 import numpy as np
 
-from slung.compiled import load_compiled
+from slung.compiled import compiled_or_vm
 
 
 # ---- the kernels ------------------------------------------------------------------------------
@@ -125,17 +125,22 @@ class BlockedNLP(Protocol):
     def constraint_function(self) -> ca.Function: ...
 
 
-def assembled_derivatives(planner: BlockedNLP, compile_kernels: bool = True) -> dict[str, ca.Function]:
+def assembled_derivatives(planner: BlockedNLP, compile_kernels: bool = True,
+                          stacklevel: int = 2) -> tuple[dict[str, ca.Function], bool]:
     """``grad_f``, ``jac_g`` and ``hess_lag`` of ``planner``'s padded NLP (``nw + 1`` variables,
     see :meth:`Planner.get_solver`) for ``nlpsol``, and ``g`` itself, from the interval and
-    node kernels (the rows, their Jacobians and Hessians, compiled together)."""
+    node kernels (the rows, their Jacobians and Hessians, compiled together when
+    ``compile_kernels``), and whether they were compiled (a failed compile under
+    ``SLUNG_COMPILE=auto`` is a warning, :func:`slung.compiled.compiled_or_vm`, at
+    ``stacklevel`` from the caller)."""
     nw, ng = planner.nw, int(planner.g.numel())
     interval_rows, interval_cols = planner.interval_block()
     node_rows, node_cols = planner.node_block()
     kernels = kernel_functions(interval_rows, node_rows)
     if compile_kernels:
         # finite differences only so that CasADi can set up derivatives of g it never evaluates
-        kernels = load_compiled(kernels, {"enable_fd": True})
+        kernels, compile_kernels = compiled_or_vm(kernels, "planner kernels", {"enable_fd": True},
+                                                  stacklevel=stacklevel + 1)
     n_intervals = interval_cols.shape[1]
     blocks = [_Block(kernels[0], interval_cols, 0, kernels[1], kernels[2]),
               _Block(kernels[3], node_cols, n_intervals * interval_rows.size1_out(0), kernels[4], kernels[5],
@@ -164,8 +169,9 @@ def assembled_derivatives(planner: BlockedNLP, compile_kernels: bool = True) -> 
     hess_parts.append((fr, fc, lam_f * _nonzeros(hess_f)))
     jac = _assemble((ng, nw + 1), jac_parts)
     hess = _assemble((nw + 1, nw + 1), hess_parts)
-    return {"grad_f": ca.Function("nlp_grad_f", [x, p], [f, ca.vertcat(grad, 0)], ["x", "p"], ["f", "grad_f_x"]),
-            "jac_g": ca.Function("nlp_jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac_g_x"]),
-            "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess],
-                                    ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
-            "g": ca.Function("nlp_g", [x, p], [g], ["x", "p"], ["g"])}
+    functions = {"grad_f": ca.Function("nlp_grad_f", [x, p], [f, ca.vertcat(grad, 0)], ["x", "p"], ["f", "grad_f_x"]),
+                 "jac_g": ca.Function("nlp_jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac_g_x"]),
+                 "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess],
+                                         ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+                 "g": ca.Function("nlp_g", [x, p], [g], ["x", "p"], ["g"])}
+    return functions, compile_kernels

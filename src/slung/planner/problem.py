@@ -28,7 +28,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from slung.compiled import compile_mode, wanted
+from slung.compiled import wanted
 from slung.dynamics import symbolic_model
 from slung.planner import collision as col
 from slung.planner import kernels
@@ -418,18 +418,9 @@ class Planner:
         CasADi's virtual machine; the same values either way, so plans do not depend on
         whether a C compiler is installed. A failed compile under ``SLUNG_COMPILE=auto`` is a
         warning and the virtual machine."""
-        if self._derivatives is None:
-            try:
-                self._derivatives = kernels.assembled_derivatives(self, compile_kernels=self.compiled)
-            except (RuntimeError, OSError) as exc:
-                if not self.compiled or compile_mode() == "1":
-                    raise
-                import warnings
-
-                warnings.warn(f"planner kernels not compiled, evaluating them on CasADi's virtual machine: {exc}",
-                              stacklevel=4)  # points at the code that built the Planner
-                self.compiled = False
-                self._derivatives = kernels.assembled_derivatives(self, compile_kernels=False)
+        if self._derivatives is None:  # a warning points at the code that built the Planner
+            self._derivatives, self.compiled = kernels.assembled_derivatives(self, compile_kernels=self.compiled,
+                                                                             stacklevel=4)
         return self._derivatives
 
     def constraint_function(self) -> ca.Function:
