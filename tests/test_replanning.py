@@ -154,24 +154,27 @@ def test_the_ablation_never_replans(sim2_plan):
         slung.ReplanOptions(replan="yes")
 
 
+def _fly_on_plan(replanner, t: float, offset: float = 0.0) -> np.ndarray:
+    """Call the re-planner at ``t`` with the state of its plan in force (no disturbance), the
+    team moved ``offset`` m along x; returns the payload position it was given."""
+    sys = replanner.scenario.system
+    lengths = np.asarray(sys.cable_length)
+    x = replanner.plan.sample(np.array([t]))[0]
+    p, a, b = sys.unpack_q(x[: sys.nq])
+    v, ad, bd = sys.unpack_q(x[sys.nq:])
+    p = p + np.array([offset, 0.0, 0.0])
+    replanner.thrust(t, p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths))
+    return p
+
+
 def test_an_event_trigger_replans_only_off_the_plan(sim2_plan):
     """With ``trigger`` a payload on its plan causes no re-plan; one 0.2 m off it does."""
-    sys = sim2_plan.scenario.system
     options = slung.ReplanOptions(trigger=0.1, delay=0.0)
     replanner = slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02, options)
-    lengths = np.asarray(sys.cable_length)
-
-    def fly_to(t, offset):
-        x = replanner.plan.sample(np.array([t]))[0]  # the plan in force (made again with the margins)
-        p, a, b = sys.unpack_q(x[: sys.nq])
-        v, ad, bd = sys.unpack_q(x[sys.nq:])
-        replanner.thrust(t, p + offset, v, uav_positions(p + offset, a, b, lengths),
-                         uav_velocities(v, a, b, ad, bd, lengths))
-
     for k in range(1, 11):
-        fly_to(0.02 * k * 5, np.zeros(3))
+        _fly_on_plan(replanner, 0.02 * k * 5)  # the plan in force (made again with the margins)
     assert replanner.log == []
-    fly_to(1.1, np.array([0.2, 0.0, 0.0]))
+    _fly_on_plan(replanner, 1.1, 0.2)
     assert len(replanner.log) == 1
     with pytest.raises(ValidationError, match="trigger"):
         slung.ReplanOptions(trigger=-1.0)
@@ -199,17 +202,6 @@ def test_the_first_plan_is_remade_in_its_own_world(sim2_plan):
     assert replanner.plan.scenario == sim2_plan.scenario and replanner.plan.success
 
 
-def _fly_on_plan(replanner, times):
-    """Call the re-planner at ``times`` with the state of its plan in force (no disturbance)."""
-    sys = replanner.scenario.system
-    lengths = np.asarray(sys.cable_length)
-    for t in times:
-        x = replanner.plan.sample(np.array([t]))[0]
-        p, a, b = sys.unpack_q(x[: sys.nq])
-        v, ad, bd = sys.unpack_q(x[sys.nq:])
-        replanner.thrust(t, p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths))
-
-
 @pytest.mark.parametrize("resume", [True, False])
 def test_a_replan_cut_by_its_time_limit_hands_its_iterate_to_the_next(sim2_plan, resume):
     """With ``resume`` the re-plan after one its time limit cut starts from that one's last
@@ -219,7 +211,8 @@ def test_a_replan_cut_by_its_time_limit_hands_its_iterate_to_the_next(sim2_plan,
 
     options = slung.ReplanOptions(time_limit=1e-4, delay=0.0, resume=resume)
     replanner = slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02, options)
-    _fly_on_plan(replanner, [0.1, 0.2])
+    for t in (0.1, 0.2):
+        _fly_on_plan(replanner, t)
     first, second = replanner.log
     assert first.status == second.status == "time_limit"
     assert second.problem.warm_from is (first.plan if resume else replanner.plan)
@@ -232,17 +225,12 @@ def test_a_replan_cut_by_its_time_limit_hands_its_iterate_to_the_next(sim2_plan,
 def test_a_replan_starts_from_the_observers_estimate_or_the_raw_measurement(sim2_plan, observer):
     """A measurement 5 cm off the plan: with the observer the re-plan starts from an estimate
     pulled only part of the way towards it, without it from the measurement itself."""
-    sys = sim2_plan.scenario.system
-    lengths = np.asarray(sys.cable_length)
     replanner = slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02, slung.ReplanOptions(observer=observer, delay=0.0))
-    for t, offset in ((0.04, 0.0), (0.06, 0.0), (0.08, 0.0), (0.1, 0.05)):
-        x = replanner.plan.sample(np.array([t]))[0]
-        p, a, b = sys.unpack_q(x[: sys.nq])
-        v, ad, bd = sys.unpack_q(x[sys.nq:])
-        shifted = p + np.array([offset, 0.0, 0.0])
-        replanner.thrust(t, shifted, v, uav_positions(shifted, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths))
+    for t in (0.04, 0.06, 0.08):
+        _fly_on_plan(replanner, t)
+    measured = _fly_on_plan(replanner, 0.1, 0.05)
     (replan,) = replanner.log
-    moved = replan.problem.start[0] - p[0]  # towards the measurement, 0.05 m off the plan
+    moved = replan.problem.start[0] - (measured[0] - 0.05)  # towards the measurement, 0.05 m off the plan
     if observer:
         assert 0.0 < moved < 0.03
     else:
