@@ -13,7 +13,7 @@ Rows (median of ``--repeats`` timed runs, each after a warm-up):
 
 Columns: env steps/s (control periods of one copy per second, summed over the batch),
 UAV-steps/s (times n), real-time factor (simulated seconds per wall second, summed over the
-batch). Targets of issue 4: MuJoCo single env >= 20x real time; analytic batched >= 1e6
+batch). Targets: MuJoCo single env >= 20x real time; analytic batched >= 1e6
 UAV-steps/s.
 """
 

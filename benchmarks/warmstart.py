@@ -1,4 +1,4 @@
-"""Learned warm starts versus IPOPT cold solves (issue 6): the same run as
+"""Learned warm starts versus IPOPT cold solves: the same run as
 
     slung evaluate warmstart --model warmstart-forest-3uav --suite forest-3uav --split test \
         --count 200 --json benchmarks/results/warmstart-forest-3uav.json --plots benchmarks/results

@@ -1,5 +1,5 @@
-"""Every defect of the input contract found by a hostile read (issue 26), one case each: the input
-that showed it must now give a clean :class:`slung.SlungError` naming the field."""
+"""Every defect of the input contract found by a hostile read (mutated scenario files, plan files
+and environment inputs), one case each: the input that showed it must now give a clean :class:`slung.SlungError` naming the field."""
 
 from __future__ import annotations
 

@@ -18,7 +18,7 @@ import json
 import time
 from pathlib import Path
 
-DELIVERY_TOLERANCE = 0.05  # m: the bar for the expert flight
+DELIVERY_TOLERANCE = 0.05  # m: the expert flight is delivered within 5 cm of the goal
 
 
 def add_demo_commands(subparsers: argparse._SubParsersAction) -> None:

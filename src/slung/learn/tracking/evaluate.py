@@ -276,8 +276,8 @@ def summarise(results: Sequence[EpisodeResult]) -> dict[str, dict[str, Any]]:
 
 
 def bars(summary: dict[str, dict[str, Any]], policy: str, reduction: float = 0.2) -> dict[str, Any]:
-    """Issue 7's bars for ``policy`` against the expert: success rate >= the expert's, median
-    peak swing and median RMSE each >= ``reduction`` lower."""
+    """The learned-tracking bars for ``policy`` against the expert: success rate >= the
+    expert's, median peak swing and median RMSE each >= ``reduction`` lower."""
     e, p = summary[EXPERT], summary[policy]
 
     def lower(metric: str) -> dict[str, Any]:

@@ -43,7 +43,8 @@ from slung.subprocesses import die_with_parent
 
 METHODS = ("cold", "nearest", "learned-primal", "learned-primal-dual", "library-primal", "library-primal-dual",
            "oracle")
-# the methods the issue's bars are read for (the learned ones with multipliers)
+# the methods the bars (success, iterations and wall time against cold, t_N within 1 %) are read
+# for: the learned ones with multipliers
 BAR_METHODS = ("learned-primal-dual", "library-primal-dual")
 
 # IPOPT options per method on top of the planner's defaults (primal-dual starts also get the
@@ -298,7 +299,8 @@ def summarise(rows: Sequence[Row]) -> dict[str, Any]:
 
 
 def bars(summary: dict[str, Any], method: str = "learned-primal-dual") -> dict[str, Any]:
-    """The issue's bars for ``method`` against cold: pass/fail with the measured figures."""
+    """The warm-start bars for ``method`` against cold (success, median iterations and wall time,
+    median |t_N - cold's|): pass/fail with the measured figures."""
     m = summary.get(method, {}).get("vs_cold")
     if not m:
         return {}
