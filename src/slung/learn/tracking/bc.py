@@ -3,7 +3,7 @@
     demos = load_demos("slung/forest-3uav-track-mujoco-train-v0")                  # centralised
     demos = load_demos("slung/forest-3uav-track-mujoco-train-v0", multiagent=True) # per UAV
     tp, report = train_bc(demos, seed=0)
-    tp.save("policies/bc-forest-3uav.pt")
+    tp.save("policies/track-bc-forest-3uav.pt")
 
 Centralised: the demonstrations' observations -> actions of ``slung/Track-v0``. Decentralised
 (``multiagent``): one policy shared by all UAVs, each acting on its own observation. Minari

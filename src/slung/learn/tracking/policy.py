@@ -1,7 +1,7 @@
 """The one file format of every learned tracking policy (behaviour cloning, PPO; centralised or
 one shared per-UAV policy).
 
-    tp = TrackingPolicy.load("policies/ppo-forest-3uav.pt")   # or slung.policies.load(name)
+    tp = TrackingPolicy.load("policies/track-ppo-forest-3uav.pt")  # or slung.policies.load(name)
     env = tp.make_env(scenario=..., plan=...)                 # the env it acts in (+ options)
     action = tp.action(obs)                                   # (dim,) -> (act,) float32 in [-1, 1]
     action, _ = tp.predict(obs)                               # the same, SB3's predict signature

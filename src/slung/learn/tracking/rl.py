@@ -3,7 +3,7 @@
     env_options = {"solutions": "out/datasets/forest-3uav-train", "backend": "mujoco",
                    "action": "residual", **slung.envs.DISTURBANCES}
     tp = train_ppo(env_options, config=PPOConfig(steps=200_000), seed=0)
-    tp.save("policies/ppo-forest-3uav.pt")
+    tp.save("policies/track-ppo-forest-3uav.pt")
 
 Centralised: SB3 ``PPO("MlpPolicy", ...)`` on ``gymnasium.make("slung/Track-v0", **env_options)``;
 multi-agent (``multiagent=True``): one policy shared by all UAVs on the PettingZoo env through

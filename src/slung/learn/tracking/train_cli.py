@@ -1,10 +1,10 @@
 """``slung train bc`` and ``slung train ppo``: learned tracking policies (argparse wiring).
 
     slung train bc --demos slung/forest-3uav-track-mujoco-train-v0 [--multiagent] \
-        --out policies/bc-forest-3uav.pt
+        --out policies/track-bc-forest-3uav.pt
     slung train ppo --solutions out/datasets/forest-3uav-train --backend mujoco --action residual \
         --steps 200000 [--multiagent] [--init FILE] --disturbances default \
-        --out policies/ppo-forest-3uav.pt --seed 0
+        --out policies/track-ppo-forest-3uav.pt --seed 0
 
 Each writes the policy (one ``.pt``, :class:`~slung.learn.tracking.policy.TrackingPolicy`) and
 its model card (``.md`` and ``-curves.png``) beside it. Bad input: ``error: ...``, exit code 2.
@@ -32,7 +32,7 @@ def add_train_commands(subparsers: Any) -> None:
     bc.add_argument("--demos", required=True, help="Minari dataset id, e.g. slung/forest-3uav-track-mujoco-train-v0")
     bc.add_argument("--multiagent", action="store_true",
                     help="one policy shared by all UAVs (per-agent observations from a PettingZoo replay)")
-    bc.add_argument("--out", required=True, type=Path, help="policy file, e.g. policies/bc-forest-3uav.pt")
+    bc.add_argument("--out", required=True, type=Path, help="policy file, e.g. policies/track-bc-forest-3uav.pt")
     bc.add_argument("--loss", default="mse", choices=["mse", "nll"],
                     help="squared error of the mean action (default) or Gaussian negative log-likelihood")
     bc.add_argument("--max-epochs", type=int, default=200)
@@ -65,7 +65,7 @@ def add_train_commands(subparsers: Any) -> None:
                      help="train with slung.envs.DISTURBANCES (wind, mass/length mismatch, sensor noise) or none")
     ppo.add_argument("--option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
                      help="any EnvConfig field (VALUE parsed as JSON), e.g. w_swing=0.5; repeatable")
-    ppo.add_argument("--out", required=True, type=Path, help="policy file, e.g. policies/ppo-forest-3uav.pt")
+    ppo.add_argument("--out", required=True, type=Path, help="policy file, e.g. policies/track-ppo-forest-3uav.pt")
     ppo.add_argument("--seed", type=int, default=0)
     ppo.add_argument("--n-envs", type=int, default=4, help="env copies (one process); with --batched: scenarios")
     ppo.add_argument("--batched", type=int, default=0, metavar="COPIES",
