@@ -46,11 +46,11 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Set
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -246,7 +246,7 @@ class Scenario:
         engine = self.distance_engine()
         eta = cable_directions(np.asarray(cfg.alpha), np.asarray(cfg.beta))
         dist = engine.distances(np.asarray(cfg.payload)[None], eta[None])[0]  # (n, n_obs)
-        i, k = np.unravel_index(np.argmin(dist), dist.shape)
+        i, k = (int(v) for v in np.unravel_index(np.argmin(dist), dist.shape))
         if dist[i, k] < lim.obstacle_clearance_min:
             raise ValidationError(
                 f"{which}",
@@ -257,7 +257,7 @@ class Scenario:
     def cable_body_bottom(self, q: np.ndarray) -> np.ndarray:
         """Height (..., n) in m of the lowest point of each cable body for coordinates q (..., nq)."""
         payload, alpha, beta = self.system.unpack_q(np.asarray(q, dtype=float))
-        return cable_body_bottom(payload, cable_directions(alpha, beta), self.system.cable_length,
+        return cable_body_bottom(payload, cable_directions(alpha, beta), np.asarray(self.system.cable_length),
                                  self.body.half_width, self.body.end_margin)
 
     # ---- moving obstacles -------------------------------------------------------------------
@@ -567,7 +567,7 @@ def _configuration(which: str, raw: Any, n: int) -> Configuration:
             raise ValidationError(f"{which}.{key}", "is required (radians, or degrees as *_deg)")
         if not isinstance(value, list) or len(value) != n:
             raise ValidationError(f"{which}.{key}", f"needs a list of {n} angles (one per UAV)")
-    return Configuration(tuple(payload), tuple(alpha), tuple(beta))
+    return Configuration(cast(tuple[float, float, float], tuple(payload)), tuple(alpha), tuple(beta))
 
 
 def _angle(table: str, data: dict, key: str, default: Any) -> Any:
@@ -590,13 +590,14 @@ def _obstacle(where: str, raw: Any) -> Obstacle:
         if kind == "cylinder":
             _check_keys(where, data, {"type", "center", "radius", "height", "base", "velocity"},
                         required={"center", "radius", "height"})
-            return Cylinder(tuple(_number_list(f"{where}.center", data["center"])), _number(f"{where}.radius", data["radius"]),
+            return Cylinder(cast(tuple[float, float], tuple(_number_list(f"{where}.center", data["center"]))), _number(f"{where}.radius", data["radius"]),
                             _number(f"{where}.height", data["height"]), _number(f"{where}.base", data.get("base", 0.0)),
                             _obstacle_velocity(where, data))
         if kind == "box":
             _check_keys(where, data, {"type", "center", "half_size", "velocity"}, required={"center", "half_size"})
-            return Box(tuple(_number_list(f"{where}.center", data["center"])),
-                       tuple(_number_list(f"{where}.half_size", data["half_size"])), _obstacle_velocity(where, data))
+            return Box(cast(tuple[float, float, float], tuple(_number_list(f"{where}.center", data["center"]))),
+                       cast(tuple[float, float, float], tuple(_number_list(f"{where}.half_size", data["half_size"]))),
+                       _obstacle_velocity(where, data))
     raise ValidationError(f"{where}.type", f"must be 'cylinder' or 'box', got {kind!r}")
 
 
@@ -607,7 +608,7 @@ def _obstacle_velocity(where: str, data: dict) -> tuple[float, float, float]:
     velocity = _number_list(f"{where}.velocity", data["velocity"])
     if len(velocity) != 3:
         raise ValidationError(f"{where}.velocity", f"needs [vx, vy, vz] (m/s), got {len(velocity)} values")
-    return tuple(velocity)
+    return cast(tuple[float, float, float], tuple(velocity))
 
 
 @contextmanager
@@ -621,7 +622,7 @@ def _within(prefix: str) -> Iterator[None]:
         raise ValidationError(f"{prefix}.{exc.field}", exc.reason) from exc
 
 
-def _check_keys(where: str, data: dict, allowed: set[str], required: set[str] = frozenset()) -> None:
+def _check_keys(where: str, data: dict, allowed: Set[str], required: Set[str] = frozenset()) -> None:
     prefix = f"{where}." if where else ""
     for key in data:
         if key not in allowed:

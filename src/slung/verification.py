@@ -241,7 +241,7 @@ def _defects(plan, ends: np.ndarray) -> np.ndarray:
     return _nan_to_inf(np.linalg.norm(ends[:, :3] - np.asarray(plan.states[1:, :3]), axis=1))
 
 
-def _nan_to_inf(values: np.ndarray) -> np.ndarray:
+def _nan_to_inf(values: np.ndarray | np.floating) -> np.ndarray:
     """A diverged rollout (NaN) counts as an infinite error, not as a missing one."""
     return np.where(np.isnan(values), np.inf, values)
 

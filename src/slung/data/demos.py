@@ -123,7 +123,7 @@ def _env_kwargs(backend: str, action: str, expert: str, replan_options: dict | N
     return kwargs
 
 
-def _solutions(suite: str, split: str, count: int | None, start: int, solutions: Path | None,
+def _solutions(suite: str, split: Split, count: int | None, start: int, solutions: Path | None,
                solve_kwargs: dict[str, Any]) -> Solutions:
     """Load (solving first when no folder is given) the solutions the demonstrations fly."""
     if solutions is None:
@@ -268,7 +268,9 @@ def make_demos(suite: str, *, split: Split = "train", count: int | None = None, 
     env_kwargs = _env_kwargs(backend, action, expert, replan_options)
     staging = Path(tempfile.mkdtemp(prefix="slung-demos-"))
     try:
-        buffers, metas, endings = [], [], Counter()
+        buffers: list[EpisodeBuffer] = []
+        metas: list[dict[str, Any]] = []
+        endings: Counter[str] = Counter()
         for episode_id, r in enumerate(tqdm(rows, desc="flying", unit="episode", disable=not progress)):
             index = int(sols.index[r])
             files = {"scenario_file": f"{SIDECAR}/scenario-{index:05d}.toml",

@@ -257,7 +257,7 @@ def _warn_if_solver_changed(manifest: Manifest, fingerprint: str, out: Path) -> 
     before = {run.get("expert_code") for run in manifest.runs if run.get("produced", 0) or run.get("summary", {}).get("produced")}
     before.discard(None)
     if manifest.shards and before and before != {fingerprint}:
-        print(f"warning: {out} holds records made by other planner code ({', '.join(sorted(before))}); "
+        print(f"warning: {out} holds records made by other planner code ({', '.join(sorted(str(b) for b in before))}); "
               f"new records use {fingerprint}. Use a new --out for a dataset from one solver.",
               file=sys.stderr)
 

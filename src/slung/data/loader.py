@@ -157,8 +157,9 @@ def _concat(parts: list[np.ndarray | None], rows: list[int]) -> np.ndarray:
     at = 0
     for part, r in zip(parts, rows, strict=True):
         if part is not None:
-            part = part.reshape(part.shape + (1,) * (ndim - part.ndim))
-            out[(slice(at, at + r), *tuple(slice(0, s) for s in part.shape[1:]))] = part
+            shape: tuple[int, ...] = part.shape + (1,) * (ndim - part.ndim)
+            where: tuple[slice, ...] = (slice(at, at + r), *(slice(0, s) for s in shape[1:]))
+            out[where] = part.reshape(shape)
         at += r
     return out
 

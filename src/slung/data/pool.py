@@ -19,7 +19,7 @@ from collections import deque
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
-from typing import Any
+from typing import Any, cast
 
 from slung.data.expert import JobSpec, prepare, solve_task, stopped_record
 from slung.data.records import Record
@@ -143,7 +143,8 @@ class ProcessPool:
                     worker.index, worker.started = pending.popleft(), time.monotonic()
                     worker.conn.send(worker.index)
             busy = {w.conn: w for w in self._pool if w.index is not None}
-            for conn in wait(list(busy), timeout=0.2):
+            for handle in wait(list(busy), timeout=0.2):
+                conn = cast(Connection, handle)
                 worker = busy[conn]
                 try:
                     kind, index, payload = conn.recv()

@@ -143,6 +143,7 @@ class RayBackend:
         """Cancel (and record) tasks solving for longer than the guard, and tasks whose worker
         has not got its expert ready within the guard plus ``SETUP_GRACE_S`` (a hung start-up)."""
         now = time.monotonic()
+        assert self.guard_s is not None  # called only with a guard
         for ref, (index, attempt, submitted) in list(in_flight.items()):
             since = solving_since.get((index, attempt))
             if since is not None and now - since > self.guard_s:

@@ -80,7 +80,8 @@ def _stack(key: str, values: list[Any]) -> tuple[np.ndarray, np.ndarray | None]:
         if value is None:
             continue
         a = next(it)
-        data[(r, *tuple(slice(0, s) for s in a.shape))] = a
+        where: tuple[int | slice, ...] = (r, *(slice(0, s) for s in a.shape))
+        data[where] = a
         true_shapes[r] = a.shape
     return data, true_shapes
 

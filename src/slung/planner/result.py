@@ -162,7 +162,7 @@ class Plan:
                 "stats": self.stats, "scenario_toml": self.scenario.to_toml()}
         arrays["meta_json"] = np.array(json.dumps(meta, default=_jsonable))
         buffer = io.BytesIO()
-        np.savez_compressed(buffer, **arrays)
+        np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]  # numpy's stub: allow_pickle
         atomic_write_bytes(path, buffer.getvalue())
         return path
 

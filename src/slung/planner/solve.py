@@ -211,7 +211,7 @@ def left_out_hits(scenario, result: Plan, kept: list[int], opts: dict[str, Any])
         return []
     near = (col.node_clearances(scenario, result.states, left_out, 2.0, result.t_final)
             < col.clearance_needed(scenario, opts, left_out)).any(axis=(0, 2))
-    return [k for k, hit in zip(left_out, near, strict=True) if hit]
+    return [k for k, hit in zip(left_out, np.atleast_1d(near), strict=True) if hit]
 
 
 def problem_shape(scenario, kept_count: int, nodes: int, collision: str, integrator: str,
@@ -280,7 +280,7 @@ def _end_problem(scenario, which: str, payload: np.ndarray, alpha: np.ndarray, b
         dist = scenario.distance_engine().distances(np.asarray(payload)[None], eta)[0]
         if at_goal:
             dist[:, [k for k, o in enumerate(scenario.obstacles) if o.moving]] = np.inf
-        i, k = np.unravel_index(np.argmin(dist), dist.shape)
+        i, k = (int(v) for v in np.unravel_index(np.argmin(dist), dist.shape))
         if dist[i, k] < lim.obstacle_clearance_min:
             where = "inside" if dist[i, k] < 0 else f"{dist[i, k]:.3f} m from"
             return (f"{which}: cable body {i} is {where} obstacle {k} "
