@@ -126,8 +126,9 @@ def _join(sols, build_targets, planner_setup, progress: bool, augment: bool = Fa
         raise SlungError("the solutions folders have different problem layouts")
     ts = [t for t, _ in parts]
     offsets = np.cumsum([0] + [len(t.global_x) for t in ts[:-1]])
-    joined = Targets(*(np.concatenate([getattr(t, f) for t in ts]) for f in
-                       ("global_x", "obstacle_x", "fixed_y", "triple_x", "triple_y")),
+    gx, ox, fy, tx, ty = (np.concatenate([getattr(t, f) for t in ts]) for f in
+                          ("global_x", "obstacle_x", "fixed_y", "triple_x", "triple_y"))
+    joined = Targets(gx, ox, fy, tx, ty,
                      np.concatenate([t.triple_row + o for t, o in zip(ts, offsets, strict=True)]),
                      np.concatenate([t.scenario_ids for t in ts]),
                      None if ts[0].image is None else np.concatenate([t.image for t in ts]),
@@ -161,7 +162,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         suite = Suite.load(args.suite)
         methods = [m.strip() for m in args.methods.split(",") if m.strip()]
         count = min(args.count, len(suite.indices(args.split)) - args.start)
-        indices = range(args.start, args.start + count)
+        indices: list[int] = list(range(args.start, args.start + count))
         t0 = time.perf_counter()
         meta = {"command": f"slung {' '.join(sys.argv[1:])}",
                 "model": str(args.model), "suite": args.suite, "split": args.split, "start": args.start,

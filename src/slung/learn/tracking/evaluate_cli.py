@@ -92,7 +92,8 @@ def cases_from_planner(suite: str, split: str, count: int, progress: bool) -> tu
     from slung.planner import plan as make_plan
 
     s = Suite.load(suite)
-    cases, failed = [], Counter()
+    cases: list[Any] = []
+    failed: Counter[str] = Counter()
     for i in tqdm(range(count), desc="planning", unit="scenario", disable=not progress):
         scenario = s.scenario(split, i)
         result = make_plan(scenario)

@@ -55,6 +55,9 @@ class ObsNormaliser(BaseFeaturesExtractor):
     """Features = (obs - mean) / std, clipped to +-10; mean and std (dim,) are buffers, set
     from data by :meth:`fit` and kept in the state dict (zeros / ones until then)."""
 
+    mean: torch.Tensor  # buffers, registered in __init__
+    std: torch.Tensor
+
     def __init__(self, observation_space: spaces.Box) -> None:
         dim = int(np.prod(observation_space.shape))
         super().__init__(observation_space, features_dim=dim)
@@ -144,12 +147,16 @@ class TrackingPolicy:
     @property
     def obs_size(self) -> int:
         """Observation length (per agent when ``multiagent``)."""
-        return int(self.policy.observation_space.shape[0])
+        shape = self.policy.observation_space.shape
+        assert shape is not None  # a Box space
+        return int(shape[0])
 
     @property
     def act_size(self) -> int:
         """Action length (per agent when ``multiagent``)."""
-        return int(self.policy.action_space.shape[0])
+        shape = self.policy.action_space.shape
+        assert shape is not None  # a Box space
+        return int(shape[0])
 
     def policy_kwargs(self) -> dict[str, Any]:
         """SB3 ``policy_kwargs`` that build this policy's architecture (with ``use_sde=self.net["use_sde"]``)."""
