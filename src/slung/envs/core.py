@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -72,6 +73,12 @@ class TransportCore:
             midpoint is 0 (one linear map).
     """
 
+    # set by reset(), then by every step
+    snapshot: Snapshot  # the true state after the last step
+    observed: Snapshot  # the same as the sensors report it (noise)
+    # one AnalyticSim stepping the batch, or one MujocoSim per copy
+    sims: list[Any]
+
     def __init__(self, scenario, backend: str, action: str, num: int, config: EnvConfig,
                  hover_zero: bool = False) -> None:
         self.scenario, self.backend, self.action, self.num, self.config = scenario, backend, action, num, config
@@ -107,8 +114,6 @@ class TransportCore:
         # clearances beyond every threshold the task compares them with need not be exact
         self._far = 0.1 + max(CABLE_RADIUS, UAV_RADIUS, PAYLOAD_RADIUS,
                               scenario.body.half_width + scenario.limits.obstacle_clearance_min)
-        self.snapshot: Snapshot | None = None  # the true state after the last step
-        self.observed: Snapshot | None = None  # the same as the sensors report it (noise)
 
     # ---- state --------------------------------------------------------------------------------
     def times(self) -> np.ndarray:

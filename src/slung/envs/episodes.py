@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +21,10 @@ from slung.envs.core import TransportCore
 from slung.envs.scenarios import plan_for
 from slung.envs.task import DeliveryWindow, reward_bound
 from slung.errors import ValidationError
+
+if TYPE_CHECKING:  # loaded with the planner, for expert "replan" only
+    from slung.envs.replan_expert import ReplanExpert
+    from slung.replanning import ReplanOptions
 
 REACH_TIME_LIMIT = 20.0  # s: default episode length of the reach task
 RESIDUAL = {"residual": "setpoint", "residual-force": "force", "residual-tracker": "force"}  # mode -> space it corrects
@@ -63,12 +68,12 @@ class Episodes:
                                   f"'residual-tracker' (not {action!r}), or expert 'plan'")
         if expert != "replan" and replan_options is not None:
             raise ValidationError("replan_options", "is read by expert='replan' only")
-        self.replan_options = None
+        self.replan_options: ReplanOptions | None = None
         if expert == "replan":  # the planner (CasADi) is loaded for this expert only
             from slung.replan_options import check_replan_options
 
             self.replan_options = check_replan_options(replan_options)
-        self.replanners = None  # expert "replan": a ReplanExpert, made with the expert
+        self.replanners: ReplanExpert | None = None  # expert "replan": made with the expert
         self.config = config = config or EnvConfig()
         self.scenario = scenario
         self.core = TransportCore(scenario, backend, RESIDUAL.get(action, action), num, config,
@@ -84,10 +89,14 @@ class Episodes:
         self._make_replanners()
         self._base: tuple[int, np.ndarray] | None = None  # (state version, residual base) of this step
         self._version = 0  # counts steps and resets: the residual base is computed once per state
-        self.tracker = PlanTracker(self.reference) if action == "residual-tracker" else None
+        self.tracker: PlanTracker | None = None
+        if action == "residual-tracker":
+            assert self.reference is not None  # a residual action has a plan (checked above)
+            self.tracker = PlanTracker(self.reference)
         if config.time_limit is not None:
             self.limit_steps = int(math.ceil(config.time_limit / config.control_dt - 1e-9))
         elif task == "track":
+            assert self.reference is not None  # track: planned above
             self.limit_steps = self.reference.steps
         else:
             self.limit_steps = int(math.ceil(REACH_TIME_LIMIT / config.control_dt - 1e-9))
@@ -97,7 +106,10 @@ class Episodes:
         self.obstacles = scenario.obstacles
         self.ended = np.zeros(num, dtype=np.int64)  # termination code of each copy's last step
         # the delivery test's goal: the plan's end point (where the planner puts the goal) in track
-        self.delivery_goal = np.asarray(self.plan.states[-1, :3], dtype=float) if self.track else self.goal
+        self.delivery_goal = self.goal
+        if self.track:
+            assert self.plan is not None  # track: planned above
+            self.delivery_goal = np.asarray(self.plan.states[-1, :3], dtype=float)
         self.window = DeliveryWindow(num, round(config.delivery_settle / config.control_dt))
         self._distance = np.zeros(num)  # payload to goal after the last step (m), for progress
         K = config.obstacles_observed
@@ -220,12 +232,12 @@ class Episodes:
         """Copy b's info dict after reset: the step infos' keys, for the reset state (zero
         reward terms, the costs of the start state and their sum)."""
         snap = self.core.snapshot
-        names = ("tracking", "uav_tracking", "swing") if self.track else ("goal",)
+        names: tuple[str, ...] = ("tracking", "uav_tracking", "swing") if self.track else ("goal",)
         names += (() if self.config.reward == "legacy" else ("progress",)) + ("action", "success", "failure")
         costs = {k: float(v[b]) for k, v in task.costs(_row(snap, b), self.scenario).items()}
         info = {"reward_terms": {k: 0.0 for k in names}, "costs": costs, "cost": float(sum(costs.values())),
                 "termination": "", "is_success": False, "collision": "", "t": 0.0,
-                "payload_error": float(min(np.linalg.norm(snap.payload[b] - self.goal), observe.OBS_BOUND))}
+                "payload_error": min(float(np.linalg.norm(snap.payload[b] - self.goal)), float(observe.OBS_BOUND))}
         if self.track:
             one = _row(snap, b)
             ref = self._plan_now(one, self.core.step_index[b:b + 1])
@@ -236,6 +248,7 @@ class Episodes:
     def _plan_now(self, snap, k: np.ndarray) -> dict:
         """The plan at steps k (B,) against ``snap``: planned ``payload`` (B, 3), ``uav``
         (B, n, 3) and the ``swing`` (B,) rad of the flown cables from the planned ones."""
+        assert self.reference is not None  # tracking: there is a plan
         ref = {"payload": self.reference.payload_pos(k), "uav": self.reference.uav(k)[0]}
         ref["swing"] = task.swing_from_plan(snap, ref)
         return ref
@@ -244,6 +257,7 @@ class Episodes:
     def _track_pieces(self) -> dict | None:
         if not self.track:
             return None
+        assert self.reference is not None  # track: planned at construction
         k = self.core.step_index
         ahead = np.asarray(self.config.lookahead)
         pos, vel = self.reference.uav(k + 1)
@@ -308,11 +322,13 @@ class Episodes:
         if self.expert_kind == "replan" and self.plan is not None:
             from slung.envs.replan_expert import ReplanExpert
 
+            assert self.replan_options is not None  # checked for expert "replan"
             self.replanners = ReplanExpert(self.scenario, self.plan, self.num, self.config.control_dt,
                                            self.config.hold, self.replan_options)
 
     def _replan_force_action(self) -> np.ndarray:
         """The re-planners' thrust action (B, n, 3) for the sensed states at each copy's time."""
+        assert self.replanners is not None  # expert "replan" with a plan
         force = self.replanners.thrust(self.core.observed, self.core.step_index, self.core.hover)
         return self.core.force_to_action(force)
 
@@ -325,6 +341,7 @@ class Episodes:
             base = self._expert_setpoint_action()
         elif self.action == "residual-tracker":
             s, k = self.core.observed, self.core.step_index
+            assert self.tracker is not None  # made for this action
             base = self.core.force_to_action(self.tracker(k, s.uav, s.uav_vel, s.payload, s.payload_vel))
         else:
             base = self._expert_force_action()
@@ -333,11 +350,13 @@ class Episodes:
 
     def _expert_force_action(self) -> np.ndarray:
         """The expert's thrust action (B, n, 3) for the sensed states; advances its PID."""
+        assert self.expert is not None  # made with the plan (_ensure_expert without one)
         s, k = self.core.observed, self.core.step_index
         return self.core.force_to_action(self.expert(k, s.uav, s.uav_vel, s.payload, s.payload_vel))
 
     def _expert_setpoint_action(self) -> np.ndarray:
         """The expert's setpoint action (B, n, 6) for the sensed states."""
+        assert self.expert is not None  # made with the plan (_ensure_expert without one)
         s, k = self.core.observed, self.core.step_index
         pos_sp, vel_sp = self.expert.setpoints(k, s.uav, s.uav_vel, s.payload, s.payload_vel)
         return self.core.setpoint_to_action(pos_sp, vel_sp)

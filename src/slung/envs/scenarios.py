@@ -49,13 +49,12 @@ class ScenarioSource:
         self.suite = None
         self.split = split
         self.records: list[tuple[Scenario, object]] | None = None
+        self.fixed: Scenario | None = None
         if solutions is not None:
-            self.fixed = None
             self.records = _solved_records(solutions)
         elif isinstance(scenario, Scenario):
-            self.fixed: Scenario | None = scenario
+            self.fixed = scenario
         elif isinstance(scenario, (str, os.PathLike)):
-            self.fixed = None
             name = str(scenario)
             if name in shipped_scenarios() or Path(name).suffix == ".toml" or Path(name).exists():
                 self.fixed = Scenario.load(scenario)
@@ -82,7 +81,10 @@ class ScenarioSource:
         record) and its plan (None: plan it, or the one the caller gave)."""
         if self.records is not None:
             return self.records[0]
-        return (self.fixed if self.fixed is not None else self.suite.scenario(self.split, 0)), None
+        if self.fixed is not None:
+            return self.fixed, None
+        assert self.suite is not None  # neither records nor a fixed scenario: a suite
+        return self.suite.scenario(self.split, 0), None
 
     def draw(self, rng: np.random.Generator) -> tuple[Scenario, object]:
         """The fixed scenario, a suite scenario or a solved record picked by ``rng``, and its
@@ -91,6 +93,7 @@ class ScenarioSource:
             return self.records[int(rng.integers(len(self.records)))]
         if self.fixed is not None:
             return self.fixed, None
+        assert self.suite is not None  # neither records nor a fixed scenario: a suite
         count = len(self.suite.indices(self.split))
         return self.suite.scenario(self.split, int(rng.integers(count))), None
 
@@ -107,7 +110,8 @@ def _solved_records(directory) -> list[tuple[Scenario, object]]:
         sols = load_solutions(directory)
     except (DatasetError, OSError) as exc:
         raise ValidationError("solutions", f"{directory}: {exc}") from exc
-    records = [(sols.scenario(r), sols.plan(r)) for r in np.flatnonzero(sols.success)]
+    records: list[tuple[Scenario, object]] = [(sols.scenario(int(r)), sols.plan(int(r)))
+                                              for r in np.flatnonzero(sols.success)]
     if not records:
         raise ValidationError("solutions", f"{directory} holds no solved record")
     return records
@@ -116,7 +120,7 @@ def _solved_records(directory) -> list[tuple[Scenario, object]]:
 def _solved_pairs(pairs) -> list[tuple[Scenario, object]]:
     from slung.planner import Plan
 
-    records = []
+    records: list[tuple[Scenario, object]] = []
     for i, pair in enumerate(pairs):
         if not (isinstance(pair, (list, tuple)) and len(pair) == 2 and isinstance(pair[0], Scenario)
                 and isinstance(pair[1], Plan)):

@@ -9,6 +9,8 @@ per reset) is not supported here: use ``vectorization_mode="sync"``.
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -113,7 +115,7 @@ class TransportVectorEnv(gym.vector.VectorEnv):
 def _blank_rows(info: dict, index: np.ndarray, rows: dict) -> dict:
     """The info with rows ``index`` set as after a reset: ``rows`` maps each to its reset info
     (:meth:`~slung.envs.episodes.Episodes.reset_info`); codes and reward terms 0."""
-    out = {}
+    out: dict[str, Any] = {}
     for key, value in info.items():
         if isinstance(value, dict):
             out[key] = _blank_rows(value, index, {b: r[key] for b, r in rows.items()})
