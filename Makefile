@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYTHONHASHSEED := 0
 
-.PHONY: test test-slow demo bench lint clean
+.PHONY: test test-slow demo bench tables lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -25,10 +25,16 @@ test-slow: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/slung demo paper-sim2 --out out/demo
 
+# the documented set (docs/benchmarks.md, "How the figures are made"): JSON to
+# benchmarks/results, then the README's and docs' tables rendered from it
 bench: $(STAMP)
-	$(PY) benchmarks/model_speed.py
-	$(PY) benchmarks/planner.py --plot out/bench/planner.png
+	$(PY) benchmarks/model_speed.py --out benchmarks/results/model_speed.json
+	$(PY) benchmarks/planner.py --json benchmarks/results/planner.json --plot out/bench/planner.png
 	$(PY) benchmarks/env_speed.py --json benchmarks/results/env_speed.json
+	$(PY) benchmarks/tables.py
+
+tables: $(STAMP)
+	$(PY) benchmarks/tables.py
 
 # ruff (style, pyflakes) and mypy (basic mode, config in pyproject.toml) over the sources
 lint: $(STAMP)

@@ -20,13 +20,12 @@ UAV-steps/s.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import statistics
 import sys
 import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 import numpy as np  # noqa: E402
 
@@ -34,12 +33,7 @@ import numpy as np  # noqa: E402
 def timed(run, steps: int, repeats: int) -> float:
     """Median wall seconds per call of ``run(steps)`` over ``repeats`` runs (after a warm-up)."""
     run(max(1, steps // 10))
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        run(steps)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return harness.median(harness.timed(lambda: run(steps), repeats, warmup=0))
 
 
 def bench_raw_mujoco(scenario, steps: int, repeats: int) -> dict:
@@ -97,7 +91,7 @@ def bench_env(env, steps: int, repeats: int) -> dict:
         run(steps)
         per.append(run.spent / steps)
     batch = getattr(env, "num_envs", 1)
-    return {"wall_per_step": statistics.median(per), "dt": env.episodes.config.control_dt, "batch": batch}
+    return {"wall_per_step": harness.median(per), "dt": env.episodes.config.control_dt, "batch": batch}
 
 
 def bench_analytic_sim(scenario, batch: int, steps: int, repeats: int) -> dict:
@@ -172,11 +166,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{'met' if mj['real_time_factor'] >= 20 else 'NOT met'}); analytic batched {best:.3g} UAV-steps/s "
           f"(>= 1e6: {'met' if best >= 1e6 else 'NOT met'})")
     if args.json:
-        from pathlib import Path
-
-        from slung.scenario import atomic_write_text
-
-        atomic_write_text(Path(args.json), json.dumps({"scenario": scenario.name, "rows": rows}, indent=2) + "\n")
+        harness.write_json(args.json, {"scenario": scenario.name, "rows": rows}, benchmark="env_speed",
+                           argv=sys.argv, repeats=args.repeats)
     return 0
 
 

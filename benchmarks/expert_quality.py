@@ -28,14 +28,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import statistics
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 GUESSES = ("straight", "over", "left", "right")
 
@@ -80,7 +80,7 @@ def summarise(records: list[dict], restarts: int) -> dict:
         walls["straight"].append(sum(a["wall_s"] for a in straight))
         walls["best"].append(sum(a["wall_s"] for a in four))
     out = {"scenarios": len(records), "restarts": restarts,
-           "wall_s_median": statistics.median(r["wall_s"] for r in records),
+           "wall_s_median": harness.median(r["wall_s"] for r in records),
            "wall_s_max": max(r["wall_s"] for r in records),
            "refined": sum(r.get("refinements", 0) > 0 for r in records)}
     for method in ("straight", "best"):
@@ -88,10 +88,10 @@ def summarise(records: list[dict], restarts: int) -> dict:
                 if t is not None and ref is not None]
         out[method] = {
             "success": sum(t is not None for t in rows[method]),
-            "gap_pct_median": statistics.median(gaps) if gaps else None,
+            "gap_pct_median": harness.median(gaps) if gaps else None,
             "gap_pct_p90": _quantile(gaps, 0.9),
             "gap_pct_max": max(gaps) if gaps else None,
-            "wall_s_median": statistics.median(walls[method]),
+            "wall_s_median": harness.median(walls[method]),
             "wall_s_total": sum(walls[method]),
         }
     out["reference_success"] = sum(t is not None for t in rows["reference"])
@@ -137,18 +137,15 @@ def main(argv: list[str] | None = None) -> int:
     summary = summarise(records, args.restarts)
     print(json.dumps(summary, indent=2))
     if args.json is not None:
-        from slung.atomic import atomic_write_text
-
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(args.json, json.dumps({"suite": args.suite, "split": args.split, "summary": summary,
-                                                 "records": records}, indent=1))
+        harness.write_json(args.json, {"suite": args.suite, "split": args.split, "summary": summary,
+                                       "records": records}, argv=sys.argv)
     return 0
 
 
 def merge(paths: list[Path], out: Path | None) -> int:
     """Summarise the records of several runs (chunks of one split) as one; every run must share
     the suite, split and restarts, and no scenario may appear twice."""
-    runs = [json.loads(p.read_text()) for p in paths]
+    runs = [harness.results_of(harness.read_json(p)) for p in paths]
     keys = {(r["suite"], r["split"], r["summary"]["restarts"]) for r in runs}
     if len(keys) != 1:
         raise SystemExit(f"--merge: the runs differ in suite, split or restarts: {sorted(keys)}")
@@ -160,10 +157,8 @@ def merge(paths: list[Path], out: Path | None) -> int:
     summary = summarise(records, restarts)
     print(json.dumps({"indices": f"{len(indices)} scenarios, {indices[0]}..{indices[-1]}", **summary}, indent=2))
     if out is not None:
-        from slung.atomic import atomic_write_text
-
-        atomic_write_text(out, json.dumps({"suite": suite, "split": split, "summary": summary, "records": records,
-                                           "merged": [str(p) for p in paths]}, indent=1))
+        harness.write_json(out, {"suite": suite, "split": split, "summary": summary, "records": records,
+                                 "merged": [str(p) for p in paths]}, argv=sys.argv)
     return 0
 
 

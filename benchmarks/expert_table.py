@@ -5,13 +5,14 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
+import harness
+
 
 def row(path: Path) -> str:
-    data = json.loads(path.read_text())
+    data = harness.results_of(harness.read_json(path))
     s = data["summary"]
     return (f"| {data['suite']} | {data['split']} | {s['scenarios']} | {s['chosen_success']} | "
             f"{s['chosen_verified']} | {s.get('refined', '-')} | {s['lowest_floor_clearance_m']:.3f} | "

@@ -16,10 +16,11 @@ synthetic NLP is denser than the planner's, so only the ratio means anything.
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402

@@ -8,15 +8,16 @@ Prints a table (median of several runs, in one process) and writes JSON.
 from __future__ import annotations
 
 import argparse
-import json
-import statistics
-import time
+import sys
 from pathlib import Path
 
-import numpy as np
+import harness
 
-from slung import Model, System
-from slung.scenario import atomic_write_text
+harness.single_threaded()
+
+import numpy as np  # noqa: E402
+
+from slung import Model, System  # noqa: E402
 
 
 def time_qdd(n: int, batch: int, repeats: int) -> dict:
@@ -27,14 +28,8 @@ def time_qdd(n: int, batch: int, repeats: int) -> dict:
     q[:, 4::2] = rng.uniform(0.5, 1.3, (batch, n))
     qd, u = rng.normal(size=(batch, system.nq)), rng.normal(size=(batch, system.nu))
     model.qdd(q[:10], qd[:10], u[:10])  # builds the numpy translation once
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        model.qdd(q, qd, u)
-        times.append(time.perf_counter() - start)
-    median = statistics.median(times)
-    return {"n": n, "batch": batch, "median_s": median, "min_s": min(times), "max_s": max(times),
-            "states_per_s": batch / median}
+    s = harness.stats(harness.timed(lambda: model.qdd(q, qd, u), repeats, warmup=0), suffix="_s")
+    return {"n": n, "batch": batch, **s, "states_per_s": batch / s["median_s"]}
 
 
 def main() -> None:
@@ -49,7 +44,7 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['n']} | {r['median_s']:.3f} | {r['min_s']:.3f} | {r['max_s']:.3f} | {r['states_per_s']:.3g} |")
-    atomic_write_text(args.out, json.dumps(rows, indent=2))
+    harness.write_json(args.out, rows, benchmark="model_speed", argv=sys.argv)
     print(f"wrote {args.out}")
 
 

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
+import sys
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 import numpy as np  # noqa: E402
 
@@ -98,11 +100,8 @@ def main(argv: list[str] | None = None) -> int:
               for key, v in collected.items()}
     print(json.dumps(result, indent=1))
     if args.json is not None:
-        from slung.atomic import atomic_write_text
-
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(args.json, json.dumps({"suite": args.suite, "count": args.count, "steps": len(true),
-                                                 "rms": result}, indent=1))
+        harness.write_json(args.json, {"suite": args.suite, "count": args.count, "steps": len(true),
+                                       "rms": result}, argv=sys.argv)
     return 0
 
 

@@ -14,16 +14,14 @@ Writes a JSON table and, with ``--plot``, a bar chart through :mod:`slung.plot`.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import statistics
 import sys
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 import slung  # noqa: E402
-from slung.atomic import atomic_write_text  # noqa: E402
 
 PAPER = {  # (computation time s, t_N s) from the paper's Tables 1-2 (i7-8700)
     ("paper-sim1", "dual"): (4.68, 5.56), ("paper-sim1", "distance"): (95.84, 5.14),
@@ -37,20 +35,22 @@ def bench_pair(scenario, integrator: str, nodes: int, runs: int) -> list[dict]:
     plans = {c: slung.plan(scenario, collision=c, integrator=integrator, nodes=nodes)  # builds
              for c in ("dual", "distance")}
     build = {c: p.stats["shape_build_time_s"] for c, p in plans.items()}
-    times: dict[str, list[float]] = {"dual": [], "distance": []}
-    for _ in range(runs):
-        for c in ("dual", "distance"):
-            plans[c] = slung.plan(scenario, collision=c, integrator=integrator, nodes=nodes)
-            times[c].append(plans[c].stats["solve_time_s"])
-    ratio = statistics.median(d / b for d, b in zip(times["dual"], times["distance"]))
+    solves = harness.alternate(
+        {c: (lambda c=c: slung.plan(scenario, collision=c, integrator=integrator, nodes=nodes))
+         for c in ("dual", "distance")},
+        runs, warmup=0, clock=lambda plan, wall: plan.stats["solve_time_s"])
+    times = {c: [s for s, _ in got] for c, got in solves.items()}
+    plans = {c: got[-1][1] for c, got in solves.items()}
+    ratio = harness.paired_ratio(times["distance"], times["dual"])
     rows = []
     for c, plan in plans.items():
         report = slung.verify(plan)
         paper_time, paper_tn = PAPER[(scenario.name, c)]
         rows.append({
             "scenario": scenario.name, "collision": c, "integrator": integrator, "nodes": nodes,
-            "status": plan.status.value, "solve_time_s": statistics.median(times[c]),
+            "status": plan.status.value, "solve_time_s": harness.median(times[c]),
             "solve_time_min_s": min(times[c]), "solve_time_max_s": max(times[c]),
+            "solve_time_p90_s": harness.percentile(times[c], 90),
             "build_time_s": build[c], "iterations": plan.stats["iterations"],
             "t_final": plan.t_final, "verify_ok": report.ok,
             "verify_failed": [k.name for k in report.failed],
@@ -92,8 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                 rows += bench_pair(scenario, integrator, nodes, args.runs)
                 print(f"done {name} {integrator}", file=sys.stderr, flush=True)
     print(format_table(rows))
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.json, json.dumps(rows, indent=1) + "\n")
+    harness.write_json(args.json, rows, benchmark="planner", argv=sys.argv, runs=args.runs)
     if args.plot:
         from slung.plot import plot_benchmark_table
 

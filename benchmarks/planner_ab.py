@@ -17,10 +17,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 from pathlib import Path
+
+import harness
 
 CHILD = r"""
 import json, statistics, sys
@@ -41,7 +42,8 @@ print(json.dumps(out))
 
 
 def run_tree(tree: Path, runs: int, scenarios: list[str], extra_env: dict[str, str]) -> dict:
-    env = {**os.environ, "OMP_NUM_THREADS": "1", **extra_env}
+    harness.single_threaded()
+    env = {**os.environ, **extra_env}
     env.pop("PYTHONPATH", None)
     done = subprocess.run([sys.executable, "-c", CHILD, str(tree / "src"), str(runs), *scenarios],
                           capture_output=True, text=True, env=env, check=True)
@@ -62,18 +64,20 @@ def main(argv: list[str] | None = None) -> int:
     envs = [dict(item.split("=", 1) for item in items) for items in (args.env_a, args.env_b)]
     labels = [f"{side}: {t}{' ' + ' '.join(e) if e else ''}"
               for side, t, e in zip("ab", args.trees, (args.env_a, args.env_b))]
-    results: dict[str, list[dict]] = {label: [] for label in labels}
-    for r in range(args.rounds):
-        for tree, env, label in zip(args.trees, envs, labels):
-            row = run_tree(tree.resolve(), args.runs, args.scenarios, env)
-            results[label].append(row)
+    # one process per tree and round, the trees' order reversed every other round
+    rounds = harness.alternate(
+        {label: (lambda tree=tree, env=env: run_tree(tree.resolve(), args.runs, args.scenarios, env))
+         for tree, env, label in zip(args.trees, envs, labels)}, args.rounds, warmup=0)
+    results = {label: [row for _, row in got] for label, got in rounds.items()}
+    for label, rows in results.items():
+        for r, row in enumerate(rows):
             for name, s in row.items():
                 print(f"round {r} {label:<20} {name:<11} ipopt {s['ipopt_s']:6.2f} s  {s['iterations']:4d} it  "
                       f"{1e3 * s['ipopt_s'] / max(s['iterations'], 1):5.1f} ms/it  t_N {s['t_final']:.3f}  "
                       f"build {s['build_s']:5.1f} s  verify {'ok' if s['verify_ok'] else 'FAIL'}", flush=True)
     a, b = labels
     for name in args.scenarios:
-        ratio = statistics.median(y[name]["ipopt_s"] / x[name]["ipopt_s"] for x, y in zip(results[a], results[b]))
+        ratio = harness.paired_ratio([x[name]["ipopt_s"] for x in results[a]], [y[name]["ipopt_s"] for y in results[b]])
         print(f"{name}: {b} / {a} IPOPT time, median over rounds: {ratio:.2f}")
     return 0
 

@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import statistics
 import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 
 def rows_for(scenarios: list, label: str, timing: bool) -> dict:
@@ -46,8 +46,8 @@ def rows_for(scenarios: list, label: str, timing: bool) -> dict:
         size = {"variables": plan.stats.get("n_variables"), "constraints": plan.stats.get("n_constraints")}
         print(f"  {label} {k}: {plan.status.value}, {plan.stats.get('iterations')} it, {wall:.1f} s", flush=True)
     return {"row": label, "scenarios": len(scenarios), **size,
-            "build_s": max(builds) if builds else 0.0, "solve_s_median": statistics.median(walls),
-            "ipopt_s_median": statistics.median(ipopt), "iterations_median": statistics.median(iterations),
+            "build_s": max(builds) if builds else 0.0, "solve_s_median": harness.median(walls),
+            "ipopt_s_median": harness.median(ipopt), "iterations_median": harness.median(iterations),
             "success": success, "verified": verified}
 
 
@@ -76,10 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         out.append(rows_for(scenarios, f"n=3, K={count}", args.timing))
         print(json.dumps(out[-1]), flush=True)
     if args.json is not None:
-        from slung.atomic import atomic_write_text
-
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(args.json, json.dumps(out, indent=1))
+        harness.write_json(args.json, out, argv=sys.argv)
     return 0
 
 

@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import pickle
+import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 import numpy as np  # noqa: E402
 
@@ -79,8 +81,8 @@ def summary(rows: list[dict]) -> dict:
     wall = np.array([r["wall_s"] for r in rows], float)
     out: dict = {"replans": len(rows)}
     for q in (50, 90, 95):
-        out[f"iterations_p{q}"] = float(np.percentile(its, q))
-        out[f"wall_p{q}_s"] = float(np.percentile(wall, q))
+        out[f"iterations_p{q}"] = harness.percentile(its, q)
+        out[f"wall_p{q}_s"] = harness.percentile(wall, q)
     out["failed"] = [r["status"] for r in rows if r["status"] != "solved"]
     return out
 
@@ -111,10 +113,7 @@ def main(argv: list[str] | None = None) -> int:
               "variants": {name: {"ipopt": variants()[name], **summary(r)} for name, r in rows.items()}}
     print(json.dumps(result["variants"], indent=1))
     if args.json is not None:
-        from slung.atomic import atomic_write_text
-
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(args.json, json.dumps(result, indent=1))
+        harness.write_json(args.json, result, argv=sys.argv)
     return 0
 
 

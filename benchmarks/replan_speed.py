@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
+import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 import numpy as np  # noqa: E402
 
@@ -64,8 +66,8 @@ def chain(scenario, first, ipopt: dict, period: float, noise: float, min_remaini
 def summary(rows: list[dict]) -> dict:
     its = np.array([r["iterations"] for r in rows], float)
     wall = np.array([r["wall_s"] for r in rows], float)
-    return {"replans": len(rows), "iterations_median": float(np.median(its)), "iterations_p95": float(np.percentile(its, 95)),
-            "wall_median_s": float(np.median(wall)), "wall_p95_s": float(np.percentile(wall, 95)),
+    return {"replans": len(rows), "iterations_median": harness.median(its), "iterations_p95": harness.percentile(its, 95),
+            "wall_median_s": harness.median(wall), "wall_p95_s": harness.percentile(wall, 95),
             "failed": [r["status"] for r in rows if r["status"] != "solved"]}
 
 
@@ -104,10 +106,7 @@ def main(argv: list[str] | None = None) -> int:
               "period": args.period, "noise": args.noise, "variants": {v: summary(r) for v, r in rows.items() if r}}
     print(json.dumps(result["variants"], indent=1))
     if args.json is not None:
-        from slung.atomic import atomic_write_text
-
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(args.json, json.dumps(result, indent=1))
+        harness.write_json(args.json, result, argv=sys.argv)
     return 0
 
 

@@ -14,14 +14,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
-import os
-import statistics
 import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 SLACK_S = 0.2  # s: the slack the docs promise beyond a limit (or 10 % of it, whichever is larger)
 
@@ -56,17 +55,14 @@ def main(argv: list[str] | None = None) -> int:
                 walls.append(time.perf_counter() - t0)
                 statuses.append(plan.status.value)
             allowed = limit + max(0.1 * limit, SLACK_S)
-            rows.append({"case": name, "limit_s": limit, "wall_s_median": statistics.median(walls),
+            rows.append({"case": name, "limit_s": limit, "wall_s_median": harness.median(walls),
                          "wall_s_max": max(walls), "allowed_s": allowed, "ok": max(walls) <= allowed,
                          "statuses": sorted(set(statuses))})
             r = rows[-1]
             print(f"{name:<24} limit {limit:>6.2f} s  wall median {r['wall_s_median']:.3f} s, max {r['wall_s_max']:.3f} s"
                   f"  allowed {allowed:.3f} s  {'ok' if r['ok'] else 'OVER'}  {','.join(r['statuses'])}", flush=True)
     if args.json is not None:
-        from slung.atomic import atomic_write_text
-
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(args.json, json.dumps(rows, indent=1))
+        harness.write_json(args.json, rows, argv=sys.argv)
     return 0 if all(r["ok"] for r in rows) else 1
 
 

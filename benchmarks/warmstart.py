@@ -12,10 +12,11 @@ CDF plot. Any extra arguments are passed on (``--count 20``, ``--methods cold,le
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 
 def main(argv: list[str]) -> int:

@@ -13,10 +13,11 @@ and of the library warm start on the first ``--count`` of them (median and ratio
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 
 def main(argv: list[str]) -> int:

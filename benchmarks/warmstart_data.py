@@ -13,10 +13,11 @@ error (m, over nodes and axes) of (a) the cold guess, (b) the training mean of t
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 
 def main(argv: list[str]) -> int:

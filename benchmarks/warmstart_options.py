@@ -15,12 +15,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 
 PUSH_OPTIONS = ("warm_start_bound_push", "warm_start_bound_frac", "warm_start_mult_bound_push",

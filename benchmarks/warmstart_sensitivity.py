@@ -21,10 +21,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
 import sys
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 
 def main(argv: list[str]) -> int:
