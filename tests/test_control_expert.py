@@ -7,13 +7,12 @@ import pytest
 
 from slung import Scenario
 from slung.control import SwingGains
-from slung.envs.scenarios import plan_for
 from slung.sim.flight import fly_plan
 
 
-@pytest.fixture(scope="module", params=["paper-sim2", "paper-sim1"])
+@pytest.fixture(scope="module", params=["sim2_plan", "sim1_plan"], ids=["paper-sim2", "paper-sim1"])
 def plan(request):
-    return plan_for(Scenario.load(request.param))  # cached for the whole test session
+    return request.getfixturevalue(request.param)  # tests/conftest.py: planned once per session
 
 
 def test_expert_delivers_within_5cm_without_contact_in_mujoco(plan):

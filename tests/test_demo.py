@@ -7,14 +7,12 @@ import json
 
 import pytest
 
-from slung import Scenario
 from slung.demo import add_demo_commands, run_demo
-from slung.envs.scenarios import plan_for
 
 
 @pytest.fixture(scope="module")
-def plan():
-    return plan_for(Scenario.load("paper-sim2"))  # planned once per test session
+def plan(sim2_plan):
+    return sim2_plan  # tests/conftest.py: planned once per test session
 
 
 def test_demo_flies_prints_and_writes_its_files(plan, tmp_path):

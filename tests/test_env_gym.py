@@ -14,14 +14,13 @@ import slung.sim.flight
 import slung.sim.geometry_checks
 from slung import Scenario, SlungError, ValidationError
 from slung.envs import ENV_IDS, EnvConfig
-from slung.envs.scenarios import plan_for
 
 BACKENDS = ["analytic", "mujoco"]
 
 
 @pytest.fixture(scope="module")
-def plan():
-    return plan_for(Scenario.load("paper-sim2"))  # planned once per test session
+def plan(sim2_plan):
+    return sim2_plan  # tests/conftest.py: planned once per test session
 
 
 def make(env_id: str, plan, **kwargs):

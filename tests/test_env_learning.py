@@ -15,7 +15,6 @@ from slung import Scenario, ValidationError
 from slung.envs import task as tasks
 from slung.envs.episodes import Episodes
 from slung.envs.observe import OBS_BOUND, ObstacleSlots
-from slung.envs.scenarios import plan_for
 
 MODES = ("force", "setpoint", "residual", "residual-force", "residual-tracker")
 
@@ -26,8 +25,8 @@ def scenario():
 
 
 @pytest.fixture(scope="module")
-def plan(scenario):
-    return plan_for(scenario)
+def plan(sim2_plan):
+    return sim2_plan  # tests/conftest.py: planned once per test session
 
 
 def episode(env, policy, seed: int = 0) -> tuple[float, int, dict]:

@@ -14,7 +14,6 @@ import slung.envs
 from slung import Scenario, ValidationError
 from slung.envs.episodes import Episodes
 from slung.envs.replan_expert import ReplanExpert
-from slung.envs.scenarios import plan_for
 from slung.replan_options import check_replan_options
 from slung.replanning import Replanner, ReplanOptions
 
@@ -22,8 +21,8 @@ FIXED = {"delay": 0.05}  # a fixed compute delay: the run does not depend on the
 
 
 @pytest.fixture(scope="module")
-def plan():
-    return plan_for(Scenario.load("paper-sim2"))  # planned once per test session (cached on disk)
+def plan(sim2_plan):
+    return sim2_plan  # tests/conftest.py: planned once per test session
 
 
 def fly(env) -> dict:

@@ -18,15 +18,7 @@ from slung.planner.search import detour_guess
 from slung.planner.solve import check_options, plan_best
 from slung.system import cable_directions
 
-
-@pytest.fixture(scope="module")
-def sim1():
-    return slung.Scenario.load("paper-sim1")
-
-
-@pytest.fixture(scope="module")
-def sim2_plan():
-    return slung.plan(slung.Scenario.load("paper-sim2"))
+# sim1, sim2_plan: tests/conftest.py (planned once per session)
 
 
 def _walled(sim1, floor: float = 0.0):

@@ -12,15 +12,7 @@ import slung
 from slung.geometry import Box, Cylinder
 from slung.system import cable_directions
 
-
-@pytest.fixture(scope="module")
-def sim2():
-    return slung.Scenario.load("paper-sim2")
-
-
-@pytest.fixture(scope="module")
-def sim2_plan(sim2):
-    return slung.plan(sim2)
+# sim2, sim2_plan: tests/conftest.py (planned once per session)
 
 
 # ---- the obstacle model -------------------------------------------------------------------------

@@ -8,16 +8,15 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 from pettingzoo.utils.conversions import parallel_to_aec
 
 import slung.envs
-from slung import Scenario, SlungError, ValidationError
-from slung.envs.scenarios import plan_for
+from slung import SlungError, ValidationError
 
 BACKENDS = ["analytic", "mujoco"]
 TASKS = ["track", "reach"]
 
 
 @pytest.fixture(scope="module")
-def plan():
-    return plan_for(Scenario.load("paper-sim2"))  # planned once per test session
+def plan(sim2_plan):
+    return sim2_plan  # tests/conftest.py: planned once per test session
 
 
 def options(task: str, backend: str, plan, **kw) -> dict:

@@ -16,20 +16,7 @@ from slung.planner import collision as col
 from slung.planner.problem import hermite_state
 from slung.system import cable_directions
 
-
-@pytest.fixture(scope="session")
-def sim2():
-    return slung.Scenario.load("paper-sim2")
-
-
-@pytest.fixture(scope="session")
-def sim2_plan(sim2):
-    return slung.plan(sim2)
-
-
-@pytest.fixture(scope="session")
-def sim1_plan():
-    return slung.plan(slung.Scenario.load("paper-sim1"))
+# sim2, sim2_plan, sim1_plan: tests/conftest.py (planned once per session)
 
 
 # ---- OBCA algebra ------------------------------------------------------------------------------

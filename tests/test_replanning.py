@@ -11,13 +11,7 @@ from slung.kinematics import state_from_positions, uav_positions, uav_velocities
 from slung.planner.shift import overlap_weights, shifted_guess
 from slung.replanning import REPLAN_IPOPT
 
-
-@pytest.fixture(scope="module")
-def sim2_plan():
-    scenario = slung.Scenario.load("paper-sim2")
-    plan = slung.plan(scenario)
-    assert plan.success
-    return plan
+# sim2_plan: tests/conftest.py (planned once per session)
 
 
 def test_replan_from_the_plans_own_state_reproduces_the_rest_of_it(sim2_plan):
