@@ -135,7 +135,42 @@ def planner_full_table() -> str:
     return "\n".join(lines) + f"\n\n{_source(meta, 'planner.json', how)}.\n"
 
 
-TABLES: dict[str, Callable[[], str]] = {"model": model_table, "model-full": model_full_table,
+# commits of results written before the files recorded theirs (the provenance, not a figure)
+COMMITS = {"warmstart-forest-3uav-compiled.json": "57f797a"}
+WARMSTART_ROWS = (("cold", "cold (straight-line guess)"), ("learned-primal-dual", "learned, primal + dual"),
+                  ("library-primal-dual", "library, primal + dual"))
+
+
+def _percent(x: float) -> str:
+    """``99.5 %``, ``100 %``."""
+    return f"{100 * x:.1f}".rstrip("0").rstrip(".") + " %"
+
+
+def _g(x: float) -> str:
+    """``80.5``, ``25``: an integer without a decimal point."""
+    return f"{x:g}"
+
+
+def warmstart_table() -> str:
+    file = "warmstart-forest-3uav-compiled.json"
+    doc = harness.read_json(RESULTS / file)
+    summary, meta = doc["summary"], doc["meta"]
+    lines = [f"| {meta['suite']}, {meta['count']} {meta['split']} scenarios | success | IPOPT iterations med | "
+             "wall s med | vs cold (iterations / wall) | t_N gap to cold med |", "|---|---|---|---|---|---|"]
+    for method, label in WARMSTART_ROWS:
+        s = summary[method]
+        vs = s.get("vs_cold")
+        ratios = f"{vs['iterations_ratio']:.2f}x / {vs['wall_ratio']:.2f}x" if vs else "1.00x / 1.00x"
+        gap = f"{100 * vs['median_t_final_rel_diff']:.2f} %" if vs else "-"
+        lines.append(f"| {label} | {_percent(s['success_rate'])} | {_g(s['iterations']['median'])} | "
+                     f"{s['wall_s']['median']:.2f} | {ratios} | {gap} |")
+    command = re.sub(r" --(json|plots) \S+| --no-progress", "", meta["command"])
+    source = textwrap.fill(f"`{command}`, compiled derivatives, at {COMMITS[file]} (`benchmarks/results/{file}`).",
+                           width=99, break_long_words=False, break_on_hyphens=False)
+    return "\n".join(lines) + f"\n\n{source}\n"
+
+
+TABLES: dict[str, Callable[[], str]] = {"warmstart": warmstart_table, "model": model_table, "model-full": model_full_table,
                                         "planner": planner_table, "planner-full": planner_full_table,
                                         "env-speed": env_table}
 

@@ -18,7 +18,7 @@ def test_tables_are_up_to_date_with_the_json_results():
 
 def test_every_block_names_a_known_table():
     names = {m.group("name") for p in tables.FILES for m in tables.BLOCK.finditer(p.read_text(encoding="utf-8"))}
-    assert {"model", "planner", "env-speed"} <= names <= set(tables.TABLES)
+    assert {"model", "planner", "env-speed", "warmstart"} <= names <= set(tables.TABLES)
 
 
 def test_a_block_is_rewritten_from_its_json():
