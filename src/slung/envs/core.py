@@ -73,9 +73,6 @@ class TransportCore:
             midpoint is 0 (one linear map).
     """
 
-    # set by reset(), then by every step
-    snapshot: Snapshot  # the true state after the last step
-    observed: Snapshot  # the same as the sensors report it (noise)
     # one AnalyticSim stepping the batch, or one MujocoSim per copy
     sims: list[Any]
 
@@ -114,6 +111,9 @@ class TransportCore:
         # clearances beyond every threshold the task compares them with need not be exact
         self._far = 0.1 + max(CABLE_RADIUS, UAV_RADIUS, PAYLOAD_RADIUS,
                               scenario.body.half_width + scenario.limits.obstacle_clearance_min)
+        # None until reset() sets them (typed as set: every use comes after the reset)
+        self.snapshot: Snapshot = None  # type: ignore[assignment]  # the true state after the last step
+        self.observed: Snapshot = None  # type: ignore[assignment]  # the same as the sensors report it (noise)
 
     # ---- state --------------------------------------------------------------------------------
     def times(self) -> np.ndarray:
