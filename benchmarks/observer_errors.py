@@ -29,6 +29,7 @@ def fly(scenario, plan, seed: int, pairs: list[tuple[float, float]]) -> dict[str
     from slung.kinematics import state_from_positions
     from slung.learn.tracking import evaluate as te
     from slung.learn.tracking.flights import fly_episode
+    from slung.system import coordinate_size
 
     env = te.replan_controller("mujoco").make_env(scenario, plan, dict(DISTURBANCES))
     dt = env.unwrapped.episodes.config.control_dt
@@ -45,7 +46,7 @@ def fly(scenario, plan, seed: int, pairs: list[tuple[float, float]]) -> dict[str
         measured = state_from_positions(sensed.payload[0], sensed.payload_vel[0], sensed.uav[0], sensed.uav_vel[0])
         n = scenario.system.n
         rows["true"].append(state_from_positions(true.payload[0], true.payload_vel[0], true.uav[0], true.uav_vel[0],
-                                                 near_alpha=measured[3: 3 + 2 * n: 2]))
+                                                 near_alpha=measured[3: coordinate_size(n): 2]))
         rows["raw"].append(measured)
         for pair, observer in observers.items():
             rows[pair].append(observer.update(measured, last["thrust"]))

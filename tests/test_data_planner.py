@@ -17,6 +17,7 @@ from slung.data.expert import DEFAULT_EXPERT, JobSpec, solve_task
 from slung.data.records import STATUSES
 from slung.errors import ValidationError
 from slung.families import Suite
+from slung.system import control_size, state_size
 
 NODES = 10
 COUNT = 3
@@ -43,7 +44,7 @@ def test_real_expert_records(solved):
     assert sols.index.tolist() == list(range(COUNT))
     assert sols.scenario(1) == suite.scenario("train", 1)
     assert sols.manifest["job"]["expert"] == DEFAULT_EXPERT
-    nx, nu = 2 * (3 + 2 * 3), 3 * 3
+    nx, nu = state_size(3), control_size(3)
     assert sols.states.shape == (COUNT, NODES + 1, nx) and sols.controls.shape == (COUNT, NODES, nu)
     options = [json.loads(o) for o in sols["plan/options"]]
     assert all(o["nodes"] == NODES and o["collision"] == "dual" for o in options)

@@ -5,7 +5,7 @@ import casadi as ca
 import numpy as np
 
 from slung import kinematics
-from slung.dynamics import Model, cable_direction_symbolic
+from slung.dynamics import Model
 from slung.fast_model import FastModel
 from slung.integrators import euler_step, rk4_step
 from slung.system import System
@@ -22,7 +22,7 @@ def test_cable_directions_are_unit_and_match_casadi():
     eta = kinematics.cable_directions(alpha, beta)
     np.testing.assert_allclose(np.linalg.norm(eta, axis=-1), 1.0, rtol=0, atol=1e-15)
     a, b = ca.SX.sym("a"), ca.SX.sym("b")
-    symbolic = ca.Function("eta", [a, b], [cable_direction_symbolic(a, b)])
+    symbolic = ca.Function("eta", [a, b], [kinematics.cable_directions(a, b)])
     np.testing.assert_allclose(np.array(symbolic(alpha[2, 1], beta[2, 1])).ravel(), eta[2, 1], atol=1e-15)
     np.testing.assert_allclose(eta[..., 2], np.sin(beta))  # the elevation alone sets the height
 

@@ -62,7 +62,7 @@ def test_layout_matches_planner_sizes_and_sparsity():
     shape = ProblemShape(3, 2, 10, NODES, "dual", INTEGRATOR)
     planner = get_planner(shape)
     lay = Layout.of(planner, n_obstacles=5)
-    assert lay.w_fixed == planner.iz and lay.per_triple == planner.per_triple == 16
+    assert lay.w_fixed == planner.layout.w.multipliers.start and lay.per_triple == planner.per_triple == 16
     assert lay.nw(2) == planner.nw and lay.ng(2) == planner.g.numel()
     assert lay.g_per_triple == 5  # OBCA clearance (1), equality (3), norm (1)
     jac = ca.jacobian(planner.g, planner.nlp["x"]).sparsity()
@@ -74,10 +74,10 @@ def test_layout_matches_planner_sizes_and_sparsity():
             for i in range(3):
                 z0 = planner.triple_index(k + 1, o, i)
                 used = cols[np.isin(rows, tri[k, o, i])]
-                x_node = range(planner.ix + (k + 1) * planner.nx, planner.ix + (k + 2) * planner.nx)
+                x_node = planner.layout.w.states.indices(k + 1)
                 assert set(used) <= set(range(z0, z0 + lay.per_triple)) | set(x_node)
                 assert set(range(z0, z0 + lay.per_triple)) & set(used)
-    assert set(cols[np.isin(rows, fixed)]) <= set(range(planner.iz))  # fixed rows never touch z
+    assert set(cols[np.isin(rows, fixed)]) <= set(range(planner.layout.w.multipliers.start))  # fixed rows never touch z
 
 
 def test_split_assemble_round_trip(rng):

@@ -17,6 +17,7 @@ undefined); transport configurations keep ``b`` well away from it.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from functools import cache
 
@@ -28,7 +29,7 @@ from slung._sx_numpy import numpy_function
 from slung.compiled import compiled_or_vm, wanted
 from slung.errors import ValidationError
 from slung.integrators import rk4_step
-from slung.system import System
+from slung.system import System, control_size, coordinate_size, parameter_blocks, state_size
 
 # numpy evaluation runs in chunks: large enough to amortise Python's per-instruction overhead,
 # small enough that the work registers stay in cache (measured: 4096 is fastest for n = 3)
@@ -39,9 +40,11 @@ COMPILED_BATCH_MAX = 1024
 
 
 def cable_direction_symbolic(alpha, beta) -> ca.SX:
-    """The cable unit vector (3,) payload -> UAV of angles ``alpha, beta`` (CasADi scalars, rad);
-    the numpy form is :func:`slung.kinematics.cable_directions`."""
-    return ca.vertcat(ca.cos(alpha) * ca.cos(beta), ca.sin(alpha) * ca.cos(beta), ca.sin(beta))
+    """Deprecated alias of :func:`slung.kinematics.cable_directions` (which takes CasADi
+    scalars too); kept for one release."""
+    warnings.warn("slung.dynamics.cable_direction_symbolic is deprecated: use slung.kinematics.cable_directions, "
+                  "which takes CasADi angles too", DeprecationWarning, stacklevel=2)
+    return kinematics.cable_directions(alpha, beta)
 
 
 class SymbolicModel:
@@ -61,13 +64,14 @@ class SymbolicModel:
 
     def __init__(self, n: int) -> None:
         self.n = n
-        nq, nu = 3 + 2 * n, 3 * n
+        nq, nu, blocks = coordinate_size(n), control_size(n), parameter_blocks(n)
         q, qd = ca.SX.sym("q", nq), ca.SX.sym("qd", nq)
-        u, theta = ca.SX.sym("u", nu), ca.SX.sym("theta", 2 * n + 2)
-        m_p, m, l, g = theta[0], theta[1 : 1 + n], theta[1 + n : 1 + 2 * n], theta[1 + 2 * n]
+        u, theta = ca.SX.sym("u", nu), ca.SX.sym("theta", blocks.size)
+        m_p, m, l, g = (blocks.payload_mass.item(theta), blocks.uav_mass.view(theta),
+                        blocks.cable_length.view(theta), blocks.g.item(theta))
 
         p = q[0:3]
-        eta = [cable_direction_symbolic(q[3 + 2 * i], q[4 + 2 * i]) for i in range(n)]
+        eta = [kinematics.cable_directions(q[System.alpha_index(i)], q[System.beta_index(i)]) for i in range(n)]
         xi = [p + l[i] * eta[i] for i in range(n)]
         jac = [ca.jacobian(xi[i], q) for i in range(n)]
         xid = [jac[i] @ qd for i in range(n)]
@@ -149,9 +153,8 @@ def rk4_step_function(n: int) -> ca.Function:
     """``(x (nx), u (nu), theta (2n+2), h) -> x``: one classical RK4 step of length ``h`` (s)
     with ``u`` held, for ``n`` UAVs."""
     model = symbolic_model(n)
-    nq = 3 + 2 * n
-    x, u = ca.SX.sym("x", 2 * nq), ca.SX.sym("u", 3 * n)
-    theta, h = ca.SX.sym("theta", 2 * n + 2), ca.SX.sym("h")
+    x, u = ca.SX.sym("x", state_size(n)), ca.SX.sym("u", control_size(n))
+    theta, h = ca.SX.sym("theta", parameter_blocks(n).size), ca.SX.sym("h")
     return ca.Function("rk4_step", [x, u, theta, h], [rk4_step(lambda z: model.f(z, u, theta), x, h)])
 
 

@@ -70,7 +70,7 @@ class FastModel:
         ald, bed = v[3::2], v[4::2]
         ca, sa, cb, sb = trig
         m, l, m_p, g = self.m_col, self.l_col, self.m_p, self.g
-        ex, ey, ez = ca * cb, sa * cb, sb  # eta, rows (n, ...)
+        ex, ey, ez = kinematics.cable_components(trig)  # eta, rows (n, ...)
         ux, uy, uz = u[0::3], u[1::3], u[2::3]
         # |eta'|^2 = cb^2 ald^2 + bed^2: the partials of eta are orthogonal, of lengths cb and 1
         cald = cb * ald

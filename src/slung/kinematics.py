@@ -1,6 +1,7 @@
-"""Kinematics of the team in numpy: cable unit vectors and the UAV positions and velocities they
-give, for any batch shape ``...`` (the CasADi form of the cable vector is
-:func:`slung.dynamics.cable_direction_symbolic`).
+"""Kinematics of the team, written once: the cable unit vector (numpy for any batch shape
+``...``, or CasADi for the symbolic model and the planner), the UAV positions and velocities it
+gives, and the inverse map from measured positions to the model state (the observer, the MuJoCo
+backend and the renderer all read states through :func:`state_from_positions`).
 
 Per cable i, the azimuth ``a_i`` and elevation ``b_i`` (rad) give the unit vector from the
 payload to UAV i, ``eta_i = [cos a cos b, sin a cos b, sin b]``, and UAV i sits at
@@ -9,13 +10,27 @@ payload to UAV i, ``eta_i = [cos a cos b, sin a cos b, sin b]``, and UAV i sits 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 
-def cable_directions(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
-    """Unit vectors from the payload to each UAV, (..., n, 3), from angles (..., n) in rad."""
-    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
-    return np.stack([ca * cb, sa * cb, sb], axis=-1)
+def cable_directions(alpha: Any, beta: Any) -> Any:
+    """Unit vectors from the payload to each UAV: numpy angles (..., n) in rad -> (..., n, 3);
+    CasADi scalars (one cable's angles, SX/MX) -> the column (3,) the symbolic model uses."""
+    if type(alpha).__module__.startswith("casadi") or type(beta).__module__.startswith("casadi"):
+        import casadi as cs
+
+        return cs.vertcat(cs.cos(alpha) * cs.cos(beta), cs.sin(alpha) * cs.cos(beta), cs.sin(beta))
+    return np.stack(cable_components((np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta))), axis=-1)
+
+
+def cable_components(trig: tuple[Any, Any, Any, Any]) -> tuple[Any, Any, Any]:
+    """The cable unit vector's components ``(x, y, z)`` from ``(cos a, sin a, cos b, sin b)``
+    (arrays of any one shape): what :func:`cable_directions` stacks, for the code that keeps
+    the angles' cosines and sines between steps (:class:`slung.fast_model.FastModel`)."""
+    ca, sa, cb, sb = trig
+    return ca * cb, sa * cb, sb
 
 
 def cable_direction_rates(alpha: np.ndarray, beta: np.ndarray, alpha_rate: np.ndarray,

@@ -18,10 +18,33 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from slung.blocks import Blocks
 from slung.errors import ValidationError
 from slung.kinematics import cable_directions  # noqa: F401 - also read from here (slung.system)
 
 STANDARD_GRAVITY = 9.81  # m/s^2, the value the paper's platform uses
+
+
+# ---- the sizes of a team of n, defined once ------------------------------------------------
+def coordinate_size(n: int) -> int:
+    """Generalised coordinates ``nq = 3 + 2n``: payload position, then (azimuth, elevation) per cable."""
+    return 3 + 2 * int(n)
+
+
+def state_size(n: int) -> int:
+    """State size ``nx = 2 nq``: coordinates, then their rates."""
+    return 2 * coordinate_size(n)
+
+
+def control_size(n: int) -> int:
+    """Control size ``nu = 3n``: each UAV's thrust force (N, world frame)."""
+    return 3 * int(n)
+
+
+def parameter_blocks(n: int) -> Blocks:
+    """The model parameters ``theta`` (2n + 2,) of a team of ``n`` (:meth:`System.parameters`),
+    by name: ``payload_mass`` (kg), ``uav_mass`` (n, kg), ``cable_length`` (n, m), ``g`` (m/s^2)."""
+    return Blocks(("payload_mass", (1,)), ("uav_mass", (int(n),)), ("cable_length", (int(n),)), ("g", (1,)))
 
 
 def _check_positive(field: str, value: float) -> float:
@@ -89,17 +112,17 @@ class System:
     @property
     def nq(self) -> int:
         """Number of generalised coordinates, ``3 + 2n``."""
-        return 3 + 2 * self.n
+        return coordinate_size(self.n)
 
     @property
     def nx(self) -> int:
         """State size, ``2 nq``."""
-        return 2 * self.nq
+        return state_size(self.n)
 
     @property
     def nu(self) -> int:
         """Control size, ``3n``."""
-        return 3 * self.n
+        return control_size(self.n)
 
     @property
     def total_mass(self) -> float:
@@ -147,8 +170,9 @@ class System:
 
     def parameters(self) -> np.ndarray:
         """Flat parameter vector ``theta = [m_p, m_1..m_n, l_1..l_n, g]`` (2n + 2,) used by the
-        symbolic model, so one NLP can serve systems of the same n."""
-        return np.array([self.payload_mass, *self.uav_mass, *self.cable_length, self.g])
+        symbolic model, so one NLP can serve systems of the same n (:func:`parameter_blocks`)."""
+        return parameter_blocks(self.n).pack(payload_mass=self.payload_mass, uav_mass=self.uav_mass,
+                                             cable_length=self.cable_length, g=self.g)
 
     def to_dict(self) -> dict:
         """Plain-data form (for TOML/JSON)."""

@@ -61,8 +61,7 @@ def scenario_features(scenario: Scenario) -> np.ndarray:
 
 def shapes(scenario: Scenario, nodes: int | None) -> dict[str, tuple[int, ...]]:
     """Expected array shapes of a plan for ``scenario`` with ``nodes`` intervals (None: unknown)."""
-    n = scenario.system.n
-    nx, nu = 2 * (3 + 2 * n), 3 * n
+    nx, nu = scenario.system.nx, scenario.system.nu
     if nodes is None:
         return {}
     return {"plan/times": (nodes + 1,), "plan/states": (nodes + 1, nx), "plan/controls": (nodes, nu)}

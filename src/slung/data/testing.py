@@ -70,8 +70,7 @@ def fake_expert(options: dict[str, Any]) -> Solve:
         features = scenario_features(scenario)
         seed = int(abs(features.sum()) * 1e6) % (2**32)
         rng = np.random.default_rng(seed)
-        n = scenario.system.n
-        nx, nu = 2 * (3 + 2 * n), 3 * n
+        n, nx, nu = scenario.system.n, scenario.system.nx, scenario.system.nu
         status = _STATUSES[seed % len(_STATUSES)]
         t_final = float(3.0 + rng.uniform())
         plan = FakePlan(

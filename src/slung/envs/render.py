@@ -134,7 +134,7 @@ def gl_available() -> bool:
 def write_flight_gif(flight: Flight, scenario, path, fps: int = 10, width: int = 480, height: int = 360) -> Path | None:
     """A GIF of the flight at ``fps`` frames per second; None (with a printed reason) when no
     OpenGL context can be made."""
-    from slung.sim.mujoco_backend import state_from_bodies
+    from slung.kinematics import state_from_positions
 
     try:
         renderer = Renderer(scenario, width, height)
@@ -147,8 +147,11 @@ def write_flight_gif(flight: Flight, scenario, path, fps: int = 10, width: int =
     stride = max(1, int(round(1.0 / (fps * dt))))
     frames = []
     zeros = np.zeros_like(flight.payload[:1])
+    alpha = None  # each frame's azimuths near the last frame's
     for k in range(0, len(flight.times), stride):
-        x = state_from_bodies(flight.payload[k:k + 1], zeros, flight.uav[k:k + 1], np.zeros_like(flight.uav[k:k + 1]))
+        x = state_from_positions(flight.payload[k:k + 1], zeros, flight.uav[k:k + 1], np.zeros_like(flight.uav[k:k + 1]),
+                                 near_alpha=alpha)
+        alpha = x[:, 3: scenario.system.nq: 2]
         force = flight.force[min(k, len(flight.force) - 1)]
         renderer.display.set_state(x, force=force)
         if scenario.moving:

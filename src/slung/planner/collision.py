@@ -30,7 +30,6 @@ import casadi as ca
 import numpy as np
 
 from slung.choices import COLLISIONS
-from slung.dynamics import cable_direction_symbolic as cable_unit_symbolic  # noqa: F401 - planner.problem reads it here
 from slung.geometry import Box, Cylinder, cable_box_bounds, cable_rotation
 from slung.system import cable_directions
 
@@ -41,6 +40,16 @@ def check_collision(name: str) -> str:
     if name not in COLLISIONS:
         raise ValidationError("collision", f"must be one of {', '.join(COLLISIONS)}, got {name!r}")
     return name
+
+
+def cable_unit_symbolic(alpha, beta):
+    """Deprecated alias of :func:`slung.kinematics.cable_directions` (which takes CasADi
+    scalars too); kept for one release."""
+    import warnings
+
+    warnings.warn("slung.planner.collision.cable_unit_symbolic is deprecated: use slung.kinematics.cable_directions",
+                  DeprecationWarning, stacklevel=2)
+    return cable_directions(alpha, beta)
 
 
 # ---- geometry shared by both models ---------------------------------------------------------

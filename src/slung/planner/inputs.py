@@ -9,7 +9,6 @@ of its shape.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -18,7 +17,7 @@ from slung.dynamics import Model
 from slung.planner import collision as col
 from slung.planner.floor import payload_floor
 from slung.planner.guess import WARM_START_OPTIONS, start_state, time_lower_bound
-from slung.planner.layout import SCALARS, velocity_size
+from slung.planner.layout import scalar_values, velocity_size
 from slung.planner.problem import Planner
 from slung.planner.transcription import stage_accelerations
 from slung.system import cable_directions
@@ -27,12 +26,7 @@ from slung.system import cable_directions
 # ---- parameters, bounds, initial point ---------------------------------------------------------
 def parameters(planner: Planner, scenario, kept: list[int], opts: dict[str, Any]) -> np.ndarray:
     """The parameter vector (np,) for ``scenario`` with the obstacles ``kept`` in the NLP."""
-    lim, body, s = scenario.limits, scenario.body, planner.shape
-    scalars = {"d_s": lim.obstacle_clearance_min + opts["clearance_margin"],
-               "d_u": lim.uav_separation_min + opts["separation_margin"],
-               "t_min": lim.tension_min + opts["tension_margin"], "tan2_tilt": math.tan(lim.tilt_max) ** 2,
-               "half_width": body.half_width, "end_margin": body.end_margin,
-               "regularization": opts["regularization"]}
+    s = planner.shape
     obstacles = []
     for k in kept:
         obstacle = scenario.obstacles[k]
@@ -45,7 +39,7 @@ def parameters(planner: Planner, scenario, kept: list[int], opts: dict[str, Any]
         obstacles.append(row)
     # the same ranges bound x[3:] between the nodes, as parameters (+-1e3 standing for none)
     x_lo, x_hi = (np.clip(b[3:], -1e3, 1e3) for b in state_bounds(scenario, opts))
-    return planner.layout.p.pack(theta=scenario.system.parameters(), scalars=[scalars[k] for k in SCALARS],
+    return planner.layout.p.pack(theta=scenario.system.parameters(), scalars=scalar_values(scenario, opts),
                                  obstacles=np.array(obstacles, float), x_lo=x_lo, x_hi=x_hi)
 
 

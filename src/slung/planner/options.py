@@ -14,6 +14,7 @@ import numpy as np
 
 from slung.choices import FLOOR_MODES, MULTIPLIER_GUESSES, FloorMode, MultiplierGuess
 from slung.errors import ValidationError
+from slung.planner.layout import NLP_OPTIONS
 
 
 class PlannerOptions(TypedDict, total=False):
@@ -83,6 +84,10 @@ _OPTION_RANGES: dict[str, tuple[bool, float, bool]] = {
     "separation_margin": (False, 0.0, True), "tension_margin": (False, 0.0, True),
     "velocity_margin": (False, 0.0, True), "angle_margin": (False, 0.0, True),
 }
+
+# the options that the NLP's own declarations add (a scalar parameter's option, slung.planner.layout)
+for _key, (_default, _range) in NLP_OPTIONS.items():
+    DEFAULT_OPTIONS[_key], _OPTION_RANGES[_key] = _default, _range  # type: ignore[literal-required]
 
 _KEEP_ALL = {"prune_margin": "obstacle", "node_prune_margin": "pair"}  # options where None keeps everything
 

@@ -46,13 +46,11 @@ def switch_off(planner, off: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, lbg: 
                ubg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Bounds (copies) with the pairs where ``off`` (N-1, K, n) is True switched off."""
     lbx, ubx, lbg, ubg = (np.array(b, float) for b in (lbx, ubx, lbg, ubg))
-    k, o, i = np.nonzero(off)
-    if not len(k):
+    off = np.asarray(off, bool)
+    if not off.any():
         return lbx, ubx, lbg, ubg
-    triples = [(planner.triple_index(kk + 1, oo, ii), planner.triple_rows(kk + 1, oo, ii))
-               for kk, oo, ii in zip(k, o, i, strict=True)]
-    columns = np.concatenate([np.arange(z0, z0 + planner.per_triple) for z0, _ in triples])
-    rows = np.concatenate([np.arange(span.start, span.stop) for _, span in triples])
+    columns = planner.layout.w.multipliers.view(np.arange(planner.nw))[off].reshape(-1)  # (NLP layout)
+    rows = planner.rows.triples()[off].reshape(-1)  # the declared clearance rows (NlpRows)
     lbx[columns] = ubx[columns] = 0.0
     lbg[rows], ubg[rows] = -np.inf, np.inf
     return lbx, ubx, lbg, ubg

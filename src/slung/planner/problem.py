@@ -30,10 +30,12 @@ import numpy as np
 
 from slung.compiled import wanted
 from slung.dynamics import symbolic_model
+from slung.kinematics import cable_directions
 from slung.planner import collision as col
 from slung.planner import kernels
-from slung.planner.layout import SCALARS, NlpLayout
-from slung.planner.transcription import stages_per_interval, step_implicit
+from slung.planner.layout import SCALARS, NlpLayout, NlpRows, RowCollector, interior_taus
+from slung.planner.transcription import step_implicit
+from slung.system import System, parameter_blocks
 
 # Degenerate minimum-time problem: stop at an acceptable level once t_N has settled; QAMD
 # ordering, mu-based bound multipliers (see docs/design-notes/ipopt-defaults.md).
@@ -53,8 +55,6 @@ DEFAULT_IPOPT: dict[str, Any] = {
 }
 
 
-#: rows of ``g`` per (node, obstacle, cuboid) of the dual model: clearance, equality (3), norm
-OBCA_ROWS = 5
 
 
 @dataclass(frozen=True)
@@ -77,13 +77,6 @@ class ProblemShape:
     moving: bool = False
 
 
-def interior_taus(points: int, steps: int) -> list[float]:
-    """Fractions of an interval (0, 1) where the Hermite interior points lie, avoiding the
-    sub-step boundaries (which are constrained exactly)."""
-    grid = [(j + 1) / (points + 1) for j in range(points)]
-    return [t for t in grid if abs(t * steps - round(t * steps)) > 1e-9]
-
-
 def hermite_state(x0, x1, a0, a1, h, tau: float):
     """Cubic Hermite estimate of the state at ``t_k + tau h``: positions from (q, qd) at both
     ends, velocities from (qd, qdd) at both ends (``a0``: qdd at (x_k, u_k), ``a1``: at
@@ -96,17 +89,6 @@ def hermite_state(x0, x1, a0, a1, h, tau: float):
     q = h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
     v = h00 * v0 + h10 * h * a0 + h01 * v1 + h11 * h * a1
     return ca.vertcat(q, v)
-
-
-def _row_collector() -> tuple[list[ca.SX], Any]:
-    """``(groups, add)``: an ``add(expr, lo, hi)`` for the row builders that keeps only the
-    expressions, for the blocks whose bounds are the whole NLP's (:meth:`Planner.interval_block`)."""
-    groups: list[ca.SX] = []
-
-    def add(expr, lo=0.0, hi=np.inf):
-        groups.append(ca.vertcat(expr))
-
-    return groups, add
 
 
 class Deadline(ca.Callback):
@@ -159,73 +141,84 @@ class Planner:
 
     # ---- layout ---------------------------------------------------------------------------
     def _layout(self) -> None:
-        """Sizes and offsets, all read off the one declaration (:class:`NlpLayout`)."""
-        s = self.shape
-        self.nq, self.nu = 3 + 2 * s.n, 3 * s.n
-        self.nx = 2 * self.nq
-        self.stages = stages_per_interval(s.integrator, s.steps)
-        self.layout = NlpLayout.of(s.n, s.nodes, s.n_obstacles, s.rows, s.collision, self.stages, s.moving)
-        w, p = self.layout.w, self.layout.p
-        self.ix, self.iu, self.ia = w.states.start, w.controls.start, w.stage_accelerations.start
-        self.ie, self.iz = w.end_accelerations.start, w.multipliers.start  # ie: accelerations at (x_{k+1}, u_k)
-        self.nw, self.per_triple = w.size, self.layout.per_triple
-        self.ntheta, self.n_scalar, self.per_obstacle = p.theta.size, p.scalars.size, self.layout.per_obstacle
-        self.np_core, self.np = p.x_lo.start, p.size
+        """The one declaration of ``w``, ``p`` and ``g`` (:class:`NlpLayout`, :class:`NlpRows`)."""
+        self.layout = NlpLayout.for_shape(self.shape)
+        assert self.layout.g is not None
+        self.rows: NlpRows = self.layout.g
+        self.stages = self.layout.stages
+        self.nw, self.np = self.layout.w.size, self.layout.p.size  # sizes of w and p
+
+    # sizes, read off the layout
+    @property
+    def nq(self) -> int:
+        return self.layout.nq
+
+    @property
+    def nx(self) -> int:
+        return self.layout.nx
+
+    @property
+    def nu(self) -> int:
+        return self.layout.nu
+
+    @property
+    def per_triple(self) -> int:
+        return self.layout.per_triple
+
+    @property
+    def rows_per_interval(self) -> int:
+        return self.rows.interval.size
+
+    @property
+    def rows_per_node(self) -> int:
+        return self.rows.node.size
 
     def _build(self) -> None:
         """The NLP ``{x: w, p, f, g}`` and the bounds ``lbg``/``ubg`` of ``g``, written the way
         problem (26) reads: per interval the dynamics and path constraints, per interior node
-        the separation and obstacle clearance, and the minimum-time objective."""
+        the separation and obstacle clearance, and the minimum-time objective. Each instance's
+        rows are checked against their declaration (:class:`NlpRows`), whose bounds they take."""
         sy = self._symbols()
-        groups: list[tuple[ca.SX, float, float]] = []  # (expr, lower, upper)
-
-        def add(expr, lo=0.0, hi=np.inf):
-            groups.append((ca.vertcat(expr) if not isinstance(expr, ca.SX) else expr, lo, hi))
-
+        instances = []
         for k in range(self.shape.nodes):
-            self._interval(add, sy, k)
-        interval_rows = sum(e.numel() for e, _, _ in groups)
+            rows = RowCollector(self.rows.interval)
+            self._interval(rows.add, sy, k)
+            instances.append(rows.rows())
         for k in range(1, self.shape.nodes):
-            q = sy.X[k][: self.nq]
-            self._separation(add, sy.model, q, sy.theta, sy.d_u, self.shape.n)
-            t_k = sy.t_final * (k / self.shape.nodes)
-            self._collision(add, k, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, sy.w, sy.d_s, t_k)
-        self.g = ca.vertcat(*[e for e, _, _ in groups])
-        # every interval, and every interior node, adds the same rows (Planner.triple_rows)
-        self.rows_per_interval, rest = divmod(interval_rows, self.shape.nodes)
-        self.rows_per_node, rest_nodes = divmod(self.g.numel() - interval_rows, max(self.shape.nodes - 1, 1))
-        assert rest == rest_nodes == 0, "intervals or nodes with different rows"
-        self.lbg = np.concatenate([np.full(e.numel(), lo) for e, lo, _ in groups])
-        self.ubg = np.concatenate([np.full(e.numel(), hi) for e, _, hi in groups])
+            rows = RowCollector(self.rows.node)
+            self._node(rows.add, sy, k, sy.X[k][: self.nq], sy.w, sy.t_final * (k / self.shape.nodes))
+            instances.append(rows.rows())
+        self.g = ca.vertcat(*instances)
+        assert self.g.numel() == self.rows.size, "g and its declaration differ in size"
+        self.lbg, self.ubg = self.rows.lbg.copy(), self.rows.ubg.copy()
         self.nlp = {"x": sy.w, "p": sy.p, "f": self._objective(sy), "g": self.g}
 
     def _symbols(self) -> SimpleNamespace:
         """The decision vector ``w`` and parameter vector ``p`` and their named slices."""
-        N = self.shape.nodes
+        N, b = self.shape.nodes, self.layout.w
         w = ca.SX.sym("w", self.nw)
-        Us = [w[self.iu + k * self.nu: self.iu + (k + 1) * self.nu] for k in range(N)]
         return self._with_variables(
-            self._parameter_symbols(ca.SX.sym("p", self.np)), w=w, t_final=w[0], Us=Us,
-            X=[w[self.ix + k * self.nx: self.ix + (k + 1) * self.nx] for k in range(N + 1)],
-            acc=[[w[self.ia + (k * self.stages + j) * self.nq: self.ia + (k * self.stages + j + 1) * self.nq]
-                  for j in range(self.stages)] for k in range(N)],
-            acc_end=[w[self.ie + k * self.nq: self.ie + (k + 1) * self.nq] for k in range(N)])
+            self._parameter_symbols(ca.SX.sym("p", self.np)), w=w, t_final=b.t_final.item(w),
+            Us=[b.controls.at(w, k) for k in range(N)], X=[b.states.at(w, k) for k in range(N + 1)],
+            acc=[[b.stage_accelerations.at(w, k, j) for j in range(self.stages)] for k in range(N)],
+            acc_end=[b.end_accelerations.at(w, k) for k in range(N)])
 
     def _parameter_symbols(self, p: ca.SX) -> SimpleNamespace:
-        """Named slices of the parameter vector ``p`` (np,) and the symbolic model."""
+        """Named slices of the parameter vector ``p`` (np,), every scalar by its declared name
+        (:data:`SCALARS`), and the symbolic model."""
         blocks = self.layout.p
         theta, scalars = blocks.theta.view(p), blocks.scalars.view(p)
         named = {name: scalars[j] for j, name in enumerate(SCALARS)}
         return SimpleNamespace(
-            model=symbolic_model(self.shape.n), p=p, theta=theta, lengths=theta[1 + self.shape.n: 1 + 2 * self.shape.n],
-            d_s=named["d_s"], d_u=named["d_u"], t_min=named["t_min"], tan2=named["tan2_tilt"],
-            half_width=named["half_width"], end_margin=named["end_margin"], reg=named["regularization"],
+            model=symbolic_model(self.shape.n), p=p, theta=theta,
+            lengths=parameter_blocks(self.shape.n).cable_length.view(theta), **named,
             obs=blocks.obstacles.view(p), x_lo=blocks.x_lo.view(p), x_hi=blocks.x_hi.view(p))
 
     def _with_variables(self, sy: SimpleNamespace, **variables) -> SimpleNamespace:
         """``sy`` with the variable slices added, the controls in newtons and ``dt = t_N / N``."""
-        n = self.shape.n
-        weight = ca.vertcat(*[ca.repmat(sy.theta[1 + i] * sy.theta[1 + 2 * n], 3, 1) for i in range(n)])
+        theta, tb = sy.theta, parameter_blocks(self.shape.n)
+        g = tb.g.item(theta)
+        weight = ca.vertcat(*[ca.repmat(theta[tb.uav_mass.offset(i)] * g, 3, 1) for i in range(self.shape.n)])
         sy = SimpleNamespace(**vars(sy), **variables)
         sy.dt, sy.U = sy.t_final / self.shape.nodes, [weight * u for u in sy.Us]
         return sy
@@ -238,20 +231,19 @@ class Planner:
         ``k ni .. (k+1) ni - 1`` of ``g`` when ``y = w[columns[:, k]]``; ``columns`` (ny, N)
         holds the indices in ``w`` of ``[t_N, x_k, x_{k+1}, u_k, stage accelerations, end
         acceleration]`` for each interval k."""
-        N, nx, nu, nq, st = self.shape.nodes, self.nx, self.nu, self.nq, self.stages
+        N, nx, nu, nq, st, b = self.shape.nodes, self.nx, self.nu, self.nq, self.stages, self.layout.w
         t_final, x0, x1 = ca.SX.sym("t_final"), ca.SX.sym("x0", nx), ca.SX.sym("x1", nx)
         u, acc, acc_end = ca.SX.sym("u", nu), ca.SX.sym("acc", st * nq), ca.SX.sym("acc_end", nq)
         sy = self._with_variables(self._parameter_symbols(ca.SX.sym("p", self.np)), t_final=t_final, X=[x0, x1],
                                   Us=[u], acc=[[acc[j * nq: (j + 1) * nq] for j in range(st)]], acc_end=[acc_end])
-        groups, add = _row_collector()
-        self._interval(add, sy, 0)
+        rows = RowCollector(self.rows.interval)
+        self._interval(rows.add, sy, 0)
         y = ca.vertcat(t_final, x0, x1, u, acc, acc_end)
-        columns = np.stack([np.concatenate([[0], np.arange(self.ix + k * nx, self.ix + (k + 2) * nx),
-                                            np.arange(self.iu + k * nu, self.iu + (k + 1) * nu),
-                                            np.arange(self.ia + k * st * nq, self.ia + (k + 1) * st * nq),
-                                            np.arange(self.ie + k * nq, self.ie + (k + 1) * nq)])
+        columns = np.stack([np.concatenate([b.t_final.indices(), b.states.indices(k), b.states.indices(k + 1),
+                                            b.controls.indices(k), b.stage_accelerations.indices(k),
+                                            b.end_accelerations.indices(k)])
                             for k in range(N)], axis=1)
-        return ca.Function("slung_interval", [y, sy.p], [ca.vertcat(*groups)]), columns
+        return ca.Function("slung_interval", [y, sy.p], [rows.rows()]), columns
 
     def node_block(self) -> tuple[ca.Function, np.ndarray]:
         """Node k's rows of ``g`` (separation and clearance, k = 1..N-1) as a function of its own
@@ -259,22 +251,20 @@ class Planner:
         multipliers]``, and ``p`` extended by the node's share of t_N, :meth:`node_fractions`):
         ``(rows, columns (ny, N-1))`` as in :meth:`interval_block`; they follow the ``N ni``
         interval rows in ``g``."""
-        s, nq = self.shape, self.nq
-        nz = s.n_obstacles * s.n * self.per_triple if s.collision == "dual" else 0
+        s, nq, b = self.shape, self.nq, self.layout.w
+        z_of = (lambda k: b.multipliers.indices(k - 1)) if s.collision == "dual" else (lambda k: np.zeros(0, int))
+        nz = int(np.prod(b.multipliers.shape[1:], dtype=int)) if s.collision == "dual" else 0  # one node's
         q, z, t_final = ca.SX.sym("q", nq), ca.SX.sym("z", nz), ca.SX.sym("t_final")
         p = ca.SX.sym("p", self.np + (1 if s.moving else 0))
         sy = self._parameter_symbols(p[: self.np])
-        w_local = ca.vertcat(ca.SX.zeros(self.triple_index(1, 0, 0)), z)  # node 1's multipliers at their offset
-        groups, add = _row_collector()
-        self._separation(add, sy.model, q, sy.theta, sy.d_u, s.n)
-        t_k = t_final * p[self.np] if s.moving else None
-        self._collision(add, 1, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, w_local, sy.d_s, t_k)
+        w_local = ca.vertcat(ca.SX.zeros(b.multipliers.start), z)  # node 1's multipliers at their offset
+        rows = RowCollector(self.rows.node)
+        self._node(rows.add, sy, 1, q, w_local, t_final * p[self.np] if s.moving else None)
         y = ca.vertcat(t_final, q, z) if s.moving else ca.vertcat(q, z)
-        columns = np.array([np.concatenate([[0] if s.moving else [],
-                                            np.arange(self.ix + k * self.nx, self.ix + k * self.nx + nq),
-                                            np.arange(self.triple_index(k, 0, 0), self.triple_index(k, 0, 0) + nz)])
+        columns = np.array([np.concatenate([b.t_final.indices() if s.moving else [],
+                                            b.states.indices(k)[:nq], z_of(k)])
                             for k in range(1, s.nodes)], dtype=int).reshape(s.nodes - 1, y.numel()).T
-        return ca.Function("slung_node", [y, p], [ca.vertcat(*groups)]), columns
+        return ca.Function("slung_node", [y, p], [rows.rows()]), columns
 
     def node_fractions(self) -> np.ndarray | None:
         """With moving obstacles, each interior node's time as a share of t_N, ``k / N`` (N-1,):
@@ -284,87 +274,98 @@ class Planner:
         return np.arange(1, self.shape.nodes) / self.shape.nodes
 
     def _interval(self, add, sy: SimpleNamespace, k: int) -> None:
-        """Interval k: the transcribed dynamics, taut cables up to its end, the ranges and
-        separation between the nodes, and the thrust tilt bound."""
-        s, n, sm = self.shape, self.shape.n, sy.model
+        """Interval k's rows (:func:`slung.planner.layout.interval_rows`): the transcribed
+        dynamics, taut cables up to its end, the ranges and separation between the nodes, and
+        the thrust tilt bound."""
+        s, sm = self.shape, sy.model
         X, U, theta = sy.X, sy.U, sy.theta
         x_next, residual, substeps = step_implicit(sm.implicit, X[k], U[k], theta, sy.dt, sy.acc[k],
                                                    s.integrator, s.steps)
-        add(residual, 0.0, 0.0)
-        add(x_next - X[k + 1], 0.0, 0.0)
+        add("stage_residuals", residual)
+        add("continuity", x_next - X[k + 1])
         # the end of the interval under the same thrust: the cable must stay taut up to the switch
         q1, qd1 = X[k + 1][: self.nq], X[k + 1][self.nq:]
         end_residual, end_tension = sm.implicit(q1, qd1, sy.acc_end[k], U[k], theta)
-        add(end_residual, 0.0, 0.0)
-        add(end_tension - sy.t_min)
+        add("end_residual", end_residual)
+        add("end_tension", end_tension - sy.t_min)
         for j, (xs, _, tension_s) in enumerate(substeps):
-            add(tension_s - sy.t_min)
+            add(f"substep{j}.tension", tension_s - sy.t_min)
             if j > 0:  # between the nodes, where no variable bound applies
-                self._interior(add, sm, xs, theta, sy.x_lo, sy.x_hi, sy.d_u, n)
+                self._path_point(add, f"substep{j}", sy, xs)
         if s.interior_points:
             a0 = substeps[0][1]
-            for tau in interior_taus(s.interior_points, s.steps):
-                xs = hermite_state(X[k], X[k + 1], a0, sy.acc_end[k], sy.dt, tau)
-                self._interior(add, sm, xs, theta, sy.x_lo, sy.x_hi, sy.d_u, n)
-        for i in range(n):
+            for j, tau in enumerate(interior_taus(s.interior_points, s.steps)):
+                self._path_point(add, f"hermite{j}", sy, hermite_state(X[k], X[k + 1], a0, sy.acc_end[k], sy.dt, tau))
+        tilt = []
+        for i in range(s.n):
             ux, uy, uz = sy.Us[k][3 * i], sy.Us[k][3 * i + 1], sy.Us[k][3 * i + 2]
-            add(sy.tan2 * uz * uz - ux * ux - uy * uy)  # |u_xy| <= tan(tilt) u_z (u_z >= 0 by bounds)
+            tilt.append(sy.tan2_tilt * uz * uz - ux * ux - uy * uy)  # |u_xy| <= tan(tilt) u_z (u_z >= 0 by bounds)
+        add("tilt", ca.vertcat(*tilt))
+
+    def _node(self, add, sy: SimpleNamespace, k: int, q, w, t_k) -> None:
+        """Interior node k's rows (:func:`slung.planner.layout.node_rows`) at configuration
+        ``q``: the UAV separation, then the clearance of every obstacle in the NLP (multipliers
+        read from ``w``; with moving obstacles each where it is at ``t_k`` s)."""
+        add("separation", self._separation(sy.model, q, sy.theta, sy.d_u))
+        self._collision(add, k, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, w, sy.d_s, t_k)
 
     def _objective(self, sy: SimpleNamespace):
         """t_N plus the thrust-smoothing term ``reg sum_k |u_{k+1} - u_k|^2 / N``."""
         N = self.shape.nodes
         if N < 2:
             return sy.t_final
-        return sy.t_final + sy.reg * sum(ca.sumsqr(sy.Us[k + 1] - sy.Us[k]) for k in range(N - 1)) / N
+        return sy.t_final + sy.regularization * sum(ca.sumsqr(sy.Us[k + 1] - sy.Us[k]) for k in range(N - 1)) / N
 
-    def _interior(self, add, sm, xs, theta, x_lo, x_hi, d_u, n) -> None:
+    def _path_point(self, add, prefix: str, sy: SimpleNamespace, xs) -> None:
         """Swing-angle and velocity ranges and UAV separation at a point between the nodes."""
-        bounded = self.nx - 3 if self.shape.angle_rate_rows else self.nq  # angles and payload velocity
-        add(xs[3: 3 + bounded] - x_lo[:bounded], 0.0, np.inf)
-        add(x_hi[:bounded] - xs[3: 3 + bounded], 0.0, np.inf)
-        self._separation(add, sm, xs[: self.nq], theta, d_u, n)
+        bounded = self.rows.interval[f"{prefix}.range_lo"].row.size  # angles and payload velocity
+        add(f"{prefix}.range_lo", xs[3: 3 + bounded] - sy.x_lo[:bounded])
+        add(f"{prefix}.range_hi", sy.x_hi[:bounded] - xs[3: 3 + bounded])
+        add(f"{prefix}.separation", self._separation(sy.model, xs[: self.nq], sy.theta, sy.d_u))
 
-    @staticmethod
-    def _separation(add, sm, q, theta, d_u, n) -> None:
-        xi = sm.uav_pos(q, theta)
+    def _separation(self, sm, q, theta, d_u):
+        """``|xi_i - xi_j|^2 - d_u^2`` for every pair i < j of UAVs at configuration ``q``."""
+        xi, n = sm.uav_pos(q, theta), self.shape.n
+        rows = []
         for i in range(n):
             for j in range(i + 1, n):
                 diff = xi[:, i] - xi[:, j]
-                add(ca.dot(diff, diff) - d_u * d_u)
+                rows.append(ca.dot(diff, diff) - d_u * d_u)
+        return ca.vertcat(*rows)
 
     def _collision(self, add, k, q, lengths, half_width, end_margin, obs, w, d_s, t_k=None) -> None:
         """Clearance rows of node k (configuration ``q``) for every obstacle in the NLP; with
         moving obstacles each is where its velocity has taken it at ``t_k`` (s)."""
-        s, n = self.shape, self.shape.n
+        s, n, ob = self.shape, self.shape.n, self.layout.obstacle
         p = q[0:3]
-        etas = [col.cable_unit_symbolic(q[3 + 2 * i], q[4 + 2 * i]) for i in range(n)]
+        etas = [cable_directions(q[System.alpha_index(i)], q[System.beta_index(i)]) for i in range(n)]
         for o in range(s.n_obstacles):
-            par = obs[o * self.per_obstacle: (o + 1) * self.per_obstacle]
+            par = obs[o * ob.size: (o + 1) * ob.size]
             if s.collision == "distance":
                 points = col.distance_body_points(p, etas, [lengths[i] for i in range(n)], s.cable_samples)
                 if s.moving:
-                    par = ca.vertcat(par[0] + par[3] * t_k, par[1] + par[4] * t_k, par[2])
-                add(ca.vertcat(*col.distance_constraints(points, par, half_width, d_s)))
+                    v = ob.velocity.view(par)
+                    par = ca.vertcat(ob.x.item(par) + v[0] * t_k, ob.y.item(par) + v[1] * t_k, ob.radius.item(par))
+                add("clearance.distance", ca.vertcat(*col.distance_constraints(points, par, half_width, d_s)))
                 continue
-            A = ca.reshape(par[: 3 * s.rows], 3, s.rows).T
-            b = par[3 * s.rows: 4 * s.rows]
+            A = ca.reshape(ob.A.view(par), 3, s.rows).T
+            b = ob.b.view(par)
             if s.moving:  # {y : A (y - v t) <= b}
-                b = b + A @ (par[4 * s.rows: 4 * s.rows + 3] * t_k)
+                b = b + A @ (ob.velocity.view(par) * t_k)
             for i in range(n):
                 z0 = self.triple_index(k, o, i)
                 lam, mu = w[z0: z0 + s.rows], w[z0 + s.rows: z0 + self.per_triple]
                 dist, eq, norm = col.obca_constraints(p, etas[i], lengths[i], half_width, end_margin,
                                                       A, b, lam, mu, d_s)
-                add(dist)
-                add(eq, 0.0, 0.0)
-                add(norm)
+                add("clearance.distance", dist)
+                add("clearance.certificate", eq)
+                add("clearance.norm", norm)
 
     @property
     def continuity_rows(self) -> slice:
         """Rows of ``x_{k+1}`` = the step from ``x_k`` within each interval's block of ``g``
-        (:meth:`_interval` adds the stage residuals, then these)."""
-        first = self.stages * self.nq
-        return slice(first, first + self.nx)
+        (the declared block ``continuity``)."""
+        return self.rows.interval.local("continuity")
 
     def triple_index(self, k: int, o: int, i: int) -> int:
         """Offset in ``w`` of the multipliers of (node k in 1..N-1, obstacle o, cuboid i)."""
@@ -372,12 +373,8 @@ class Planner:
 
     def triple_rows(self, k: int, o: int, i: int) -> slice:
         """Rows of ``g`` of (node k in 1..N-1, obstacle o, cuboid i): clearance, the three
-        rows of the certificate's equality and the multiplier norm (:meth:`_collision`)."""
-        s = self.shape
-        separation = s.n * (s.n - 1) // 2
-        r0 = (s.nodes * self.rows_per_interval + (k - 1) * self.rows_per_node + separation
-              + (o * s.n + i) * OBCA_ROWS)
-        return slice(r0, r0 + OBCA_ROWS)
+        rows of the certificate's equality and the multiplier norm (:meth:`NlpRows.triple_rows`)."""
+        return self.rows.triple_rows(k, o, i)
 
     # ---- solvers ------------------------------------------------------------------------------
     # One free variable appearing nowhere makes IPOPT skip the unperturbed KKT factorisation

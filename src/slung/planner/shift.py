@@ -12,7 +12,7 @@ constraints, the node constraints, the bounds of the controls and interior state
 the interval's length, so they are scaled by ``h_new / h_old``; those of the continuity rows
 and of the fixed end states are costates and keep their values. Every
 block of ``w``, ``lam_x`` and ``lam_g`` is moved by the layout's own declaration
-(:class:`slung.planner.layout.NlpLayout`, :meth:`slung.planner.problem.Planner.triple_rows`),
+(:class:`slung.planner.layout.NlpLayout` and its rows :class:`slung.planner.layout.NlpRows`),
 so the guess fits the same built NLP and IPOPT starts from it as a primal-dual point.
 """
 
@@ -108,16 +108,16 @@ def shift_rows(planner: Planner, lam_g: np.ndarray, intervals: np.ndarray, node_
     """The constraint multipliers (ng,) moved onto the new grid: each interval's rows from
     interpolated at ``intervals`` (N,), each interior node's rows at ``node_index`` (N+1,); all
     but the continuity rows scaled by ``ratio`` (h_new / h_old)."""
-    N = planner.shape.nodes
-    per_interval, per_node = planner.rows_per_interval, planner.rows_per_node
-    split = N * per_interval
+    interval, node = planner.rows.interval, planner.rows.node  # the declared rows of g (NlpRows)
     out = np.empty_like(lam_g)
-    rows = along(lam_g[:split].reshape(N, per_interval), intervals) * ratio
-    rows[:, planner.continuity_rows] /= ratio
-    out[:split] = rows.reshape(-1)
-    if N > 1:
-        nodes = lam_g[split:].reshape(N - 1, per_node)
-        out[split:] = ratio * along(nodes, node_index[1:-1] - 1.0).reshape(-1)
+    span = slice(interval.start, interval.stop)
+    rows = along(lam_g[span].reshape(interval.count, interval.size), intervals) * ratio
+    rows[:, interval.local("continuity")] /= ratio
+    out[span] = rows.reshape(-1)
+    if node.count:
+        span = slice(node.start, node.stop)
+        nodes = lam_g[span].reshape(node.count, node.size)
+        out[span] = ratio * along(nodes, node_index[1:-1] - 1.0).reshape(-1)
     return out
 
 

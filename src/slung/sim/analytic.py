@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from slung import kinematics
 from slung.errors import ValidationError
 from slung.fast_model import FastModel
 from slung.system import System
@@ -122,10 +123,11 @@ class AnalyticSim:
         if self._trig is None:
             self._trig = (np.cos(al), np.sin(al), np.cos(be), np.sin(be))
         ca, sa, cb, sb = self._trig
+        ex, ey, ez = kinematics.cable_components(self._trig)  # the cable unit vectors, (n, B) each
         l = self.model.l_col
         pos = np.empty((self.num, self.system.n, 3))
         vel = np.empty_like(pos)
-        pos[..., 0], pos[..., 1], pos[..., 2] = (x[0] + l * ca * cb).T, (x[1] + l * sa * cb).T, (x[2] + l * sb).T
+        pos[..., 0], pos[..., 1], pos[..., 2] = (x[0] + l * ex).T, (x[1] + l * ey).T, (x[2] + l * ez).T
         sbd = sb * bed
         vel[..., 0] = (x[nq] - l * (sa * cb * ald + ca * sbd)).T
         vel[..., 1] = (x[nq + 1] + l * (ca * cb * ald - sa * sbd)).T

@@ -29,6 +29,7 @@ from slung.errors import ValidationError
 from slung.fast_model import FastModel
 from slung.geometry import Box, Cylinder
 from slung.gl_backend import import_mujoco
+from slung.kinematics import state_from_positions
 from slung.scenario import Scenario
 from slung.sim.geometry_checks import cable_obstacle_clearance
 
@@ -271,6 +272,7 @@ class MujocoSim:
         d.qpos[self.payload_qpos + 3:self.payload_qpos + 7] = [1.0, 0.0, 0.0, 0.0]
         d.qvel[self.payload_dof:self.payload_dof + 3] = x[self.system.nq:self.system.nq + 3]
         mujoco.mj_forward(m, d)
+        self._alpha = x[3: self.system.nq: 2][None].copy()  # azimuths the state reads stay near
         self.force = force[None].copy()
         self.time[:] = 0.0
         self.collided[:] = False
@@ -458,28 +460,18 @@ class MujocoSim:
     @property
     def x(self) -> np.ndarray:
         """The analytic state (1, nx) closest to the MuJoCo state (angles of the actual
-        UAV-payload directions, rates from their relative velocity)."""
-        return state_from_bodies(self.payload_position(), self.payload_velocity(),
-                                 self.uav_positions(), self.uav_velocities())
+        UAV-payload directions, rates from their relative velocity; each azimuth within pi of
+        the last one read or set, as the analytic model's, :func:`slung.kinematics.state_from_positions`)."""
+        x = state_from_positions(self.payload_position(), self.payload_velocity(), self.uav_positions(),
+                                 self.uav_velocities(), near_alpha=getattr(self, "_alpha", None))
+        self._alpha = x[:, 3: self.system.nq: 2].copy()
+        return x
 
 
 def state_from_bodies(p: np.ndarray, pd: np.ndarray, xi: np.ndarray, xid: np.ndarray) -> np.ndarray:
-    """Analytic states (B, nx) from payload position/velocity (B, 3) and UAV positions/velocities
-    (B, n, 3): cable angles from the UAV-payload directions, their rates from the relative
-    velocities (the radial part, non-zero only for a stretching or slack cable, is dropped)."""
-    rel = xi - p[:, None, :]
-    rv = xid - pd[:, None, :]
-    r = np.linalg.norm(rel, axis=-1)
-    eta = rel / r[..., None]
-    alpha = np.arctan2(eta[..., 1], eta[..., 0])
-    beta = np.arcsin(np.clip(eta[..., 2], -1.0, 1.0))
-    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
-    eta_dot = rv / r[..., None]
-    e_a = np.stack([-sa, ca, np.zeros_like(ca)], axis=-1)  # d eta/d alpha / cos b
-    e_b = np.stack([-ca * sb, -sa * sb, cb], axis=-1)
-    ald = np.sum(eta_dot * e_a, axis=-1) / np.maximum(cb, 1e-9)
-    bed = np.sum(eta_dot * e_b, axis=-1)
-    B, n = alpha.shape
-    q = np.concatenate([p, np.stack([alpha, beta], -1).reshape(B, 2 * n)], axis=-1)
-    qd = np.concatenate([pd, np.stack([ald, bed], -1).reshape(B, 2 * n)], axis=-1)
-    return np.concatenate([q, qd], axis=-1)
+    """Deprecated alias of :func:`slung.kinematics.state_from_positions` (kept for one release)."""
+    import warnings
+
+    warnings.warn("slung.sim.mujoco_backend.state_from_bodies is deprecated: use slung.kinematics.state_from_positions",
+                  DeprecationWarning, stacklevel=2)
+    return state_from_positions(p, pd, xi, xid)

@@ -13,9 +13,10 @@ split into
   (:meth:`slung.planner.Planner.triple_index`), their bound multipliers in ``lam_x``, and the
   constraints that involve them in ``lam_g``.
 
-The constraint map is read from the built NLP itself (the sparsity of ``d g / d w``: a row
-belongs to the triple whose multipliers it touches), so it follows the planner when its
-transcription changes; a model trained on another layout is refused with a clear error.
+The offsets and the constraint map are read from the planner's declaration of its vectors and
+rows (:class:`slung.planner.layout.NlpLayout`, the ``clearance`` rows of each node), so they
+follow the planner when its transcription changes, without building it; a model trained on
+another layout is refused with a clear error.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from functools import lru_cache
 import numpy as np
 
 from slung.errors import SlungError, ValidationError
-from slung.planner import ProblemShape, get_planner
+from slung.planner import ProblemShape
+from slung.planner.layout import NlpLayout
 
 
 @dataclass(frozen=True)
@@ -94,23 +96,28 @@ class Layout:
     def to_dict(self) -> dict:
         return asdict(self)
 
-    # ---- sizes ----------------------------------------------------------------------------------
+    # ---- sizes, read off the planner's declaration (slung.planner.layout) -------------------------
+    @property
+    def nlp(self) -> NlpLayout:
+        """The planner's layout of ``w``, ``p`` and ``g`` with one kept obstacle."""
+        return _nlp_layout(self.shape(1))
+
     @property
     def nq(self) -> int:
-        return 3 + 2 * self.n
+        return self.nlp.nq
 
     @property
     def nx(self) -> int:
-        return 2 * self.nq
+        return self.nlp.nx
 
     @property
     def nu(self) -> int:
-        return 3 * self.n
+        return self.nlp.nu
 
     @property
     def ia(self) -> int:
         """Offset in ``w`` where the accelerations start: ``t_N``, states and controls lie before."""
-        return self.iu + self.nu * self.nodes
+        return self.nlp.w.stage_accelerations.start
 
     def nw(self, kept_count: int) -> int:
         """Length of ``w`` / ``lam_x`` with ``kept_count`` obstacles in the NLP."""
@@ -128,7 +135,7 @@ class Layout:
     def g_indices(self, kept_count: int) -> tuple[np.ndarray, np.ndarray]:
         """``(fixed (G,), triple (N-1, kept_count, n, g_per_triple))``: positions in ``g`` of the
         fixed constraints and of each kept triple's constraints (kept obstacles in NLP order).
-        Builds (or takes from the planner's cache) the NLP of that shape."""
+        Read off the planner's declaration (nothing is built)."""
         fixed, tri = _g_map(self.shape(kept_count))
         if len(fixed) != self.g_fixed or (kept_count and tri.shape[-1] != self.g_per_triple):
             raise SlungError(f"the planner's NLP layout changed since this warm-start model was trained "
@@ -184,40 +191,30 @@ class Layout:
 @lru_cache(maxsize=16)
 def _for_problem(n, nodes, rows, n_obstacles, integrator, steps, cable_samples, interior_points,
                  angle_rate_rows) -> Layout:
-    planner = get_planner(ProblemShape(n, 1, rows, nodes, "dual", integrator, steps, cable_samples,
-                                       interior_points, angle_rate_rows))
-    fixed, tri = _g_map(planner.shape)
-    w = planner.layout.w  # the planner's one declaration of its vector (slung.planner.layout)
-    return Layout(n, nodes, rows, n_obstacles, integrator, steps, cable_samples, w.states.start,
-                  w.controls.start, w.multipliers.start, planner.layout.per_triple, len(fixed), int(tri.shape[-1]),
+    shape = ProblemShape(n, 1, rows, nodes, "dual", integrator, steps, cable_samples, interior_points,
+                         angle_rate_rows)
+    fixed, tri = _g_map(shape)
+    nlp = _nlp_layout(shape)  # the planner's one declaration of its vectors (slung.planner.layout)
+    return Layout(n, nodes, rows, n_obstacles, integrator, steps, cable_samples, nlp.w.states.start,
+                  nlp.w.controls.start, nlp.w.multipliers.start, nlp.per_triple, len(fixed), int(tri.shape[-1]),
                   interior_points, angle_rate_rows)
 
 
 @lru_cache(maxsize=64)
+def _nlp_layout(shape) -> NlpLayout:
+    return NlpLayout.for_shape(shape)
+
+
+@lru_cache(maxsize=64)
 def _g_map(shape) -> tuple[np.ndarray, np.ndarray]:
-    """Rows of ``g`` per triple, from the sparsity of ``d g / d w`` of the built NLP."""
-    import casadi as ca
-
-
-    planner = get_planner(shape)
-    N, c, n, P = shape.nodes, shape.n_obstacles, shape.n, planner.layout.per_triple
-    iz = planner.layout.w.multipliers.start
-    if c and planner.triple_index(1, 0, 0) != iz:
-        raise SlungError("unexpected planner layout: the first multiplier triple is not at iz")
-    rows, cols = (np.asarray(v) for v in ca.jacobian_sparsity(planner.g, planner.nlp["x"]).get_triplet())
-    owner = np.full(planner.g.numel(), -1)
-    in_z = cols >= iz
-    owner[rows[in_z]] = (cols[in_z] - iz) // P  # linear triple id ((k-1) c + o) n + i
-    fixed = np.flatnonzero(owner < 0)
-    n_tri = (N - 1) * c * n
-    if n_tri == 0:
-        tri = np.zeros((N - 1, 0, n, 0), int)
-    else:
-        per = np.bincount(owner[owner >= 0], minlength=n_tri)
-        if per.min() != per.max():
-            raise SlungError("unexpected planner layout: triples own different numbers of constraints")
-        order = np.argsort(owner * planner.g.numel() + np.arange(len(owner)), kind="stable")
-        tri = order[len(fixed):].reshape(N - 1, c, n, int(per[0]))
+    """Rows of ``g``: those of no triple, and each triple's (N-1, c, n, 5), as the planner
+    declares them (:class:`slung.planner.layout.NlpRows`: the ``clearance`` block of each node)."""
+    rows = _nlp_layout(shape).g
+    assert rows is not None
+    tri = rows.triples() if shape.n_obstacles else np.zeros((shape.nodes - 1, 0, shape.n, 0), int)
+    owned = np.zeros(rows.size, bool)
+    owned[tri.reshape(-1)] = True
+    fixed = np.flatnonzero(~owned)
     fixed.setflags(write=False)
     tri.setflags(write=False)
     return fixed, tri

@@ -32,6 +32,7 @@ from slung.geometry import Cylinder
 from slung.planner import get_planner
 from slung.planner.inputs import parameters
 from slung.planner.options import check_options
+from slung.system import System, coordinate_size
 
 
 # ---- the scenario maps -----------------------------------------------------------------------
@@ -93,9 +94,9 @@ class VariableMap:
 def _q_map(n: int, mirror: bool, shift: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(perm, sign, offset) of the generalised coordinates ``q = [p (3), (alpha_i, beta_i)]``."""
     order = uav_order(n, shift)
-    perm = [0, 1, 2] + [3 + 2 * order[j] + a for j in range(n) for a in (0, 1)]
-    sign = np.ones(3 + 2 * n)
-    offset = np.zeros(3 + 2 * n)
+    perm = [0, 1, 2] + [System.alpha_index(order[j]) + a for j in range(n) for a in (0, 1)]
+    sign = np.ones(coordinate_size(n))
+    offset = np.zeros(coordinate_size(n))
     if mirror:
         sign[0] = -1.0
         sign[3::2] = -1.0
