@@ -75,3 +75,28 @@ def test_rules_build_the_same_numbers_symbolically():
     symbolic = ca.Function("step", [xs], [rk4_step(lambda x: ca.mtimes(ca.DM(a), x), xs, 0.1)])
     x0 = np.array([0.3, -0.2])
     np.testing.assert_allclose(np.array(symbolic(x0)).ravel(), rk4_step(lambda x: a @ x, x0, 0.1), atol=1e-15)
+
+
+def test_the_old_names_warn_and_give_the_one_form():
+    import warnings
+
+    import pytest
+
+    from slung.dynamics import cable_direction_symbolic
+    from slung.planner.collision import cable_unit_symbolic
+    from slung.sim.mujoco_backend import state_from_bodies
+
+    a, b = ca.SX.sym("a"), ca.SX.sym("b")
+    for old in (cable_direction_symbolic, cable_unit_symbolic):
+        with pytest.warns(DeprecationWarning, match="kinematics.cable_directions"):
+            eta = old(a, b)
+        both = ca.Function("both", [a, b], [eta, kinematics.cable_directions(a, b)])
+        old_eta, new_eta = both(0.3, -0.7)
+        np.testing.assert_array_equal(np.asarray(old_eta), np.asarray(new_eta))
+    payload, velocity = RNG.normal(size=(2, 3)), RNG.normal(size=(2, 3))
+    uav, uav_velocity = payload[:, None] + RNG.normal(size=(2, 3, 3)), RNG.normal(size=(2, 3, 3))
+    with pytest.warns(DeprecationWarning, match="kinematics.state_from_positions"):
+        old = state_from_bodies(payload, velocity, uav, uav_velocity)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        np.testing.assert_array_equal(old, kinematics.state_from_positions(payload, velocity, uav, uav_velocity))

@@ -134,3 +134,15 @@ def test_state_round_trip_through_bodies():
     np.testing.assert_allclose(wrap, 0.0, atol=1e-6)
     back[0, 3:9:2] = x[0, 3:9:2]
     np.testing.assert_allclose(back, x, atol=1e-6)
+
+
+def test_state_keeps_the_azimuths_it_was_set_with_beyond_pi():
+    """The backend reads its state through kinematics.state_from_positions: an azimuth set
+    beyond pi reads back as set, not 2 pi apart as the arcsin/arctan2 form of old did."""
+    scenario = Scenario.load("paper-sim2")
+    sim = MujocoSim(scenario)
+    x = start_state(scenario).copy()
+    x[0, scenario.system.nq:] = 0.0
+    x[0, 3] += 2 * np.pi  # the same configuration, the first cable's azimuth one turn on
+    sim.set_state(x)
+    np.testing.assert_allclose(sim.x, x, atol=1e-6)

@@ -10,6 +10,7 @@ payload to UAV i, ``eta_i = [cos a cos b, sin a cos b, sin b]``, and UAV i sits 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,7 @@ def cable_directions(alpha: Any, beta: Any) -> Any:
     return np.stack(cable_components((np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta))), axis=-1)
 
 
-def cable_components(trig: tuple[Any, Any, Any, Any]) -> tuple[Any, Any, Any]:
+def cable_components(trig: Sequence[Any]) -> tuple[Any, Any, Any]:
     """The cable unit vector's components ``(x, y, z)`` from ``(cos a, sin a, cos b, sin b)``
     (arrays of any one shape): what :func:`cable_directions` stacks, for the code that keeps
     the angles' cosines and sines between steps (:class:`slung.fast_model.FastModel`)."""

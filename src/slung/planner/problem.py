@@ -57,6 +57,19 @@ DEFAULT_IPOPT: dict[str, Any] = {
 
 
 
+def __getattr__(name: str) -> Any:
+    """Deprecated module attributes, kept for one release."""
+    if name == "OBCA_ROWS":
+        import warnings
+
+        from slung.planner.layout import OBCA_PARTS
+
+        warnings.warn("slung.planner.problem.OBCA_ROWS is deprecated: the rows are declared in "
+                      "slung.planner.layout (NlpRows.triple_rows)", DeprecationWarning, stacklevel=2)
+        return sum(size for _, size, _ in OBCA_PARTS)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 @dataclass(frozen=True)
 class ProblemShape:
     """What fixes the NLP's structure; everything else is a parameter or a bound."""
