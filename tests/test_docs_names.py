@@ -99,6 +99,7 @@ def _paths(doc: Path) -> list[str]:
     found: set[str] = set()
     for m in PATH.finditer(text):
         p = m.group(1).rstrip(".")
+        p = re.sub(r"^[ab]/(?=src/|tests/|docs/|benchmarks/)", "", p)  # a diff's --- a/ and +++ b/ paths
         if SKIP.search(p):
             continue
         # a relative link ([x](design-notes/y.md)) or a repository path (`benchmarks/x.py`)
