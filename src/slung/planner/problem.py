@@ -35,14 +35,16 @@ from slung.planner import kernels
 from slung.planner.layout import SCALARS, NlpLayout
 from slung.planner.transcription import stages_per_interval, step_implicit
 
-# Degenerate minimum-time problem: stop at an acceptable level once t_N has settled; QAMD
-# ordering, mu-based bound multipliers (see docs/design-notes/ipopt-defaults.md).
+# Degenerate minimum-time problem: stop at the first acceptable iterate once t_N has settled
+# (one, not two in a row: the crawl's constraint violation oscillates, so two in a row came at
+# a release-dependent iteration); QAMD ordering, mu-based bound multipliers (see
+# docs/design-notes/ipopt-defaults.md).
 DEFAULT_IPOPT: dict[str, Any] = {
     "print_level": 0,
     "sb": "yes",
     "tol": 1e-6,
     "acceptable_tol": 1e-2,
-    "acceptable_iter": 2,
+    "acceptable_iter": 1,
     "acceptable_constr_viol_tol": 1e-2,
     "acceptable_obj_change_tol": 1e-4,
     "max_iter": 3000,
