@@ -2,13 +2,22 @@
 
     .venv/bin/python benchmarks/planner.py                 # both paper scenarios, 5 runs each
     .venv/bin/python benchmarks/planner.py --runs 3 --scenarios paper-sim2 --json out/bench.json
+    .venv/bin/python benchmarks/planner.py --scenarios paper-sim1-boxes paper-sim2-boxes \\
+        --integrators rk4 --json benchmarks/results/planner-paper-boxes.json
+    .venv/bin/python benchmarks/planner.py --suite boxes-3uav --split test --count 30 \\
+        --integrators rk4 --json benchmarks/results/planner-boxes-3uav-test.json
 
 For every (scenario, collision model, transcription): the NLP is built once (build time
 reported on its own), then solved ``--runs`` times cold (the default straight-line guess, no
 warm start) and the median wall time of ``slung.plan`` (guess, obstacle pruning, IPOPT) is
 reported with the iterations, t_N and whether :func:`slung.verify` passes. The dual/distance
 ratio is taken per run pair inside one process (the two alternate), so machine drift cancels.
-Writes a JSON table and, with ``--plot``, a bar chart through :mod:`slung.plot`.
+With ``--suite`` each of ``--count`` scenarios of the split is planned by both models (again,
+timed, when the first solve built an NLP), and one row per model gives the medians over the
+scenarios (solve s, iterations, t_N), the solved and verified counts and the median per-scenario
+dual/distance time ratio; the per-scenario figures go to the JSON's ``scenarios``.
+Writes a JSON (``meta``: commit, library versions, load; ``rows``; ``scenarios``) and, with
+``--plot``, a bar chart through :mod:`slung.plot`.
 """
 
 from __future__ import annotations
@@ -18,9 +27,12 @@ import json
 import os
 import statistics
 import sys
+import time
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from provenance import provenance  # noqa: E402
 
 import slung  # noqa: E402
 from slung.atomic import atomic_write_text  # noqa: E402
@@ -38,20 +50,23 @@ def bench_pair(scenario, integrator: str, nodes: int, runs: int) -> list[dict]:
              for c in ("dual", "distance")}
     build = {c: p.stats["shape_build_time_s"] for c, p in plans.items()}
     times: dict[str, list[float]] = {"dual": [], "distance": []}
+    cpu: dict[str, list[float]] = {"dual": [], "distance": []}
     for _ in range(runs):
         for c in ("dual", "distance"):
+            start = time.process_time()
             plans[c] = slung.plan(scenario, collision=c, integrator=integrator, nodes=nodes)
+            cpu[c].append(time.process_time() - start)
             times[c].append(plans[c].stats["solve_time_s"])
     ratio = statistics.median(d / b for d, b in zip(times["dual"], times["distance"]))
     rows = []
     for c, plan in plans.items():
         report = slung.verify(plan)
-        paper_time, paper_tn = PAPER[(scenario.name, c)]
+        paper_time, paper_tn = PAPER.get((scenario.name, c), (None, None))
         rows.append({
             "scenario": scenario.name, "collision": c, "integrator": integrator, "nodes": nodes,
             "status": plan.status.value, "solve_time_s": statistics.median(times[c]),
             "solve_time_min_s": min(times[c]), "solve_time_max_s": max(times[c]),
-            "build_time_s": build[c], "iterations": plan.stats["iterations"],
+            "solve_cpu_s": statistics.median(cpu[c]), "build_time_s": build[c], "iterations": plan.stats["iterations"],
             "t_final": plan.t_final, "verify_ok": report.ok,
             "verify_failed": [k.name for k in report.failed],
             "dual_over_distance_time": ratio, "n_variables": plan.stats["n_variables"],
@@ -62,18 +77,77 @@ def bench_pair(scenario, integrator: str, nodes: int, runs: int) -> list[dict]:
     return rows
 
 
+def timed_plan(scenario, collision: str, integrator: str, nodes: int) -> tuple[slung.Plan, float]:
+    """A cold plan and the process CPU time it took (s; IPOPT runs on one thread, so on a shared
+    machine this is the figure load does not inflate); solved again when the first call built an
+    NLP, so that its times are a solve's."""
+    for _ in range(2):
+        start = time.process_time()
+        plan = slung.plan(scenario, collision=collision, integrator=integrator, nodes=nodes)
+        cpu = time.process_time() - start
+        if plan.stats.get("build_time_s", 0.0) == 0.0:
+            break
+    return plan, cpu
+
+
+def bench_suite(suite_name: str, split: str, count: int, integrator: str, nodes: int) -> tuple[list[dict], list[dict]]:
+    """Both models on ``count`` scenarios of a suite split: one summary row per model and the
+    per-scenario figures."""
+    from slung.families import Suite
+
+    suite = Suite.load(suite_name)
+    per: list[dict] = []
+    for index in range(count):
+        scenario = suite.scenario(split, index)
+        entry: dict = {"suite": suite_name, "split": split, "index": index}
+        for c in ("dual", "distance"):
+            plan, cpu = timed_plan(scenario, c, integrator, nodes)
+            entry[c] = {"status": plan.status.value, "solve_time_s": plan.stats["solve_time_s"], "solve_cpu_s": cpu,
+                        "iterations": plan.stats["iterations"], "t_final": plan.t_final,
+                        "verify_ok": bool(plan.success and slung.verify(plan).ok),
+                        "n_variables": plan.stats["n_variables"],
+                        "kept_obstacles": len(plan.multipliers.get("kept_obstacles", []))}
+        per.append(entry)
+        print(f"{suite_name} {split} {index}: " + "  ".join(
+            f"{c} {entry[c]['status']} {entry[c]['solve_time_s']:.3f} s {entry[c]['iterations']} it "
+            f"t_N {entry[c]['t_final']:.3f}" for c in ("dual", "distance")), file=sys.stderr, flush=True)
+    ratio = statistics.median(e["dual"]["solve_time_s"] / e["distance"]["solve_time_s"] for e in per)
+    rows = []
+    for c in ("dual", "distance"):
+        runs = [e[c] for e in per]
+        rows.append({
+            "scenario": f"{suite_name}/{split}[0:{count}]", "collision": c, "integrator": integrator,
+            "nodes": nodes, "status": f"{sum(r['status'] == 'solved' for r in runs)}/{count} solved",
+            "solve_time_s": statistics.median(r["solve_time_s"] for r in runs),
+            "solve_time_min_s": min(r["solve_time_s"] for r in runs),
+            "solve_time_max_s": max(r["solve_time_s"] for r in runs), "build_time_s": float("nan"),
+            "solve_cpu_s": statistics.median(r["solve_cpu_s"] for r in runs),
+            "iterations": statistics.median(r["iterations"] for r in runs),
+            "t_final": statistics.median(r["t_final"] for r in runs),
+            "verify_ok": all(r["verify_ok"] for r in runs), "verified": sum(r["verify_ok"] for r in runs),
+            "verify_failed": [], "dual_over_distance_time": ratio,
+            "n_variables": statistics.median(r["n_variables"] for r in runs),
+            "paper_solve_time_s": None, "paper_t_final": None,
+        })
+    return rows, per
+
+
 def format_table(rows: list[dict]) -> str:
-    head = (f"{'scenario':<11} {'model':<8} {'integ':<5} {'N':>3} {'status':<8} {'solve s':>8} "
+    head = (f"{'scenario':<11} {'model':<8} {'integ':<5} {'N':>3} {'status':<8} {'solve s':>8} {'cpu s':>6} "
             f"{'iters':>5} {'build s':>7} {'t_N s':>6} {'verify':<6} {'dual/dist':>9} "
             f"{'paper s':>7} {'paper t_N':>9}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(
             f"{r['scenario']:<11} {r['collision']:<8} {r['integrator']:<5} {r['nodes']:>3} "
-            f"{r['status']:<8} {r['solve_time_s']:>8.3f} {r['iterations']:>5} {r['build_time_s']:>7.2f} "
+            f"{r['status']:<8} {r['solve_time_s']:>8.3f} {r['solve_cpu_s']:>6.3f} {r['iterations']:>5} {r['build_time_s']:>7.2f} "
             f"{r['t_final']:>6.3f} {'ok' if r['verify_ok'] else 'FAIL':<6} "
-            f"{r['dual_over_distance_time']:>9.2f} {r['paper_solve_time_s']:>7.2f} {r['paper_t_final']:>9.2f}")
+            f"{r['dual_over_distance_time']:>9.2f} {_paper(r['paper_solve_time_s'], 7)} {_paper(r['paper_t_final'], 9)}")
     return "\n".join(lines)
+
+
+def _paper(value: float | None, width: int) -> str:
+    return f"{value:>{width}.2f}" if value is not None else f"{'-':>{width}}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -83,9 +157,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--integrators", nargs="+", default=[c[0] for c in CONFIGS])
     parser.add_argument("--json", type=Path, default=Path("out/bench/planner.json"))
     parser.add_argument("--plot", type=Path, default=None, help="bar chart of the table (PNG)")
+    parser.add_argument("--suite", default=None, help="plan --count scenarios of this suite instead of --scenarios")
+    parser.add_argument("--split", default="test")
+    parser.add_argument("--count", type=int, default=30)
     args = parser.parse_args(argv)
-    rows = []
-    for name in args.scenarios:
+    rows: list[dict] = []
+    per: list[dict] = []
+    for integrator, nodes in CONFIGS:
+        if args.suite and integrator in args.integrators:
+            suite_rows, suite_per = bench_suite(args.suite, args.split, args.count, integrator, nodes)
+            rows, per = rows + suite_rows, per + suite_per
+    for name in [] if args.suite else args.scenarios:
         scenario = slung.Scenario.load(name)
         for integrator, nodes in CONFIGS:
             if integrator in args.integrators:
@@ -93,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"done {name} {integrator}", file=sys.stderr, flush=True)
     print(format_table(rows))
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.json, json.dumps(rows, indent=1) + "\n")
+    atomic_write_text(args.json, json.dumps({"meta": provenance(), "rows": rows, "scenarios": per}, indent=1) + "\n")
     if args.plot:
         from slung.plot import plot_benchmark_table
 
