@@ -90,9 +90,11 @@ def timed_plan(scenario, collision: str, integrator: str, nodes: int) -> tuple[s
     return plan, cpu
 
 
-def bench_suite(suite_name: str, split: str, count: int, integrator: str, nodes: int) -> tuple[list[dict], list[dict]]:
+def bench_suite(suite_name: str, split: str, count: int, integrator: str, nodes: int,
+                save=None) -> tuple[list[dict], list[dict]]:
     """Both models on ``count`` scenarios of a suite split: one summary row per model and the
-    per-scenario figures."""
+    per-scenario figures; ``save(rows, per)``, when given, after every scenario (a long run
+    interrupted keeps what it measured)."""
     from slung.families import Suite
 
     suite = Suite.load(suite_name)
@@ -110,7 +112,16 @@ def bench_suite(suite_name: str, split: str, count: int, integrator: str, nodes:
         per.append(entry)
         print(f"{suite_name} {split} {index}: " + "  ".join(
             f"{c} {entry[c]['status']} {entry[c]['solve_time_s']:.3f} s {entry[c]['iterations']} it "
-            f"t_N {entry[c]['t_final']:.3f}" for c in ("dual", "distance")), file=sys.stderr, flush=True)
+            f"t_N {entry[c]['t_final']:.3f} verify {entry[c]['verify_ok']}" for c in ("dual", "distance")),
+            file=sys.stderr, flush=True)
+        if save is not None:
+            save(suite_rows(suite_name, split, per, integrator, nodes), per)
+    return suite_rows(suite_name, split, per, integrator, nodes), per
+
+
+def suite_rows(suite_name: str, split: str, per: list[dict], integrator: str, nodes: int) -> list[dict]:
+    """One summary row per model over the scenarios planned so far."""
+    count = len(per)
     ratio = statistics.median(e["dual"]["solve_time_s"] / e["distance"]["solve_time_s"] for e in per)
     rows = []
     for c in ("dual", "distance"):
@@ -129,7 +140,7 @@ def bench_suite(suite_name: str, split: str, count: int, integrator: str, nodes:
             "n_variables": statistics.median(r["n_variables"] for r in runs),
             "paper_solve_time_s": None, "paper_t_final": None,
         })
-    return rows, per
+    return rows
 
 
 def format_table(rows: list[dict]) -> str:
@@ -163,10 +174,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     rows: list[dict] = []
     per: list[dict] = []
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+
+    def save(rows_now: list[dict], per_now: list[dict]) -> None:
+        atomic_write_text(args.json, json.dumps({"meta": provenance(), "rows": rows_now, "scenarios": per_now},
+                                                indent=1) + "\n")
+
     for integrator, nodes in CONFIGS:
         if args.suite and integrator in args.integrators:
-            suite_rows, suite_per = bench_suite(args.suite, args.split, args.count, integrator, nodes)
-            rows, per = rows + suite_rows, per + suite_per
+            some_rows, some_per = bench_suite(args.suite, args.split, args.count, integrator, nodes,
+                                              lambda r, p, done=(rows, per): save(done[0] + r, done[1] + p))
+            rows, per = rows + some_rows, per + some_per
     for name in [] if args.suite else args.scenarios:
         scenario = slung.Scenario.load(name)
         for integrator, nodes in CONFIGS:
@@ -174,8 +192,7 @@ def main(argv: list[str] | None = None) -> int:
                 rows += bench_pair(scenario, integrator, nodes, args.runs)
                 print(f"done {name} {integrator}", file=sys.stderr, flush=True)
     print(format_table(rows))
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.json, json.dumps({"meta": provenance(), "rows": rows, "scenarios": per}, indent=1) + "\n")
+    save(rows, per)
     if args.plot:
         from slung.plot import plot_benchmark_table
 
