@@ -12,23 +12,34 @@ from slung.geometry import Cylinder
 
 
 @pytest.fixture(scope="module")
-def crossing():
-    """paper-sim1 with a cylinder that crosses the team's straight path (x ~ 0.15 m, along y)
-    at y = 0 when the team would be there (~3 s in)."""
-    base = slung.Scenario.load("paper-sim1")
-    crosser = Cylinder(center=(-1.05, 0.0), radius=0.15, height=2.0, velocity=(0.4, 0.0, 0.0))
+def static_plan():
+    plan = slung.plan(slung.Scenario.load("paper-sim1"))
+    assert plan.success
+    return plan
+
+
+@pytest.fixture(scope="module")
+def crossing(static_plan):
+    """paper-sim1 with a cylinder moving along x at 0.4 m/s that is where the static plan's
+    payload crosses y = 0 when it does (~3 s in; placed from the plan, whose path moves with
+    IPOPT's release and defaults)."""
+    base = static_plan.scenario
+    t = np.linspace(0.0, static_plan.t_final, 601)
+    payload = static_plan.sample(t)[:, :3]
+    i = int(np.argmin(np.abs(payload[:, 1])))
+    crosser = Cylinder(center=(float(payload[i, 0] - 0.4 * t[i]), 0.0), radius=0.15, height=2.0,
+                       velocity=(0.4, 0.0, 0.0))
     return base, base.replace(obstacles=(*base.obstacles, crosser))
 
 
-def test_a_plan_around_a_moving_obstacle_verifies_over_time(crossing):
+def test_a_plan_around_a_moving_obstacle_verifies_over_time(crossing, static_plan):
     base, moving = crossing
     plan = slung.plan(moving)
     assert plan.success, plan.message
     report = slung.verify(plan)
     assert report.ok, report.table()
     # the static plan, flown among the moving obstacle, is hit: the motion is what the NLP avoided
-    static = slung.plan(base)
-    assert static.success
+    static = static_plan
     hit = slung.verify(dataclasses.replace(static, scenario=moving))
     assert [c.name for c in hit.failed] == ["obstacle_clearance_min"]
 

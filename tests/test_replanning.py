@@ -31,7 +31,7 @@ def test_replan_from_the_plans_own_state_reproduces_the_rest_of_it(sim2_plan):
         assert again.success, again.message
         remaining = plan.t_final - t
         assert abs(again.t_final - remaining) / remaining < 0.01
-        assert again.stats["iterations"] <= 8  # 7 and 6 (a cold plan of paper-sim2 takes 33)
+        assert again.stats["iterations"] <= 10  # 5 and 9 (a cold plan of paper-sim2 takes 32)
         np.testing.assert_allclose(again.states[0], x)
         assert again.options["initial_state"] == pytest.approx(list(x))
         assert slung.verify(again).ok

@@ -51,6 +51,11 @@ DEFAULT_NODES = 25
 #: of a 1e-6 m/s limit takes ~0.3 s, past any time limit's slack)
 MAX_FLIGHT_S = 3600.0
 
+#: m/s an ``initial_state``'s payload velocity may exceed its limit by: a plan rides its limit,
+#: held to IPOPT's tolerance between the nodes (paper-sim2's cold plan sampled at t = 0.2 s:
+#: 1.6e-5 m/s over), and planning on from its own state must not be called infeasible
+START_VELOCITY_SLACK_MPS = 1e-3
+
 _CACHE: dict[ProblemShape, Planner] = {}
 
 
@@ -246,7 +251,7 @@ def precheck(scenario, start: np.ndarray | None = None) -> str:
                 f"limit, beyond any flight ({MAX_FLIGHT_S:g} s)")
     x0 = start_state(scenario, start)
     which_start = "start" if start is None else "initial_state"
-    if start is not None and np.any(np.abs(x0[sys.nq: sys.nq + 3]) > np.asarray(lim.payload_velocity_max) + 1e-9):
+    if start is not None and np.any(np.abs(x0[sys.nq: sys.nq + 3]) > np.asarray(lim.payload_velocity_max) + START_VELOCITY_SLACK_MPS):
         return "initial_state: the payload's velocity exceeds limits.payload_velocity_max"
     payload0, alpha0, beta0 = sys.unpack_q(x0[: sys.nq])
     ends = ((which_start, payload0, alpha0, beta0, False),
