@@ -51,6 +51,7 @@ def provenance() -> dict[str, Any]:
                             "numpy": numpy.__version__, **casadi_build(),
                             "machine": platform.machine(), "cpus": os.cpu_count(),
                             "load_average": [round(x, 2) for x in os.getloadavg()],
+                            "slung_compile": os.environ.get("SLUNG_COMPILE", "auto"),
                             "argv": sys.argv[1:]}
     try:
         import mujoco
