@@ -10,6 +10,13 @@ on CasADi's virtual machine), ``0`` (never), ``1`` (always; an error when it can
 way the values are the same, so no result depends on whether a compiler is installed. The
 libraries are kept in :func:`cache_dir` (``$SLUNG_CACHE_DIR/kernels``, by default
 ``~/.cache/slung/kernels``), keyed by a hash of their source.
+
+Loading a library runs its code, so the cache is trusted no further than it is checked
+(:func:`load_compiled`): the folder is made owner-only, a folder or file in it that another
+user could write is refused, and each library is loaded only when its sha256 is the one the
+manifest beside it (``slung_<key>.json``) recorded when this code compiled it, for the same
+source and compiler; anything else is compiled again. See docs/design-notes/input-boundary.md
+("Caches") for the threat model.
 """
 
 from __future__ import annotations
@@ -89,12 +96,28 @@ def library_path(source: str, compiler: list[str] | None) -> Path:
 
 def load_compiled(functions: list[ca.Function], options: dict | None = None) -> list[ca.Function]:
     """The same functions, from a shared library compiled from their C (cached, see
-    :func:`library_path`), with ``options`` of :func:`casadi.external`. A cached library that
-    does not load (damaged) is compiled again once."""
+    :func:`library_path`), with ``options`` of :func:`casadi.external`.
+
+    A cached library is loaded only after :func:`library_problem` finds nothing wrong with it
+    (the cache folder owner-only, the library and its manifest not writable by others, the
+    library's sha256 the one its manifest recorded when it was compiled, for this source and
+    compiler); otherwise, or when it does not load (damaged), it is compiled again, once.
+
+    Raises:
+        CacheRefused: (a RuntimeError) the cache folder is writable by others or not the
+        user's: nothing in it is loaded (:func:`compiled_or_vm` then evaluates on the VM).
+    """
     source, compiler = kernel_source(functions), c_compiler()
     library = library_path(source, compiler)  # the compiler that keys the library also builds it
+    check_cache_folder(library.parent)
+    expected = _manifest_fields(source, compiler)
     for attempt in range(2):
-        if not library.exists():
+        why = library_problem(library, expected)
+        if why:
+            if library.exists() or manifest_path(library).exists():
+                warnings.warn(f"compiled library {library.name} refused ({why}); compiling it again", stacklevel=3)
+            library.unlink(missing_ok=True)
+            manifest_path(library).unlink(missing_ok=True)
             _compile(source, compiler, library)
         try:
             return [ca.external(f.name(), str(library), options or {}) for f in functions]
@@ -103,6 +126,97 @@ def load_compiled(functions: list[ca.Function], options: dict | None = None) -> 
                 raise
             library.unlink(missing_ok=True)
     raise AssertionError("unreachable")
+
+
+class CacheRefused(RuntimeError):
+    """The kernel cache folder (or a file in it) may be written by someone else: nothing in it
+    is loaded, since loading a library runs its code."""
+
+
+def check_cache_folder(folder: Path) -> None:
+    """Create ``folder`` (and missing parents) owner-only (0700); raise :class:`CacheRefused`
+    when it, or the folder it is in, is writable by group or others, or is owned by another
+    user than this one or root."""
+    try:
+        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CacheRefused(f"cannot create the kernel cache {folder}: {exc.strerror or exc}") from exc
+    for path in (folder, folder.parent):
+        problem = _unsafe(path)
+        if problem:
+            raise CacheRefused(f"kernel cache {folder} refused: {path} {problem} (chmod go-w, or set "
+                               f"SLUNG_CACHE_DIR to a folder of your own)")
+
+
+def _unsafe(path: Path) -> str:
+    """Why ``path`` could be changed by someone other than this user (or root), or ``""``."""
+    import stat
+
+    try:
+        info = path.lstat()
+    except OSError as exc:
+        return f"cannot be inspected ({exc.strerror or exc})"
+    if not hasattr(os, "getuid"):  # no POSIX ownership (Windows): nothing to check
+        return ""
+    if info.st_uid not in (os.getuid(), 0):
+        return f"is owned by another user (uid {info.st_uid})"
+    if stat.S_ISDIR(info.st_mode) and info.st_mode & stat.S_ISVTX and info.st_uid == 0:
+        return ""  # a sticky root folder such as /tmp: others cannot replace what is ours in it
+    if info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return "is writable by group or others"
+    return ""
+
+
+def _sha256(handle) -> str:
+    digest = hashlib.sha256()
+    for block in iter(lambda: handle.read(2**20), b""):
+        digest.update(block)
+    return digest.hexdigest()
+
+
+def manifest_path(library: Path) -> Path:
+    """The manifest of ``library``: its sha256, source hash and compiler, written when it was compiled."""
+    return library.with_suffix(".json")
+
+
+def _manifest_fields(source: str, compiler: list[str] | None) -> dict:
+    return {"source_sha256": hashlib.sha256(source.encode()).hexdigest(), "compiler": compiler,
+            "flags": list(CFLAGS), "machine": [platform.system(), platform.machine()]}
+
+
+def library_problem(library: Path, expected: dict) -> str:
+    """Why the cached ``library`` must not be loaded, or ``""``: missing, not a regular file of
+    this user's, writable by others, no manifest, or a sha256, source hash or compiler other
+    than its manifest records (a planted, replaced or damaged library)."""
+    import json
+
+    from slung.errors import SlungError
+    from slung.untrusted import open_regular, parse_json
+
+    manifest = manifest_path(library)
+    if not library.exists():
+        return "not compiled yet"
+    for path in (library, manifest):
+        if not path.exists():
+            return f"no {path.name}"
+        problem = _unsafe(path)
+        if problem:
+            return f"{path.name} {problem}"
+    try:
+        with open_regular(manifest, "kernel manifest", 2**16) as handle:
+            recorded = parse_json(handle.read(2**16 + 1), "manifest")
+        with open_regular(library, "compiled library", 2**30) as handle:
+            digest = _sha256(handle)
+    except (SlungError, OSError, json.JSONDecodeError) as exc:
+        return f"unreadable ({exc})"
+    if not isinstance(recorded, dict):
+        return "a damaged manifest"
+    for key, value in expected.items():
+        if recorded.get(key) != value:
+            return f"its manifest's {key} differs"
+    if recorded.get("sha256") != digest:
+        return "its sha256 is not the one recorded when it was compiled"
+    return ""
 
 
 def compiled_or_vm(functions: list[ca.Function], what: str, options: dict | None = None,
@@ -136,5 +250,18 @@ def _compile(source: str, compiler: list[str] | None, library: Path) -> None:
             raise RuntimeError(f"compiling CasADi functions took over {COMPILE_TIMEOUT_S} s") from None
         if done.returncode != 0:
             raise RuntimeError(f"compiling CasADi functions failed: {done.stderr[-2000:]}")
-        with open(out, "rb") as built:  # slung.atomic: another process sees all of it or none
+        with open(out, "rb") as built:
+            digest = _sha256(built)
+            built.seek(0)
+            # slung.atomic: another process sees all of it or none; the manifest last, so that a
+            # library without one (a crash between) is compiled again
             atomic_write(library, lambda target: shutil.copyfileobj(built, target))
+        import json
+
+        fields = {**_manifest_fields(source, compiler), "sha256": digest}
+        atomic_write(manifest_path(library), lambda target: target.write(json.dumps(fields, indent=1).encode()))
+        for path in (library, manifest_path(library)):
+            try:
+                os.chmod(path, 0o600 if path.suffix == ".json" else 0o700)
+            except OSError:
+                pass

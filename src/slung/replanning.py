@@ -30,6 +30,7 @@ iterations, wall time, t_N and the problem it solved (:class:`ReplanProblem`, wh
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 from collections.abc import Sequence
@@ -41,7 +42,7 @@ import numpy as np
 from slung.control.reference import Reference
 from slung.control.tracker import PlanTracker, TrackerGains
 from slung.errors import ValidationError
-from slung.estimation import ObserverNoise, StateObserver
+from slung.estimation import MeasurementGuard, ObserverNoise, StateObserver
 from slung.kinematics import state_from_positions
 from slung.planner.inputs import state_bounds
 from slung.planner.options import check_options
@@ -50,6 +51,7 @@ from slung.planner.shift import shifted_guess
 from slung.planner.solve import plan as plan_task
 
 ObstaclePrediction = Literal["known", "constant-velocity"]
+_LOG = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -126,6 +128,9 @@ class ReplanOptions:
             raise ValidationError("replan", f"must be True or False, got {self.replan!r}")
         if self.obstacles not in ("known", "constant-velocity"):
             raise ValidationError("obstacles", f"must be 'known' or 'constant-velocity', got {self.obstacles!r}")
+        from slung.replan_options import check_solver_options
+
+        check_solver_options(self)  # ipopt against IPOPT's option list, planner_options as slung.plan's
 
 
 #: a re-plan starts next to its optimum: a small barrier parameter held (monotone) rather than
@@ -199,12 +204,13 @@ class Replanner:
         hold: how long (s) the goal is held after a plan's t_N (the reference's tail).
     """
 
-    def __init__(self, scenario, plan, dt: float, options: ReplanOptions | None = None,
+    def __init__(self, scenario, plan, dt: float, options: ReplanOptions | dict[str, Any] | None = None,
                  gains: TrackerGains | None = None, hold: float = 5.0) -> None:
-        if not plan.success:
-            raise ValidationError("plan", f"a re-planner starts from a successful plan, got {plan.status.value}")
-        self.scenario, self.dt, self.hold = scenario, float(dt), float(hold)
-        self.options = options or ReplanOptions()
+        from slung.replan_options import check_replanner
+
+        dt, options, hold = check_replanner(scenario, plan, dt, options, gains, hold)
+        self.scenario, self.dt, self.hold = scenario, dt, hold
+        self.options = options
         self.gains = gains
         self._planner_options = {**REPLAN_PLANNER_OPTIONS, **self.options.planner_options}
         self._ipopt = {**REPLAN_IPOPT, **self.options.ipopt}
@@ -212,6 +218,7 @@ class Replanner:
         self._observer = (StateObserver(scenario.system, self.dt, ObserverNoise(**self.options.observer_noise))
                           if self.options.observer and self.options.replan else None)
         self._first = self._preflight(plan)
+        self._guard = MeasurementGuard(scenario.system.n, _measurement_of(plan))
         self.reset()
 
     def _preflight(self, plan):
@@ -241,6 +248,7 @@ class Replanner:
         self._last_thrust: np.ndarray | None = None  # (nu,) N commanded at the last step
         if self._observer is not None:
             self._observer.reset()
+        self._guard.reset()
 
     def _use(self, plan, origin: float) -> None:
         self.plan, self.origin = plan, float(origin)
@@ -252,7 +260,16 @@ class Replanner:
                uav_vel: np.ndarray, obstacles: tuple | None = None) -> np.ndarray:
         """Thrusts (n, 3) N at episode time ``t`` (s) for the measured payload position and
         velocity (3,) and UAV positions and velocities (n, 3); re-plans first when one is due.
-        ``obstacles``: the obstacles as measured now (``obstacles="constant-velocity"``)."""
+        ``obstacles``: the obstacles as measured now (``obstacles="constant-velocity"``).
+
+        The arguments are checked (:class:`~slung.estimation.MeasurementGuard`): a wrong shape,
+        a time not finite, negative or earlier than the last is a ValidationError naming it; a
+        measurement holding NaN, or one far from where the last one puts the team, is a sensor
+        fault, replaced by that prediction (the observer predicts instead of correcting)."""
+        t, payload, payload_vel, uav, uav_vel = self._guard(t, payload, payload_vel, uav, uav_vel)
+        if self._observer is not None and not self._guard.fresh:
+            self._observer.predict_next()
+        obstacles = self._guard.obstacles(t, obstacles, self.scenario.obstacles)
         self._take_pending(t)
         state = self._state(t, payload, payload_vel, uav, uav_vel) if self.options.replan else None
         if state is not None and t + 1e-9 >= self._next_replan:
@@ -311,7 +328,15 @@ class Replanner:
             warm_from, origin = self._unfinished
         problem = ReplanProblem(self._world_at(t, obstacles), warm_from, t - origin,
                                 admissible_start(self.scenario, measured, self._planner_options))
-        new = solve_replan(problem, self._planner_options, self._ipopt, self.options.time_limit)
+        try:
+            new = solve_replan(problem, self._planner_options, self._ipopt, self.options.time_limit)
+        except Exception as exc:  # noqa: BLE001 - a solver that crashes leaves the plan in force, logged
+            wall = time.perf_counter() - t0
+            _LOG.warning("re-plan at t = %.3f s raised %s: %s; the plan in force is kept", t, type(exc).__name__, exc)
+            self._unfinished = None
+            self._next_replan = max(self._next_replan, t + wall)
+            self.log.append(Replan(t, "error", 0, wall, math.nan, math.nan, None, problem))
+            return
         wall = time.perf_counter() - t0
         cut = new.status == PlanStatus.TIME_LIMIT and new.multipliers.get("x") is not None
         self._unfinished = (new, t) if cut and self.options.resume else None
@@ -393,3 +418,14 @@ def obstacle_centre(obstacle) -> np.ndarray:
     if hasattr(obstacle, "half_size"):
         return np.asarray(obstacle.center, float)
     return np.array([*obstacle.center, obstacle.base], float)
+
+
+def _measurement_of(plan) -> tuple[np.ndarray, ...]:
+    """The measurement (payload, its velocity, UAVs, their velocities) of a plan's first state."""
+    from slung.kinematics import uav_positions, uav_velocities
+
+    sys = plan.scenario.system
+    lengths = np.asarray(sys.cable_length, float)
+    p, a, b = sys.unpack_q(plan.states[0][: sys.nq])
+    v, ad, bd = sys.unpack_q(plan.states[0][sys.nq:])
+    return p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths)

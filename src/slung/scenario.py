@@ -59,7 +59,7 @@ from slung.errors import SlungError, ValidationError
 from slung.geometry import Box, Cylinder, DistanceEngine, Obstacle, cable_body_bottom, obstacles_at
 from slung.resources import shipped_dirs
 from slung.system import System, cable_directions
-from slung.untrusted import parse_toml, read_text, short_repr
+from slung.untrusted import check_path, parse_toml, read_text, save_error, short_repr
 
 
 @dataclass(frozen=True)
@@ -179,8 +179,11 @@ class Scenario:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write TOML atomically (temporary file, then rename)."""
-        path = Path(path)
-        atomic_write_text(path, self.to_toml())
+        path = check_path(path)
+        try:
+            atomic_write_text(path, self.to_toml())
+        except OSError as exc:
+            raise save_error(path, "scenario", exc) from exc
         return path
 
     def replace(self, **changes: Any) -> Scenario:
@@ -694,7 +697,7 @@ def _configuration_dict(cfg: Configuration) -> dict[str, Any]:
 
 
 def _resolve(name_or_path: str | os.PathLike) -> Path:
-    path = Path(name_or_path)
+    path = check_path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         if not path.exists():
             raise SlungError(f"scenario file {path} does not exist")

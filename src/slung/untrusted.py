@@ -34,16 +34,12 @@ def read_text(path: str | os.PathLike, what: str, *, max_bytes: int = MAX_TEXT_B
         SlungError: if it is missing, a folder, unreadable or larger than ``max_bytes``.
         ValidationError: (field ``what``) if it is not UTF-8.
     """
-    path = Path(path)
-    try:
-        if path.is_dir():
-            raise SlungError(f"{path} is a folder, not a {what} file")
-        size = path.stat().st_size
-        if size > max_bytes:
-            raise SlungError(f"{path}: a {what} file of {size} bytes is larger than the {max_bytes} allowed")
-        data = path.read_bytes()
-    except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
-        raise SlungError(f"{path!s:.200}: cannot read {what} file ({getattr(exc, 'strerror', None) or exc})") from exc
+    path = check_path(path)
+    with open_regular(path, what, max_bytes) as handle:
+        try:
+            data = handle.read(max_bytes + 1)
+        except OSError as exc:
+            raise SlungError(f"{path!s:.200}: cannot read {what} file ({exc.strerror or exc})") from exc
     if len(data) > max_bytes:  # grew since the stat (or a special file reporting size 0)
         raise SlungError(f"{path}: a {what} file larger than the {max_bytes} bytes allowed")
     try:
@@ -102,10 +98,136 @@ def check_seconds(field: str, value: Any, *, allow_none: bool = True) -> float |
     :class:`ValidationError` naming ``field``."""
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
-        none = " or None" if allow_none and not field.startswith("--") else ""
-        raise ValidationError(field, f"must be a finite number of seconds > 0{none}, got {value!r}")
-    return float(value)
+    none = " or None" if allow_none and not field.startswith("--") else ""
+    return check_number(field, value, low=0.0, low_open=True, what=f"a finite number of seconds > 0{none}")
+
+
+REALS = (int, float, np.integer, np.floating)
+INTEGERS = (int, np.integer)
+
+
+def check_number(field: str, value: Any, *, low: float | None = None, high: float | None = None,
+                 low_open: bool = False, high_open: bool = False, integer: bool = False,
+                 allow_none: bool = False, what: str = "") -> Any:
+    """``value`` as a finite real number (``int`` where ``integer``) within ``[low, high]``
+    (``low_open`` / ``high_open``: the bound itself excluded), or None where ``allow_none``;
+    else a :class:`ValidationError` naming ``field``. A bool, a string, a complex number, NaN,
+    infinity or an integer too large for a float are refused: the one check of "a finite
+    number, not a bool" that slung's arguments share. ``what`` replaces the message's
+    description of what is wanted."""
+    if value is None and allow_none:
+        return None
+    ok = not isinstance(value, (bool, np.bool_)) and isinstance(value, INTEGERS if integer else REALS)
+    if ok:
+        try:
+            real = float(value)
+        except OverflowError:  # an integer beyond a float
+            real = math.inf if value > 0 else -math.inf
+        ok = math.isfinite(real) and (low is None or (real > low if low_open else real >= low)) \
+            and (high is None or (real < high if high_open else real <= high))
+    if not ok:
+        if not what:
+            what = "an integer" if integer else "a finite number"
+            if low is not None:
+                what += f" {'>' if low_open else '>='} {low:g}"
+            if high is not None:
+                what += f"{' and' if low is not None else ''} {'<' if high_open else '<='} {high:g}"
+            if allow_none:
+                what += " or None"
+        raise ValidationError(field, f"must be {what}, got {short_repr(value)}")
+    return int(value) if integer else float(value)
+
+
+def real_array(field: str, value: Any, shape: tuple[int | None, ...] | None = None, *, finite: bool = True,
+               what: str = "") -> np.ndarray:
+    """``value`` as a float64 array of ``shape`` (None entries: any size) holding real numbers
+    (finite ones where ``finite``); a :class:`ValidationError` naming ``field`` for strings,
+    complex numbers, objects, a ragged list, another shape or (``finite``) NaN / infinity,
+    which numpy would otherwise convert, drop (an imaginary part) or broadcast silently."""
+    try:
+        array = np.asarray(value)
+    except (ValueError, TypeError) as exc:  # ragged nested lists
+        raise ValidationError(field, f"needs an array of real numbers ({exc})") from None
+    if array.dtype.kind not in "biuf" or array.dtype.kind == "b" and array.ndim == 0:
+        raise ValidationError(field, f"must hold real numbers, got {short_repr(value)} (dtype {array.dtype})")
+    if shape is not None and (array.ndim != len(shape)
+                              or any(s is not None and s != d for s, d in zip(shape, array.shape))):
+        want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+        raise ValidationError(field, f"needs shape {want}{' (' + what + ')' if what else ''}, got {array.shape}")
+    array = array.astype(float)
+    if finite and not np.all(np.isfinite(array)):
+        raise ValidationError(field, "must be finite (no NaN or infinity)")
+    return array
+
+
+# ---- paths ------------------------------------------------------------------------------------
+MAX_PATH_CHARS = 4096  # PATH_MAX of Linux; a file name part at most 255 bytes (NAME_MAX)
+
+
+def check_path(value: Any, field: str = "path") -> Path:
+    """``value`` (a ``str`` or ``os.PathLike``) as a :class:`~pathlib.Path`; a
+    :class:`ValidationError` naming ``field`` for anything else (None, a number, bytes), an
+    empty path, a NUL byte, or a path or name longer than the file system allows."""
+    if isinstance(value, (bytes, bytearray)) or not isinstance(value, (str, os.PathLike)):
+        raise ValidationError(field, f"must be a path (str or os.PathLike), got {type(value).__name__}")
+    try:
+        text = os.fspath(value)
+    except TypeError as exc:
+        raise ValidationError(field, f"must be a path, got {type(value).__name__} ({exc})") from None
+    if not isinstance(text, str):
+        raise ValidationError(field, f"must be a path given as text, got {type(text).__name__}")
+    if not text:
+        raise ValidationError(field, "must be a path, got an empty string")
+    if "\0" in text:
+        raise ValidationError(field, "must not contain a NUL character")
+    if len(text) > MAX_PATH_CHARS or any(len(part.encode("utf-8", "surrogateescape")) > 255
+                                         for part in text.split(os.sep)):
+        raise ValidationError(field, f"a path of {len(text)} characters is longer than the file system allows "
+                              f"({MAX_PATH_CHARS} in all, 255 bytes a name): {text[:40]!r}...")
+    return Path(text)
+
+
+def open_regular(path: str | os.PathLike, what: str, max_bytes: int) -> Any:
+    """``path`` opened for binary reading, if it is a regular file of at most ``max_bytes``;
+    else a :class:`SlungError` (a folder, a FIFO, a device such as ``/dev/zero``, a socket, a
+    missing or unreadable file). Opened without blocking (a FIFO would wait for a writer) and
+    checked on the open descriptor, so a file swapped after a check is caught too."""
+    import stat
+
+    path = check_path(path)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    try:
+        fd = os.open(path, flags)
+    except (OSError, ValueError) as exc:
+        if path.is_dir():
+            raise SlungError(f"{path} is a folder, not a {what} file") from None
+        raise SlungError(f"{path!s:.200}: cannot read {what} file ({getattr(exc, 'strerror', None) or exc})") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise SlungError(f"{path} is a folder, not a {what} file")
+        if not stat.S_ISREG(info.st_mode):
+            raise SlungError(f"{path} is not a regular file (a device, FIFO or socket); a {what} file must be one")
+        if info.st_size > max_bytes:
+            raise SlungError(f"{path}: a {what} file of {info.st_size} bytes is larger than the {max_bytes} allowed")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def save_error(path: Any, what: str, exc: OSError) -> SaveError:
+    """The :class:`SaveError` of a failed write of a ``what`` file to ``path``."""
+    return SaveError(f"cannot write {what} file {str(path)[:200]}: {exc.strerror or exc}"
+                     f"{' (' + str(exc.filename)[:200] + ')' if exc.filename and str(exc.filename) != str(path) else ''}")
+
+
+class SaveError(SlungError, OSError):
+    """A file could not be written (a folder in its place, no permission, a read-only or full
+    file system): a :class:`SlungError` for callers of the API, and an ``OSError`` for code
+    that already catches those."""
 
 
 def short_repr(value: Any, limit: int = 60) -> str:
@@ -134,15 +256,18 @@ class NpzArchive:
     def __init__(self, path: str | os.PathLike, what: str, *, max_bytes: int) -> None:
         import zipfile
 
-        self.path, self.what = Path(path), what
+        self.path, self.what = check_path(path), what
+        # a zip's directory and members are at most what they claim: the file itself is bounded
+        # by the sum of the members' sizes checked below, so cap only the size of the container
+        self._file = open_regular(self.path, what, max_bytes=max(max_bytes, MAX_TEXT_BYTES) * 2)
         try:
-            if self.path.is_dir():
-                raise SlungError(f"{self.path} is a folder, not a {what} file")
-            self._zip = zipfile.ZipFile(self.path)
+            self._zip = zipfile.ZipFile(self._file)
         except OSError as exc:
+            self._file.close()
             raise SlungError(f"{self.path}: cannot read {what} file ({exc.strerror or exc})") from exc
         except (zipfile.BadZipFile, ValueError, EOFError, NotImplementedError, OverflowError) as exc:
             # NotImplementedError: a damaged header claiming a zip version or method Python lacks
+            self._file.close()
             raise ValidationError("file", f"{self._not_one()}: not a zip archive ({exc})") from exc
         self._members = {}
         total = 0
@@ -168,6 +293,7 @@ class NpzArchive:
 
     def close(self) -> None:
         self._zip.close()
+        self._file.close()
 
     @property
     def names(self) -> list[str]:

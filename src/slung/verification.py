@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from slung.dynamics import Model
+from slung.errors import ValidationError
 from slung.system import cable_directions
 
 # what a figure may miss its limit by and still pass (units of the figure)
@@ -186,6 +187,18 @@ def verify(plan, *, substeps: int = 20, tolerances: dict[str, float] | None = No
         tolerances: overrides of :data:`TOLERANCES`.
         accuracy: allowed payload error (m) at the nodes and at the goal.
     """
+    from slung.planner.result import Plan
+    from slung.untrusted import check_number
+
+    if not isinstance(plan, Plan):
+        raise ValidationError("plan", f"must be a slung.Plan (slung.Plan.load(path) reads a file), "
+                              f"got {type(plan).__name__}")
+    substeps = check_number("substeps", substeps, low=1, high=10_000, integer=True)
+    accuracy = check_number("accuracy", accuracy, low=0.0, low_open=True)
+    if tolerances is not None and not isinstance(tolerances, dict):
+        raise ValidationError("tolerances", f"must be a dict of check names to numbers, got {type(tolerances).__name__}")
+    for key, value in (tolerances or {}).items():
+        check_number(f"tolerances.{key}", value)
     tol = {**TOLERANCES, **(tolerances or {})}
     sc, sys = plan.scenario, plan.scenario.system
     model = Model(sys)

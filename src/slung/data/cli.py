@@ -150,6 +150,11 @@ def _solve(args: argparse.Namespace) -> int:
         from slung.atomic import atomic_write_text
 
         atomic_write_text(args.json, json.dumps(summary.to_dict(), indent=1) + "\n")
+    if summary.produced > 0 and summary.solved == 0:
+        print(f"every one of the {summary.produced} records solved now failed "
+              f"({', '.join(f'{k} {v}' for k, v in sorted(summary.statuses.items()))}): check the options",
+              file=sys.stderr)
+        return 1
     return 0
 
 

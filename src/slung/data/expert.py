@@ -78,6 +78,25 @@ def split_planner_options(options: dict[str, Any]) -> tuple[dict[str, Any], dict
     return keywords, rest
 
 
+def check_plan_keywords(keywords: dict[str, Any]) -> None:
+    """The :func:`slung.plan` keywords of a job (``collision``, ``integrator``, ``nodes``,
+    ``solver``, ...) checked as :func:`slung.plan` checks them, before the first record."""
+    from slung.errors import ValidationError
+    from slung.planner import collision
+    from slung.planner.solve import MAX_NODES
+    from slung.planner.transcription import check_integrator
+    from slung.untrusted import check_number
+
+    if "collision" in keywords:
+        collision.check_collision(keywords["collision"])
+    if "integrator" in keywords:
+        check_integrator(keywords["integrator"])
+    if "nodes" in keywords:
+        check_number("nodes", keywords["nodes"], low=2, high=MAX_NODES, integer=True)
+    if "solver" in keywords and keywords["solver"] != "ipopt":
+        raise ValidationError("solver", f"only 'ipopt' is supported, got {keywords['solver']!r}")
+
+
 def planner_expert(options: dict[str, Any]) -> Solve:
     """The planner as expert: :func:`slung.plan` with ``options``, then :func:`slung.verify`.
 
@@ -93,6 +112,7 @@ def planner_expert(options: dict[str, Any]) -> Solve:
 
     keywords, planner_options = split_planner_options(options)
     check_options(planner_options)  # a typo in --option fails the job at once, not every record
+    check_plan_keywords(keywords)
 
     def solve(scenario: Scenario, time_limit: float | None) -> tuple[Any, Any]:
         result = plan(scenario, time_limit=time_limit, options=planner_options, **keywords)

@@ -7,6 +7,8 @@ from dataclasses import dataclass, fields
 
 from slung.choices import ACTIONS, BACKENDS, TASKS  # noqa: F401 - re-exported: the env modules read them here
 from slung.errors import ValidationError
+from slung.scenario import MAX_OBSTACLES
+from slung.untrusted import check_number
 
 REWARDS = ("progress", "legacy")
 OBSTACLE_SLOTS = ("sticky", "nearest")
@@ -124,9 +126,8 @@ class EnvConfig:
                         or any(isinstance(v, bool) or not isinstance(v, int) or v < 0 for v in value)):
                     raise ValidationError("lookahead", f"needs a non-empty list of integers >= 0, got {value!r}")
                 object.__setattr__(self, "lookahead", tuple(value))
-            elif f.name == "obstacles_observed":
-                if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                    raise ValidationError(f.name, f"must be an integer >= 0, got {value!r}")
+            elif f.name == "obstacles_observed":  # capped before any observation is allocated
+                check_number(f.name, value, low=0, high=MAX_OBSTACLES, integer=True)
             elif f.name in _CHOICES:
                 check_choice(f.name, value, _CHOICES[f.name])
             elif value is None and f.name == "time_limit":

@@ -63,11 +63,16 @@ class TransportParallelEnv(ParallelEnv):
 
     @functools.cache  # noqa: B019 - spaces are fixed per instance
     def observation_space(self, agent: str) -> spaces.Box:
-        return self._obs_spaces[agent]
+        return self._obs_spaces[self._agent(agent)]
 
     @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Box:
-        return self._act_spaces[agent]
+        return self._act_spaces[self._agent(agent)]
+
+    def _agent(self, agent: str) -> str:
+        if not isinstance(agent, str) or agent not in self._obs_spaces:
+            raise ValidationError("agent", f"unknown agent {agent!r}; agents: {', '.join(self.possible_agents)}")
+        return agent
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         # PettingZoo's parallel_api_test resets with an arbitrary option: unknown keys warn here

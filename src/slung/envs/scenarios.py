@@ -153,10 +153,14 @@ def _cached_or_new_plan(scenario: Scenario, toml: str):
     if path is not None and path.exists():
         try:
             plan = Plan.load(path)
+            why = cached_plan_problem(plan, toml)
+        except (SlungError, OSError) as exc:  # unreadable (another version, a damaged file)
+            why = f"unreadable ({str(exc)[:200]})"
+        if not why:
             os.utime(path)  # recently used: kept longest
             return plan
-        except (SlungError, OSError):
-            path.unlink(missing_ok=True)  # unreadable (another version, a damaged file): plan again
+        print(f"slung: cached plan {path.name} refused, planning again: {why}", file=sys.stderr, flush=True)
+        path.unlink(missing_ok=True)
     print(f"slung: planning scenario {scenario.name!r} for the environment (once; cached"
           f"{' in ' + str(path.parent) if path is not None else ' for this process'})", file=sys.stderr, flush=True)
     result = make_plan(scenario, **PLANNER_OPTIONS)
@@ -169,6 +173,26 @@ def _cached_or_new_plan(scenario: Scenario, toml: str):
         except OSError as exc:  # a read-only home: go on with the plan in memory
             print(f"slung: plan cache not written ({exc})", file=sys.stderr, flush=True)
     return result
+
+
+def cached_plan_problem(plan, toml: str) -> str:
+    """Why a plan read from the cache must not be flown for the scenario of TOML text ``toml``,
+    or ``""``: it must be for that scenario (the TOML inside it the same), a success, and pass
+    :func:`slung.verify` as the planner ran it (its ``verify_substeps``, 2 .. 20 RK4 steps per
+    interval: a few ms), since a cache file is one anyone with write access to the folder may
+    have replaced or damaged."""
+    from slung.verification import verify
+
+    if plan.scenario.to_toml() != toml:
+        return f"it is a plan for scenario {plan.scenario.name!r}, not this one"
+    if not plan.success:
+        return f"its status is {plan.status.value}"
+    substeps = plan.options.get("verify_substeps", 20)
+    substeps = substeps if isinstance(substeps, int) and not isinstance(substeps, bool) and 2 <= substeps <= 20 else 20
+    report = verify(plan, substeps=substeps)
+    if not report.ok:
+        return f"it fails verify ({', '.join(c.name for c in report.failed[:4])})"
+    return ""
 
 
 def plan_cache_dir() -> Path:

@@ -24,6 +24,10 @@ from slung.envs.gym_env import check_reset, make_config
 from slung.envs.observe import OBS_BOUND
 from slung.envs.scenarios import ScenarioSource
 from slung.errors import ValidationError
+from slung.untrusted import check_number
+
+#: copies one vector env holds at most (each keeps its simulator state and observation buffers)
+MAX_NUM_ENVS = 100_000
 
 
 class TransportVectorEnv(gym.vector.VectorEnv):
@@ -34,8 +38,7 @@ class TransportVectorEnv(gym.vector.VectorEnv):
     def __init__(self, num_envs: int = 1, scenario="paper-sim2", task: Task = "track", backend: Backend = "analytic",
                  action: Action = "force", plan=None, config: EnvConfig | None = None, render_mode: str | None = None,
                  expert: Expert = "plan", replan_options: dict | None = None, **overrides) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ValidationError("num_envs", f"must be an integer >= 1, got {num_envs!r}")
+        check_number("num_envs", num_envs, low=1, high=MAX_NUM_ENVS, integer=True)  # before any allocation
         if render_mode is not None:
             raise ValidationError("render_mode", "the native vector env does not render; use vectorization_mode='sync'")
         source = ScenarioSource(scenario)

@@ -103,8 +103,9 @@ def check_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
     for key in ("angle_rate_rows", "verify"):
         if not isinstance(opts[key], (bool, np.bool_)):
             raise ValidationError(f"options.{key}", f"must be True or False, got {opts[key]!r}")
-    if not isinstance(opts["ipopt"], Mapping):
-        raise ValidationError("options.ipopt", f"must be a dict of IPOPT options, got {type(opts['ipopt']).__name__}")
+    from slung.planner.ipopt_options import check_ipopt
+
+    opts["ipopt"] = check_ipopt(opts["ipopt"], "options.ipopt")  # against IPOPT's own option list
     for key, (integer, low, inclusive) in _OPTION_RANGES.items():
         value = opts[key]
         if key == "node_prune_margin" and isinstance(value, str) and value == "auto":

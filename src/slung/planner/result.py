@@ -16,7 +16,7 @@ import numpy as np
 from slung.atomic import atomic_write_bytes
 from slung.errors import ValidationError
 from slung.planner.transcription import step_numeric
-from slung.untrusted import NpzArchive, parse_json
+from slung.untrusted import NpzArchive, check_path, parse_json, save_error
 
 FORMAT_VERSION = 1
 
@@ -148,8 +148,13 @@ class Plan:
 
     # ---- persistence --------------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> Path:
-        """Write one versioned ``.npz`` atomically (temporary file + rename)."""
-        path = Path(path)
+        """Write one versioned ``.npz`` atomically (temporary file + rename).
+
+        Raises:
+            SaveError: (a SlungError and an OSError) a folder stands at ``path``, its folder
+            cannot be made or written.
+        """
+        path = check_path(path)
         arrays: dict[str, np.ndarray] = {
             "format_version": np.array(FORMAT_VERSION),
             "times": self.times, "states": self.states, "controls": self.controls,
@@ -163,7 +168,10 @@ class Plan:
         arrays["meta_json"] = np.array(json.dumps(meta, default=_jsonable))
         buffer = io.BytesIO()
         np.savez_compressed(buffer, **arrays)
-        atomic_write_bytes(path, buffer.getvalue())
+        try:
+            atomic_write_bytes(path, buffer.getvalue())
+        except OSError as exc:
+            raise save_error(path, "plan", exc) from exc
         return path
 
     @classmethod
@@ -187,8 +195,9 @@ class Plan:
                 raise ValidationError("format_version", f"{path}: plan format version {version}, "
                                       f"this slung reads {FORMAT_VERSION}")
             meta = _load_meta(npz.array("meta_json", "U", ()).item(), path)
+            # through the same checks as a scenario file (ranges included)
             scenario = _field(path, "scenario_toml", lambda: Scenario.from_toml(
-                meta["scenario_toml"], validate=False, origin=f"{path}:scenario_toml").check_structure())
+                meta["scenario_toml"], validate=True, origin=f"{path}:scenario_toml"))
             sys, N = scenario.system, _intervals(npz, path)
             arrays = {name: npz.array(name, "f", shape) for name, shape in (
                 ("times", (N + 1,)), ("states", (N + 1, sys.nx)), ("controls", (N, sys.nu)),
@@ -292,10 +301,18 @@ def check_plan(plan: Plan, path: Any = "plan") -> None:
         if np.shape(getattr(plan, name)) != shape:
             raise ValidationError(name, f"{_not_plan(path)}: plan array {name!r} has shape "
                                   f"{np.shape(getattr(plan, name))}, its scenario and {N} intervals need {shape}")
-    finite = (math.isfinite(plan.t_final) and np.all(np.isfinite(plan.times)) and np.all(np.isfinite(plan.states))
-              and np.all(np.isfinite(plan.controls)))
-    if plan.success and not finite:
-        raise ValidationError("states", f"{_not_plan(path)}: a solved plan holding non-finite times, states or controls")
+    if plan.success:  # every array of a solved plan finite: it is flown, verified, warm-started from
+        arrays = {"t_final": plan.t_final, "times": plan.times, "states": plan.states, "controls": plan.controls,
+                  "tensions": plan.tensions,
+                  **{f"mult_{k}": v for k, v in (plan.multipliers or {}).items() if v is not None}}
+        for name, value in arrays.items():
+            try:
+                finite = bool(np.all(np.isfinite(np.asarray(value, dtype=float))))
+            except (TypeError, ValueError):
+                finite = False
+            if not finite:
+                raise ValidationError(name, f"{_not_plan(path)}: a solved plan holding non-finite values in "
+                                      f"{name!r}")
     if plan.t_final < 0 or math.isinf(plan.t_final):
         raise ValidationError("t_final", f"{_not_plan(path)}: t_final = {plan.t_final} s, needs a finite time >= 0")
     times = plan.times

@@ -12,7 +12,6 @@ unfinished solve, or an exception inside CasADi all return a :class:`Plan` whose
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from collections.abc import Mapping
 from typing import Any, Literal
@@ -32,7 +31,7 @@ from slung.planner.guess import (
     warm_start,
 )
 from slung.planner.inputs import solve_inputs, triples_of
-from slung.planner.options import NUMBERS, PlannerOptions, check_options
+from slung.planner.options import PlannerOptions, check_options
 from slung.planner.problem import Planner, ProblemShape
 from slung.planner.refine import added_up, verified
 from slung.planner.result import Plan, PlanStatus, map_status
@@ -40,10 +39,15 @@ from slung.planner.rounds import TimeBudget, solve_rounds
 from slung.planner.search import check_search, search_plans
 from slung.planner.transcription import check_integrator
 from slung.scenario import Scenario, lift_shortfall
+from slung.untrusted import check_number, check_seconds, real_array, short_repr
 
 DEFAULT_COLLISION: Collision = "dual"
 DEFAULT_INTEGRATOR: Integrator = "rk4"
 DEFAULT_NODES = 25
+#: the most intervals and random restarts one call accepts (as ``slung plan --nodes``): far above
+#: any plan made (N = 25 .. 100), so that a slip does not build an NLP of 10^7 intervals
+MAX_NODES = 10_000
+MAX_RESTARTS = 1000
 
 
 #: s: no plan is sought for a task whose straight-line time bound exceeds an hour (a battery's
@@ -96,15 +100,13 @@ def plan(scenario: Scenario, *, collision: Collision = DEFAULT_COLLISION,
     opts = check_options(options)
     col.check_collision(collision)
     check_integrator(integrator)
-    if isinstance(nodes, bool) or not isinstance(nodes, (int, np.integer)) or nodes < 2:
-        raise ValidationError("nodes", f"must be an integer >= 2, got {nodes!r}")
-    nodes = int(nodes)
+    nodes = check_number("nodes", nodes, low=2, high=MAX_NODES, integer=True)
     if solver != "ipopt":
-        raise ValidationError("solver", f"only 'ipopt' is supported, got {solver!r}")
-    if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(time_limit, NUMBERS)
-                                   or not time_limit > 0 or not math.isfinite(time_limit)):
-        raise ValidationError("time_limit", f"must be a finite number of seconds > 0 or None, got {time_limit!r}")
+        raise ValidationError("solver", f"only 'ipopt' is supported, got {short_repr(solver)}")
+    time_limit = check_seconds("time_limit", time_limit)
     check_search(search, restarts)
+    check_number("restarts", restarts, low=0, high=MAX_RESTARTS, integer=True)
+    check_number("seed", seed, low=0, high=2**63 - 1, integer=True)
     if not isinstance(scenario, Scenario):
         raise ValidationError("scenario", f"must be a slung.Scenario (Scenario.load(name)), got {type(scenario).__name__}")
     start = check_initial_state(scenario, initial_state)
@@ -133,16 +135,7 @@ def check_initial_state(scenario, initial_state: Any) -> np.ndarray | None:
     naming it otherwise."""
     if initial_state is None:
         return None
-    nx = scenario.system.nx
-    try:
-        start = np.asarray(initial_state, dtype=float)
-    except (TypeError, ValueError):
-        raise ValidationError("initial_state", f"must be {nx} numbers [q, qdot], got {initial_state!r}") from None
-    if start.shape != (nx,):
-        raise ValidationError("initial_state", f"must have shape ({nx},) = [q, qdot], got {start.shape}")
-    if not np.all(np.isfinite(start)):
-        raise ValidationError("initial_state", "must be finite")
-    return start
+    return real_array("initial_state", initial_state, (scenario.system.nx,), what="[q, qdot]")
 
 
 def plan_best(scenario: Scenario, **kwargs: Any) -> Plan:
@@ -299,7 +292,7 @@ def prepare_guess(scenario, nodes: int, initial_guess: Any, start: np.ndarray | 
         initial_guess = warm_start(initial_guess)
     if not isinstance(initial_guess, Mapping):
         raise ValidationError("initial_guess", f"must be None, a Plan or a dict, got {type(initial_guess).__name__}")
-    guess = dict(initial_guess)
+    guess = _check_guess_keys(scenario, initial_guess)
     missing = [k for k in ("t_final", "states", "controls") if k not in guess]
     if missing:
         base = straight_line_guess(scenario, nodes, start)
@@ -310,14 +303,42 @@ def prepare_guess(scenario, nodes: int, initial_guess: Any, start: np.ndarray | 
     return guess
 
 
+GUESS_KEYS = ("t_final", "states", "controls", "x", "lam_g", "lam_x", "kept_obstacles")
+
+
+def _check_guess_keys(scenario, initial_guess: Mapping) -> dict[str, Any]:
+    """A guess dict's keys known (:data:`GUESS_KEYS`), at least one of the trajectory's, and
+    its solver vectors ``x`` / ``lam_g`` / ``lam_x`` (all three or none) finite 1-D arrays,
+    ``kept_obstacles`` distinct obstacle indices."""
+    for key in initial_guess:
+        if key not in GUESS_KEYS:
+            raise ValidationError(f"initial_guess.{key}" if isinstance(key, str) else "initial_guess",
+                                  f"unknown entry {short_repr(key)}; a guess holds {', '.join(GUESS_KEYS)}")
+    if not any(k in initial_guess for k in ("t_final", "states", "controls")):
+        raise ValidationError("initial_guess", "holds none of t_final, states, controls (None plans from the "
+                              "straight line)")
+    guess = dict(initial_guess)
+    vectors = [k for k in ("x", "lam_g", "lam_x") if guess.get(k) is not None]
+    if vectors and len(vectors) != 3:
+        raise ValidationError(f"initial_guess.{({'x', 'lam_g', 'lam_x'} - set(vectors)).pop()}",
+                              "a primal-dual guess needs x, lam_g and lam_x together")
+    for key in vectors:
+        guess[key] = real_array(f"initial_guess.{key}", guess[key], (None,))
+    if guess.get("kept_obstacles") is not None:
+        kept = real_array("initial_guess.kept_obstacles", guess["kept_obstacles"], (None,))
+        n = len(scenario.obstacles)
+        if np.any(kept != np.round(kept)) or np.any(kept < 0) or np.any(kept >= n) or len(set(kept)) != len(kept):
+            raise ValidationError("initial_guess.kept_obstacles", f"needs distinct obstacle indices in [0, {n})")
+        guess["kept_obstacles"] = kept.astype(int)
+    return guess
+
+
 def _check_guess_arrays(scenario, guess: dict[str, Any]) -> None:
     """A guess's trajectory has the scenario's sizes (any number of intervals) and finite values."""
     sys = scenario.system
-    try:
-        t_final = float(guess["t_final"])
-        states, controls = np.asarray(guess["states"], dtype=float), np.asarray(guess["controls"], dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError("initial_guess", f"t_final, states and controls must be numbers ({exc})") from None
+    t_final = check_number("initial_guess.t_final", guess["t_final"], low=0.0, low_open=True)
+    states = real_array("initial_guess.states", guess["states"], finite=False)
+    controls = real_array("initial_guess.controls", guess["controls"], finite=False)
     if states.ndim != 2 or states.shape[1] != sys.nx or controls.ndim != 2 or controls.shape[1] != sys.nu \
             or len(states) != len(controls) + 1 or len(controls) < 1:
         raise ValidationError("initial_guess", f"needs states (K+1, {sys.nx}) and controls (K, {sys.nu}), "
