@@ -1,12 +1,15 @@
 """Does ``time_limit`` hold? The wall time of whole ``slung.plan`` calls against their limit.
 
-For each case (paper-sim1, paper-sim2, forest-4uav test 0, and paper-sim2 with a payload
-velocity limit of 1e-6 m/s, a degenerate problem) and each limit, one untimed call first builds
-the problem shape (building a shape for the first time is outside the limit, see
-``docs/planner.md``), then ``--runs`` timed calls; a row passes when every call took at most
-the limit plus the documented slack, ``max(0.1 limit, SLACK_S)``.
+For each case (paper-sim1, paper-sim2, forest-3uav and forest-8uav test 0, and with
+``--degenerate`` paper-sim2 with a payload velocity limit of 1e-6 m/s) and each limit, one
+untimed call first builds the problem shape (building a shape for the first time is outside
+the limit, see ``docs/planner.md``), then ``--runs`` timed calls; a row passes when every call
+took at most the limit plus ``--slack`` (0.05 s, issue 36). Each row also splits the slowest
+call's wall time into where it went (``plan.stats``): the preparation before the first solve
+(precheck, guess, parameters), IPOPT, verify, and the rest (refinement and put-back rounds'
+own preparation, wrapping).
 
-    .venv/bin/python benchmarks/time_limits.py --limits 0.05 0.5 2 10 --runs 3 \\
+    .venv/bin/python benchmarks/time_limits.py --limits 0.01 0.1 0.5 2 --runs 3 \\
         --json benchmarks/results/time_limits.json
 """
 
@@ -23,45 +26,66 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-SLACK_S = 0.2  # s: the slack the docs promise beyond a limit (or 10 % of it, whichever is larger)
+SLACK_S = 0.05  # s: the slack beyond a limit (issue 36: wall <= limit + 0.05 s with the NLP built)
 
 
-def cases() -> dict:
+def cases(degenerate: bool = False) -> dict:
     import slung
     from slung.families import Suite
 
     sim2 = slung.Scenario.load("paper-sim2")
-    crawl = sim2.replace(limits=dataclasses.replace(sim2.limits, payload_velocity_max=(1e-6,) * 3))
-    return {"paper-sim1": slung.Scenario.load("paper-sim1"), "paper-sim2": sim2,
-            "forest-4uav test 0": Suite.load("forest-4uav").scenario("test", 0),
-            "paper-sim2, v_max 1e-6": crawl}
+    found = {"paper-sim1": slung.Scenario.load("paper-sim1"), "paper-sim2": sim2,
+             "forest-3uav test 0": Suite.load("forest-3uav").scenario("test", 0),
+             "forest-8uav test 0": Suite.load("forest-8uav").scenario("test", 0)}
+    if degenerate:
+        found["paper-sim2, v_max 1e-6"] = sim2.replace(
+            limits=dataclasses.replace(sim2.limits, payload_velocity_max=(1e-6,) * 3))
+    return found
+
+
+def breakdown(plan, wall: float) -> dict:
+    """Where one call's ``wall`` s went, from its ``plan.stats``."""
+    s = plan.stats
+    parts = {"prepare_s": float(s.get("prepare_time_s", 0.0)), "ipopt_s": float(s.get("ipopt_time_s", 0.0)),
+             "verify_s": float(s.get("verify_time_s", 0.0))}
+    parts["rest_s"] = wall - sum(parts.values())
+    parts["refinements"] = int(s.get("refinements", 0) or 0)
+    parts["rounds"] = int(s.get("rounds", 0) or 0)
+    return parts
 
 
 def main(argv: list[str] | None = None) -> int:
     import slung
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--limits", type=float, nargs="*", default=[0.05, 0.5, 2.0, 10.0])
+    parser.add_argument("--limits", type=float, nargs="*", default=[0.01, 0.1, 0.5, 2.0])
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--slack", type=float, default=SLACK_S)
+    parser.add_argument("--degenerate", action="store_true", help="also paper-sim2 at v_max 1e-6 m/s")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     rows = []
-    for name, scenario in cases().items():
-        slung.plan(scenario, time_limit=1.0)  # builds the shape (and the IPOPT instance)
+    for name, scenario in cases(args.degenerate).items():
+        slung.plan(scenario, time_limit=5.0)  # builds the shape (and the IPOPT instance)
         for limit in args.limits:
-            walls, statuses = [], []
+            walls, statuses, plans = [], [], []
             for _ in range(args.runs):
                 t0 = time.perf_counter()
                 plan = slung.plan(scenario, time_limit=limit)
                 walls.append(time.perf_counter() - t0)
                 statuses.append(plan.status.value)
-            allowed = limit + max(0.1 * limit, SLACK_S)
+                plans.append(plan)
+            allowed = limit + args.slack
+            worst = max(range(len(walls)), key=walls.__getitem__)
             rows.append({"case": name, "limit_s": limit, "wall_s_median": statistics.median(walls),
                          "wall_s_max": max(walls), "allowed_s": allowed, "ok": max(walls) <= allowed,
-                         "statuses": sorted(set(statuses))})
+                         "statuses": sorted(set(statuses)), "slowest": breakdown(plans[worst], walls[worst])})
             r = rows[-1]
-            print(f"{name:<24} limit {limit:>6.2f} s  wall median {r['wall_s_median']:.3f} s, max {r['wall_s_max']:.3f} s"
-                  f"  allowed {allowed:.3f} s  {'ok' if r['ok'] else 'OVER'}  {','.join(r['statuses'])}", flush=True)
+            b = r["slowest"]
+            print(f"{name:<20} limit {limit:>5.2f} s  wall median {r['wall_s_median']:.3f} s, max {r['wall_s_max']:.3f} s"
+                  f"  allowed {allowed:.3f} s  {'ok' if r['ok'] else 'OVER'}  {','.join(r['statuses'])}"
+                  f"  [prepare {b['prepare_s']:.3f}, ipopt {b['ipopt_s']:.3f}, verify {b['verify_s']:.3f}, "
+                  f"rest {b['rest_s']:.3f}; {b['refinements']} refinements]", flush=True)
     if args.json is not None:
         from slung.atomic import atomic_write_text
 

@@ -393,3 +393,133 @@ def test_a_bad_plan_cache_entry_is_refused_and_replaced(plan_cache, sim2_plan, s
     capsys.readouterr()
     plan_cache.plan_for(SIM2)
     assert capsys.readouterr().err == ""  # the new entry is used
+
+
+# ---- faults in flight -----------------------------------------------------------------------
+def _fly(plan, fault=None, options=None, steps_after=3.0):
+    """Fly paper-sim2 in the analytic simulator with the re-planner from a displaced start;
+    ``fault(k, measurement)`` may change step k's measurement. Returns (replanner, final
+    payload distance to the goal)."""
+    from slung.sim.analytic import AnalyticSim
+
+    dt = 0.02
+    sys = plan.scenario.system
+    replanner = slung.Replanner(plan.scenario, plan, dt, options or slung.ReplanOptions(delay=0.05, period=0.2))
+    sim = AnalyticSim(sys, 1, dt=dt / 4, substeps=4)
+    x0 = plan.states[0].copy()
+    x0[:3] += [0.05, -0.05, 0.03]
+    sim.set_state(x0[None], np.array([0]))
+    for k in range(int((plan.t_final + steps_after) / dt)):
+        u, uv = sim.uav_kinematics()
+        measurement = [sim.payload_position()[0].copy(), sim.payload_velocity()[0].copy(), u[0].copy(), uv[0].copy()]
+        if fault is not None:
+            measurement = fault(k, measurement)
+        force = replanner.thrust(k * dt, *measurement)
+        assert np.all(np.isfinite(force))
+        sim.step(force.reshape(1, -1))
+    miss = float(np.linalg.norm(sim.payload_position()[0] - np.asarray(plan.scenario.goal.payload)))
+    return replanner, miss
+
+
+def test_a_replan_that_raises_inside_the_solver_keeps_the_plan_in_force(sim2_plan, caplog):
+    from slung.replan_options import inject_solver_faults
+
+    with inject_solver_faults(0.5, seed=3) as counts:
+        replanner, miss = _fly(sim2_plan)
+    errors = [r for r in replanner.log if r.status == "error"]
+    assert counts["injected"] == len(errors) >= 2
+    assert all(not np.isfinite(r.effective_at) for r in errors)
+    assert any(np.isfinite(r.effective_at) for r in replanner.log)  # the others took effect
+    assert "injected solver fault" in caplog.text and "plan in force is kept" in caplog.text
+    assert miss < 0.05
+
+
+def test_missing_measurements_are_predicted_by_the_observer(sim2_plan):
+    def drop(k, m):
+        if 20 <= k < 30 or 60 <= k < 63:
+            m[0] = np.full(3, np.nan)  # the payload's marker lost
+        if 40 <= k < 45:
+            m[3] = np.full_like(m[3], np.nan)
+        return m
+
+    replanner, miss = _fly(sim2_plan, drop)
+    assert replanner._guard.missing == 18
+    assert miss < 0.05
+    assert all(np.all(np.isfinite(r.problem.start)) for r in replanner.log)
+
+
+def test_a_measurement_far_off_is_rejected_by_the_gate(sim2_plan):
+    def glitch(k, m):
+        if k in (25, 26, 70):
+            m[0] = m[0] + np.array([3.0, -2.0, 1.0])
+        if k == 50:
+            m[2] = m[2] + 2.0
+        return m
+
+    replanner, miss = _fly(sim2_plan, glitch)
+    assert replanner._guard.gated == 4
+    assert miss < 0.05
+    goal_side = [np.linalg.norm(r.problem.start[:3] - np.asarray(sim2_plan.scenario.goal.payload)) for r in replanner.log]
+    assert max(goal_side) < 10.0  # no re-plan started from the glitch
+
+
+def test_a_measurement_that_stays_off_is_followed_after_the_gate_steps():
+    from slung.estimation import GATE_STEPS, MeasurementGuard
+
+    start = (np.zeros(3), np.zeros(3), np.zeros((2, 3)), np.zeros((2, 3)))
+    guard = MeasurementGuard(2, start)
+    guard(0.0, *start)
+    moved = (np.full(3, 2.0), np.zeros(3), np.full((2, 3), 2.0), np.zeros((2, 3)))
+    for k in range(1, GATE_STEPS + 1):
+        assert guard(0.02 * k, *moved)[1][0] == 0.0 and not guard.fresh
+    assert guard(0.02 * (GATE_STEPS + 1), *moved)[1][0] == 2.0 and guard.fresh
+
+
+def test_an_obstacle_measurement_that_jumps_keeps_its_prediction():
+    from slung.estimation import MeasurementGuard
+    from slung.families import Suite
+
+    scenario = Suite.load("crossing-3uav").scenario("test", 0)
+    n = scenario.system.n
+    start = (np.zeros(3), np.zeros(3), np.zeros((n, 3)), np.zeros((n, 3)))
+    guard = MeasurementGuard(n, start)
+    moving = [k for k, o in enumerate(scenario.obstacles) if o.moving]
+    assert moving
+    for t in (0.1, 0.2):
+        seen = guard.obstacles(t, scenario.obstacles_at(t), scenario.obstacles)
+        assert seen == scenario.obstacles_at(t)
+    import dataclasses
+
+    true = scenario.obstacles_at(0.3)
+    k = moving[0]
+    jumped = list(true)
+    o = true[k]
+    jumped[k] = (dataclasses.replace(o, center=tuple(np.add(o.center, 3.0)))) if hasattr(o, "half_size") else \
+        dataclasses.replace(o, center=(o.center[0] + 3.0, o.center[1]))
+    seen = guard.obstacles(0.3, tuple(jumped), scenario.obstacles)
+    assert guard.obstacles_gated == 1
+    np.testing.assert_allclose(seen[k].center, true[k].center, atol=1e-6)
+    with pytest.raises(ValidationError, match="obstacles"):
+        guard.obstacles(0.4, tuple(jumped[:-1]), scenario.obstacles)
+
+
+def test_the_replanner_survives_a_jumping_obstacle_measurement():
+    """Closed-loop on the re-planner's entry: a moving obstacle measured 3 m off for a step;
+    the re-plan's world keeps it where it was predicted."""
+    import dataclasses
+
+    from slung.families import Suite
+
+    scenario = Suite.load("crossing-3uav").scenario("test", 0)
+    plan = slung.plan(scenario, options={"verify": False})
+    replanner = slung.Replanner(scenario, plan, 0.02, slung.ReplanOptions(obstacles="constant-velocity", replan=False))
+    m = _rest_measurement(plan)
+    k = next(i for i, o in enumerate(scenario.obstacles) if o.moving)
+    for step, t in enumerate((0.0, 0.02, 0.04)):
+        seen = list(scenario.obstacles_at(t))
+        if step == 2:
+            o = seen[k]
+            seen[k] = dataclasses.replace(o, center=tuple(np.add(o.center, 3.0)) if hasattr(o, "half_size")
+                                          else (o.center[0] + 3.0, o.center[1]))
+        replanner.thrust(t, *m, obstacles=tuple(seen))
+    assert replanner._guard.obstacles_gated == 1

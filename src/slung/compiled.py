@@ -89,7 +89,8 @@ def kernel_source(functions: list[ca.Function]) -> str:
 def library_path(source: str, compiler: list[str] | None) -> Path:
     """Where the library compiled from ``source`` by ``compiler`` (:func:`c_compiler`) is cached:
     keyed by a hash of the source, the flags, the compiler and the machine (a cache folder may be
-    shared between machines)."""
+    shared read-only between machines of one owner; see :func:`load_compiled` for what is
+    checked before a library is loaded)."""
     key = "\n".join([source, " ".join(CFLAGS), str(compiler), platform.system(), platform.machine()])
     return cache_dir() / f"slung_{hashlib.sha256(key.encode()).hexdigest()[:20]}.so"
 

@@ -49,6 +49,7 @@ from slung.planner.options import check_options
 from slung.planner.result import PlanStatus
 from slung.planner.shift import shifted_guess
 from slung.planner.solve import plan as plan_task
+from slung.untrusted import check_number
 
 ObstaclePrediction = Literal["known", "constant-velocity"]
 _LOG = logging.getLogger(__name__)
@@ -113,17 +114,12 @@ class ReplanOptions:
             ObserverNoise(**self.observer_noise)
         except ValidationError as exc:
             raise ValidationError(f"observer_noise.{exc.field.removeprefix('noise.')}", exc.reason) from exc
-        if self.trigger is not None and (isinstance(self.trigger, bool) or not isinstance(self.trigger, (int, float))
-                                         or not math.isfinite(self.trigger) or self.trigger < 0):
-            raise ValidationError("trigger", f"must be None or a distance in m >= 0, got {self.trigger!r}")
+        check_number("trigger", self.trigger, low=0.0, allow_none=True, what="None or a distance in m >= 0")
         for name in ("period", "time_limit", "min_remaining", "integral_gain", "integral_limit"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-                    or value < 0 or (name in ("period", "time_limit") and value == 0):
-                raise ValidationError(name, f"must be a finite number >= 0 (> 0 for period and time_limit), got {value!r}")
-        if self.delay != "measured" and (isinstance(self.delay, bool) or not isinstance(self.delay, (int, float))
-                                         or not math.isfinite(self.delay) or self.delay < 0):
-            raise ValidationError("delay", f"must be 'measured' or a number of seconds >= 0, got {self.delay!r}")
+            check_number(name, getattr(self, name), low=0.0, low_open=name in ("period", "time_limit"),
+                         what="a finite number >= 0 (> 0 for period and time_limit)")
+        if self.delay != "measured":
+            check_number("delay", self.delay, low=0.0, what="'measured' or a number of seconds >= 0")
         if not isinstance(self.replan, bool):
             raise ValidationError("replan", f"must be True or False, got {self.replan!r}")
         if self.obstacles not in ("known", "constant-velocity"):

@@ -23,24 +23,37 @@ from slung.planner.result import PlanStatus, map_status
 
 class TimeBudget:
     """The caller's ``time_limit`` (s) over one :func:`plan` call, on the wall clock from the
-    start of the call's first IPOPT solve: everything after it (the IPOPT instances, the checks
-    at the solution, refinements, the other guesses of a search, a re-plan's NLP build) counts;
-    building the call's first NLP does not. Each solve stops at the deadline
+    call's start (``started``; else the first IPOPT solve): the precheck and the guess, the
+    IPOPT instances, the checks at the solution, refinements, the other guesses of a search and
+    the NLP builds after the first solve count; building the call's first NLP does not
+    (:meth:`exclude_build`). Each solve's deadline keeps ``reserve`` s back for the verify
+    after it. Each solve stops at the deadline
     (:class:`slung.planner.problem.Deadline`, checked at every IPOPT iteration)."""
 
     clock = staticmethod(time.perf_counter)
 
-    def __init__(self, limit: float | None):
+    def __init__(self, limit: float | None, started: float | None = None, reserve: float = 0.0):
         self.limit = limit
-        self.started: float | None = None
+        self.started: float | None = started
+        #: s kept back from each solve's deadline for the checks after it (verify): their cost
+        #: measured on the last call of the same problem (``slung.plan`` sets it)
+        self.reserve = reserve
 
     def next_solve(self) -> float | None:
         """The deadline (``time.perf_counter()`` s) of the solve about to start, or None (no
-        limit); the first call starts the clock."""
+        limit); the first call starts the clock (unless it was started at the call's start)."""
         if self.started is None:
             self.started = self.clock()
+        self.solving = True
         left = self.left()
-        return None if left is None else time.perf_counter() + left
+        return None if left is None else time.perf_counter() + max(left - self.reserve, 0.0)
+
+    solving = False  # whether a solve has started (builds after it count)
+
+    def exclude_build(self, seconds: float) -> None:
+        """Leave ``seconds`` (the build of the call's first NLP, before any solve) out of the budget."""
+        if self.started is not None and not self.solving:
+            self.started += seconds
 
     def left(self) -> float | None:
         """Seconds left (<= 0 once spent), the whole limit before the first solve, or None."""

@@ -56,6 +56,8 @@ MAX_RESTARTS = 1000
 MAX_FLIGHT_S = 3600.0
 
 _CACHE: dict[ProblemShape, Planner] = {}
+#: s one verify took, per (UAVs, obstacles, N, verify_substeps, verify): a time-limited call keeps it back
+_VERIFY_S: dict[tuple, float] = {}
 
 
 def plan(scenario: Scenario, *, collision: Collision = DEFAULT_COLLISION,
@@ -78,10 +80,11 @@ def plan(scenario: Scenario, *, collision: Collision = DEFAULT_COLLISION,
         initial_guess: None (straight line), a previous :class:`Plan`, or a dict (see
             :mod:`slung.planner.guess`).
         options: planner options (see ``DEFAULT_OPTIONS``), ``"ipopt"`` for IPOPT's own.
-        time_limit: wall-clock limit (s) from the start of the first IPOPT solve to the end
-            of the call (:class:`TimeBudget`): the re-solves after putting back a left-out
-            obstacle, switching on a pair or refining, the other guesses of a search, and the
-            NLP builds and IPOPT instances they need, count; building the first NLP does not.
+        time_limit: wall-clock limit (s) from the start of the call to its end
+            (:class:`TimeBudget`): the precheck and guess, the re-solves after putting back a
+            left-out obstacle, switching on a pair or refining, the verify after each solve
+            (whose last cost each solve's deadline keeps back), the other guesses of a search,
+            and the NLP builds and IPOPT instances they need, count; building the first NLP does not.
             A later solve overruns it by at most the creation of its one-off IPOPT instance.
         search: which guesses (:mod:`slung.planner.search`) without an ``initial_guess``:
             ``"straight"`` only the straight line; ``"auto"`` (default) the straight line, and
@@ -118,16 +121,25 @@ def plan(scenario: Scenario, *, collision: Collision = DEFAULT_COLLISION,
     problem = precheck(scenario, start)
     if problem:
         return failed_plan(scenario, PlanStatus.INFEASIBLE, problem, nodes, record)
-    budget = TimeBudget(time_limit)
+    # the clock runs from the call's start (precheck, guess and the checks after the solve
+    # count; an NLP build does not), each solve stopping early by what verify took last time
+    key = (scenario.system.n, len(scenario.obstacles), nodes, int(opts["verify_substeps"]), bool(opts["verify"]))
+    reserve = 0.0 if time_limit is None or not opts["verify"] else min(_VERIFY_S.get(key, 0.0), 0.5 * time_limit)
+    budget = TimeBudget(time_limit, started=t0, reserve=reserve)
     prepare = [time.perf_counter() - t0]  # counted once, by the first attempt
 
     def attempt(guess: dict[str, Any]) -> Plan:
         return plan_from(scenario, guess, opts, record, budget, prepare.pop() if prepare else 0.0)
 
     if initial_guess is not None or search == "straight":
-        return attempt(prepare_guess(scenario, nodes, initial_guess, start))
-    return search_plans(scenario, nodes, search, attempt, budget.spent,
-                        lambda guess: choose_obstacles(scenario, guess, opts, collision), restarts, seed, start)
+        result = attempt(prepare_guess(scenario, nodes, initial_guess, start))
+    else:
+        result = search_plans(scenario, nodes, search, attempt, budget.spent,
+                              lambda guess: choose_obstacles(scenario, guess, opts, collision), restarts, seed, start)
+    verify_s = result.stats.get("verify_time_s") if isinstance(result.stats, dict) else None
+    if isinstance(verify_s, float) and verify_s > 0:
+        _VERIFY_S[key] = verify_s / max(1, 1 + int(result.stats.get("refinements", 0) or 0))
+    return result
 
 
 def check_initial_state(scenario, initial_state: Any) -> np.ndarray | None:
@@ -189,10 +201,13 @@ def solve_kept(scenario, kept: list[int], guess: dict[str, Any], opts: dict[str,
                budget: TimeBudget, prepare: float) -> Plan:
     """Build (cached) the NLP with the obstacles ``kept`` and solve it from ``guess``."""
     shape = problem_shape(scenario, len(kept), record["nodes"], record["collision"], record["integrator"], opts)
+    built = time.perf_counter()
     try:
         planner = get_planner(shape)
     except Exception as exc:  # noqa: BLE001 - a failed build is reported, not raised
         return failed_plan(scenario, PlanStatus.ERROR, f"building the NLP failed: {exc}", record["nodes"], record)
+    if planner.built_now:
+        budget.exclude_build(time.perf_counter() - built)  # the call's first NLP build is outside the limit
     return planner_solve(planner, scenario, kept, guess, opts, record, budget, prepare)
 
 

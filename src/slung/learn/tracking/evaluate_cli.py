@@ -51,6 +51,9 @@ def add_evaluate_commands(subparsers: Any) -> None:
     p.add_argument("--replan-option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
                    help="a slung.ReplanOptions field for --controller replan (repeatable; e.g. trigger=0.1 "
                         "for event-triggered re-plans, delay=0.05 for a fixed compute delay)")
+    p.add_argument("--inject-solver-faults", type=float, default=0.0, metavar="RATE",
+                   help="a share of the re-plans (0..1) that raise inside their solve, as a solver crash "
+                        "would (slung.replan_options.inject_solver_faults): the re-planner must fly on")
     p.add_argument("--json", type=Path, default=None, help="write rows + summary here")
     p.add_argument("--plots", type=Path, default=None, help="folder for tracking_boxes.png and tracking_curves.png")
     p.add_argument("--report", type=Path, default=None, help="no flying: table and plots of an earlier JSON")
@@ -184,13 +187,19 @@ def _run(args: argparse.Namespace, te) -> tuple[list, dict[str, Any], dict[str, 
     if not cases:
         raise SlungError("no solved scenario to fly")
     options = _options(args)
+    from slung.replan_options import inject_solver_faults
+
     t0 = time.perf_counter()
-    results = te.evaluate(controllers, cases, range(args.seeds), options, progress=not args.no_progress)
+    with inject_solver_faults(args.inject_solver_faults, seed=0) as injected:
+        results = te.evaluate(controllers, cases, range(args.seeds), options, progress=not args.no_progress)
     meta = {"command": "slung " + " ".join(sys.argv[1:]), "suite": args.suite, "split": args.split,
             "scenarios": [int(i) for i, _, _ in cases], "seeds": args.seeds, "backend": args.backend,
             "options": options, "plans_from": str(folder) if folder.exists() else "slung.plan",
             "planner_failures": failed, "wall_s": time.perf_counter() - t0,
-            "controllers": {c.name: {k: v for k, v in c.meta.items() if k != "replans"} for c in controllers}}
+            "controllers": {c.name: {k: v for k, v in c.meta.items() if k != "replans"} for c in controllers},
+            "injected_solver_faults": {"rate": args.inject_solver_faults, **injected}}
+    if args.inject_solver_faults:
+        print(f"injected solver faults: {injected['injected']} of {injected['replans']} re-plans")
     for c in controllers:
         if c.name == te.REPLAN:
             from slung.replanning import replan_statistics
