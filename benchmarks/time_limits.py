@@ -62,10 +62,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--slack", type=float, default=SLACK_S)
     parser.add_argument("--degenerate", action="store_true", help="also paper-sim2 at v_max 1e-6 m/s")
+    parser.add_argument("--only", nargs="*", default=None, help="case names to run (default: all)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     rows = []
     for name, scenario in cases(args.degenerate).items():
+        if args.only and name not in args.only:
+            continue
         slung.plan(scenario, time_limit=5.0)  # builds the shape (and the IPOPT instance)
         for limit in args.limits:
             walls, statuses, plans = [], [], []

@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_fuzz import COMMON, COUNTS, _report, outcome  # noqa: F401 - _report: the module's JSON counts
 
 import slung
 import slung.planner.solve as solve_module
 from slung.scenario import Scenario
+from test_fuzz import COMMON, COUNTS, _report, outcome  # noqa: F401 - _report: the module's JSON counts
 
 SIM2 = Scenario.load("paper-sim2")
 NX, N = SIM2.system.nx, SIM2.system.n

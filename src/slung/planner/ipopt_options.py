@@ -80,7 +80,7 @@ def _check_value(where: str, value: Any, spec: dict[str, Any]) -> None:
         raise ValidationError(where, f"IPOPT {'integer' if integer else 'real'} option: must be "
                               f"{'an integer' if integer else 'a number'}, got {short_repr(value)}")
     try:
-        real = float(value)
+        real = float(value)  # type: ignore[arg-type]  # an int or float: checked above
     except OverflowError:
         real = math.inf
     lo, hi = spec.get("low"), spec.get("high")
@@ -117,7 +117,7 @@ def option_table() -> dict[str, dict[str, Any]]:
         shipped = json.loads(TABLE.read_text())
     except (OSError, ValueError):
         shipped = {}
-    if shipped.get("casadi") == ca.__version__ and shipped.get("options"):
+    if shipped.get("casadi") == getattr(ca, "__version__", None) and shipped.get("options"):
         options = shipped["options"]
     else:
         try:
@@ -173,8 +173,9 @@ def main() -> int:
     import casadi as ca
 
     options = generate_table()
-    TABLE.write_text(json.dumps({"casadi": ca.__version__, "options": options}, indent=1, sort_keys=True) + "\n")
-    print(f"{TABLE}: {len(options)} IPOPT options of CasADi {ca.__version__}")
+    version = getattr(ca, "__version__", None)
+    TABLE.write_text(json.dumps({"casadi": version, "options": options}, indent=1, sort_keys=True) + "\n")
+    print(f"{TABLE}: {len(options)} IPOPT options of CasADi {version}")
     return 0
 
 
