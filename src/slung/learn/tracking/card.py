@@ -34,7 +34,8 @@ def write_tracking_card(tp, path: str | Path, plot: bool = True) -> Path:
              "Load with `slung.policies.load(\"" + path.stem + "\")` (a `slung.learn.tracking.policy.TrackingPolicy`).",
              "", "## Environment",
              f"- acts in: `{json.dumps(tp.env_kwargs, sort_keys=True)}`",
-             f"- network: `{json.dumps(tp.net, sort_keys=True)}` (input normalised by fixed statistics)"]
+             f"- network: `{json.dumps(tp.net, sort_keys=True)}` (input normalised by fixed statistics)",
+             f"- make it: {_MAKE_ENV[bool(tp.multiagent)]}"]
     if c.get("train_env"):
         lines.append(f"- trained with env options: `{json.dumps(c['train_env'], sort_keys=True, default=str)}`")
     lines += ["", "## Data", _bullets(c.get("data", {})), "", "## Command", f"`{c.get('command', '')}`", "",
@@ -60,6 +61,15 @@ def write_tracking_card(tp, path: str | Path, plot: bool = True) -> Path:
     atomic_write_text(out, "\n".join(lines))
     return out
 
+
+# how to make the env the policy acts in; the module form of the id works in worker processes
+# (SubprocVecEnv, AsyncVectorEnv), which Gymnasium 1.x gives no plugin entry points to find slung by
+_MAKE_ENV = {
+    False: "`policy.make_env(...)`, or in another process (`SubprocVecEnv`, `AsyncVectorEnv`) "
+           "`gymnasium.make(\"slung:slung/Track-v0\", **options)` with the options above (the `module:id` form "
+           "imports slung in a worker that has not: Gymnasium 1.x loads no plugin entry points)",
+    True: "`policy.make_env(...)` (a `slung.envs.parallel_env` with the options above, one agent per UAV)",
+}
 
 _ALGO_NAMES = {"bc": "behaviour cloning of the expert", "ppo": "PPO fine-tuning (stable-baselines3)"}
 
