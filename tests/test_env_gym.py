@@ -325,3 +325,63 @@ def test_nearest_obstacles_are_sorted_by_distance_for_any_batch_shape():
         np.testing.assert_array_equal(out[..., :m, :3], nearest)
         np.testing.assert_array_equal(out[..., :m, 3], 1.0)
         np.testing.assert_array_equal(out[..., m:, :], 0.0)
+
+
+def test_human_render_mode_is_declared_and_refused_clearly_without_a_display(plan, monkeypatch):
+    assert "human" in slung.envs.TrackEnv.metadata["render_modes"]  # so gym.make adds no pygame wrapper
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(SlungError, match="display"):
+        make("slung/Track-v0", plan, backend="mujoco", render_mode="human")
+    with pytest.raises(ValidationError, match="render_mode"):  # the analytic backend has no viewer
+        make("slung/Track-v0", plan, backend="analytic", render_mode="human")
+    env = make("slung/Track-v0", plan, backend="mujoco")
+    assert env.unwrapped.metadata["render_modes"] == ["rgb_array"]  # what this instance can open
+    env.close()
+
+
+def test_human_render_opens_the_passive_viewer_and_syncs_it_each_step(plan, monkeypatch):
+    import mujoco.viewer
+
+    opened = []
+
+    class FakeViewer:
+        syncs = 0
+
+        def sync(self):
+            FakeViewer.syncs += 1
+
+        def close(self):
+            opened.append("closed")
+
+    monkeypatch.setenv("DISPLAY", ":99")
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", lambda model, data: opened.append("open") or FakeViewer())
+    env = make("slung/Track-v0", plan, backend="mujoco", render_mode="human")
+    assert env.unwrapped.metadata["render_modes"] == ["rgb_array", "human"]
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(env.unwrapped.expert_action())
+    env.close()
+    assert opened == ["open", "closed"] and FakeViewer.syncs == 3
+
+
+def test_render_fps_is_the_control_rate_on_class_and_instance(plan):
+    env = slung.envs.TrackEnv(plan=plan)
+    assert env.metadata["render_fps"] == type(env).metadata["render_fps"] == 50
+    assert slung.envs.TransportParallelEnv.metadata["render_fps"] == 50
+    env = slung.envs.TrackEnv(plan=plan, control_dt=0.04)
+    assert env.metadata["render_fps"] == 25
+    assert slung.envs.parallel_env(plan=plan, control_dt=0.04).metadata["render_fps"] == 25
+
+
+def test_max_episode_steps_is_the_internal_time_limit(plan):
+    assert gymnasium.spec("slung/Track-v0").max_episode_steps is None  # the env truncates itself
+    env = make("slung/Track-v0", plan)
+    env.reset(seed=0)
+    steps, truncated = 0, False
+    while not truncated:
+        _, _, terminated, truncated, _ = env.step(env.unwrapped.expert_action())
+        steps += 1
+        assert not terminated
+    assert steps == env.unwrapped.max_episode_steps == int(np.ceil((plan.t_final + 5.0) / 0.02 - 1e-9))
+    assert slung.envs.ReachEnv(time_limit=3.0).max_episode_steps == 150

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -78,6 +79,7 @@ class TransportCore:
         sys = scenario.system
         self.n = sys.n
         dt = config.control_dt
+        self.sims: list[Any]  # one AnalyticSim (the batch) or B MujocoSims
         if backend == "analytic":
             from slung.sim.analytic import AnalyticSim
 
@@ -164,6 +166,7 @@ class TransportCore:
         if self.action == "force":
             return self.u_zero + a * np.where(a >= 0.0, self.u_up, self.u_down)
         s = self.observed  # the PID acts on what the sensors report
+        assert s is not None, "measured at reset"
         pos_sp = s.uav + self.config.setpoint_pos_range * a[..., :3]
         vel_sp = self.config.setpoint_vel_range * a[..., 3:]
         return self.pid(s.uav, s.uav_vel, pos_sp, vel_sp)
@@ -176,6 +179,7 @@ class TransportCore:
     def setpoint_to_action(self, pos_sp: np.ndarray, vel_sp: np.ndarray) -> np.ndarray:
         """Setpoints (B, n, 3) -> setpoint actions (B, n, 6), clipped to [-1, 1]."""
         s, c = self.observed, self.config
+        assert s is not None, "measured at reset"
         a = np.concatenate([(pos_sp - s.uav) / c.setpoint_pos_range, vel_sp / c.setpoint_vel_range], axis=-1)
         return np.clip(a, -1.0, 1.0)
 
@@ -198,9 +202,10 @@ class TransportCore:
                     sim.step(force[i])
         self.step_index += 1
         self._measure()
-        slack = self.snapshot.slack
-        self.slack_time = np.where(slack, self.slack_time + self.config.control_dt, 0.0)
-        return self.snapshot
+        snapshot = self.snapshot
+        assert snapshot is not None
+        self.slack_time = np.where(snapshot.slack, self.slack_time + self.config.control_dt, 0.0)
+        return snapshot
 
     # ---- measurements -------------------------------------------------------------------------
     def _measure(self) -> None:

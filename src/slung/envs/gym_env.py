@@ -14,7 +14,8 @@ path; planned once and cached on disk if omitted, :mod:`slung.envs.scenarios`), 
 (:class:`EnvConfig`) or any EnvConfig field as a keyword (``reward="legacy"``, ``time_limit``,
 ...), ``disturbances="default"`` (the gust, mismatch and noise preset of the tracking
 evaluation, :data:`slung.envs.DISTURBANCES`), ``render_mode`` ("rgb_array"; "human" opens
-MuJoCo's viewer, mujoco backend with a display only), ``width`` / ``height`` (pixels) and
+MuJoCo's passive viewer and syncs it at every step: mujoco backend only, and a display, else a
+SlungError at make), ``width`` / ``height`` (pixels) and
 ``camera`` ("overview", "top" or None: a free side view) of the pictures, which show the goal
 (green) and the planned payload path (blue).
 
@@ -53,8 +54,12 @@ goal over the last second within 5 cm at the time limit) or reach's arrival.
 
 from __future__ import annotations
 
+import os
+import sys
 import warnings
+from collections.abc import Sequence
 from dataclasses import fields
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias
 
 import gymnasium as gym
 import numpy as np
@@ -69,11 +74,27 @@ from slung.envs.render import CAMERAS
 from slung.envs.scenarios import ScenarioSource
 from slung.errors import SlungError, ValidationError
 
-RENDER_MODES = ["rgb_array"]  # both backends, offscreen; "human" is MuJoCo-only and needs a display
+if TYPE_CHECKING:
+    from slung.planner import Plan
+    from slung.scenario import Scenario
+
+RENDER_MODES = ["rgb_array"]  # both backends, offscreen
+# the Gymnasium env's: "human" opens MuJoCo's passive viewer (mujoco backend, needs a display)
+GYM_RENDER_MODES = [*RENDER_MODES, "human"]
 _CONFIG_FIELDS = {f.name for f in fields(EnvConfig)}
 
+# the types of the environments' options (the public signatures below use them)
+ScenarioLike: TypeAlias = "Scenario | str | os.PathLike[str]"  # a Scenario, shipped name, TOML path or suite
+PlanLike: TypeAlias = "Plan | str | os.PathLike[str] | None"  # a Plan or a saved plan's path; None: planned
+SolutionsLike: TypeAlias = "str | os.PathLike[str] | Sequence[tuple[Scenario, Plan]] | None"  # solved pairs
+RenderMode = Literal["rgb_array", "human"]
+Camera = Literal["overview", "top"]
+Observation = np.ndarray  # float32 (observation_space.shape,)
+ActionArray = np.ndarray  # (action_space.shape,) in [-1, 1]
+Info = dict[str, Any]
 
-def make_config(config: EnvConfig | None, overrides: dict) -> EnvConfig:
+
+def make_config(config: EnvConfig | None, overrides: dict[str, Any]) -> EnvConfig:
     """``config`` (or the defaults) with EnvConfig fields given as keywords replaced;
     ``disturbances="default"`` stands for the preset :data:`DISTURBANCES` (fields given too win);
     ``"none"`` (the default) adds no preset and leaves what ``config`` and the fields set."""
@@ -93,7 +114,8 @@ def make_config(config: EnvConfig | None, overrides: dict) -> EnvConfig:
     return EnvConfig(**{**{f: getattr(base, f) for f in _CONFIG_FIELDS}, **overrides})
 
 
-def check_render(render_mode, backend: str, width, height, camera, human: bool) -> None:
+def check_render(render_mode: str | None, backend: str, width: Any, height: Any, camera: str | None,
+                 human: bool) -> None:
     """ValidationErrors naming ``render_mode``, ``width``, ``height`` or ``camera``."""
     modes = RENDER_MODES + (["human"] if human and backend == "mujoco" else [])
     if render_mode is not None and render_mode not in modes:
@@ -106,7 +128,19 @@ def check_render(render_mode, backend: str, width, height, camera, human: bool) 
         raise ValidationError("camera", f"must be one of {CAMERAS} or None (a free camera), got {camera!r}")
 
 
-def check_reset(seed, options, unknown: str = "raise") -> int | None:
+def has_display() -> bool:
+    """Whether a window can be opened: macOS and Windows, or a ``DISPLAY`` / ``WAYLAND_DISPLAY``."""
+    return sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def check_human_render(render_mode: str | None) -> None:
+    """A :class:`SlungError` for ``render_mode="human"`` where no window can be opened."""
+    if render_mode == "human" and not has_display():
+        raise SlungError("render_mode='human' opens MuJoCo's viewer, which needs a display (none here: "
+                         "DISPLAY and WAYLAND_DISPLAY are unset); use render_mode='rgb_array' and save the frames")
+
+
+def check_reset(seed: Any, options: Any, unknown: str = "raise") -> int | None:
     """ValidationErrors for a seed that is not None or an integer >= 0, and for ``options``
     that are not a dict; reset takes no option, so a key raises (``unknown="raise"``) or warns
     (``"warn"``: the PettingZoo env, whose API test resets with an arbitrary option). Returns
@@ -124,43 +158,59 @@ def check_reset(seed, options, unknown: str = "raise") -> int | None:
     return None if seed is None else int(seed)
 
 
-class TransportEnv(gym.Env):
-    """Centralised transport environment (see the module docstring for the options)."""
+class TransportEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Centralised transport environment (see the module docstring for the options; any
+    :class:`EnvConfig` field may be given as a keyword, ``**overrides``)."""
 
-    metadata = {"render_modes": RENDER_MODES, "render_fps": 25}
+    metadata: dict[str, Any] = {"render_modes": GYM_RENDER_MODES, "render_fps": 50}  # 1 / control_dt (the default)
 
-    def __init__(self, scenario="paper-sim2", task: Task = "track", backend: Backend = "analytic",
-                 action: Action = "force", plan=None, split: Split = "train", config: EnvConfig | None = None,
-                 render_mode: str | None = None, solutions=None, width: int = 640, height: int = 480,
-                 camera: str | None = None, expert: Expert = "plan", replan_options: dict | None = None,
-                 **overrides) -> None:
+    def __init__(self, scenario: ScenarioLike = "paper-sim2", task: Task = "track", backend: Backend = "analytic",
+                 action: Action = "force", plan: PlanLike = None, split: Split = "train",
+                 config: EnvConfig | None = None, render_mode: RenderMode | None = None,
+                 solutions: SolutionsLike = None, width: int = 640, height: int = 480, camera: Camera | None = None,
+                 expert: Expert = "plan", replan_options: dict[str, Any] | None = None,
+                 disturbances: Literal["none", "default"] = "none", **overrides: Any) -> None:
         check_render(render_mode, backend, width, height, camera, human=True)
+        check_human_render(render_mode)
         self.render_size = (int(width), int(height))
         self.camera = camera
         self.source = ScenarioSource(scenario, split, solutions)
-        self.options = {"task": task, "backend": backend, "action": action, "config": make_config(config, overrides),
-                        "expert": expert, "replan_options": replan_options}
+        config = make_config(config, {"disturbances": disturbances, **overrides})
+        self.options: dict[str, Any] = {"task": task, "backend": backend, "action": action, "config": config,
+                                        "expert": expert, "replan_options": replan_options}
         first, first_plan = self.source.first
         self.episodes = Episodes(first, plan=plan if first_plan is None else first_plan, **self.options)
         self.render_mode = render_mode
-        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.episodes.config.control_dt))}
-        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.episodes.obs_size(),), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (self.episodes.n * self.episodes.action_size,), np.float32)
+        # this instance's modes ("human" where it can open: the env checker makes the env in each)
+        modes = GYM_RENDER_MODES if backend == "mujoco" and has_display() else RENDER_MODES
+        self.metadata = {**self.metadata, "render_modes": list(modes),
+                         "render_fps": int(round(1.0 / self.episodes.config.control_dt))}
+        self.observation_space: spaces.Box = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.episodes.obs_size(),),
+                                                        np.float32)
+        self.action_space: spaces.Box = spaces.Box(-1.0, 1.0, (self.episodes.n * self.episodes.action_size,), np.float32)
         self._needs_reset = True
-        self._renderer = None
-        self._viewer = None
+        self._renderer: Any = None
+        self._viewer: Any = None
 
     @property
-    def scenario(self):
+    def scenario(self) -> Scenario:
         """The scenario of the current episode."""
         return self.episodes.scenario
+
+    @property
+    def max_episode_steps(self) -> int:
+        """Steps of the current episode's time limit, after which the env truncates itself
+        (track: t_N + hold of the episode's plan, reach: 20 s, or ``time_limit``). The ids'
+        ``spec.max_episode_steps`` is None: the length depends on the plan and the options, so
+        no :class:`gymnasium.wrappers.TimeLimit` is added (it would cut a longer plan short)."""
+        return int(self.episodes.limit_steps)
 
     @property
     def reward_bound(self) -> float:
         """The bound on ``|reward|`` of every step (:func:`slung.envs.task.reward_bound`)."""
         return self.episodes.reward_bound
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Observation, Info]:
         seed = check_reset(seed, options)
         super().reset(seed=seed)
         if self.source.varies:
@@ -172,7 +222,7 @@ class TransportEnv(gym.Env):
         self._needs_reset = False
         return self.episodes.observation()[0], self.episodes.reset_info(0)
 
-    def step(self, action):
+    def step(self, action: ActionArray) -> tuple[Observation, float, bool, bool, Info]:
         if self._needs_reset:
             raise SlungError("step() called on an episode that has ended (or never started): call reset() first")
         action = as_real_array(action, self.action_space.shape, "action")
@@ -187,13 +237,14 @@ class TransportEnv(gym.Env):
         """The expert's action (action_space shape) now; call once per step, before step()."""
         return self.episodes.expert_action()[0]
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn("render() without render_mode: pass render_mode='rgb_array' to make()")
             return None
         core = self.episodes.core
         if self.render_mode == "human":
-            return self._render_human(core)
+            self._render_human(core)
+            return None
         if self._renderer is None:
             from slung.envs.render import Renderer
 
@@ -203,7 +254,7 @@ class TransportEnv(gym.Env):
             return self._renderer.draw_data(core.sims[0].data)
         return self._renderer.draw_state(core.states()[0], float(core.times()[0]))
 
-    def _render_human(self, core) -> None:
+    def _render_human(self, core: Any) -> None:
         import mujoco.viewer
 
         if core.backend != "mujoco":
@@ -232,12 +283,28 @@ class TransportEnv(gym.Env):
 class TrackEnv(TransportEnv):
     """The track task: follow the plan (its look-ahead is observed)."""
 
-    def __init__(self, scenario="paper-sim2", **kwargs) -> None:
-        super().__init__(scenario, task="track", **kwargs)
+    def __init__(self, scenario: ScenarioLike = "paper-sim2", *, backend: Backend = "analytic",
+                 action: Action = "force", plan: PlanLike = None, split: Split = "train",
+                 config: EnvConfig | None = None, render_mode: RenderMode | None = None,
+                 solutions: SolutionsLike = None, width: int = 640, height: int = 480, camera: Camera | None = None,
+                 expert: Expert = "plan", replan_options: dict[str, Any] | None = None,
+                 disturbances: Literal["none", "default"] = "none", **overrides: Any) -> None:
+        super().__init__(scenario, task="track", backend=backend, action=action, plan=plan, split=split,
+                         config=config, render_mode=render_mode, solutions=solutions, width=width, height=height,
+                         camera=camera, expert=expert, replan_options=replan_options, disturbances=disturbances,
+                         **overrides)
 
 
 class ReachEnv(TransportEnv):
     """The reach task: deliver the payload to the goal, no reference."""
 
-    def __init__(self, scenario="paper-sim2", **kwargs) -> None:
-        super().__init__(scenario, task="reach", **kwargs)
+    def __init__(self, scenario: ScenarioLike = "paper-sim2", *, backend: Backend = "analytic",
+                 action: Action = "force", plan: PlanLike = None, split: Split = "train",
+                 config: EnvConfig | None = None, render_mode: RenderMode | None = None,
+                 solutions: SolutionsLike = None, width: int = 640, height: int = 480, camera: Camera | None = None,
+                 expert: Expert = "plan", replan_options: dict[str, Any] | None = None,
+                 disturbances: Literal["none", "default"] = "none", **overrides: Any) -> None:
+        super().__init__(scenario, task="reach", backend=backend, action=action, plan=plan, split=split,
+                         config=config, render_mode=render_mode, solutions=solutions, width=width, height=height,
+                         camera=camera, expert=expert, replan_options=replan_options, disturbances=disturbances,
+                         **overrides)

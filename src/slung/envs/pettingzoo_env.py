@@ -15,6 +15,7 @@ no options (an unknown key warns: PettingZoo's own API test passes one).
 from __future__ import annotations
 
 import functools
+from typing import Any, Literal
 
 import numpy as np
 from gymnasium import spaces
@@ -24,31 +25,44 @@ from slung.choices import Action, Backend, Expert, Split, Task
 from slung.envs.config import EnvConfig
 from slung.envs.core import as_real_array
 from slung.envs.episodes import Episodes
-from slung.envs.gym_env import RENDER_MODES, check_render, check_reset, make_config
+from slung.envs.gym_env import (
+    RENDER_MODES,
+    Camera,
+    Info,
+    PlanLike,
+    ScenarioLike,
+    SolutionsLike,
+    check_render,
+    check_reset,
+    make_config,
+)
 from slung.envs.observe import OBS_BOUND
 from slung.envs.scenarios import ScenarioSource
 from slung.errors import SlungError, ValidationError
 
 
-class TransportParallelEnv(ParallelEnv):
+class TransportParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
     """PettingZoo version of the transport task (see the module docstring)."""
 
-    metadata = {"render_modes": RENDER_MODES, "name": "slung_transport_v0", "is_parallelizable": True,
-                "render_fps": 50}
+    metadata: dict[str, Any] = {"render_modes": RENDER_MODES, "name": "slung_transport_v0",
+                                "is_parallelizable": True, "render_fps": 50}  # 1 / control_dt (the default)
 
-    def __init__(self, scenario="paper-sim2", task: Task = "track", backend: Backend = "analytic",
-                 action: Action = "force", plan=None, split: Split = "train", config: EnvConfig | None = None,
-                 render_mode: str | None = None, solutions=None, width: int = 640, height: int = 480,
-                 camera: str | None = None, expert: Expert = "plan", replan_options: dict | None = None,
-                 **overrides) -> None:
+    def __init__(self, scenario: ScenarioLike = "paper-sim2", task: Task = "track", backend: Backend = "analytic",
+                 action: Action = "force", plan: PlanLike = None, split: Split = "train",
+                 config: EnvConfig | None = None, render_mode: Literal["rgb_array"] | None = None,
+                 solutions: SolutionsLike = None, width: int = 640, height: int = 480, camera: Camera | None = None,
+                 expert: Expert = "plan", replan_options: dict[str, Any] | None = None,
+                 disturbances: Literal["none", "default"] = "none", **overrides: Any) -> None:
         check_render(render_mode, backend, width, height, camera, human=False)
         self.render_size, self.camera = (int(width), int(height)), camera
         self.source = ScenarioSource(scenario, split, solutions)
-        self.options = {"task": task, "backend": backend, "action": action, "config": make_config(config, overrides),
-                        "expert": expert, "replan_options": replan_options}
+        config = make_config(config, {"disturbances": disturbances, **overrides})
+        self.options: dict[str, Any] = {"task": task, "backend": backend, "action": action, "config": config,
+                                        "expert": expert, "replan_options": replan_options}
         first, first_plan = self.source.first
         self.episodes = Episodes(first, plan=plan if first_plan is None else first_plan, **self.options)
         self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.episodes.config.control_dt))}
         n = self.episodes.n
         self.possible_agents = [f"uav_{i}" for i in range(n)]
         self.agents: list[str] = []
@@ -59,7 +73,7 @@ class TransportParallelEnv(ParallelEnv):
                             for a in self.possible_agents}
         self.state_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.episodes.obs_size(),), np.float32)
         self._rng = np.random.default_rng()
-        self._renderer = None
+        self._renderer: Any = None
 
     @functools.cache  # noqa: B019 - spaces are fixed per instance
     def observation_space(self, agent: str) -> spaces.Box:
@@ -69,7 +83,8 @@ class TransportParallelEnv(ParallelEnv):
     def action_space(self, agent: str) -> spaces.Box:
         return self._act_spaces[agent]
 
-    def reset(self, seed: int | None = None, options: dict | None = None):
+    def reset(self, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[dict[str, np.ndarray], dict[str, Info]]:
         # PettingZoo's parallel_api_test resets with an arbitrary option: unknown keys warn here
         seed = check_reset(seed, options, unknown="warn")
         if seed is not None or not hasattr(self, "_seeded"):
@@ -84,7 +99,8 @@ class TransportParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         return self._observations(), {a: self.episodes.reset_info(0) for a in self.agents}
 
-    def step(self, actions: dict):
+    def step(self, actions: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, float],
+                                                             dict[str, bool], dict[str, bool], dict[str, Info]]:
         if not self.agents:
             raise SlungError("step() called on an episode that has ended (or never started): call reset() first")
         if not isinstance(actions, dict):
@@ -110,20 +126,25 @@ class TransportParallelEnv(ParallelEnv):
             self.agents = []
         return obs, rewards, terms, truncs, info
 
+    @property
+    def max_episode_steps(self) -> int:
+        """Steps of the current episode's time limit (as for the Gymnasium env)."""
+        return int(self.episodes.limit_steps)
+
     def state(self) -> np.ndarray:
         """The centralised observation (state_space)."""
         return self.episodes.observation()[0]
 
-    def expert_actions(self) -> dict:
+    def expert_actions(self) -> dict[str, np.ndarray]:
         """The expert's action per agent now; call once per step, before step()."""
         joint = self.episodes.expert_action()[0].reshape(self.episodes.n, -1)
         return {a: joint[i] for i, a in enumerate(self.possible_agents)}
 
-    def _observations(self) -> dict:
+    def _observations(self) -> dict[str, np.ndarray]:
         obs = self.episodes.agent_observations()[0]
         return {a: obs[i] for i, a in enumerate(self.possible_agents)}
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             return None
         from slung.envs.render import Renderer
@@ -142,6 +163,15 @@ class TransportParallelEnv(ParallelEnv):
             self._renderer = None
 
 
-def parallel_env(**kwargs) -> TransportParallelEnv:
-    """A :class:`TransportParallelEnv` (keyword options as for the Gymnasium env)."""
-    return TransportParallelEnv(**kwargs)
+def parallel_env(scenario: ScenarioLike = "paper-sim2", task: Task = "track", backend: Backend = "analytic",
+                 action: Action = "force", plan: PlanLike = None, split: Split = "train",
+                 config: EnvConfig | None = None, render_mode: Literal["rgb_array"] | None = None,
+                 solutions: SolutionsLike = None, width: int = 640, height: int = 480, camera: Camera | None = None,
+                 expert: Expert = "plan", replan_options: dict[str, Any] | None = None,
+                 disturbances: Literal["none", "default"] = "none", **overrides: Any) -> TransportParallelEnv:
+    """A :class:`TransportParallelEnv` (the options of the Gymnasium env; any :class:`EnvConfig`
+    field may be given as a keyword, ``**overrides``)."""
+    return TransportParallelEnv(scenario, task=task, backend=backend, action=action, plan=plan, split=split,
+                                config=config, render_mode=render_mode, solutions=solutions, width=width,
+                                height=height, camera=camera, expert=expert, replan_options=replan_options,
+                                disturbances=disturbances, **overrides)
