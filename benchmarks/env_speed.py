@@ -13,8 +13,12 @@ Rows (median of ``--repeats`` timed runs, each after a warm-up):
 
 Columns: env steps/s (control periods of one copy per second, summed over the batch),
 UAV-steps/s (times n), real-time factor (simulated seconds per wall second, summed over the
-batch). Targets of issue 4: MuJoCo single env >= 20x real time; analytic batched >= 1e6
-UAV-steps/s.
+batch). Targets: MuJoCo single env >= 20x real time; analytic batched >= 1e6 UAV-steps/s.
+
+Single-env speed against the physics, printed at the end of the same run: the **physics
+ceiling** of the MuJoCo env is the raw ``mj_step`` rate of its own model divided by the physics
+steps per control step (10 at 2 ms); targets: the MuJoCo Track-v0 env >= 0.5x that ceiling, the
+analytic single env >= 3x the MuJoCo env. ``--single-only`` times just the rows these need.
 """
 
 from __future__ import annotations
@@ -59,7 +63,7 @@ def bench_raw_mujoco(scenario, steps: int, repeats: int) -> dict:
             mujoco.mj_step(model, data)
 
     wall = timed(run, steps, repeats)
-    return {"physics steps/s": steps / wall, "rt": steps * model.opt.timestep / wall}
+    return {"physics steps/s": steps / wall, "rt": steps * model.opt.timestep / wall, "substeps": sim.substeps}
 
 
 def bench_mujoco_sim(scenario, steps: int, repeats: int) -> dict:
@@ -100,6 +104,41 @@ def bench_env(env, steps: int, repeats: int) -> dict:
     return {"wall_per_step": statistics.median(per), "dt": env.episodes.config.control_dt, "batch": batch}
 
 
+def single_env_rounds(scenario, plan, steps: int, rounds: int, no_end: dict) -> dict:
+    """The ceiling and both single envs timed in alternation, ``rounds`` times (one round: the
+    raw ``mj_step`` of the env's own model for ``10 steps`` physics steps, then ``steps`` steps of
+    the MuJoCo env and of the analytic env): each round's ratios come from runs seconds apart,
+    so a machine whose load drifts (a shared one) moves both sides of a ratio alike. Medians."""
+    import mujoco
+
+    from slung.envs import TrackEnv
+
+    envs = {"mujoco": TrackEnv(plan=plan, backend="mujoco", **no_end), "analytic": TrackEnv(plan=plan, **no_end)}
+    sim = envs["mujoco"].episodes.core.sims[0]
+    model, data, substeps = sim.model, sim.data, sim.substeps
+    for env in envs.values():  # warm-up (first calls, caches)
+        bench_env(env, max(1, steps // 10), 1)
+    ceiling, mj_over, an_over, rates = [], [], [], {"mujoco": [], "analytic": []}
+    for _ in range(rounds):
+        envs["mujoco"].reset(seed=0)
+        physics = substeps * steps
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data, physics)
+        c = physics / (time.perf_counter() - t0) / substeps  # env steps/s the physics alone allows
+        r = {name: 1.0 / bench_env(env, steps, 1)["wall_per_step"] for name, env in envs.items()}
+        ceiling.append(c)
+        mj_over.append(r["mujoco"] / c)
+        an_over.append(r["analytic"] / r["mujoco"])
+        for name in r:
+            rates[name].append(r[name])
+    med = statistics.median
+    return {"physics_ceiling_env_steps_per_s": med(ceiling), "physics_steps_per_control_step": substeps,
+            "mujoco_env_steps_per_s": med(rates["mujoco"]), "analytic_env_steps_per_s": med(rates["analytic"]),
+            "mujoco_env_over_ceiling": med(mj_over), "analytic_env_over_mujoco_env": med(an_over),
+            "rounds": rounds, "mujoco_env_over_ceiling_range": [min(mj_over), max(mj_over)],
+            "analytic_env_over_mujoco_env_range": [min(an_over), max(an_over)]}
+
+
 def bench_analytic_sim(scenario, batch: int, steps: int, repeats: int) -> dict:
     from slung.sim import AnalyticSim
     from slung.sim.flight import ANALYTIC_STEP
@@ -134,6 +173,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mujoco-batch", type=int, default=8)
     parser.add_argument("--plan", default=None, help="a saved plan (.npz) to skip planning")
     parser.add_argument("--json", default=None, help="also write the rows here")
+    parser.add_argument("--rounds", type=int, default=7, help="alternating rounds of the single-env ratios")
+    parser.add_argument("--single-only", action="store_true",
+                        help="only the single-env rows and the ceiling (no vector envs, no batches)")
     args = parser.parse_args(argv)
 
     import slung
@@ -145,15 +187,18 @@ def main(argv: list[str] | None = None) -> int:
     print(f"planning {scenario.name} for the track task ...", file=sys.stderr)
     plan = plan_for(scenario, args.plan)
     no_end = {"tension_lost_time": 1e6}  # keep episodes running through the timed steps
-    rows = [row("mj_step raw", bench_raw_mujoco(scenario, 10 * args.steps, args.repeats), n),
+    raw = bench_raw_mujoco(scenario, 10 * args.steps, args.repeats)
+    rows = [row("mj_step raw", raw, n),
             row("MujocoSim.step (attitude law)", bench_mujoco_sim(scenario, args.steps, args.repeats), n),
             row("env mujoco (Track-v0)", bench_env(TrackEnv(plan=plan, backend="mujoco", **no_end), args.steps,
                                                    args.repeats), n),
-            row(f"vector mujoco B={args.mujoco_batch}",
-                bench_env(TransportVectorEnv(args.mujoco_batch, task="track", plan=plan, backend="mujoco", **no_end),
-                          max(10, args.steps // args.mujoco_batch), args.repeats), n),
             row("env analytic (Track-v0)", bench_env(TrackEnv(plan=plan, **no_end), args.steps, args.repeats), n)]
-    for batch in (int(b) for b in args.batches.split(",")):
+    if not args.single_only:
+        rows.insert(3, row(f"vector mujoco B={args.mujoco_batch}",
+                           bench_env(TransportVectorEnv(args.mujoco_batch, task="track", plan=plan, backend="mujoco",
+                                                        **no_end),
+                                     max(10, args.steps // args.mujoco_batch), args.repeats), n))
+    for batch in () if args.single_only else (int(b) for b in args.batches.split(",")):
         steps = max(20, min(args.steps, 200_000 // batch))
         rows.append(row(f"AnalyticSim.step B={batch}", bench_analytic_sim(scenario, batch, steps, args.repeats), n))
         env = TransportVectorEnv(batch, task="track", plan=plan, **no_end)
@@ -167,16 +212,31 @@ def main(argv: list[str] | None = None) -> int:
         note = f"  ({r['note']})" if "note" in r else ""
         print(f"{r['case']:<34}{r['env_steps_per_s']:>14.4g}{uav:>14}{r['real_time_factor']:>13.1f}{note}")
     mj = next(r for r in rows if r["case"].startswith("env mujoco"))
-    best = max(r["uav_steps_per_s"] for r in rows if r["case"].startswith("vector analytic"))
-    print(f"\ntargets: MuJoCo single env {mj['real_time_factor']:.1f}x real time (>= 20x: "
-          f"{'met' if mj['real_time_factor'] >= 20 else 'NOT met'}); analytic batched {best:.3g} UAV-steps/s "
-          f"(>= 1e6: {'met' if best >= 1e6 else 'NOT met'})")
+    single = single_env_rounds(scenario, plan, args.steps, args.rounds, no_end)
+    ceiling = single["physics_ceiling_env_steps_per_s"]
+    print(f"\nsingle env, {args.rounds} alternating rounds (medians): physics ceiling {ceiling:.4g} env steps/s "
+          f"(raw mj_step rate / {single['physics_steps_per_control_step']} physics steps per control step); "
+          f"MuJoCo env {single['mujoco_env_steps_per_s']:.4g}/s = {single['mujoco_env_over_ceiling']:.2f}x the "
+          f"ceiling (>= 0.5x: {'met' if single['mujoco_env_over_ceiling'] >= 0.5 else 'NOT met'}); analytic env "
+          f"{single['analytic_env_steps_per_s']:.4g}/s = {single['analytic_env_over_mujoco_env']:.2f}x the MuJoCo env "
+          f"(>= 3x: {'met' if single['analytic_env_over_mujoco_env'] >= 3 else 'NOT met'})")
+    if not args.single_only:
+        best = max(r["uav_steps_per_s"] for r in rows if r["case"].startswith("vector analytic"))
+        print(f"targets: MuJoCo single env {mj['real_time_factor']:.1f}x real time (>= 20x: "
+              f"{'met' if mj['real_time_factor'] >= 20 else 'NOT met'}); analytic batched {best:.3g} UAV-steps/s "
+              f"(>= 1e6: {'met' if best >= 1e6 else 'NOT met'})")
     if args.json:
+        import subprocess
         from pathlib import Path
 
+        from slung.compiled import wanted
         from slung.scenario import atomic_write_text
 
-        atomic_write_text(Path(args.json), json.dumps({"scenario": scenario.name, "rows": rows}, indent=2) + "\n")
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+        atomic_write_text(Path(args.json), json.dumps({"scenario": scenario.name, "commit": commit,
+                                                       "compiled": wanted(), "load_average_1min": load,
+                                                       "single_env": single, "rows": rows}, indent=2) + "\n")
     return 0
 
 

@@ -12,6 +12,16 @@ the deterministic policy flies ``--eval-episodes`` seeded episodes. Written as J
 figure (return and success vs steps, averaged over 20k-step windows, one line per seed) next
 to it (``.png``). ``--merge A.json B.json --out C.json`` joins runs made apart (one process
 per seed) into one file and figure.
+
+``--multiagent``: multi-agent PPO from scratch on the PettingZoo env (``slung.envs.parallel_env``,
+one agent per UAV) with parameter sharing through SuperSuit + SB3
+(:func:`slung.envs.sb3.multiagent_vec_env`: one vector slot per agent, one policy for all);
+``--n-steps`` is then per slot (a rollout is n_envs x n x n_steps agent steps), ``--steps``
+counts agent steps, and the final evaluation flies the deterministic shared policy per agent
+in the PettingZoo env:
+
+    PYTHONPATH=src python benchmarks/ppo_from_scratch.py --multiagent --seeds 0 1 2 --steps 3000000 \
+        --n-envs 8 --n-steps 128 --out docs/ppo-from-scratch-ma-track.json
 """
 
 from __future__ import annotations
@@ -52,14 +62,45 @@ class Curve(BaseCallback):
         self._returns, self._success = [], []
 
 
-def train(env_id: str, action: str, seed: int, steps: int, n_envs: int, n_steps: int, eval_episodes: int) -> dict:
-    venv = vec_env(env_id, n_envs=n_envs, seed=seed, scenario="paper-sim2", action=action)
+def train(env_id: str, action: str, seed: int, steps: int, n_envs: int, n_steps: int, eval_episodes: int,
+          multiagent: bool = False) -> dict:
+    if multiagent:
+        from slung.envs.sb3 import multiagent_vec_env
+
+        venv = multiagent_vec_env(n_envs=n_envs, seed=seed, scenario="paper-sim2", action=action, task=task_of(env_id))
+    else:
+        venv = vec_env(env_id, n_envs=n_envs, seed=seed, scenario="paper-sim2", action=action)
     model = PPO("MlpPolicy", venv, n_steps=n_steps, seed=seed, verbose=0, device="cpu")
     curve = Curve()
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps, callback=curve)
     wall = round(time.perf_counter() - t0, 1)
-    return {"seed": seed, "wall_s": wall, "curve": curve.rows, "final": evaluate(model, env_id, action, seed, eval_episodes)}
+    final = (evaluate_multiagent(model, env_id, action, seed, eval_episodes) if multiagent
+             else evaluate(model, env_id, action, seed, eval_episodes))
+    return {"seed": seed, "wall_s": wall, "curve": curve.rows, "final": final}
+
+
+def task_of(env_id: str) -> str:
+    return "reach" if "Reach" in env_id else "track"
+
+
+def evaluate_multiagent(model, env_id: str, action: str, seed: int, episodes: int) -> dict:
+    """The deterministic shared policy, one action per agent, in the PettingZoo env."""
+    from slung.envs import parallel_env
+
+    env = parallel_env(scenario="paper-sim2", action=action, task=task_of(env_id))
+    returns, success = [], []
+    for k in range(episodes):
+        observations, _ = env.reset(seed=10_000 + seed + k)
+        total, info = 0.0, {}
+        while env.agents:
+            observations, rewards, _, _, infos = env.step(
+                {a: model.predict(o, deterministic=True)[0] for a, o in observations.items()})
+            total += float(np.mean(list(rewards.values())))
+            info = next(iter(infos.values()))
+        returns.append(total)
+        success.append(bool(info["is_success"]))
+    return {"episodes": episodes, "return": float(np.mean(returns)), "success": float(np.mean(success))}
 
 
 def evaluate(model, env_id: str, action: str, seed: int, episodes: int) -> dict:
@@ -122,6 +163,8 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--out", type=Path, default=Path("docs/ppo-from-scratch-track.json"))
     parser.add_argument("--merge", type=Path, nargs="+", default=None, help="join these result files into --out")
+    parser.add_argument("--multiagent", action="store_true",
+                        help="the PettingZoo env, one PPO policy shared by the agents (SuperSuit + SB3)")
     args = parser.parse_args()
     if args.merge:
         parts = [json.loads(p.read_text()) for p in args.merge]
@@ -129,10 +172,12 @@ def main() -> None:
         atomic_write_text(args.out, json.dumps(result, indent=1))
         plot(result, args.out.with_suffix(".png"))
         return
-    result = {"env": args.env, "action": args.action, "scenario": "paper-sim2", "steps": args.steps,
-              "n_envs": args.n_envs, "n_steps": args.n_steps, "runs": []}
+    result = {"env": args.env + (" (PettingZoo, shared policy)" if args.multiagent else ""), "action": args.action,
+              "scenario": "paper-sim2", "steps": args.steps, "n_envs": args.n_envs, "n_steps": args.n_steps,
+              "multiagent": args.multiagent, "runs": []}
     for seed in args.seeds:
-        run = train(args.env, args.action, seed, args.steps, args.n_envs, args.n_steps, args.eval_episodes)
+        run = train(args.env, args.action, seed, args.steps, args.n_envs, args.n_steps, args.eval_episodes,
+                    args.multiagent)
         result["runs"].append(run)
         print(json.dumps({"seed": seed, "wall_s": run["wall_s"], "final": run["final"]}), flush=True)
         atomic_write_text(args.out, json.dumps(result, indent=1))

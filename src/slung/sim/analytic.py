@@ -7,6 +7,8 @@ many copies of it at once.
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 
 from slung.errors import ValidationError
@@ -52,6 +54,9 @@ class AnalyticSim:
         self._rotations = 0
         self.tension = np.zeros((self.num, system.n))
         self.time = np.zeros(self.num)
+        # one copy: the compiled step (one C call per RK4 step instead of four numpy model
+        # evaluations), where the model's functions compile (:func:`single_step_function`)
+        self._single = single_step_function(system.n) if self.num == 1 else None
 
     @property
     def control_dt(self) -> float:
@@ -85,6 +90,9 @@ class AnalyticSim:
     def step(self, u: np.ndarray, payload_force: np.ndarray | None = None) -> None:
         """Advance every copy by ``control_dt`` with thrusts u (B, nu) (N, world frame) and an
         optional external payload force (B, 3) N held."""
+        if self._single is not None and payload_force is None:
+            self._step_single(np.asarray(u, dtype=float).reshape(-1))
+            return
         ut = np.ascontiguousarray(np.asarray(u, dtype=float).T)
         ft = None if payload_force is None else np.ascontiguousarray(np.asarray(payload_force, dtype=float).T)
         for _ in range(self.substeps):
@@ -93,6 +101,20 @@ class AnalyticSim:
                 self._trig, self._rotations = None, 0
             self._x, tension, self._trig = self.model.rk4_stepped(self._x, ut, self.dt, ft, self._trig)
             self.tension = tension.T
+        self.time += self.control_dt
+
+    def _step_single(self, u: np.ndarray) -> None:
+        """:meth:`step` of the one copy by the compiled step: the same RK4 steps, the tensions at
+        the start of the last (the numpy path's values to rounding)."""
+        model, n = self.model, self.system.n
+        theta = np.concatenate([np.ravel(model.m_p)[:1], model.m, np.ravel(model.l)[:n], [model.g]])
+        x = self._x[:, 0]
+        for _ in range(self.substeps):
+            new, tension = self._single(x, u, theta, self.dt)
+            x = np.asarray(new).reshape(-1)
+        self._x = x.reshape(-1, 1).copy()
+        self.tension = np.asarray(tension).reshape(1, n)
+        self._trig, self._rotations = None, 0
         self.time += self.control_dt
 
     # kinematics of the current state, (B, ...) layout
@@ -131,3 +153,27 @@ class AnalyticSim:
         vel[..., 1] = (x[nq + 1] + l * (ca * cb * ald - sa * sbd)).T
         vel[..., 2] = (x[nq + 2] + l * cb * bed).T
         return pos, vel
+
+
+@cache
+def single_step_function(n: int):
+    """``(x (nx), u (nu), theta (2n+2), h) -> (x after one RK4 step of length h, tensions (n)
+    at x)`` for ``n`` UAVs, compiled to C (:mod:`slung.compiled`); None where nothing is compiled
+    (``SLUNG_COMPILE=0``, no C compiler, a failed compile): the numpy model steps then. The one
+    copy of a single environment steps through it (a CasADi call costs less than the numpy
+    model's per-call overhead at B = 1)."""
+    from slung.compiled import compiled_or_vm, wanted
+
+    if not wanted():
+        return None
+    import casadi as ca
+
+    from slung.dynamics import rk4_step_function, symbolic_model
+
+    model, nq = symbolic_model(n), 3 + 2 * n
+    x, u = ca.SX.sym("x", 2 * nq), ca.SX.sym("u", 3 * n)
+    theta, h = ca.SX.sym("theta", 2 * n + 2), ca.SX.sym("h")
+    step = ca.Function("single_env_step", [x, u, theta, h],
+                       [rk4_step_function(n)(x, u, theta, h), model.tension(x[:nq], x[nq:], u, theta)])
+    functions, compiled = compiled_or_vm([step], "the single environment's step")
+    return functions[0] if compiled else None

@@ -343,15 +343,11 @@ class MujocoSim:
         self.force = force[None]
         f = force.tolist()
         quat_idx, gyro_idx, every = self._quat, self._gyro, self.attitude_every
-        law = self._attitude_law
+        controls = self._attitude_controls
+        yaw = [(math.cos(y), math.sin(y)) for y in self.yaw.tolist()]
         moving = len(self._mocap) > 0
         for _ in range(self.substeps // every):
-            quat = d.qpos[quat_idx].tolist()
-            gyro = d.sensordata[gyro_idx].tolist()
-            ctrl = []
-            for i in range(n):
-                ctrl += law(i, quat[4 * i:4 * i + 4], gyro[3 * i:3 * i + 3], f[i])
-            d.ctrl[:] = ctrl
+            d.ctrl[:] = controls(d.qpos[quat_idx].tolist(), d.sensordata[gyro_idx].tolist(), f, yaw)
             if moving:  # one physics step at a time, each with the obstacles where they are
                 for _ in range(every):
                     self._place_obstacles()
@@ -408,6 +404,41 @@ class MujocoSim:
         for a in range(3):
             t = -kR[a] * e[a] - kw[a] * w[a] + gyro_term[a]
             out.append(min(max(t, -tmax[a]), tmax[a]))
+        return out
+
+    def _attitude_controls(self, quat: list, gyro: list, f: list, yaw: list) -> list:
+        """:meth:`_attitude_law` of every UAV in one call (the same arithmetic, inlined: the
+        control step's Python overhead): quaternions (4n,), body rates (3n,), desired thrust
+        vectors [n][3] and (cos, sin) of each yaw -> ctrl (4n,) [thrust, tx, ty, tz] per UAV."""
+        out = []
+        params = self._att_params
+        for i in range(len(f)):
+            qw, qx, qy, qz = quat[4 * i:4 * i + 4]
+            r1x, r1y, r1z = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qw * qz), 2 * (qx * qz - qw * qy)
+            r2x, r2y, r2z = 2 * (qx * qy - qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz + qw * qx)
+            r3x, r3y, r3z = 2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy)
+            fx, fy, fz = f[i]
+            norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+            if norm > 1e-6:
+                b3x, b3y, b3z = fx / norm, fy / norm, fz / norm
+            else:
+                b3x, b3y, b3z = 0.0, 0.0, 1.0
+            cy, sy = yaw[i]
+            b2x, b2y, b2z = b3y * 0.0 - b3z * sy, b3z * cy - b3x * 0.0, b3x * sy - b3y * cy
+            nb2 = math.sqrt(b2x ** 2 + b2y ** 2 + b2z ** 2)
+            b2x, b2y, b2z = b2x / nb2, b2y / nb2, b2z / nb2
+            b1x, b1y, b1z = b2y * b3z - b2z * b3y, b2z * b3x - b2x * b3z, b2x * b3y - b2y * b3x
+            e0 = 0.5 * ((b3x * r2x + b3y * r2y + b3z * r2z) - (b2x * r3x + b2y * r3y + b2z * r3z))
+            e1 = 0.5 * ((b1x * r3x + b1y * r3y + b1z * r3z) - (b3x * r1x + b3y * r1y + b3z * r1z))
+            e2 = 0.5 * ((b2x * r1x + b2y * r1y + b2z * r1z) - (b1x * r2x + b1y * r2y + b1z * r2z))
+            (jx, jy, jz), (k0, k1, k2), (w0, w1, w2), (m0, m1, m2) = params[i]
+            wx, wy, wz = gyro[3 * i:3 * i + 3]
+            jwx, jwy, jwz = jx * wx, jy * wy, jz * wz
+            t0 = -k0 * e0 - w0 * wx + (wy * jwz - wz * jwy)
+            t1 = -k1 * e1 - w1 * wy + (wz * jwx - wx * jwz)
+            t2 = -k2 * e2 - w2 * wz + (wx * jwy - wy * jwx)
+            out += [max(fx * r3x + fy * r3y + fz * r3z, 0.0),
+                    min(max(t0, -m0), m0), min(max(t1, -m1), m1), min(max(t2, -m2), m2)]
         return out
 
     def _check_contacts(self) -> None:
