@@ -1,6 +1,11 @@
 """Gymnasium quick start: make slung/Track-v0, fly the built-in expert and random actions.
 
     python examples/quickstart.py [--episodes 1] [--scenario paper-sim2]
+
+What to expect (paper-sim2, seed 0, ...): the expert (the plan by the cascade PID) delivers
+(``is_success=True``) in 435 steps, t_N 3.7 s + 5 s hold at 50 Hz; random actions end the episode
+within a few dozen steps (a failure termination); zero actions (each UAV's start hover thrust)
+hover until the time limit without delivering.
 """
 
 from __future__ import annotations

@@ -11,8 +11,8 @@ import pytest
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 TINY = {
     "quickstart.py": [],
-    "ppo_batched.py": ["--steps", "256", "--n-envs", "4", "--n-steps", "64"],
-    "pettingzoo_sb3.py": ["--steps", "192", "--n-envs", "1", "--n-steps", "64"],
+    "ppo_batched.py": ["--steps", "256", "--n-envs", "4", "--n-steps", "64", "--episodes", "2"],
+    "pettingzoo_sb3.py": ["--steps", "192", "--n-envs", "1", "--n-steps", "64", "--episodes", "1"],
     "bc_minari.py": ["--episodes", "2", "--epochs", "3", "--time-limit", "1.0"],
     "evaluate_shipped.py": ["--episodes", "1"],
     "replan_closed_loop.py": ["--backend", "analytic"],

@@ -8,6 +8,7 @@ many copies of it at once.
 from __future__ import annotations
 
 from functools import cache
+from typing import Any
 
 import numpy as np
 
@@ -56,7 +57,7 @@ class AnalyticSim:
         self.time = np.zeros(self.num)
         # one copy: the compiled step (one C call per RK4 step instead of four numpy model
         # evaluations), where the model's functions compile (:func:`single_step_function`)
-        self._single = single_step_function(system.n) if self.num == 1 else None
+        self._single: Any = single_step_function(system.n) if self.num == 1 else None
 
     @property
     def control_dt(self) -> float:
@@ -156,7 +157,7 @@ class AnalyticSim:
 
 
 @cache
-def single_step_function(n: int):
+def single_step_function(n: int) -> Any:
     """``(x (nx), u (nu), theta (2n+2), h) -> (x after one RK4 step of length h, tensions (n)
     at x)`` for ``n`` UAVs, compiled to C (:mod:`slung.compiled`); None where nothing is compiled
     (``SLUNG_COMPILE=0``, no C compiler, a failed compile): the numpy model steps then. The one
