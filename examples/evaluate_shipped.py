@@ -12,13 +12,16 @@ the expert (the re-planner's plan tracker with its integral term, flying the pla
 distance to the plan's end over the last second of the episode within 5 cm
 (``EnvConfig.goal_tolerance`` / ``delivery_settle``), the same test as ``slung evaluate tracking``.
 
-What to expect (paper-sim2, MuJoCo, 20 episodes): the expert delivers (about 19-20 of 20); the
-headline policy delivers about half, its misses 1-3 cm outside the 5 cm window. The reason is
-the cable-length mismatch (+-2 %, 3 cm on a 1.5 m cable): its base, the plan tracker, has PDs on
-the payload and the cables but no integral term, so a longer or shorter cable leaves the payload
-a few cm off the goal at the hover (with the cable error alone: 4-8 cm; without disturbances
-2 cm); the expert's integral term removes that offset. ``--episodes 2`` is the short mode the
-tests run.
+What to expect (paper-sim2, MuJoCo, seeds 0-19, measured): the expert delivers 20 of 20 (final
+payload error median 3.3 cm); the headline policy 3 of 20, most misses 1-3 cm outside the 5 cm
+window (on its own test distribution, forest-3uav, it delivers 72 %: policies/track-ppo-tracker-forest-3uav.md). Why
+it misses: the cable-length mismatch (+-2 %, 3 cm on a 1.5 m cable). Its base, the plan tracker,
+has PDs on the payload and the cables but no integral term, so a longer or shorter cable leaves
+the payload a few cm off the goal at the hover, which the residual was not trained to remove
+(analytic backend, seeds 0-3, mean distance over the last second: 2.1 cm without disturbances,
+2-3 cm with the mass error alone, 1-3 cm with the sensor noise alone, 3-7 cm with the gusts
+alone, 4-8 cm with the cable-length error alone); the expert's integral term removes the offset.
+``--episodes 2`` is the short mode the tests run.
 """
 
 from __future__ import annotations
@@ -42,14 +45,17 @@ def evaluate_centralised(policy, env_options: dict, episodes: int, seed: int) ->
     venv = DummyVecEnv([lambda: Monitor(policy.make_env(**env_options))])
     venv.seed(seed)  # the first reset takes seed, the following ones continue its generator
     delivered: list[bool] = []
+    errors: list[float] = []
 
     def on_step(local, _globals):
         if local["dones"][0]:
             delivered.append(bool(local["infos"][0]["is_success"]))
+            errors.append(float(local["infos"][0]["payload_error"]))
 
     mean, std = evaluate_policy(policy, venv, n_eval_episodes=episodes, deterministic=True, callback=on_step)
     venv.close()
-    print(f"  policy return {mean:.1f} +- {std:.1f} (SB3 evaluate_policy, Monitor-wrapped)")
+    print(f"  policy return {mean:.1f} +- {std:.1f} (SB3 evaluate_policy, Monitor-wrapped), final payload error "
+          f"median {np.median(errors) * 100:.1f} cm")
     return delivered
 
 
