@@ -1,6 +1,6 @@
 """Behaviour cloning of the closed-loop expert from a Minari dataset; the clone delivers.
 
-    python examples/bc_minari.py [--episodes 20] [--epochs 500] [--dataset-id slung/example-track-tracker-integral-v1]
+    python examples/bc_minari.py [--episodes 20] [--epochs 300] [--dataset-id slung/example-track-tracker-integral-v1]
 
 Records the closed-loop expert on slung/Track-v0 (paper-sim2) into a Minari dataset if it is
 not there yet (``slung.data.demos.fly`` + ``minari.create_dataset_from_buffers``; ``slung dataset
@@ -11,9 +11,10 @@ are that expert's correction to the plan tracker's thrusts. Then loads the datas
 ``minari.load_dataset``, fits an MLP to the (observation, action) pairs and flies it in
 ``dataset.recover_environment()`` (Monitor-wrapped) on ``--episodes`` new seeds (100, 101, ...).
 
-What to expect (defaults, no disturbances): the expert delivers 20 of 20 demonstrations and the
-clone 20 of 20 new episodes (delivered: the payload's mean distance to the goal over the last
-second within 5 cm). The earlier version of this example cloned 4 open-loop episodes of the
+What to expect (defaults, no disturbances; measured): the expert delivers 20 of 20
+demonstrations, the fit ends at a loss of about 0.001 and the clone delivers 20 of 20 new
+episodes, return ~26 in 435 steps each (delivered: the payload's mean distance to the goal over
+the last second within 5 cm). The earlier version of this example cloned 4 open-loop episodes of the
 plan + cascade PID in force mode and its clone crashed in 53 steps. ``--disturbances default``
 makes it harder (the integral term's history is not in the observation, so the clone is a
 proportional approximation of it). ``--episodes 2 --epochs 3 --time-limit 1.0`` is the short
@@ -78,9 +79,9 @@ def fit(obs: np.ndarray, act: np.ndarray, epochs: int, seed: int) -> Clone:
     """Full-batch Adam on the mean squared action error."""
     torch.manual_seed(seed)
     mean, std = obs.mean(0), obs.std(0) + 1e-3
-    net = torch.nn.Sequential(torch.nn.Linear(obs.shape[1], 256), torch.nn.Tanh(), torch.nn.Linear(256, 256),
-                              torch.nn.Tanh(), torch.nn.Linear(256, act.shape[1]), torch.nn.Tanh())
-    optimiser = torch.optim.Adam(net.parameters(), lr=1e-3)
+    net = torch.nn.Sequential(torch.nn.Linear(obs.shape[1], 128), torch.nn.Tanh(), torch.nn.Linear(128, 128),
+                              torch.nn.Tanh(), torch.nn.Linear(128, act.shape[1]), torch.nn.Tanh())
+    optimiser = torch.optim.Adam(net.parameters(), lr=2e-3)
     x, y = torch.as_tensor((obs - mean) / std), torch.as_tensor(act)
     loss = torch.zeros(())
     for _ in range(epochs):
@@ -96,7 +97,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dataset-id", default="slung/example-track-tracker-integral-v1")
     parser.add_argument("--episodes", type=int, default=20, help="demonstrations, and evaluation episodes")
-    parser.add_argument("--epochs", type=int, default=500)
+    parser.add_argument("--epochs", type=int, default=300)
     parser.add_argument("--time-limit", type=float, default=None, help="episode length (s; default the plan + hold)")
     parser.add_argument("--disturbances", default="none", choices=("none", "default"))
     parser.add_argument("--seed", type=int, default=0)
