@@ -11,10 +11,12 @@ PPO's exploration started small (``log_std_init=-2``) so that early episodes sti
 
 Both the trained policy and its base (the zero residual) then fly ``--episodes`` episodes of
 paper-sim2 (seeds 100, 101, ...) in the PettingZoo env, one action per agent. What to expect at
-the defaults (30k agent steps, about 10k env steps, a few minutes on one core): the base
-delivers every episode (no disturbances) and so does the policy, with the team return up from
-the untrained policy's; ``--steps 192 --n-envs 1 --n-steps 64 --episodes 1`` is the tests'
-short mode. Multi-agent PPO from scratch (force actions, no base) takes far longer:
+the defaults (30k agent steps, about 10k env steps, a few minutes on a quiet core): the base
+delivers without disturbances (1 of 1 in the short mode; the 20-episode figures of the defaults
+were not measured when this was written, on a saturated machine), and the policy starts as the
+base (PPO's initial action mean is ~0) and keeps delivering while its small exploration noise
+trains the residual; ``--steps 192 --n-envs 1 --n-steps 64 --episodes 1`` is the tests' short
+mode (1 of 1 delivered, policy and base). Multi-agent PPO from scratch (force actions, no base) takes far longer:
 benchmarks/ppo_from_scratch.py and docs/environments.md.
 """
 
