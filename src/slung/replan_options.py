@@ -140,8 +140,8 @@ def inject_solver_faults(rate: float, seed: int = 0) -> Iterator[dict[str, int]]
             raise InjectedSolverFault("injected solver fault")
         return original(*args, **kwargs)
 
-    replanning.solve_replan = faulty  # type: ignore[assignment]
+    replanning.solve_replan = faulty
     try:
         yield counts
     finally:
-        replanning.solve_replan = original  # type: ignore[assignment]
+        replanning.solve_replan = original

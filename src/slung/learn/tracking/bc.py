@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from slung.choices import BC_LOSSES, BCLoss
+from slung.choices import BC_LOSSES, Action, Backend, BCLoss, Task
 from slung.envs import parallel_env
 from slung.envs.config import EnvConfig
 from slung.envs.gym_env import make_config
@@ -158,7 +158,7 @@ def discounted_returns(rewards: np.ndarray, gamma: float) -> np.ndarray:
     return out
 
 
-def replay_per_agent(episode, meta: dict[str, Any], root: Path, task: str, backend: str, action: str,
+def replay_per_agent(episode, meta: dict[str, Any], root: Path, task: Task, backend: Backend, action: Action,
                      config_overrides: dict[str, Any], tolerance: float = REPLAY_TOLERANCE):
     """Replay one episode in the PettingZoo env: per-agent observations (T, n, obs), per-agent
     actions (T, n, act) and the largest |state() - recorded observation| seen.

@@ -11,20 +11,21 @@ SB3 2.9 (``seed``, ``TimeLimit.truncated`` and the last step's infos).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
+from slung.choices import Task
 from slung.errors import ValidationError
 
 ENV_IDS = {"track": "slung/Track-v0", "reach": "slung/Reach-v0"}
 
 
-def split_options(env_options: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+def split_options(env_options: dict[str, Any]) -> tuple[Task, dict[str, Any]]:
     """(task, the other options) of gymnasium.make / parallel_env keywords."""
     options = dict(env_options)
     task = options.pop("task", "track")
     if task not in ENV_IDS:
         raise ValidationError("task", f"must be one of {', '.join(ENV_IDS)}, got {task!r}")
-    return task, options
+    return cast(Task, task), options
 
 
 def make_single_env(env_options: dict[str, Any], multiagent: bool):
