@@ -16,7 +16,7 @@ A :class:`Suite` (a TOML file under ``envs/suites/``) fixes a family and the see
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -82,6 +82,10 @@ class ForestFamily:
     crossing_angle_deg: float = 20.0
     crossing_at: tuple[float, float] = (0.35, 0.65)
     crossing_pace: tuple[float, float] = (1.0, 1.6)
+    # what the first plan believes of the moving obstacles: each one's velocity times this factor
+    # (1: the truth; 0: standing still where it is at t = 0: the ambush suites; Suite.believed)
+    believed_speed: float = 1.0
+    lane_width: float = 0.0  # layout "ambush": m from the straight start-goal line kept free of standing cylinders
 
     def __post_init__(self) -> None:
         if isinstance(self.n, bool) or not isinstance(self.n, int) or not 2 <= self.n <= MAX_UAVS:
@@ -112,6 +116,8 @@ class ForestFamily:
         if not (self.crossing_speed[0] >= 0 and self.crossing_speed[1] <= PLAUSIBLE["obstacle_speed"][1]):
             raise ValidationError("family.crossing_speed", f"needs speeds within {list(PLAUSIBLE['obstacle_speed'])} m/s, "
                                   f"got {list(self.crossing_speed)}")
+        if not 0.0 <= self.believed_speed <= 1.0:
+            raise ValidationError("family.believed_speed", f"needs a factor in [0, 1], got {self.believed_speed!r}")
         if self.layout not in LAYOUTS:
             raise ValidationError("family.layout", f"must be one of {', '.join(LAYOUTS)}, got {self.layout!r}")
 
@@ -136,7 +142,7 @@ class ForestFamily:
 
 
 _LAYOUT_FIELDS = ("layout", "goal_z", "gap_width", "wall_thickness", "overhang_base", "crossing_count",
-                  "crossing_speed", "crossing_angle_deg", "crossing_at", "crossing_pace")
+                  "crossing_speed", "crossing_angle_deg", "crossing_at", "crossing_pace", "believed_speed", "lane_width")
 
 
 def _family_number(where: str, value: Any) -> float | int:
@@ -275,6 +281,37 @@ class Suite:
         global_index = indices[index]
         rng = np.random.default_rng([self.seed, global_index])
         return sample(self.family, rng, name=f"{self.name}/{split}/{index}")
+
+    @property
+    def surprising(self) -> bool:
+        """Whether the first plan of this suite's scenarios is made in a world other than the
+        one flown (``family.believed_speed`` < 1 and moving obstacles: the ambush suites)."""
+        return self.family.believed_speed < 1.0 and self.family.layout in ("crossing", "ambush") \
+            and self.family.crossing_count[1] > 0
+
+    def believed(self, split: str, index: int) -> Scenario:
+        """The world the first plan of scenario ``index`` of ``split`` is made in:
+        :meth:`scenario` (the true world, the one flown) as it is believed before flight, every
+        moving obstacle at ``family.believed_speed`` x its velocity (:func:`believed_world`).
+        The true scenario itself when the belief is the truth."""
+        return believed_world(self.scenario(split, index), self.family.believed_speed)
+
+
+def believed_world(scenario: Scenario, speed_factor: float) -> Scenario:
+    """``scenario`` as a planner that misjudges its moving obstacles believes it: each one
+    where it is at t = 0, moving at ``speed_factor`` x its velocity (0: standing still). Plan
+    in this world, fly in ``scenario``: ``slung.plan(believed_world(truth, 0))`` flown by
+    ``slung.Replanner(truth, plan, dt, ReplanOptions(obstacles="constant-velocity"))`` (the
+    re-planner sees the true obstacles move and estimates their velocity; the first plan
+    does not)."""
+    if isinstance(speed_factor, bool) or not isinstance(speed_factor, (int, float)) or not math.isfinite(speed_factor):
+        raise ValidationError("speed_factor", f"must be a finite number, got {speed_factor!r}")
+    if speed_factor == 1.0 or not scenario.moving:
+        return scenario
+    obstacles = tuple(replace(o, velocity=tuple(float(speed_factor) * v for v in o.velocity)) if o.moving else o
+                      for o in scenario.obstacles)
+    return scenario.replace(obstacles=obstacles, source=f"{scenario.source} (believed: moving obstacles at "
+                                                        f"{speed_factor:g} x their speed)")
 
 
 def shipped_suites() -> list[str]:

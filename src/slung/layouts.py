@@ -20,6 +20,11 @@ A layout places ``count`` obstacles between the start region (-y) and the goal r
   bound; the corridor must be long enough for that (a crossing draw that finds no such
   obstacle in :data:`_CROSSER_DRAWS` tries is a :class:`SlungError`).
 
+* ``ambush``: the ``crossing`` layout with the standing cylinders kept at least ``lane_width``
+  (m) from the straight start-goal line (a free lane, so that a plan that believes the crossers
+  standing where they are at t = 0 flies straight down it, and meets them: the ambush suites,
+  ``believed_speed = 0``).
+
 Each layout is called as ``layout(family, rng, count, task)``, ``task`` the drawn scenario
 without its obstacles (its start, goal, team and limits; only ``crossing`` reads it).
 
@@ -141,6 +146,32 @@ def crossing(family, rng: np.random.Generator, count: int, task) -> tuple[Obstac
     return _trees(family, rng, count - movers) + tuple(_crosser(family, rng, task) for _ in range(movers))
 
 
+def ambush(family, rng: np.random.Generator, count: int, task) -> tuple[Obstacle, ...]:
+    movers = int(rng.integers(family.crossing_count[0], family.crossing_count[1] + 1))
+    if movers > count:
+        raise SlungError(f"family.crossing_count: {movers} crossing obstacles but family.obstacle_count "
+                         f"gives {count} obstacles in all")
+    start, goal = np.asarray(task.start.payload[:2], float), np.asarray(task.goal.payload[:2], float)
+    trees = []
+    for _ in range(count - movers):
+        for _ in range(_MAX_DRAWS):
+            tree = _trees(family, rng, 1, taken=[t.center for t in trees])[0]
+            if _line_distance(np.asarray(tree.center), start, goal) >= family.lane_width:
+                trees.append(tree)
+                break
+        else:
+            raise SlungError("family.lane_width leaves no room in the region for the standing cylinders; "
+                             "widen region_x or narrow the lane")
+    return tuple(trees) + tuple(_crosser(family, rng, task) for _ in range(movers))
+
+
+def _line_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance (m) from ``point`` (2,) to the segment from ``a`` to ``b`` (2,)."""
+    d = b - a
+    s = float(np.clip(np.dot(point - a, d) / max(float(np.dot(d, d)), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(point - (a + s * d)))
+
+
 def _crosser(family, rng: np.random.Generator, task) -> Cylinder:
     """One cylinder crossing the straight start-goal line (see the module docstring)."""
     start, goal = np.asarray(task.start.payload[:2], float), np.asarray(task.goal.payload[:2], float)
@@ -201,4 +232,5 @@ def _footprint(obstacle: Obstacle) -> float:
 
 LAYOUTS: dict[str, Callable[..., tuple[Obstacle, ...]]] = {
     "forest": forest, "boxes": boxes, "mixed": mixed, "wall": wall, "overhang": overhang, "crossing": crossing,
+    "ambush": ambush,
 }
