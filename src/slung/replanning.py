@@ -45,9 +45,12 @@ from slung.estimation import ObserverNoise, StateObserver
 from slung.kinematics import state_from_positions
 from slung.planner.inputs import state_bounds
 from slung.planner.options import check_options
+from slung.planner.problem import use_clock
 from slung.planner.result import PlanStatus
 from slung.planner.shift import shifted_guess
 from slung.planner.solve import plan as plan_task
+
+_DEBUG = bool(__import__("os").environ.get("SLUNG_REPLAN_DEBUG"))
 
 ObstaclePrediction = Literal["known", "constant-velocity"]
 
@@ -83,6 +86,24 @@ class ReplanOptions:
         resume: True warm-starts the re-plan after one its time limit cut from that one's last
             iterate (the work done carries over, as in real-time iteration schemes), False from
             the plan in force again.
+        compute_slowdown: the re-plans as on a machine this many times slower: every re-plan's
+            measured delay (``delay="measured"``) times it, and its solve's time limit divided by
+            it (the iterations a slower machine does within ``time_limit``). 1: this machine.
+            A fixed ``delay`` is left as it is.
+        fallback: True flies a contingency (brake, hold or evade; :mod:`slung.contingency`)
+            whenever the plan in force meets the estimated world within ``guard["horizon"]``
+            (1 s), until a plan that does not takes effect; False flies the plan in force
+            whatever (the check still counts those steps: ``Replanner.safety``).
+        fly_iterates: True flies the last iterate of a re-plan that did not succeed (its time
+            limit cut it, or IPOPT gave up) when it is nearly feasible (constraint violation
+            at most :data:`ITERATE_VIOLATION`) and its next ``accept_horizon`` s pass the check against the
+            estimated world: real-time iteration, the next re-plan continuing from it.
+        accept_horizon: seconds of such an iterate that must be clear of the estimated world.
+        guard: :class:`~slung.contingency.GuardOptions` fields over its defaults.
+        clock: what a re-plan's measured delay and its time limit count: ``"wall"`` (the wall
+            clock: on a machine busy with other work the re-plans get less done and take
+            effect later than on an idle one) or ``"cpu"`` (the re-planning thread's CPU time:
+            what the solve costs on a core of its own, whatever else the machine runs).
     """
 
     period: float = 0.1
@@ -99,8 +120,34 @@ class ReplanOptions:
     observer: bool = True
     observer_noise: dict[str, float] = field(default_factory=dict)
     resume: bool = True
+    compute_slowdown: float = 1.0
+    fallback: bool = True
+    fly_iterates: bool = True
+    accept_horizon: float = 2.0
+    guard: dict[str, Any] = field(default_factory=dict)
+    clock: Literal["wall", "cpu"] = "wall"
 
     def __post_init__(self) -> None:
+        if self.clock not in ("wall", "cpu"):
+            raise ValidationError("clock", f"must be 'wall' or 'cpu', got {self.clock!r}")
+        for name in ("fallback", "fly_iterates"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
+        if isinstance(self.accept_horizon, bool) or not isinstance(self.accept_horizon, (int, float)) \
+                or not math.isfinite(self.accept_horizon) or self.accept_horizon <= 0:
+            raise ValidationError("accept_horizon", f"must be a number of seconds > 0, got {self.accept_horizon!r}")
+        from slung.contingency import GuardOptions
+
+        if not isinstance(self.guard, dict) or set(self.guard) - set(GuardOptions.__dataclass_fields__):
+            raise ValidationError("guard", f"must be a dict of {', '.join(GuardOptions.__dataclass_fields__)}, "
+                                  f"got {self.guard!r}")
+        try:
+            GuardOptions(**self.guard)
+        except ValidationError as exc:
+            raise ValidationError(exc.field, exc.reason) from exc
+        if isinstance(self.compute_slowdown, bool) or not isinstance(self.compute_slowdown, (int, float)) \
+                or not math.isfinite(self.compute_slowdown) or self.compute_slowdown <= 0:
+            raise ValidationError("compute_slowdown", f"must be a finite factor > 0, got {self.compute_slowdown!r}")
         for name in ("observer", "resume"):
             if not isinstance(getattr(self, name), bool):
                 raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
@@ -144,6 +191,11 @@ REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "acceptable_obj_change_tol
 #: tension kept in hand, so that a plan made from a disturbed state does not brake on slack
 #: cables (forest-3uav closed loop: 100 % delivered, no contact, against 92 % and 2 contacts)
 REPLAN_PLANNER_OPTIONS: dict[str, Any] = {"verify_substeps": 5, "tension_margin": 0.3}
+
+
+#: the largest constraint violation (IPOPT's, scaled: m, N, rad) of a re-plan's last iterate
+#: that ``fly_iterates`` flies
+ITERATE_VIOLATION = 0.005
 
 
 @dataclass(frozen=True)
@@ -212,6 +264,8 @@ class Replanner:
         self._observer = (StateObserver(scenario.system, self.dt, ObserverNoise(**self.options.observer_noise))
                           if self.options.observer and self.options.replan else None)
         self._first = self._preflight(plan)
+        self._warm_moving_shape()
+        self._guard = self._make_guard()
         self.reset()
 
     def _preflight(self, plan):
@@ -221,12 +275,63 @@ class Replanner:
         the first re-plan starts from a point on the re-plans' barrier path and finds their IPOPT
         instance built. The given plan if it was made so already, or if that fails."""
         margins = {k: v for k, v in self._planner_options.items() if k.endswith("_margin")}
+        kept = plan.multipliers.get("kept_obstacles")
+        movers = {k for k, o in enumerate(self.scenario.obstacles) if o.moving}
+        if kept is not None and not movers <= {int(k) for k in np.atleast_1d(kept)}:
+            # a first plan that left a mover out (believed standing far away): again from its
+            # trajectory alone with the movers in, so that the re-plans, which keep their warm
+            # start's obstacles, keep them (and their problem shape is built before flight)
+            guess = {"t_final": plan.t_final, "states": plan.states, "controls": plan.controls,
+                     "kept_obstacles": np.array(sorted(movers | {int(k) for k in np.atleast_1d(kept)}), int)}
+            again = plan_task(plan.scenario, nodes=plan.nodes, initial_guess=guess, search="straight",
+                              options={**self._planner_options, "ipopt": self._ipopt})
+            return again if again.success else plan
         if plan.options.get("ipopt") == self._ipopt and all(plan.options.get(k) == v for k, v in margins.items()):
             return plan
         # in the plan's own world: what was believed before flight, not what the re-plans measure
         again = plan_task(plan.scenario, nodes=plan.nodes, initial_guess=plan, search="straight",
                           options={**self._planner_options, "ipopt": self._ipopt})
         return again if again.success else plan
+
+    def _warm_moving_shape(self) -> None:
+        """With moving obstacles that the first plan believed standing (an ambush), one solve
+        before flight in its world with them moving (1 um/s): the re-plans' problem shape (with
+        obstacle velocities) and its IPOPT instance built, not on the first re-plan that sees
+        them move."""
+        if not (self.scenario.moving and self.options.replan) or self._first.scenario.moving:
+            return
+        believed = self._first.scenario
+        obstacles = tuple(dataclasses.replace(o, velocity=(1e-6, 0.0, 0.0)) if truth.moving else o
+                          for o, truth in zip(believed.obstacles, self.scenario.obstacles, strict=True))
+        plan_task(believed.replace(obstacles=obstacles), nodes=self._first.nodes, initial_guess=self._first,
+                  search="straight", options={**self._planner_options, "ipopt": self._ipopt})
+
+    def _make_guard(self):
+        """The :class:`~slung.contingency.SafetyGuard` of a scenario with obstacles: with the
+        fallback when re-planning, else only counting (the open loop)."""
+        from slung.contingency import GuardOptions, SafetyGuard
+
+        if not self.scenario.obstacles:
+            return None
+        known = self.options.obstacles == "known"
+        believed = self.scenario if known else self._first.scenario  # the truth, or the first plan's belief
+        prior = np.array([o.velocity for o in believed.obstacles], float).reshape(-1, 3)
+        return SafetyGuard(self.scenario, self.dt, GuardOptions(**self.options.guard), known=known,
+                           prior_velocities=prior, fallback=self.options.fallback and self.options.replan)
+
+    @property
+    def safety(self) -> dict[str, int]:
+        """The guard's counts (:attr:`slung.contingency.SafetyGuard.counts`): control steps on
+        a plan whose next second meets the estimated world, fallback engagements and steps,
+        cut re-plans' iterates flown."""
+        if self._guard is None:
+            return {}
+        return dict(self._guard.counts)
+
+    @property
+    def engagements(self) -> list:
+        """Every fallback of the episode (:class:`slung.contingency.Engagement`)."""
+        return [] if self._guard is None else list(self._guard.engagements)
 
     # ---- state ------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -239,8 +344,12 @@ class Replanner:
         self._integral = np.zeros(3)
         self._last_obstacles: tuple[float, np.ndarray] | None = None
         self._last_thrust: np.ndarray | None = None  # (nu,) N commanded at the last step
+        self._new_plan = False
+        self._trackers: dict[int, PlanTracker] = {}
         if self._observer is not None:
             self._observer.reset()
+        if getattr(self, "_guard", None) is not None:
+            self._guard.reset()
 
     def _use(self, plan, origin: float) -> None:
         self.plan, self.origin = plan, float(origin)
@@ -260,9 +369,20 @@ class Replanner:
             if self.plan.t_final - (t - self.origin) > self.options.min_remaining and self._off_plan(t, payload):
                 self._replan(t, state, obstacles)
                 self._take_pending(t)
-        k = np.array([self._step(t)])
-        force = self.tracker(k, uav[None], uav_vel[None], payload[None], payload_vel[None])[0]
-        error = self.reference.payload_pos(k[0] + 1) - payload
+        reference, tracker, origin = self.reference, self.tracker, self.origin
+        if self._guard is not None:
+            if state is None and self._guard.fallback:
+                state = state_from_positions(payload, payload_vel, uav, uav_vel, near_alpha=self._alpha_now(t))
+            reference, origin = self._guard.step(t, obstacles, self.reference, self.origin, state, self._new_plan)
+            self._new_plan = False
+            if reference is not self.reference:
+                tracker = self._trackers.get(id(reference))
+                if tracker is None:
+                    self._trackers = {id(reference): PlanTracker(reference, self.gains)}
+                    tracker = self._trackers[id(reference)]
+        k = np.array([int(round((t - origin) / self.dt))])
+        force = tracker(k, uav[None], uav_vel[None], payload[None], payload_vel[None])[0]
+        error = reference.payload_pos(k[0] + 1) - payload
         limit = self.options.integral_limit
         self._integral = np.clip(self._integral + self.options.integral_gain * error * self.dt, -limit, limit)
         thrust = force + self._integral[None]
@@ -302,27 +422,57 @@ class Replanner:
             plan, origin, _ = self._pending
             self._pending = None
             self._use(plan, origin)
+            self._new_plan = True
 
     def _replan(self, t: float, measured: np.ndarray, obstacles: tuple | None) -> None:
         """Plan from ``measured`` (nx,) at ``t``; queue the plan to take effect after its delay."""
-        t0 = time.perf_counter()  # the delay counts all the re-plan's work, its warm start included
+        clock = time.thread_time if self.options.clock == "cpu" else time.perf_counter
+        t0 = clock()  # the delay counts all the re-plan's work, its warm start included
         warm_from, origin = self.plan, self.origin
         if self._unfinished is not None and t - self._unfinished[1] < self._unfinished[0].t_final:
             warm_from, origin = self._unfinished
         problem = ReplanProblem(self._world_at(t, obstacles), warm_from, t - origin,
                                 admissible_start(self.scenario, measured, self._planner_options))
-        new = solve_replan(problem, self._planner_options, self._ipopt, self.options.time_limit)
-        wall = time.perf_counter() - t0
+        slowdown = float(self.options.compute_slowdown)
+        with use_clock(clock):
+            new = solve_replan(problem, self._planner_options, self._ipopt, self.options.time_limit / slowdown)
         cut = new.status == PlanStatus.TIME_LIMIT and new.multipliers.get("x") is not None
+        flown = new.success or self._iterate_ok(new, t)
+        wall = (clock() - t0) * slowdown
         self._unfinished = (new, t) if cut and self.options.resume else None
         delay = wall if self.options.delay == "measured" else float(self.options.delay)
         effective = t + delay
         # one solver: the next re-plan starts once this one is done
         self._next_replan = max(self._next_replan, effective)
         self.log.append(Replan(t, new.status.value, int(new.stats.get("iterations", 0)), wall,
-                               float(new.t_final), effective if new.success else math.nan, new, problem))
-        if new.success:
+                               float(new.t_final), effective if flown else math.nan, new, problem))
+        if flown:
             self._pending = (new, t, effective)
+
+    def _iterate_ok(self, new, t: float) -> bool:
+        """Whether the last iterate ``new`` of a re-plan measured at ``t`` that did not succeed
+        may be flown (``fly_iterates``): nearly feasible, and its first ``accept_horizon``
+        seconds clear of the world as estimated now (:mod:`slung.contingency`)."""
+        if not self.options.fly_iterates or self._guard is None or new.states is None:
+            return False
+        violation = new.stats.get("constraint_violation")
+        if _DEBUG:
+            print(f"candidate t={t:.2f} {new.status.value} violation={violation} "
+                  f"{ {k: v for k, v in new.stats.items() if k.endswith('_s') or k in ('iterations', 'rounds')} }")
+        if violation is None or not violation <= ITERATE_VIOLATION or not np.all(np.isfinite(new.states)) \
+                or not np.all(np.isfinite(new.controls)) or not new.t_final > 0:
+            return False
+        try:
+            reference = Reference.from_plan(new, self.dt, self.hold)
+        except Exception:  # noqa: BLE001 - an iterate that cannot be tabulated is not flown
+            return False
+        clear = self._guard.clearance(reference, t, t, self.options.accept_horizon)
+        ok = clear >= self._guard.options.margin
+        if _DEBUG:
+            print(f"iterate t={t:.2f} {new.status.value} violation={violation:.3g} clearance={clear:.3f}")
+        if ok:
+            self._guard.counts["iterates_flown"] += 1
+        return ok
 
     def _world_at(self, t: float, obstacles: tuple | None):
         """The scenario a re-plan at ``t`` plans in: its obstacles where they are now, moving

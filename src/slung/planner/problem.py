@@ -109,6 +109,32 @@ def _row_collector() -> tuple[list[ca.SX], Any]:
     return groups, add
 
 
+#: the clock every time limit is kept on (:class:`Deadline`, :class:`slung.planner.rounds.TimeBudget`):
+#: the wall clock; :func:`limit_clock` swaps in another (the re-planner's ``clock="cpu"``: the
+#: calling thread's CPU time, what the solve costs whatever else the machine runs)
+_CLOCK: list = [time.perf_counter]
+
+
+def limit_clock():
+    """The clock (a function of no argument, s) the time limits are kept on."""
+    return _CLOCK[0]()
+
+
+class use_clock:  # noqa: N801 - a context manager used as a function
+    """``with use_clock(time.thread_time): ...``: the time limits inside kept on that clock."""
+
+    def __init__(self, clock) -> None:
+        self.clock = clock
+
+    def __enter__(self):
+        self.saved = _CLOCK[0]
+        _CLOCK[0] = self.clock
+        return self
+
+    def __exit__(self, *exc) -> None:
+        _CLOCK[0] = self.saved
+
+
 class Deadline(ca.Callback):
     """IPOPT's iteration callback (CasADi ``iteration_callback``): asks IPOPT to stop once
     ``time.perf_counter()`` has passed :attr:`at` (s; ``inf`` for no limit). Sized for the
@@ -137,7 +163,7 @@ class Deadline(ca.Callback):
         return ca.Sparsity.dense(self.sizes[ca.nlpsol_out(i)], 1)
 
     def eval(self, arg):  # CasADi's Callback types arg as Sequence[DM]
-        return [1 if time.perf_counter() > self.at else 0]
+        return [1 if limit_clock() > self.at else 0]
 
 
 class Planner:

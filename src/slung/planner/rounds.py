@@ -17,7 +17,7 @@ import numpy as np
 from slung.planner import collision as col
 from slung.planner import pairs
 from slung.planner.inputs import resume_inputs, states_of
-from slung.planner.problem import Planner
+from slung.planner.problem import Planner, limit_clock
 from slung.planner.result import PlanStatus, map_status
 
 
@@ -28,19 +28,21 @@ class TimeBudget:
     building the call's first NLP does not. Each solve stops at the deadline
     (:class:`slung.planner.problem.Deadline`, checked at every IPOPT iteration)."""
 
-    clock = staticmethod(time.perf_counter)
+    @staticmethod
+    def clock() -> float:
+        return limit_clock()
 
     def __init__(self, limit: float | None):
         self.limit = limit
         self.started: float | None = None
 
     def next_solve(self) -> float | None:
-        """The deadline (``time.perf_counter()`` s) of the solve about to start, or None (no
+        """The deadline (``limit_clock()`` s) of the solve about to start, or None (no
         limit); the first call starts the clock."""
         if self.started is None:
             self.started = self.clock()
         left = self.left()
-        return None if left is None else time.perf_counter() + left
+        return None if left is None else limit_clock() + left
 
     def left(self) -> float | None:
         """Seconds left (<= 0 once spent), the whole limit before the first solve, or None."""

@@ -139,7 +139,11 @@ def replan_controller(backend: str = "mujoco", options=None) -> Controller:
         episodes = env.unwrapped.episodes
         action = env.unwrapped.expert_action()  # makes the re-planners on the first call
         if int(episodes.core.step_index[0]) == 0:
-            log.append({"scenario": episodes.scenario.name, "replans": episodes.replanners.replanners[0].log})
+            replanner = episodes.replanners.replanners[0]
+            guard = replanner._guard
+            log.append({"scenario": episodes.scenario.name, "replans": replanner.log,
+                        "safety": guard.counts if guard is not None else {},
+                        "engagements": guard.engagements if guard is not None else []})
         return action
 
     return Controller(REPLAN, _track_env_maker(backend, "force", expert="replan", replan_options=asdict(options)), act,
@@ -152,8 +156,22 @@ def replan_log(controller: Controller) -> list[dict[str, Any]]:
     statistics: :func:`slung.replanning.replan_statistics`)."""
     from slung.replanning import replan_record
 
-    return [{"scenario": episode["scenario"], **replan_record(episode["replans"])}
+    return [{"scenario": episode["scenario"], **replan_record(episode["replans"]),
+             "safety": dict(episode.get("safety", {})),
+             "fallbacks": [[e.t, e.until, e.kind] for e in episode.get("engagements", [])]}
             for episode in controller.meta.get("replans", [])]
+
+
+def safety_totals(controller: Controller) -> dict[str, int]:
+    """The safety guard's counts (:attr:`slung.contingency.SafetyGuard.counts`) summed over
+    every episode a :func:`replan_controller` (or its ablation) flew: ``unsafe_plan_steps``
+    (control steps flown on a plan whose next second meets the estimated world), fallback
+    engagements and steps, cut re-plans' iterates flown."""
+    totals: dict[str, int] = {}
+    for episode in controller.meta.get("replans", []):
+        for key, value in episode.get("safety", {}).items():
+            totals[key] = totals.get(key, 0) + int(value)
+    return totals
 
 
 def policy_controller(name: str, policy, backend: str = "mujoco") -> Controller:

@@ -7,6 +7,12 @@
 Scenarios and plans come from a solutions folder of the split (``--solutions``, default
 ``out/datasets/<suite>-<split>``, made by ``slung dataset solve SUITE --split test``); without
 one the planner plans the first ``--count`` scenarios and leaves out those it cannot solve.
+
+A suite whose first plans are made in a world other than the one flown (``Suite.surprising``:
+the ambush suites, ``family.believed_speed`` < 1) is planned in :meth:`Suite.believed` and
+flown in :meth:`Suite.scenario`; its re-planner then estimates the obstacles' motion from their
+measured poses (``obstacles="constant-velocity"``, unless ``--replan-option obstacles=...``
+says otherwise), for it is not told their true velocities.
 """
 
 from __future__ import annotations
@@ -51,6 +57,9 @@ def add_evaluate_commands(subparsers: Any) -> None:
     p.add_argument("--replan-option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
                    help="a slung.ReplanOptions field for --controller replan (repeatable; e.g. trigger=0.1 "
                         "for event-triggered re-plans, delay=0.05 for a fixed compute delay)")
+    p.add_argument("--compute-slowdown", type=float, default=None, metavar="FACTOR",
+                   help="ReplanOptions.compute_slowdown for --controller replan: every re-plan's measured delay x "
+                        "FACTOR and its time limit / FACTOR (a machine FACTOR times slower)")
     p.add_argument("--json", type=Path, default=None, help="write rows + summary here")
     p.add_argument("--plots", type=Path, default=None, help="folder for tracking_boxes.png and tracking_curves.png")
     p.add_argument("--report", type=Path, default=None, help="no flying: table and plots of an earlier JSON")
@@ -94,13 +103,23 @@ def cases_from_planner(suite: str, split: str, count: int, progress: bool) -> tu
     s = Suite.load(suite)
     cases, failed = [], Counter()
     for i in tqdm(range(count), desc="planning", unit="scenario", disable=not progress):
-        scenario = s.scenario(split, i)
-        result = make_plan(scenario)
+        scenario = s.scenario(split, i)  # the world flown
+        result = make_plan(s.believed(split, i))  # the world as believed (the same unless s.surprising)
         if result.success:
             cases.append((i, scenario, result))
         else:
             failed[str(result.status.value)] += 1
     return cases, dict(failed)
+
+
+def _surprising(suite: str) -> bool:
+    """Whether ``suite``'s first plans are made in a world other than the one flown."""
+    from slung.families import Suite
+
+    try:
+        return Suite.load(suite).surprising
+    except SlungError:
+        return False
 
 
 def _controllers(args: argparse.Namespace) -> tuple[list, dict[str, dict]]:
@@ -118,7 +137,12 @@ def _controllers(args: argparse.Namespace) -> tuple[list, dict[str, dict]]:
         from slung.learn.tracking.evaluate import replan_controller
         from slung.replan_options import check_replan_options
 
-        controllers.append(replan_controller(args.backend, check_replan_options(dict(args.replan_option))))
+        replan_options = dict(args.replan_option)
+        if args.compute_slowdown is not None:
+            replan_options["compute_slowdown"] = args.compute_slowdown
+        if _surprising(args.suite) and "obstacles" not in replan_options:
+            replan_options["obstacles"] = "constant-velocity"  # not told the true velocities
+        controllers.append(replan_controller(args.backend, check_replan_options(replan_options)))
     if "tracker-integral" in args.controller:
         from slung.learn.tracking.evaluate import integral_tracker_controller
 
@@ -176,6 +200,9 @@ def _run(args: argparse.Namespace, te) -> tuple[list, dict[str, Any], dict[str, 
     folder = args.solutions or Path("out/datasets") / f"{Path(args.suite).stem}-{args.split}"
     failed: dict[str, int] = {}
     if folder.exists():
+        if _surprising(args.suite):
+            raise ValidationError("solutions", f"{args.suite} plans in its believed world (Suite.believed); a solutions "
+                                  "folder holds plans of the true one: move it away or give another --solutions")
         cases = cases_from_solutions(folder, args.suite, args.split, args.count)
     elif args.solutions is not None:
         raise ValidationError("solutions", f"{folder} does not exist")
@@ -198,4 +225,7 @@ def _run(args: argparse.Namespace, te) -> tuple[list, dict[str, Any], dict[str, 
             meta["replans"] = te.replan_log(c)
             meta["replan_statistics"] = replan_statistics(meta["replans"])
             print("re-plans: " + json.dumps(meta["replan_statistics"]))
+        if c.name in (te.REPLAN, te.INTEGRAL_TRACKER):
+            meta.setdefault("safety", {})[c.name] = te.safety_totals(c)
+            print(f"safety ({c.name}): " + json.dumps(meta["safety"][c.name]))
     return results, meta, curves
