@@ -7,7 +7,7 @@ payload, no reference) and ``slung/Transport-v0`` (either, ``task=``; reach by d
 vector env for SB3, the multi-agent one). Reference: ``docs/environments.md``.
 """
 
-from slung.envs.config import DISTURBANCES, EnvConfig
+from slung.envs.config import DISTURBANCES, PUSH, EnvConfig
 from slung.envs.gym_env import ReachEnv, TrackEnv, TransportEnv
 from slung.envs.pettingzoo_env import TransportParallelEnv, parallel_env
 from slung.envs.registration import ENV_IDS, register_envs
@@ -16,5 +16,5 @@ from slung.envs.vector import TransportVectorEnv
 
 register_envs()
 
-__all__ = ["DISTURBANCES", "ENV_IDS", "EnvConfig", "ReachEnv", "TrackEnv", "TransportEnv", "TransportParallelEnv",
+__all__ = ["DISTURBANCES", "PUSH", "ENV_IDS", "EnvConfig", "ReachEnv", "TrackEnv", "TransportEnv", "TransportParallelEnv",
            "TransportVectorEnv", "clear_plan_cache", "parallel_env", "plan_cache_dir", "register_envs"]

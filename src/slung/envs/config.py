@@ -10,7 +10,8 @@ from slung.errors import ValidationError
 
 REWARDS = ("progress", "legacy")
 OBSTACLE_SLOTS = ("sticky", "nearest")
-_CHOICES = {"reward": REWARDS, "obstacle_slots": OBSTACLE_SLOTS}
+PUSH_BODIES = ("payload", "uav")
+_CHOICES = {"reward": REWARDS, "obstacle_slots": OBSTACLE_SLOTS, "push_body": PUSH_BODIES}
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,10 @@ class EnvConfig:
         sensor_noise_pos, sensor_noise_vel: standard deviation of white Gaussian noise (m, m/s)
             on every UAV and payload position / velocity that the policy observes and the
             controllers use (rewards, costs and terminations see the true state).
+        push_impulse: a push: an impulse (N s) on ``push_body`` in one control period, in a
+            horizontal direction drawn at random, at a time drawn uniformly from
+            [``push_time_min``, ``push_time_max``] s of the episode (0: no push).
+        push_body: ``"payload"`` or ``"uav"`` (one UAV of the team, drawn at random).
     """
 
     control_dt: float = 0.02
@@ -115,6 +120,10 @@ class EnvConfig:
     cable_length_error: float = 0.0
     sensor_noise_pos: float = 0.0
     sensor_noise_vel: float = 0.0
+    push_impulse: float = 0.0
+    push_body: str = "payload"
+    push_time_min: float = 2.0
+    push_time_max: float = 5.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -138,6 +147,9 @@ class EnvConfig:
                      "cable_elevation_max_deg", "track_scale", "delivery_settle"):
             if not getattr(self, name) > 0:
                 raise ValidationError(name, f"must be > 0, got {getattr(self, name)!r}")
+        if self.push_time_min > self.push_time_max:
+            raise ValidationError("push_time_min", f"must be <= push_time_max ({self.push_time_max}), "
+                                  f"got {self.push_time_min!r}")
         if self.time_limit is not None and not self.time_limit > 0:
             raise ValidationError("time_limit", f"must be > 0 or None, got {self.time_limit!r}")
         for name in ("payload_mass_error", "cable_length_error"):
@@ -147,7 +159,7 @@ class EnvConfig:
     @property
     def disturbed(self) -> bool:
         """Whether any disturbance is on."""
-        return any(getattr(self, name) > 0 for name in DISTURBANCES)
+        return any(getattr(self, name) > 0 for name in (*DISTURBANCES, "push_impulse"))
 
 
 # the disturbances of the tracking evaluation (``slung evaluate tracking --disturbances default``)
@@ -158,6 +170,13 @@ DISTURBANCES: dict[str, float] = {
     "sensor_noise_pos": 0.01,  # m: motion-capture-grade position
     "sensor_noise_vel": 0.05,  # m/s
 }
+
+
+# a push on top of the evaluation's disturbances (``slung evaluate tracking --disturbances push``):
+# 1 N s on one UAV at 2-5 s: ~0.8 m/s of that UAV's velocity at once (1.0-1.4 kg); the same on a
+# 0.1-0.5 kg payload swings it past 45 deg under the PID expert
+PUSH: dict[str, float | str] = {**DISTURBANCES, "push_impulse": 1.0, "push_body": "uav",
+                                "push_time_min": 2.0, "push_time_max": 5.0}
 
 
 def check_choice(field: str, value: str, allowed: tuple[str, ...]) -> str:

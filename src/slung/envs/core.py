@@ -186,15 +186,16 @@ class TransportCore:
         dist = self.disturbances
         dist.advance_wind(self.config.control_dt)
         if self.backend == "analytic":
-            if dist.windy:  # a force on a UAV adds to its thrust
-                self.sims[0].step((force + dist.uav_wind).reshape(self.num, -1), payload_force=dist.payload_wind)
+            if dist.forced:  # a force on a UAV adds to its thrust
+                self.sims[0].step((force + dist.uav_force).reshape(self.num, -1), payload_force=dist.payload_force)
             else:
                 self.sims[0].step(force.reshape(self.num, -1))
         else:
+            uav_force, payload_force = (dist.uav_force, dist.payload_force) if dist.forced else (None, None)
             for i, sim in enumerate(self.sims):
                 if active is None or active[i]:
-                    if dist.windy:
-                        sim.set_wind(dist.uav_wind[i], dist.payload_wind[i])
+                    if dist.forced:
+                        sim.set_wind(uav_force[i], payload_force[i])
                     sim.step(force[i])
         self.step_index += 1
         self._measure()

@@ -40,8 +40,9 @@ def add_evaluate_commands(subparsers: Any) -> None:
     p.add_argument("--count", type=int, default=20, help="scenarios")
     p.add_argument("--seeds", type=int, default=2, help="disturbance/start-noise seeds per scenario")
     p.add_argument("--backend", choices=["analytic", "mujoco"], default="mujoco")
-    p.add_argument("--disturbances", choices=["default", "none"], default="default",
-                   help="default: slung.envs.DISTURBANCES (wind, mass and cable mismatch, sensor noise)")
+    p.add_argument("--disturbances", choices=["default", "push", "none"], default="default",
+                   help="default: slung.envs.DISTURBANCES (wind, mass and cable mismatch, sensor noise); push: "
+                        "slung.envs.PUSH (those and a 1 N s push on one UAV at a seeded time in 2-5 s)")
     p.add_argument("--hold", type=float, default=None, help="hover time after the plan's t_N (s)")
     p.add_argument("--option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
                    help="env option over the disturbance preset, for every controller (repeatable; "
@@ -70,7 +71,9 @@ def add_evaluate_commands(subparsers: Any) -> None:
 def _options(args: argparse.Namespace) -> dict[str, Any]:
     from slung.envs import DISTURBANCES
 
-    options: dict[str, Any] = dict(DISTURBANCES) if args.disturbances == "default" else {}
+    from slung.envs import PUSH
+
+    options: dict[str, Any] = {"default": dict(DISTURBANCES), "push": dict(PUSH)}.get(args.disturbances, {})
     if args.hold is not None:
         options["hold"] = args.hold
     options.update(dict(args.option))
