@@ -1,0 +1,154 @@
+"""The re-planner's safety layer (slung.contingency): the dense check, the fallback, a cut
+re-plan's flyable command, compute_slowdown and the push disturbance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import slung
+from slung.contingency import GuardOptions, SafetyGuard, contingency_reference
+from slung.control.reference import Reference
+from slung.geometry import Cylinder
+from slung.kinematics import uav_positions, uav_velocities
+
+
+@pytest.fixture(scope="module")
+def sim1_plan():
+    plan = slung.plan(slung.Scenario.load("paper-sim1"))
+    assert plan.success
+    return plan
+
+
+def _head_on(plan, speed: float, when: float):
+    """The plan's world with a tall cylinder that meets the payload at ``when`` s, coming at it."""
+    sc = plan.scenario
+    x = plan.sample(np.array([when]))[0]
+    direction = np.array([1.0, 0.0, 0.0])
+    start = x[:3] + direction * speed * when
+    crosser = Cylinder((float(start[0]), float(start[1])), 0.15, 8.0, velocity=(-speed, 0.0, 0.0))
+    return sc.replace(obstacles=(*sc.obstacles, crosser))
+
+
+def test_the_fallback_engages_when_the_obstacle_is_too_close_to_avoid(sim1_plan):
+    """A plan whose next second meets an obstacle is not flown: the guard flies a contingency
+    (brake or evade), counts the engagement, never a step on the unsafe plan; the contingency
+    it picks is clearer than the plan."""
+    world = _head_on(sim1_plan, 0.6, 1.5)
+    guard = SafetyGuard(world, 0.02, GuardOptions(), known=True)
+    reference = Reference.from_plan(sim1_plan, 0.02, 1.0)
+    t = 0.8
+    state = sim1_plan.sample(np.array([t]))[0]
+    flown, origin = guard.step(t, world.obstacles_at(t), reference, 0.0, state, new_plan=False)
+    assert flown is not reference and guard.engaged
+    assert guard.counts["fallback_engagements"] == 1 and guard.counts["unsafe_plan_steps"] == 0
+    assert guard.clearance(reference, 0.0, t) < 0.0
+    assert guard.clearance(flown, origin, t) > guard.clearance(reference, 0.0, t)
+    assert guard.engagements[0].kind in {"brake"} | {f"evade {a} deg" for a in range(0, 360, 45)}
+    # the open loop's ablation only counts
+    counting = SafetyGuard(world, 0.02, GuardOptions(), known=True, fallback=False)
+    flown, _ = counting.step(t, world.obstacles_at(t), reference, 0.0, state, new_plan=False)
+    assert flown is reference and counting.counts["unsafe_plan_steps"] == 1
+
+
+def test_a_clear_plan_is_flown_and_a_safe_new_plan_ends_the_fallback(sim1_plan):
+    sc = sim1_plan.scenario
+    guard = SafetyGuard(sc, 0.02, GuardOptions(), known=True)
+    reference = Reference.from_plan(sim1_plan, 0.02, 1.0)
+    state = sim1_plan.states[0]
+    assert guard.step(0.0, sc.obstacles, reference, 0.0, state, False)[0] is reference
+    guard.contingency = (contingency_reference(sc.system, state, 0.02, 1.5, None, 3.0), 0.0, "brake")
+    guard.engagements.append(slung.contingency.Engagement(0.0, -1.0, "brake"))
+    assert guard.step(0.02, sc.obstacles, reference, 0.0, state, False)[0] is not reference  # kept
+    assert guard.step(0.04, sc.obstacles, reference, 0.0, state, True)[0] is reference  # a new clear plan
+    assert not guard.engaged and guard.engagements[0].until == pytest.approx(0.04)
+
+
+def test_the_brake_stops_the_payload(sim1_plan):
+    sys = sim1_plan.scenario.system
+    state = sim1_plan.sample(np.array([0.5 * sim1_plan.t_final]))[0]
+    ref = contingency_reference(sys, state, 0.02, 1.5, None, 3.0)
+    speed = np.linalg.norm(ref.states[:, sys.nq: sys.nq + 3], axis=1)
+    assert speed[0] == pytest.approx(np.linalg.norm(state[sys.nq: sys.nq + 3]))
+    assert speed[-1] < 1e-6 and np.all(np.diff(speed) <= 1e-9)
+    assert np.all(np.isfinite(ref.thrust))
+
+
+def test_a_cut_replan_yields_a_flyable_command(sim1_plan):
+    """A re-plan its time limit cuts leaves a finite command every step (the plan in force, its
+    iterate when it is nearly feasible and clear, or a contingency), and hands its iterate on."""
+    options = slung.ReplanOptions(time_limit=1e-4, delay=0.0)
+    replanner = slung.Replanner(sim1_plan.scenario, sim1_plan, 0.02, options)
+    sys = sim1_plan.scenario.system
+    lengths = np.asarray(sys.cable_length)
+    for k in range(1, 16):
+        t = 0.02 * k
+        x = replanner.plan.sample(np.array([t - replanner.origin]))[0]
+        p, a, b = sys.unpack_q(x[: sys.nq])
+        v, ad, bd = sys.unpack_q(x[sys.nq:])
+        force = replanner.thrust(t, p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths))
+        assert force.shape == (sys.n, 3) and np.all(np.isfinite(force))
+    assert replanner.log and all(r.status == "time_limit" for r in replanner.log)
+    assert replanner._unfinished is not None  # the next re-plan continues from the cut one
+    assert replanner.safety["unsafe_plan_steps"] == 0
+
+
+def test_compute_slowdown_and_clock_are_checked():
+    assert slung.ReplanOptions(compute_slowdown=2).compute_slowdown == 2
+    for bad in (0, -1.0, float("nan"), True):
+        with pytest.raises(slung.ValidationError, match="compute_slowdown"):
+            slung.ReplanOptions(compute_slowdown=bad)
+    with pytest.raises(slung.ValidationError, match="clock"):
+        slung.ReplanOptions(clock="gpu")
+    with pytest.raises(slung.ValidationError, match="guard"):
+        slung.ReplanOptions(guard={"horizon": 0})
+
+
+def test_compute_slowdown_multiplies_the_measured_delay(sim1_plan):
+    """A re-plan's logged wall time (its delay) is its measured time x compute_slowdown; the next
+    re-plan waits for it (one solver)."""
+    sys = sim1_plan.scenario.system
+    lengths = np.asarray(sys.cable_length)
+    x = sim1_plan.sample(np.array([0.1]))[0]
+    p, a, b = sys.unpack_q(x[: sys.nq])
+    v, ad, bd = sys.unpack_q(x[sys.nq:])
+    walls = {}
+    for factor in (1.0, 1.0, 50.0):  # the first builds what the others find built
+        replanner = slung.Replanner(sim1_plan.scenario, sim1_plan, 0.02,
+                                    slung.ReplanOptions(compute_slowdown=factor, time_limit=5.0, clock="cpu"))
+        replanner.thrust(0.1, p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths))
+        r = replanner.log[0]
+        walls[factor] = r.wall_s
+        assert replanner._next_replan >= 0.1 + r.wall_s - 1e-9
+    assert walls[50.0] > 5.0 * walls[1.0]
+
+
+@pytest.mark.parametrize("backend", ["analytic", "mujoco"])
+def test_a_push_kicks_the_pushed_body_once(sim1_plan, backend):
+    import gymnasium
+
+    import slung.envs  # noqa: F401
+
+    from slung.envs import DISTURBANCES, PUSH
+
+    speeds, at = {}, 4.0
+    for name, opts in (("push", {**PUSH, "push_body": "payload", "push_impulse": 0.2}), ("calm", dict(DISTURBANCES))):
+        env = gymnasium.make("slung/Track-v0", scenario=sim1_plan.scenario, plan=sim1_plan, backend=backend,
+                             action="setpoint", **opts)
+        env.reset(seed=5)
+        core = env.unwrapped.episodes.core
+        if name == "push":
+            at = float(core.disturbances.push_at[0])
+            assert 2.0 <= at <= 5.0
+        else:
+            assert np.isinf(core.disturbances.push_at[0])
+        trace = []
+        for _ in range(int(round((at + 0.5) / 0.02))):
+            env.step(env.unwrapped.expert_action())
+            trace.append(core.snapshot.payload_vel[0].copy())
+        speeds[name] = np.array(trace)
+        env.close()
+    before = int(2.0 / 0.02) - 2  # no push before push_time_min: the same flight
+    assert np.allclose(speeds["calm"][:before], speeds["push"][:before], atol=1e-9)
+    kick = np.linalg.norm(speeds["push"][-1] - speeds["calm"][-1])
+    assert kick > 0.05
