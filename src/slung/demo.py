@@ -7,8 +7,10 @@ MuJoCo with the expert controller (cascade PID + swing damper, :mod:`slung.contr
 for comparison, in the analytic backend; print the flight metrics (payload error at the end,
 min clearance, min UAV distance, max swing, time with a slack cable) and the analytic-MuJoCo
 drift; write the figures (planned vs flown, like the paper's Fig. 6-8 / 11-13), a GIF and
-``metrics.json`` into the output folder, whose path is printed at the end. Exit status 0 when
-the payload is delivered within 5 cm of the goal with no contact, 1 otherwise.
+``metrics.json`` into the output folder, whose path is printed at the end. Beside the expert it
+flies the best controller, the re-planner (:class:`slung.Replanner`), in the same MuJoCo world,
+and says which delivered. Exit status 0 when one of them delivers the payload within 5 cm of
+the goal with no contact, 1 otherwise.
 """
 
 from __future__ import annotations
@@ -72,16 +74,40 @@ def run_demo(scenario, out: Path, *, plan=None, plan_path: Path | None = None, h
     m = flown.metrics
     delivered = m["payload_error_final_m"] <= DELIVERY_TOLERANCE and not flown.collided
     echo(_metrics_table(flown, analytic, drift, wall))
-    echo(f"\ndelivered within {DELIVERY_TOLERANCE * 100:.0f} cm with no contact: {'YES' if delivered else 'NO'}")
+    echo(f"\nexpert: delivered within {DELIVERY_TOLERANCE * 100:.0f} cm with no contact: {'YES' if delivered else 'NO'}")
+    best = _fly_best(sc, plan, hold, echo)
+    if best is not None:
+        verdicts = {"expert (cascade PID + swing damper)": delivered, best["controller"]: best["delivered"]}
+        winners = [name for name, ok in verdicts.items() if ok]
+        echo("delivered: " + (", ".join(winners) if winners else "neither"))
     files = _figures(plan, flown, analytic, sc, out, gif and gl is not None, echo)
     result = {"scenario": sc.name, "plan": {"t_final_s": plan.t_final, "status": plan.status.value,
                                             "verify_ok": getattr(report, "ok", None)},
               "mujoco": m, "analytic": analytic.metrics, "backend_drift": drift, "hold_s": hold,
-              "delivered": bool(delivered), "files": sorted(str(f) for f in files)}
+              "delivered": bool(delivered or (best is not None and best["delivered"])),
+              "expert_delivered": bool(delivered), "best": best, "files": sorted(str(f) for f in files)}
     _write_json(out / "metrics.json", result)
     echo(f"\nwrote {len(files) + 2} files to {out.resolve()}/ : {', '.join(sorted(f.name for f in files))}, "
          "plan.npz, metrics.json")
     return result
+
+
+def _fly_best(sc, plan, hold: float, echo) -> dict | None:
+    """The best controller beside the expert: the re-planner (``slung.Replanner``: the plan
+    tracker with its integral term, re-planning from the measured state at 10 Hz) in the same
+    MuJoCo world, no disturbance; its delivery verdict and figures (None without Gymnasium)."""
+    try:
+        from slung.learn.tracking.evaluate import replan_controller
+        from slung.learn.tracking.evaluate import fly as fly_controller
+    except ImportError:  # the environments' extras are not installed
+        return None
+    echo("\n== re-planner flight (MuJoCo; slung.Replanner: re-plans at 10 Hz, the plan tracker + integral term)")
+    result = fly_controller(replan_controller("mujoco"), sc, plan, 0, {"hold": hold})
+    echo(f"payload error at the end {result.final_error:.4f} m, max swing {result.peak_swing:.1f} deg, "
+         f"{result.termination or 'no contact'}; delivered within {DELIVERY_TOLERANCE * 100:.0f} cm with no contact: "
+         f"{'YES' if result.success else 'NO'}")
+    return {"controller": "re-planner", "delivered": bool(result.success), "final_error_m": result.final_error,
+            "peak_swing_deg": result.peak_swing, "termination": result.termination}
 
 
 def _get_plan(sc, plan, plan_path, echo):

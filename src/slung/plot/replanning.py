@@ -47,11 +47,14 @@ def plot_replans(rows: Sequence[dict[str, Any]], path: str | os.PathLike | None 
 
 
 def plot_replanned_path(scenario, flown: np.ndarray, replans: Sequence[Any], path: str | os.PathLike | None = None,
-                        *, first=None, duration: float | None = None) -> Figure:
-    """Top view of a closed-loop flight: the obstacles (moving ones with their swept poses),
-    the first plan's payload path (dashed), every re-plan that took effect (thin, coloured by
-    when it was made) and the flown payload path (thick). ``flown`` (T, 3) m; ``replans``:
-    :class:`slung.replanning.Replan` entries (``Replanner.log``)."""
+                        *, first=None, duration: float | None = None, dt: float | None = None,
+                        fallbacks: Sequence[tuple[float, float]] = ()) -> Figure:
+    """Top view of a closed-loop flight: the obstacles (moving ones with their swept poses:
+    a crosser's path), the first plan's payload path (dashed), every re-plan that took effect
+    (thin, coloured by when it was made) and the flown payload path (thick), with the stretches
+    flown on the safety fallback in red (``fallbacks``: (from, until) s, until NaN: to the end;
+    ``Replanner.engagements``; ``dt``: the time between the samples of ``flown``). ``flown``
+    (T, 3) m; ``replans``: :class:`slung.replanning.Replan` entries (``Replanner.log``)."""
     from matplotlib import cm
 
     from slung.plot.plan import draw_obstacles_top
@@ -68,6 +71,12 @@ def plot_replanned_path(scenario, flown: np.ndarray, replans: Sequence[Any], pat
         ax.plot(first.states[:, 0], first.states[:, 1], "--", color="tab:red", linewidth=1.2, label="first plan")
     flown = np.asarray(flown, float)
     ax.plot(flown[:, 0], flown[:, 1], color="black", linewidth=2.0, label="flown payload")
+    if dt is not None:
+        times = np.arange(len(flown)) * dt
+        for k, (start, until) in enumerate(fallbacks):
+            on = (times >= start) & (times <= (until if np.isfinite(until) else np.inf))
+            ax.plot(flown[on, 0], flown[on, 1], color="tab:red", linewidth=3.0,
+                    label="fallback (brake / evade)" if k == 0 else None)
     ax.plot(*scenario.start.payload[:2], "o", color="tab:green", label="start")
     ax.plot(*scenario.goal.payload[:2], "*", color="tab:orange", markersize=12, label="goal")
     ax.set_aspect("equal")
