@@ -128,7 +128,6 @@ def test_a_push_kicks_the_pushed_body_once(sim1_plan, backend):
     import gymnasium
 
     import slung.envs  # noqa: F401
-
     from slung.envs import DISTURBANCES, PUSH
 
     speeds, at = {}, 4.0

@@ -130,7 +130,7 @@ def body_clearance(system, body, track: ObstacleTrack, times: np.ndarray, q: np.
     w, e = float(body.half_width), float(body.end_margin)
     centres = track.at(times)  # (T, m, 3)
     radius, low, high = [], [], []
-    for k, o in enumerate(track.shapes):
+    for o in track.shapes:
         if hasattr(o, "half_size"):
             radius.append(math.hypot(o.half_size[0], o.half_size[1]))
             low.append(-o.half_size[2])

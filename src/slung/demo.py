@@ -97,8 +97,8 @@ def _fly_best(sc, plan, hold: float, echo) -> dict | None:
     tracker with its integral term, re-planning from the measured state at 10 Hz) in the same
     MuJoCo world, no disturbance; its delivery verdict and figures (None without Gymnasium)."""
     try:
-        from slung.learn.tracking.evaluate import replan_controller
         from slung.learn.tracking.evaluate import fly as fly_controller
+        from slung.learn.tracking.evaluate import replan_controller
     except ImportError:  # the environments' extras are not installed
         return None
     echo("\n== re-planner flight (MuJoCo; slung.Replanner: re-plans at 10 Hz, the plan tracker + integral term)")

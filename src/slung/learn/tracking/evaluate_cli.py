@@ -69,9 +69,7 @@ def add_evaluate_commands(subparsers: Any) -> None:
 
 
 def _options(args: argparse.Namespace) -> dict[str, Any]:
-    from slung.envs import DISTURBANCES
-
-    from slung.envs import PUSH
+    from slung.envs import DISTURBANCES, PUSH
 
     options: dict[str, Any] = {"default": dict(DISTURBANCES), "push": dict(PUSH)}.get(args.disturbances, {})
     if args.hold is not None:
