@@ -99,6 +99,9 @@ class ReplanOptions:
             at most :data:`ITERATE_VIOLATION`) and its next ``accept_horizon`` s pass the check against the
             estimated world: real-time iteration, the next re-plan continuing from it.
         accept_horizon: seconds of such an iterate that must be clear of the estimated world.
+        fallback_time_limit: the time limit of a re-plan made while the fallback flies (the
+            team braked or evading, safe for now: the re-plan may take longer to find the way
+            on); None: ``time_limit``.
         guard: :class:`~slung.contingency.GuardOptions` fields over its defaults.
         clock: what a re-plan's measured delay and its time limit count: ``"wall"`` (the wall
             clock: on a machine busy with other work the re-plans get less done and take
@@ -122,8 +125,9 @@ class ReplanOptions:
     resume: bool = True
     compute_slowdown: float = 1.0
     fallback: bool = True
-    fly_iterates: bool = True
+    fly_iterates: bool = False
     accept_horizon: float = 2.0
+    fallback_time_limit: float | None = 1.0
     guard: dict[str, Any] = field(default_factory=dict)
     clock: Literal["wall", "cpu"] = "wall"
 
@@ -133,6 +137,10 @@ class ReplanOptions:
         for name in ("fallback", "fly_iterates"):
             if not isinstance(getattr(self, name), bool):
                 raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
+        if self.fallback_time_limit is not None and (
+                isinstance(self.fallback_time_limit, bool) or not isinstance(self.fallback_time_limit, (int, float))
+                or not math.isfinite(self.fallback_time_limit) or self.fallback_time_limit <= 0):
+            raise ValidationError("fallback_time_limit", f"must be None or seconds > 0, got {self.fallback_time_limit!r}")
         if isinstance(self.accept_horizon, bool) or not isinstance(self.accept_horizon, (int, float)) \
                 or not math.isfinite(self.accept_horizon) or self.accept_horizon <= 0:
             raise ValidationError("accept_horizon", f"must be a number of seconds > 0, got {self.accept_horizon!r}")
@@ -434,8 +442,11 @@ class Replanner:
         problem = ReplanProblem(self._world_at(t, obstacles), warm_from, t - origin,
                                 admissible_start(self.scenario, measured, self._planner_options))
         slowdown = float(self.options.compute_slowdown)
+        limit = self.options.time_limit
+        if self._guard is not None and self._guard.engaged and self.options.fallback_time_limit is not None:
+            limit = self.options.fallback_time_limit
         with use_clock(clock):
-            new = solve_replan(problem, self._planner_options, self._ipopt, self.options.time_limit / slowdown)
+            new = solve_replan(problem, self._planner_options, self._ipopt, limit / slowdown)
         cut = new.status == PlanStatus.TIME_LIMIT and new.multipliers.get("x") is not None
         flown = new.success or self._iterate_ok(new, t)
         wall = (clock() - t0) * slowdown
