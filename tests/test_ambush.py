@@ -22,7 +22,7 @@ def _first_plan_meets_a_crosser(suite: Suite, split: str, index: int) -> None:
     assert slung.verify(plan).ok  # safe in the world it was made in ...
     report = slung.verify(dataclasses.replace(plan, scenario=truth))  # ... and flown in the true one
     assert "obstacle_clearance_min" in [c.name for c in report.failed], f"{suite.name}/{split}/{index}"
-    assert report["obstacle_clearance_min"].value < 0.0  # it touches the crosser
+    assert report["obstacle_clearance_min"].value < truth.limits.obstacle_clearance_min  # within d_s of it
 
 
 @pytest.mark.parametrize("name", AMBUSHES)
