@@ -194,15 +194,16 @@ class TransportCore:
         dist = self.disturbances
         dist.advance_wind(self.config.control_dt)
         if self.backend == "analytic":
-            if dist.windy:  # a force on a UAV adds to its thrust
-                self.sims[0].step((force + dist.uav_wind).reshape(self.num, -1), payload_force=dist.payload_wind)
+            if dist.forced:  # a force on a UAV adds to its thrust
+                self.sims[0].step((force + dist.uav_force).reshape(self.num, -1), payload_force=dist.payload_force)
             else:
                 self.sims[0].step(force.reshape(self.num, -1))
         else:
+            forces = (dist.uav_force, dist.payload_force) if dist.forced else None
             for i, sim in enumerate(self.sims):
                 if active is None or active[i]:
-                    if dist.windy:
-                        sim.set_wind(dist.uav_wind[i], dist.payload_wind[i])
+                    if forces is not None:
+                        sim.set_wind(forces[0][i], forces[1][i])
                     sim.step(force[i])
         self.step_index += 1
         self._measure()

@@ -17,20 +17,23 @@ import numpy as np
 from slung.planner import collision as col
 from slung.planner import pairs
 from slung.planner.inputs import resume_inputs, states_of
-from slung.planner.problem import Planner
+from slung.planner.problem import Planner, limit_clock
 from slung.planner.result import PlanStatus, map_status
 
 
 class TimeBudget:
-    """The caller's ``time_limit`` (s) over one :func:`plan` call, on the wall clock from the
-    call's start (``started``; else the first IPOPT solve): the precheck and the guess, the
-    IPOPT instances, the checks at the solution, refinements, the other guesses of a search and
+    """The caller's ``time_limit`` (s) over one :func:`plan` call, on the limits' clock
+    (:func:`slung.planner.problem.limit_clock`: the wall clock unless the re-planner swaps in its
+    CPU clock) from the call's start (``started``; else the first IPOPT solve): the precheck and
+    the guess, the IPOPT instances, the checks at the solution, refinements, the other guesses of a search and
     the NLP builds after the first solve count; building the call's first NLP does not
     (:meth:`exclude_build`). Each solve's deadline keeps ``reserve`` s back for the verify
     after it. Each solve stops at the deadline
     (:class:`slung.planner.problem.Deadline`, checked at every IPOPT iteration)."""
 
-    clock = staticmethod(time.perf_counter)
+    @staticmethod
+    def clock() -> float:
+        return limit_clock()
 
     def __init__(self, limit: float | None, started: float | None = None, reserve: float = 0.0):
         self.limit = limit
@@ -40,13 +43,13 @@ class TimeBudget:
         self.reserve = reserve
 
     def next_solve(self) -> float | None:
-        """The deadline (``time.perf_counter()`` s) of the solve about to start, or None (no
-        limit); the first call starts the clock (unless it was started at the call's start)."""
+        """The deadline (``limit_clock()`` s) of the solve about to start, or None (no limit);
+        the first call starts the clock (unless it was started at the call's start)."""
         if self.started is None:
             self.started = self.clock()
         self.solving = True
         left = self.left()
-        return None if left is None else time.perf_counter() + max(left - self.reserve, 0.0)
+        return None if left is None else limit_clock() + max(left - self.reserve, 0.0)
 
     solving = False  # whether a solve has started (builds after it count)
 

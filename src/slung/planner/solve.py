@@ -130,7 +130,7 @@ def plan(scenario: Scenario, *, collision: Collision = DEFAULT_COLLISION,
     # count; an NLP build does not), each solve stopping early by what verify took last time
     key = (scenario.system.n, len(scenario.obstacles), nodes, int(opts["verify_substeps"]), bool(opts["verify"]))
     reserve = 0.0 if time_limit is None or not opts["verify"] else min(_VERIFY_S.get(key, 0.0), 0.5 * time_limit)
-    budget = TimeBudget(time_limit, started=t0, reserve=reserve)
+    budget = TimeBudget(time_limit, started=TimeBudget.clock() - (time.perf_counter() - t0), reserve=reserve)
     prepare = [time.perf_counter() - t0]  # counted once, by the first attempt
 
     def attempt(guess: dict[str, Any]) -> Plan:
