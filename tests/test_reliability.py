@@ -443,7 +443,7 @@ def test_missing_measurements_are_predicted_by_the_observer(sim2_plan):
         return m
 
     replanner, miss = _fly(sim2_plan, drop)
-    assert replanner._guard.missing == 18
+    assert replanner._measurements.missing == 18
     assert miss < 0.05
     assert all(np.all(np.isfinite(r.problem.start)) for r in replanner.log)
 
@@ -457,7 +457,7 @@ def test_a_measurement_far_off_is_rejected_by_the_gate(sim2_plan):
         return m
 
     replanner, miss = _fly(sim2_plan, glitch)
-    assert replanner._guard.gated == 4
+    assert replanner._measurements.gated == 4
     assert miss < 0.05
     goal_side = [np.linalg.norm(r.problem.start[:3] - np.asarray(sim2_plan.scenario.goal.payload)) for r in replanner.log]
     assert max(goal_side) < 10.0  # no re-plan started from the glitch
@@ -522,4 +522,4 @@ def test_the_replanner_survives_a_jumping_obstacle_measurement():
             seen[k] = dataclasses.replace(o, center=tuple(np.add(o.center, 3.0)) if hasattr(o, "half_size")
                                           else (o.center[0] + 3.0, o.center[1]))
         replanner.thrust(t, *m, obstacles=tuple(seen))
-    assert replanner._guard.obstacles_gated == 1
+    assert replanner._measurements.obstacles_gated == 1
