@@ -89,3 +89,68 @@ def test_gymnasium_env_checker_in_residual_tracker_mode(backend):
 
     env = gym.make("slung/Track-v0", scenario="paper-sim2", backend=backend, action="residual-tracker")
     check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_team_size_defaults_leave_three_uavs_as_they_were():
+    assert TrackerGains.for_team(3) == TrackerGains()
+    assert not TrackerGains.for_team(3).across and not TrackerGains.for_team(3).radial
+    assert TrackerGains.for_team(2).across and not TrackerGains.for_team(2).radial
+    assert TrackerGains.for_team(6).radial and not TrackerGains.for_team(6).across
+    with pytest.raises(ValidationError, match="kp_payload_across"):
+        TrackerGains(kp_payload_across=-1.0)
+
+
+def test_two_uav_across_gains_act_on_the_swing_mode_alone():
+    ref = gym.make("slung/Track-v0", scenario="paper-sim1", backend="analytic", time_limit=1.0).unwrapped.episodes.reference
+    k = np.array([ref.steps])  # hovering over the goal
+    pos_ref, vel_ref = ref.uav(k + 1)
+    p_ref, v_ref = ref.payload_pos(k + 1), ref.payload_vel(k + 1)
+    line = pos_ref[0, 1] - pos_ref[0, 0]
+    line[2] = 0.0
+    line /= np.linalg.norm(line)
+    across = np.array([-line[1], line[0], 0.0])
+    gains = TrackerGains.for_team(2)
+    two, base = PlanTracker(ref), PlanTracker(ref, TrackerGains())
+    assert two.gains == gains
+    for direction, kp in ((line, gains.kp_payload), (across, gains.kp_payload_across)):
+        # the payload 5 cm off its planned place, the UAVs on theirs: the cables lean by as much
+        push = two(k, pos_ref, vel_ref, p_ref + 0.05 * direction, v_ref) - ref.uav_thrust(k)
+        expected = (gains.kp_cable - gains.kp_payload if direction is line
+                    else gains.kp_cable_across - kp) * 0.05 * direction
+        np.testing.assert_allclose(push[0], np.stack([expected, expected]), atol=1e-9)
+    off = pos_ref + 0.05 * line  # along the line the two-UAV gains are the base ones
+    np.testing.assert_allclose(two(k, off, vel_ref, p_ref, v_ref), base(k, off, vel_ref, p_ref, v_ref), atol=1e-12)
+
+
+def test_radial_cable_gains_soften_a_cable_length_error_alone(env_kw):
+    ref = gym.make("slung/Track-v0", **env_kw).unwrapped.episodes.reference
+    k = np.array([10])
+    pos_ref, vel_ref = ref.uav(k + 1)
+    p_ref, v_ref = ref.payload_pos(k + 1), ref.payload_vel(k + 1)
+    tracker = PlanTracker(ref, TrackerGains(kp_cable_radial=5.0))
+    on_plan = tracker(k, pos_ref, vel_ref, p_ref, v_ref)
+    cable = pos_ref[0, 0] - p_ref[0]
+    radial = cable / np.linalg.norm(cable)
+    tangent = np.cross(radial, [0.0, 0.0, 1.0])
+    tangent /= np.linalg.norm(tangent)
+    for direction, kp in ((radial, 5.0), (tangent, tracker.gains.kp_cable)):
+        moved = pos_ref.copy()
+        moved[0, 0] += 0.03 * direction  # a cable 3 cm long, or leaning
+        push = tracker(k, moved, vel_ref, p_ref, v_ref) - on_plan
+        np.testing.assert_allclose(push[0, 0], -kp * 0.03 * direction, atol=1e-9)
+        np.testing.assert_allclose(push[0, 1:], 0.0, atol=1e-12)
+
+
+def test_paper_sim1_two_uavs_are_delivered_in_the_analytic_backend():
+    """Tracker + integral term (the re-planner's ablation) on paper-sim1 with the preset's
+    payload-mass and cable-length mismatch and sensor noise. Under the preset's gusts as well
+    this 0.15 kg payload is not delivered reliably yet (docs/design-notes/team-size-gains.md)."""
+    from slung.envs.scenarios import plan_for
+    from slung.learn.tracking.evaluate import fly, integral_tracker_controller
+
+    sc = slung.Scenario.load("paper-sim1")
+    plan = plan_for(sc)
+    options = {**DISTURBANCES, "wind_gust": 0.0}
+    result = fly(integral_tracker_controller("analytic"), sc, plan, 1, options)
+    assert result.delivered and result.termination == "", result
+    assert result.final_error < 0.02

@@ -28,7 +28,9 @@ def add_evaluate_commands(subparsers: Any) -> None:
                               description="Fly the expert and every --policy on the same scenarios, seeds and "
                                           "disturbances; print the table, write JSON and box plots.")
     p.add_argument("--policy", action="append", default=[], help="policy name or .pt path (repeatable)")
-    p.add_argument("--suite", default="forest-3uav", help="suite name or TOML path")
+    p.add_argument("--suite", default="forest-3uav",
+                   help="suite name or TOML path; or a shipped scenario's name (e.g. paper-sim1): that one "
+                        "scenario, whatever --split, and --count 1")
     p.add_argument("--split", default="test", choices=["train", "val", "test"])
     p.add_argument("--solutions", type=Path, default=None, help="solutions folder of the split (scenarios + plans)")
     p.add_argument("--count", type=int, default=20, help="scenarios")
@@ -88,9 +90,16 @@ def cases_from_planner(suite: str, split: str, count: int, progress: bool) -> tu
 
     from tqdm import tqdm
 
-    from slung.families import Suite
+    from slung.families import Suite, shipped_suites
     from slung.planner import plan as make_plan
+    from slung.scenario import Scenario, shipped_scenarios
 
+    if suite not in shipped_suites() and suite in shipped_scenarios():  # one scenario, e.g. paper-sim1
+        if count != 1:
+            raise ValidationError("count", f"{suite} is one scenario: use --count 1 (and --seeds for more episodes)")
+        scenario = Scenario.load(suite)
+        result = make_plan(scenario)
+        return ([(0, scenario, result)], {}) if result.success else ([], {str(result.status.value): 1})
     s = Suite.load(suite)
     cases, failed = [], Counter()
     for i in tqdm(range(count), desc="planning", unit="scenario", disable=not progress):
