@@ -113,11 +113,14 @@ def test_two_uav_across_gains_act_on_the_swing_mode_alone():
     two, base = PlanTracker(ref), PlanTracker(ref, TrackerGains())
     assert two.gains == gains
     for direction, kp in ((line, gains.kp_payload), (across, gains.kp_payload_across)):
-        # the payload 5 cm off its planned place, the UAVs on theirs: the cables lean by as much
-        push = two(k, pos_ref, vel_ref, p_ref + 0.05 * direction, v_ref) - ref.uav_thrust(k)
+        # the payload 5 mm off its planned place, the UAVs on theirs: the cables lean by as much
+        push = two(k, pos_ref, vel_ref, p_ref + 0.005 * direction, v_ref) - ref.uav_thrust(k)
         expected = (gains.kp_cable - gains.kp_payload if direction is line
-                    else gains.kp_cable_across - kp) * 0.05 * direction
+                    else gains.kp_cable_across - kp) * 0.005 * direction
         np.testing.assert_allclose(push[0], np.stack([expected, expected]), atol=1e-9)
+    # 10 cm off: what the across gains add to the base ones is bounded
+    push = two(k, pos_ref, vel_ref, p_ref + 0.1 * across, v_ref) - base(k, pos_ref, vel_ref, p_ref + 0.1 * across, v_ref)
+    np.testing.assert_allclose(push[0], np.stack([-gains.across_force_max * across] * 2), atol=1e-9)
     off = pos_ref + 0.05 * line  # along the line the two-UAV gains are the base ones
     np.testing.assert_allclose(two(k, off, vel_ref, p_ref, v_ref), base(k, off, vel_ref, p_ref, v_ref), atol=1e-12)
 

@@ -29,7 +29,7 @@ import numpy as np
 from slung.control.reference import Reference
 from slung.errors import ValidationError
 
-ACROSS = ("kp_payload_across", "kd_payload_across", "kp_cable_across", "kd_cable_across")
+ACROSS = ("kp_payload_across", "kd_payload_across", "kp_cable_across", "kd_cable_across", "across_force_max")
 RADIAL = ("kp_cable_radial", "kd_cable_radial")
 
 
@@ -43,7 +43,9 @@ class TrackerGains:
     mode further. The ``*_across`` gains, when set, replace the four gains above for that
     mode alone: the horizontal direction normal to the planned line through the two UAVs,
     the payload's error and the mean of the cable errors along it, one common force on both
-    UAVs (``None``: the gains above; they are read for n = 2 only).
+    UAVs (``None``: the gains above; they are read for n = 2 only). ``across_force_max`` (N)
+    bounds what they add to the base gains' force, so that a large error in flight does not
+    drive the UAVs to their tilt bound (where the stiff gains ring).
 
     More than three cables over-constrain the payload: with the cable lengths a little off
     (the disturbance preset's 2 %, 3 cm), a cable PD that holds every cable's planned vector,
@@ -62,6 +64,7 @@ class TrackerGains:
     kd_payload_across: float | None = None
     kp_cable_across: float | None = None
     kd_cable_across: float | None = None
+    across_force_max: float | None = None
     kp_cable_radial: float | None = None
     kd_cable_radial: float | None = None
 
@@ -97,7 +100,7 @@ class TrackerGains:
 
 #: the swing mode's gains of a two-UAV team (N/m, N s/m; see docs/design-notes/team-size-gains.md)
 TWO_UAV_ACROSS: dict[str, float] = {"kp_payload_across": 250.0, "kd_payload_across": 100.0,
-                                    "kp_cable_across": 110.0, "kd_cable_across": 20.0}
+                                    "kp_cable_across": 110.0, "kd_cable_across": 20.0, "across_force_max": 2.0}
 #: the team size from which the cables' radial gains are softened, and those gains (N/m, N s/m)
 RADIAL_FROM = 6
 LARGE_TEAM_RADIAL: dict[str, float] = {"kp_cable_radial": 5.0}
@@ -163,6 +166,8 @@ class PlanTracker:
                  + delta("kd_payload_across", g.kd_payload) * along(payload_rate_err)
                  + delta("kp_cable_across", g.kp_cable) * along(cable_err.mean(axis=1))
                  + delta("kd_cable_across", g.kd_cable) * along(cable_rate_err.mean(axis=1)))
+        if g.across_force_max is not None:
+            extra = np.clip(extra, -g.across_force_max, g.across_force_max)
         return extra[:, None, None] * u[:, None, :]
 
 
