@@ -16,6 +16,7 @@ TINY = {
     "bc_minari.py": ["--episodes", "2", "--epochs", "3", "--time-limit", "1.0"],
     "evaluate_shipped.py": ["--episodes", "1"],
     "replan_closed_loop.py": ["--backend", "analytic"],
+    "dagger.py": ["--short"],
 }
 
 

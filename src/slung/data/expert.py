@@ -183,6 +183,26 @@ def solve_task(spec: JobSpec, index: int) -> Record:
                        wall_time_s=time.perf_counter() - start)
 
 
+def job_prepare(spec: Any) -> Any:
+    """Build what a job's worker keeps (:func:`prepare` for a :class:`JobSpec`). Another job
+    (e.g. DAgger's labelling, :class:`slung.learn.tracking.dagger.LabelJob`) brings its own
+    ``prepare()``, ``run_index(index)`` and ``stopped(index, status, message, wall_time_s)``: the
+    process pool and the Ray backend run either kind."""
+    return spec.prepare() if hasattr(spec, "run_index") else prepare(spec)
+
+
+def job_run(spec: Any, index: int) -> Record:
+    """The record of ``index``: :func:`solve_task`, or the job's own ``run_index``."""
+    return spec.run_index(index) if hasattr(spec, "run_index") else solve_task(spec, index)
+
+
+def job_stopped(spec: Any, index: int, status: str, message: str, wall_time_s: float = math.nan) -> Record:
+    """The record of an index the orchestrator stopped: :func:`stopped_record`, or the job's own."""
+    if hasattr(spec, "run_index"):
+        return spec.stopped(index, status, message, wall_time_s)
+    return stopped_record(spec, index, status, message, wall_time_s)
+
+
 def stopped_record(spec: JobSpec, index: int, status: str, message: str,
                    wall_time_s: float = math.nan) -> Record:
     """Record for a problem the orchestrator had to stop (hang) or whose worker died."""

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
-from slung.data.expert import JobSpec, prepare, solve_task, stopped_record
+from slung.data.expert import JobSpec, job_prepare, job_run, job_stopped
 from slung.data.records import Record
 from slung.errors import SlungError
 from slung.subprocesses import die_with_parent
@@ -45,7 +45,7 @@ def _worker_main(spec: JobSpec, conn: Connection, quiet: bool) -> None:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, 1)
     try:
-        prepare(spec)  # build the expert once, before the first problem
+        job_prepare(spec)  # build the expert once, before the first problem
     except Exception as exc:
         conn.send(("fatal", None, f"{type(exc).__name__}: {exc}"))
         return
@@ -58,7 +58,7 @@ def _worker_main(spec: JobSpec, conn: Connection, quiet: bool) -> None:
         if index is None:
             return
         try:
-            record = solve_task(spec, index)
+            record = job_run(spec, index)
         except Exception as exc:  # setup failed (solve errors are records already)
             conn.send(("fatal", index, f"{type(exc).__name__}: {exc}"))
             return
@@ -175,7 +175,7 @@ class ProcessPool:
                     if attempts[index] <= self.retries:
                         pending.appendleft(index)
                     else:
-                        yield stopped_record(self.spec, index, "error",
+                        yield job_stopped(self.spec, index, "error",
                                              f"worker process died (exit code {code}) "
                                              f"{attempts[index]} times on this problem", elapsed)
                 elif self.guard_s is not None and elapsed > self.guard_s + (0.0 if worker.ready else SETUP_GRACE_S):
@@ -186,5 +186,5 @@ class ProcessPool:
                                if worker.ready else
                                f"stopped: its worker did not get its expert ready within {elapsed:.1f} s "
                                f"(guard {self.guard_s:.1f} s + {SETUP_GRACE_S:.0f} s for start-up)")
-                    yield stopped_record(self.spec, index, "time_limit", message, elapsed)
+                    yield job_stopped(self.spec, index, "time_limit", message, elapsed)
         self.close()

@@ -22,7 +22,7 @@ from collections import deque
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-from slung.data.expert import JobSpec, prepare, solve_task, stopped_record
+from slung.data.expert import JobSpec, job_prepare, job_run, job_stopped
 from slung.data.pool import SETUP_GRACE_S, WorkerSetupError
 from slung.data.records import Record
 from slung.errors import SlungError
@@ -39,9 +39,9 @@ def _import_ray() -> Any:
 
 def _task(spec: JobSpec, index: int, attempt: int, ready: Any) -> tuple[str, int, Any]:
     try:
-        prepare(spec)  # built once per worker; the guard clock starts after it
+        job_prepare(spec)  # built once per worker; the guard clock starts after it
         ready.put_nowait((index, attempt))
-        return "ok", index, solve_task(spec, index)
+        return "ok", index, job_run(spec, index)
     except Exception as exc:  # setup failed: the orchestrator stops the job
         return "fatal", index, f"{type(exc).__name__}: {exc}"
 
@@ -122,7 +122,7 @@ class RayBackend:
                         if attempts[index] <= self.retries:
                             pending.appendleft(index)
                             continue
-                        yield stopped_record(self.spec, index, "error",
+                        yield job_stopped(self.spec, index, "error",
                                              f"Ray worker died ({type(exc).__name__}) "
                                              f"{attempts[index]} times on this problem",
                                              time.monotonic() - started)
@@ -157,4 +157,4 @@ class RayBackend:
             self.ray.cancel(ref, force=True)
             del in_flight[ref]
             solving_since.pop((index, attempt), None)
-            yield stopped_record(self.spec, index, "time_limit", message, elapsed)
+            yield job_stopped(self.spec, index, "time_limit", message, elapsed)

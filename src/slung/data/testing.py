@@ -40,6 +40,7 @@ class FakePlan:
     tensions: np.ndarray
     multipliers: dict[str, np.ndarray]
     stats: dict[str, Any] = field(default_factory=dict)
+    options: dict[str, Any] | None = None  # what the planner claims it used (stored as ``plan/options``)
 
 
 @dataclass
@@ -95,12 +96,15 @@ def hover_expert(options: dict[str, Any]) -> Solve:
     States are the start state at every node, controls the thrusts that hold it
     (:func:`slung.control.start_hover_force`), so a tracking controller can fly it; status
     ``"solved"``. For demonstrations tests that must not wait for the planner. Options:
-    ``nodes`` (int, default 10), ``t_final`` (s, default 2.0).
+    ``nodes`` (int, default 10), ``t_final`` (s, default 2.0), ``plan_options`` (dict: the
+    plan's ``options``; :func:`replan_ready_options` makes a :class:`~slung.Replanner` take the
+    plan as its first plan without solving it again).
     """
     from slung.control import start_hover_force
 
     nodes = int(options.get("nodes", 10))
     t_final = float(options.get("t_final", 2.0))
+    plan_options = options.get("plan_options")
 
     def solve(scenario: Scenario, time_limit: float | None) -> tuple[FakePlan, FakeReport]:
         q = scenario.start.q()
@@ -112,10 +116,19 @@ def hover_expert(options: dict[str, Any]) -> Solve:
             times=np.linspace(0.0, t_final, nodes + 1), states=np.tile(x, (nodes + 1, 1)),
             controls=np.tile(force, (nodes, 1)), tensions=np.zeros((nodes, n)), multipliers={},
             stats={"iterations": 0, "solve_time_s": 0.0, "build_time_s": 0.0, "objective": t_final,
-                   "constraint_violation": 0.0})
+                   "constraint_violation": 0.0}, options=plan_options)
         return plan, FakeReport(ok=True, rows=[])
 
     return solve
+
+
+def replan_ready_options() -> dict[str, Any]:
+    """Plan options under which :class:`~slung.Replanner` takes a plan as its first plan as it is
+    (the re-plans' margins and IPOPT options): its preflight solve, which builds the NLP, is
+    skipped, so tests of the re-planner as an expert need no planner build."""
+    from slung.replanning import REPLAN_IPOPT, REPLAN_PLANNER_OPTIONS
+
+    return {**{k: v for k, v in REPLAN_PLANNER_OPTIONS.items() if k.endswith("_margin")}, "ipopt": dict(REPLAN_IPOPT)}
 
 
 def broken_expert(options: dict[str, Any]) -> Solve:

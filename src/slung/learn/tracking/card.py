@@ -61,7 +61,8 @@ def write_tracking_card(tp, path: str | Path, plot: bool = True) -> Path:
     return out
 
 
-_ALGO_NAMES = {"bc": "behaviour cloning of the expert", "ppo": "PPO fine-tuning (stable-baselines3)"}
+_ALGO_NAMES = {"bc": "behaviour cloning of the expert", "ppo": "PPO fine-tuning (stable-baselines3)",
+               "dagger": "DAgger with the re-planner as the expert (slung.learn.tracking.dagger)"}
 
 
 def _seconds(value: Any) -> str:

@@ -39,7 +39,7 @@ from slung.learn.torch_files import read_torch_file
 
 FORMAT = "slung-tracking-policy"
 FORMAT_VERSION = 1
-ALGOS = ("bc", "ppo")
+ALGOS = ("bc", "ppo", "dagger")
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}
 # EnvConfig fields that fix the observation layout or what an action means: a policy records
 # them so that the env it acts in is the env it was trained in

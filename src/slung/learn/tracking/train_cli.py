@@ -90,6 +90,9 @@ def add_train_commands(subparsers: Any) -> None:
     ppo.add_argument("--log-dir", type=Path, default=None, help="SB3 CSV log folder (default: none written)")
     ppo.add_argument("--no-progress", action="store_true")
     ppo.set_defaults(handler=_train_ppo)
+    from slung.learn.tracking.dagger_cli import add_dagger_command
+
+    add_dagger_command(subparsers)  # train dagger
 
 
 def _net_args(p: argparse.ArgumentParser) -> None:

@@ -1,0 +1,131 @@
+"""Compute per control step: the DAgger students against the re-planner they imitate (µs).
+
+Flies each controller on ``--count`` test scenarios (MuJoCo, ``disturbances="default"``) and
+times, per 50 Hz control step, only the controller's own work, never the simulator:
+
+* a student: its observation (``Episodes.observation`` or ``agent_observations``), the plan
+  tracker's thrusts its residual corrects (``residual-tracker``), and the policy's inference
+  (``TrackingPolicy.action``, CPU torch, 1 thread);
+* the re-planner: ``expert_action()``, i.e. its observer, the re-plans (solved in the control
+  loop every 0.1 s, so their wall time is amortised over the steps) and the tracker with its
+  integral term.
+
+Both run in the same process one after the other, so a loaded machine slows both.
+
+    .venv/bin/python benchmarks/dagger_compute.py --policy track-dagger-forest-3uav \\
+        --policy track-dagger-ma-forest-3uav --count 2 --json benchmarks/results/dagger-compute-forest-3uav.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+
+def student_steps(policy, scenario, plan, seed: int, options: dict) -> list[float]:
+    """Seconds of the student's work at every step of one episode."""
+    env = policy.make_env(scenario=scenario, plan=plan, **options)
+    episodes = env.unwrapped.episodes if not policy.multiagent else env.episodes
+    times = []
+    env.reset(seed=seed)
+    while True:
+        t0 = time.perf_counter()
+        obs = episodes.agent_observations()[0] if policy.multiagent else episodes.observation()[0]
+        if episodes.action in ("residual-tracker", "residual-force", "residual"):
+            episodes._version += 1  # recompute the base thrusts now (cached per state otherwise)
+            episodes._residual_base()
+        action = policy.action(obs)
+        times.append(time.perf_counter() - t0)
+        if policy.multiagent:
+            _, _, terms, truncs, _ = env.step({a: action[i] for i, a in enumerate(env.agents)})
+            if any(terms.values()) or any(truncs.values()):
+                break
+        else:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                break
+    env.close()
+    return times
+
+
+def replan_steps(scenario, plan, seed: int, options: dict) -> tuple[list[float], list[float]]:
+    """Seconds of the re-planner's work at every step of one episode, and its re-plans' wall times."""
+    import gymnasium
+
+    import slung.envs  # noqa: F401
+
+    env = gymnasium.make("slung/Track-v0", scenario=scenario, plan=plan, backend="mujoco", action="force",
+                         expert="replan", **options)
+    env.reset(seed=seed)
+    times = []
+    while True:
+        t0 = time.perf_counter()
+        action = env.unwrapped.expert_action()
+        times.append(time.perf_counter() - t0)
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            break
+    walls = [r.wall_s for r in env.unwrapped.episodes.replanners.replanners[0].log]
+    env.close()
+    return times, walls
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policy", action="append", required=True)
+    parser.add_argument("--solutions", type=Path, default=Path("out/datasets/forest-3uav-test"))
+    parser.add_argument("--count", type=int, default=2)
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+
+    import torch
+
+    from slung.data import load_solutions
+    from slung.envs import DISTURBANCES
+    from slung.learn.policy_files import load
+
+    torch.set_num_threads(1)
+    sols = load_solutions(args.solutions)
+    rows = np.flatnonzero(sols.success)[:args.count]
+    options = {**DISTURBANCES, "backend": "mujoco"}
+    out: dict = {"command": "python benchmarks/dagger_compute.py " + " ".join(
+        f"--policy {p}" for p in args.policy) + f" --count {args.count}", "episodes": len(rows), "controllers": {}}
+    replan, walls = [], []
+    for r in rows:
+        t, w = replan_steps(sols.scenario(r), sols.plan(r), 1000 * int(sols.index[r]), DISTURBANCES)
+        replan += t
+        walls += w
+    out["controllers"]["replan"] = {"us_per_step_mean": 1e6 * float(np.mean(replan)),
+                                    "us_per_step_median": 1e6 * float(np.median(replan)), "steps": len(replan),
+                                    "replans": len(walls), "replan_wall_median_s": float(np.median(walls)),
+                                    "replan_wall_mean_s": float(np.mean(walls))}
+    for name in args.policy:
+        policy = load(name)
+        times = []
+        for r in rows:
+            times += student_steps(policy, sols.scenario(r), sols.plan(r), 1000 * int(sols.index[r]), options)
+        mean = 1e6 * float(np.mean(times))
+        out["controllers"][Path(name).stem] = {
+            "us_per_step_mean": mean, "us_per_step_median": 1e6 * float(np.median(times)),
+            "us_per_step_p99": 1e6 * float(np.percentile(times, 99)), "steps": len(times),
+            "replan_over_student": out["controllers"]["replan"]["us_per_step_mean"] / mean}
+    print("| controller | µs per step, mean | median | re-planner / this |")
+    print("|---|---|---|---|")
+    for name, c in out["controllers"].items():
+        ratio = c.get("replan_over_student")
+        print(f"| {name} | {c['us_per_step_mean']:.0f} | {c['us_per_step_median']:.0f} | "
+              f"{'-' if ratio is None else f'{ratio:.0f}x'} |")
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=1))
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
