@@ -10,7 +10,10 @@ times, per 50 Hz control step, only the controller's own work, never the simulat
   loop every 0.1 s, so their wall time is amortised over the steps) and the tracker with its
   integral term.
 
-Both run in the same process one after the other, so a loaded machine slows both.
+Times are CPU time of this process (``time.process_time``), not wall time: on a shared, loaded
+machine the wall time of a 50 µs step is mostly the time the process waited for a core. The
+re-planner's re-plans run in this process (IPOPT and MUMPS on one thread), so their CPU time is
+counted in full.
 
     .venv/bin/python benchmarks/dagger_compute.py --policy track-dagger-forest-3uav \\
         --policy track-dagger-ma-forest-3uav --count 2 --json benchmarks/results/dagger-compute-forest-3uav.json
@@ -36,13 +39,13 @@ def student_steps(policy, scenario, plan, seed: int, options: dict) -> list[floa
     times = []
     env.reset(seed=seed)
     while True:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         obs = episodes.agent_observations()[0] if policy.multiagent else episodes.observation()[0]
         if episodes.action in ("residual-tracker", "residual-force", "residual"):
             episodes._version += 1  # recompute the base thrusts now (cached per state otherwise)
             episodes._residual_base()
         action = policy.action(obs)
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
         if policy.multiagent:
             _, _, terms, truncs, _ = env.step({a: action[i] for i, a in enumerate(env.agents)})
             if any(terms.values()) or any(truncs.values()):
@@ -66,9 +69,9 @@ def replan_steps(scenario, plan, seed: int, options: dict) -> tuple[list[float],
     env.reset(seed=seed)
     times = []
     while True:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         action = env.unwrapped.expert_action()
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
         _, _, terminated, truncated, _ = env.step(action)
         if terminated or truncated:
             break

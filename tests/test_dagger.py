@@ -147,3 +147,33 @@ def test_process_pool_labels_like_the_serial_loop(solutions, tmp_path):
     for a, b in zip(read_iteration(tmp_path / "serial"), read_iteration(tmp_path / "pool"), strict=True):
         np.testing.assert_allclose(a["expert_action"], b["expert_action"])
         np.testing.assert_allclose(a["obs"], b["obs"])
+
+
+def test_ray_labels_like_the_serial_loop(solutions, tmp_path):
+    pytest.importorskip("ray", reason="Ray is the optional 'distributed' extra: pip install 'slung[distributed]'")
+    config = _config(solutions, count=1, iterations=1, final_rollouts=False)
+    job = LabelJob(config.solutions, dagger.cases(config, 0), 0, 1.0, None, "analytic", config.action, False,
+                   tuple(sorted(config.options().items())), tuple(sorted(config.replan_options.items())))
+    dagger.label_iteration(job, tmp_path / "serial", backend="serial", progress=False)
+    dagger.label_iteration(job, tmp_path / "ray", backend="ray", workers=1, progress=False)
+    for a, b in zip(read_iteration(tmp_path / "serial"), read_iteration(tmp_path / "ray"), strict=True):
+        np.testing.assert_allclose(a["expert_action"], b["expert_action"])
+
+
+def test_cli_trains_writes_the_card_and_resumes(solutions, tmp_path, capsys):
+    from slung.cli import main
+
+    argv = ["train", "dagger", "--solutions", solutions, "--count", "1", "--iterations", "1", "--sim", "analytic",
+            "--replan-option", "replan=false", "--option", "time_limit=0.3", "--max-epochs", "2", "--net", "16,16",
+            "--run", str(tmp_path / "run"), "--out", str(tmp_path / "student.pt"), "--backend", "serial",
+            "--no-progress"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "| iteration | flown by |" in out and "dagger-curve.png" in out
+    card = (tmp_path / "student.md").read_text()
+    assert "DAgger with the re-planner" in card and "slung train dagger" in card
+    assert (tmp_path / "run" / "dagger-curve.png").stat().st_size > 0
+    policy = TrackingPolicy.load(tmp_path / "student.pt")
+    assert policy.card["data"]["iterations"] == 1 and policy.card["curves"]["iteration"] == [0, 1]
+    assert main(argv) == 0  # resumed: nothing flown again, the same student
+    assert "iteration 1: student flew 1 episodes" in capsys.readouterr().out

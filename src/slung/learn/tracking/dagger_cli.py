@@ -81,8 +81,8 @@ def _train_dagger(args: argparse.Namespace) -> int:
         print(report.table())
         from slung.plot.learning import plot_dagger_curve
 
-        figure = plot_dagger_curve(report.curve, args.run / "dagger-curve.png")
-        print(f"wrote {figure}")
+        plot_dagger_curve(report.curve, args.run / "dagger-curve.png")
+        print(f"wrote {args.run / 'dagger-curve.png'}")
         if args.out is not None:
             if report.policy is None:
                 raise SlungError("no student trained")
