@@ -71,7 +71,8 @@ _MAKE_ENV = {
     True: "`policy.make_env(...)` (a `slung.envs.parallel_env` with the options above, one agent per UAV)",
 }
 
-_ALGO_NAMES = {"bc": "behaviour cloning of the expert", "ppo": "PPO fine-tuning (stable-baselines3)"}
+_ALGO_NAMES = {"bc": "behaviour cloning of the expert", "ppo": "PPO fine-tuning (stable-baselines3)",
+               "dagger": "DAgger with the re-planner as the expert (slung.learn.tracking.dagger)"}
 
 
 def _seconds(value: Any) -> str:
