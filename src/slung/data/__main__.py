@@ -2,4 +2,5 @@
 
 from slung.data.cli import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # importing the module (pkgutil.walk_packages, docs tools) runs nothing
+    raise SystemExit(main())
