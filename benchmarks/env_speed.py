@@ -220,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{'met' if mj['real_time_factor'] >= 20 else 'NOT met'}); analytic batched {best:.3g} UAV-steps/s "
               f"(>= 1e6: {'met' if best >= 1e6 else 'NOT met'})")
     if args.json:
-        from slung.compiled import wanted
+        from slung.model.compiled import wanted
 
         harness.write_json(args.json, {"scenario": scenario.name, "compiled": wanted(), "single_env": single,
                                        "rows": rows}, benchmark="env_speed", argv=sys.argv, repeats=args.repeats)

@@ -28,10 +28,10 @@ def fly(scenario, plan, seed: int, pairs: list[tuple[float, float]]) -> dict[str
     """One episode: per step the true state, the measured one and each observer's estimate."""
     from slung.envs import DISTURBANCES
     from slung.estimation import ObserverNoise, StateObserver
-    from slung.kinematics import state_from_positions
     from slung.learn.tracking import evaluate as te
     from slung.learn.tracking.flights import fly_episode
-    from slung.system import coordinate_size
+    from slung.model.kinematics import state_from_positions
+    from slung.model.system import coordinate_size
 
     env = te.replan_controller("mujoco").make_env(scenario, plan, dict(DISTURBANCES))
     dt = env.unwrapped.episodes.config.control_dt

@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from slung.system import System
+from slung.model.system import System
 
 
 def newton_qdd(system: System, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(qdd (nq,), tensions (n,)) for one state, independent of slung.dynamics."""
+    """(qdd (nq,), tensions (n,)) for one state, independent of slung.model.dynamics."""
     n, g = system.n, system.g
     m, l, m_p = np.asarray(system.uav_mass), np.asarray(system.cable_length), system.payload_mass
     a, b = q[3::2], q[4::2]

@@ -9,8 +9,8 @@ import pytest
 import slung
 from slung.contingency import GuardOptions, SafetyGuard, contingency_reference
 from slung.control.reference import Reference
-from slung.geometry import Cylinder
-from slung.kinematics import uav_positions, uav_velocities
+from slung.model.geometry import Cylinder
+from slung.model.kinematics import uav_positions, uav_velocities
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from slung.data.expert import DEFAULT_EXPERT, JobSpec, solve_task
 from slung.data.records import STATUSES
 from slung.errors import ValidationError
 from slung.families import Suite
-from slung.system import control_size, state_size
+from slung.model.system import control_size, state_size
 
 NODES = 10
 COUNT = 3

@@ -7,7 +7,7 @@ import pytest
 
 from newton_reference import newton_qdd
 from slung import Model, System
-from slung.dynamics import symbolic_model
+from slung.model.dynamics import symbolic_model
 
 N_RANGE = [2, 3, 4, 5, 6]
 
@@ -64,7 +64,7 @@ def rk4_rollout(system, x0: np.ndarray, u: np.ndarray, dt: float, steps: int) ->
     (mapaccum) so that 5 s at 1e-3 s costs a fraction of a second for any n."""
     import casadi as ca
 
-    from slung.dynamics import symbolic_model
+    from slung.model.dynamics import symbolic_model
 
     f = symbolic_model(system.n).f
     x = ca.SX.sym("x", system.nx)
@@ -193,7 +193,7 @@ def test_the_casadi_rollouts_are_the_numpy_rk4_steps():
     """Model.rollout / interval_rollouts (dynamics.rk4_interval, one CasADi call per interval)
     give the states of Model.rk4_step step by step, to the last bit."""
     import slung
-    from slung.dynamics import Model
+    from slung.model.dynamics import Model
 
     sc = slung.Scenario.load("paper-sim2")
     model = Model(sc.system)

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import slung
-from slung.dynamics import Model
 from slung.errors import ValidationError
 from slung.estimation import ObserverNoise, StateObserver, steady_state_gain
+from slung.model.dynamics import Model
 
 
 def test_the_gain_trusts_the_measurement_more_when_the_model_is_worse():

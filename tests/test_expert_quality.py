@@ -10,13 +10,13 @@ import pytest
 
 import slung
 from slung.families import Suite
-from slung.geometry import Box, cable_body_bottom
+from slung.model.geometry import Box, cable_body_bottom
+from slung.model.system import cable_directions
 from slung.planner import PlanStatus
 from slung.planner.floor import deepest_reach, payload_floor
 from slung.planner.refine import MAX_REFINEMENTS, verified
 from slung.planner.search import detour_guess
 from slung.planner.solve import check_options, plan_best
-from slung.system import cable_directions
 
 # sim1, sim2_plan: tests/conftest.py (planned once per session)
 
@@ -35,7 +35,7 @@ def _lowest_body(plan) -> float:
 # ---- the floor --------------------------------------------------------------------------------
 def test_cable_body_bottom_is_the_lowest_corner_of_the_cuboid(rng):
     """Against the eight corners of the posed cuboid, for random cable directions."""
-    from slung.geometry import cable_box_center, cable_rotation
+    from slung.model.geometry import cable_box_center, cable_rotation
 
     alpha, beta = rng.uniform(-np.pi, np.pi, 50), rng.uniform(-1.2, 1.4, 50)
     eta = cable_directions(alpha, beta)[:, None]  # (50, 1, 3)

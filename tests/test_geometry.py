@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slung.geometry import Box, Cylinder, DistanceEngine, cable_box_halfspaces, cable_rotation
+from slung.model.geometry import Box, Cylinder, DistanceEngine, cable_box_halfspaces, cable_rotation
 
 
 def test_prism_circumscribes_the_cylinder(rng):

@@ -86,8 +86,8 @@ def test_the_ranges_are_one_table_that_the_shipped_scenarios_meet():
 
 
 def test_lift_shortfall_never_prints_nan():
+    from slung.model.system import System
     from slung.scenario import lift_shortfall
-    from slung.system import System
 
     reason = lift_shortfall(System((1e308, 1e308), 1e308, (1.0, 1.0)), SIM2.limits)
     assert reason and "nan" not in reason

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import slung
-from slung import compiled
+from slung.model import compiled
 from slung.planner import ProblemShape, kernels
 from slung.planner.problem import Planner
 
@@ -127,7 +127,7 @@ def test_a_failing_compiler_under_auto_warns_and_falls_back(private_cache, monke
 def test_compiled_model_functions_give_the_numpy_values(private_cache, monkeypatch, rng):
     """The model's compiled functions (accelerations, tensions, RK4 rollouts) against the numpy
     batch and CasADi's VM, on a batch small enough to be compiled and on one that is not."""
-    from slung.dynamics import COMPILED_BATCH_MAX, Model
+    from slung.model.dynamics import COMPILED_BATCH_MAX, Model
 
     sc = slung.Scenario.load("paper-sim2")
     monkeypatch.setenv("SLUNG_COMPILE", "1")

@@ -1,14 +1,14 @@
-"""The kinematics and the integration rules, each written once (slung.kinematics,
-slung.integrators), against independent forms."""
+"""The kinematics and the integration rules, each written once (slung.model.kinematics,
+slung.model.integrators), against independent forms."""
 
 import casadi as ca
 import numpy as np
 
-from slung import kinematics
-from slung.dynamics import Model
-from slung.fast_model import FastModel
-from slung.integrators import euler_step, rk4_step
-from slung.system import System
+from slung.model import kinematics
+from slung.model.dynamics import Model
+from slung.model.fast_model import FastModel
+from slung.model.integrators import euler_step, rk4_step
+from slung.model.system import System
 
 RNG = np.random.default_rng(0)
 
@@ -82,7 +82,7 @@ def test_the_old_names_warn_and_give_the_one_form():
 
     import pytest
 
-    from slung.dynamics import cable_direction_symbolic
+    from slung.model.dynamics import cable_direction_symbolic
     from slung.planner.collision import cable_unit_symbolic
     from slung.sim.mujoco_backend import state_from_bodies
 

@@ -8,8 +8,8 @@ import pytest
 
 from slung import ValidationError
 from slung.families import ForestFamily, Suite, sample, shipped_suites
-from slung.geometry import Box, Cylinder
 from slung.layouts import LAYOUTS
+from slung.model.geometry import Box, Cylinder
 
 CROSSING = ["crossing-2uav", "crossing-3uav", "crossing-4uav"]
 ZOO = ["forest-6uav", "forest-8uav", "window-3uav", "boxes-3uav", "wall-3uav", "overhang-3uav",
@@ -83,8 +83,8 @@ def _crossing_time(task, mover) -> tuple[float, float]:
 
 @pytest.mark.parametrize("name", CROSSING)
 def test_crossing_suites_are_seeded_split_and_cross_the_path_while_start_and_goal_stay_clear(name):
+    from slung.model.system import cable_directions
     from slung.planner.guess import time_lower_bound
-    from slung.system import cable_directions
 
     suite = Suite.load(name)
     family = suite.family

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import slung
-from slung.geometry import Box, Cylinder
-from slung.system import cable_directions
+from slung.model.geometry import Box, Cylinder
+from slung.model.system import cable_directions
 
 # sim2, sim2_plan: tests/conftest.py (planned once per session)
 
@@ -104,18 +104,18 @@ def test_distances_at_times_equal_the_obstacles_posed_at_each_time(sim2, rng):
                  Box((1.0, 0.5, 1.0), (0.3, 0.2, 0.4), velocity=(-0.4, 0.1, 0.0)),
                  Cylinder((-1.0, 1.0), 0.3, 2.0))
     lengths = (1.5, 1.2)
-    engine = slung.geometry.DistanceEngine(lengths, 0.2, 0.1, obstacles)
+    engine = slung.model.geometry.DistanceEngine(lengths, 0.2, 0.1, obstacles)
     T = 12
     payload = rng.uniform(-1.0, 1.0, size=(T, 3)) + np.array([0.0, 0.0, 0.5])
     eta = cable_directions(rng.uniform(-np.pi, np.pi, (T, 2)), rng.uniform(0.6, 1.3, (T, 2)))
     times = rng.uniform(0.0, 4.0, T)
     got = engine.distances(payload, eta, times=times)
     for t in range(T):
-        posed = slung.geometry.DistanceEngine(lengths, 0.2, 0.1, [o.at(times[t]) for o in obstacles])
+        posed = slung.model.geometry.DistanceEngine(lengths, 0.2, 0.1, [o.at(times[t]) for o in obstacles])
         np.testing.assert_allclose(got[t], posed.distances(payload[t], eta[t])[0], atol=1e-9)
     # without times every obstacle stands at t = 0, also after a call with times
     np.testing.assert_array_equal(engine.distances(payload, eta),
-                                  slung.geometry.DistanceEngine(lengths, 0.2, 0.1, obstacles).distances(payload, eta))
+                                  slung.model.geometry.DistanceEngine(lengths, 0.2, 0.1, obstacles).distances(payload, eta))
     with pytest.raises(slung.ValidationError, match="times"):
         engine.distances(payload, eta, times=times[:-1])
 
@@ -248,14 +248,14 @@ def test_checks_at_times_equal_each_copy_against_the_obstacles_at_its_time(rng):
     for far in (None, 0.5):
         got = cable_obstacle_clearance(payload, uav, obstacles, far=far, times=times)
         for b in range(B):
-            one = cable_obstacle_clearance(payload[b:b + 1], uav[b:b + 1], slung.geometry.obstacles_at(obstacles, times[b]), far=far)
+            one = cable_obstacle_clearance(payload[b:b + 1], uav[b:b + 1], slung.model.geometry.obstacles_at(obstacles, times[b]), far=far)
             close = one < (np.inf if far is None else far)
             np.testing.assert_allclose(got[b:b + 1][close], one[close], atol=1e-12)
     points = uav
     dist = point_obstacle_distance(points, obstacles, times[:, None])
     vec = closest_points(points, obstacles, times[:, None])
     for b in range(B):
-        at = slung.geometry.obstacles_at(obstacles, times[b])
+        at = slung.model.geometry.obstacles_at(obstacles, times[b])
         np.testing.assert_allclose(dist[b], point_obstacle_distance(points[b], at), atol=1e-12)
         np.testing.assert_allclose(vec[b], closest_points(points[b], at), atol=1e-12)
     # without times (or static obstacles) nothing changes

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import slung
-from slung.geometry import Cylinder
+from slung.model.geometry import Cylinder
 from slung.planner import PlanStatus, ProblemShape, get_planner, pairs
 from slung.planner.problem import Planner
 

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 import slung
-from slung.geometry import Cylinder, cable_box_halfspaces, cable_rotation
+from slung.model.geometry import Cylinder, cable_box_halfspaces, cable_rotation
+from slung.model.system import cable_directions
 from slung.planner import PlanStatus
 from slung.planner import collision as col
 from slung.planner.problem import hermite_state
-from slung.system import cable_directions
 
 # sim2, sim2_plan, sim1_plan: tests/conftest.py (planned once per session)
 

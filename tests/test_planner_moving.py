@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import slung
-from slung.geometry import Cylinder
+from slung.model.geometry import Cylinder
 
 
 @pytest.fixture(scope="module")

@@ -12,9 +12,9 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
 from slung import plot
-from slung.dynamics import Model
 from slung.errors import ValidationError
-from slung.geometry import Box
+from slung.model.dynamics import Model
+from slung.model.geometry import Box
 from slung.planner.guess import straight_line_guess
 from slung.planner.result import Plan, PlanStatus
 from slung.scenario import Scenario
@@ -212,7 +212,7 @@ def test_benchmark_table_explicit_metric_and_errors():
 
 
 def test_a_moving_obstacle_is_drawn_at_its_start_with_its_swept_positions_and_an_arrow(sim2, tmp_path):
-    from slung.geometry import Cylinder
+    from slung.model.geometry import Cylinder
 
     mover = Cylinder((2.5, 0.0), 0.2, 2.0, velocity=(-0.5, 0.1, 0.0))
     moving = synthetic_plan(sim2.replace(obstacles=(*sim2.obstacles, mover)))
@@ -233,7 +233,7 @@ def test_a_moving_obstacle_is_drawn_at_its_start_with_its_swept_positions_and_an
 
 
 def test_clearance_panel_measures_a_moving_obstacle_where_it_is(sim2):
-    from slung.geometry import Cylinder
+    from slung.model.geometry import Cylinder
 
     mover = Cylinder((2.5, 0.0), 0.2, 2.0, velocity=(-0.5, 0.1, 0.0))
     scenario = sim2.replace(obstacles=(mover,))

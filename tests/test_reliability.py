@@ -14,7 +14,7 @@ import pytest
 
 import slung
 from slung.errors import SlungError, ValidationError
-from slung.kinematics import uav_positions
+from slung.model.kinematics import uav_positions
 from slung.scenario import Scenario
 
 SIM1 = Scenario.load("paper-sim1")
@@ -274,7 +274,7 @@ def _tiny_functions():
 
 @pytest.fixture
 def kernel_cache(tmp_path, monkeypatch):
-    from slung import compiled
+    from slung.model import compiled
 
     if compiled.c_compiler() is None:
         pytest.skip("no C compiler")

@@ -7,7 +7,7 @@ import pytest
 
 import slung
 from slung.errors import ValidationError
-from slung.kinematics import state_from_positions, uav_positions, uav_velocities
+from slung.model.kinematics import state_from_positions, uav_positions, uav_velocities
 from slung.planner.shift import overlap_weights, shifted_guess
 from slung.replanning import REPLAN_IPOPT
 
@@ -188,7 +188,7 @@ def test_margins_of_the_replans_remake_the_first_plan(sim2_plan):
 def test_the_first_plan_is_remade_in_its_own_world(sim2_plan):
     """The margins remake the first plan where it was believed to fly, not in the measured world
     the re-planner is given (which may know more, e.g. the true speed of an obstacle)."""
-    from slung.geometry import Cylinder
+    from slung.model.geometry import Cylinder
 
     world = sim2_plan.scenario.replace(obstacles=(*sim2_plan.scenario.obstacles,
                                                   Cylinder(center=(9.0, 9.0), radius=0.1, height=1.0)))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slung.geometry import Box, Cylinder
+from slung.model.geometry import Box, Cylinder
 from slung.sim.geometry_checks import cable_obstacle_clearance, point_obstacle_distance
 
 OBSTACLES = (Cylinder((0.3, -0.2), 0.15, 2.0, 0.0), Cylinder((-1.0, 0.8), 0.25, 1.0, 0.5),

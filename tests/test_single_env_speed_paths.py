@@ -19,7 +19,7 @@ def scenario():
 
 
 def test_compiled_single_step_matches_the_numpy_model(scenario, monkeypatch):
-    from slung.compiled import c_compiler
+    from slung.model.compiled import c_compiler
 
     if c_compiler() is None:
         pytest.skip("no C compiler")

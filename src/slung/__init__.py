@@ -14,17 +14,21 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 from slung.errors import SlungError, ValidationError
+from slung.infra import moved as _moved
+from slung.model.system import System
 from slung.registration import register_when_gymnasium_loads
 from slung.scenario import Scenario
-from slung.system import System
 
 if TYPE_CHECKING:
-    from slung.dynamics import Model
+    from slung.model.dynamics import Model
     from slung.planner import Plan, plan
     from slung.replanning import Replanner, ReplanOptions
     from slung.verification import Report, verify
 
 __version__ = "0.1.0"
+
+# the old paths of moved modules (slung.geometry -> slung.model.geometry), one more release
+_moved.install()
 
 # gymnasium.make("slung/Track-v0") after `import slung`, without importing Gymnasium here
 register_when_gymnasium_loads()
@@ -32,7 +36,7 @@ register_when_gymnasium_loads()
 # heavier parts (CasADi, the planner) load on first use, so `import slung` stays light
 # (tests/test_imports.py checks that it loads no Gymnasium, MuJoCo, torch or PettingZoo)
 _LAZY = {
-    "Model": "slung.dynamics",
+    "Model": "slung.model.dynamics",
     "plan": "slung.planner",
     "plan_best": "slung.planner",
     "Plan": "slung.planner",
@@ -53,6 +57,8 @@ def __getattr__(name: str) -> Any:
         return getattr(import_module(_LAZY[name]), name)
     if name in _SUBMODULES:
         return import_module(f"slung.{name}")
+    if _moved.is_moved(name):  # slung.geometry, not imported yet: the moved module, with a warning
+        return _moved.load(name)
     raise AttributeError(f"module 'slung' has no attribute {name!r}")
 
 

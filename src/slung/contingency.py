@@ -38,8 +38,8 @@ import numpy as np
 
 from slung.control.reference import Reference
 from slung.errors import ValidationError
-from slung.fast_model import FastModel
-from slung.system import cable_directions
+from slung.model.fast_model import FastModel
+from slung.model.system import cable_directions
 
 if TYPE_CHECKING:
     from slung.scenario import Scenario

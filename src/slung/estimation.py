@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from slung.dynamics import Model
 from slung.errors import ValidationError
+from slung.model.dynamics import Model
 from slung.untrusted import check_number, real_array, short_repr
 
 

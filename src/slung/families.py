@@ -25,6 +25,7 @@ import numpy as np
 from slung.choices import SPLITS
 from slung.errors import SlungError, ValidationError
 from slung.layouts import LAYOUTS
+from slung.model.system import System
 from slung.scenario import (
     MAX_OBSTACLES,
     MAX_UAVS,
@@ -35,7 +36,6 @@ from slung.scenario import (
     Scenario,
     scenario_dirs,
 )
-from slung.system import System
 from slung.untrusted import parse_toml, read_text, short_repr
 
 _MAX_DRAWS = 1000

@@ -40,9 +40,9 @@ from collections.abc import Callable
 import numpy as np
 
 from slung.errors import SlungError
-from slung.geometry import Box, Cylinder, DistanceEngine, Obstacle
+from slung.model.geometry import Box, Cylinder, DistanceEngine, Obstacle
+from slung.model.system import cable_directions
 from slung.planner.guess import time_lower_bound
-from slung.system import cable_directions
 
 _MAX_DRAWS = 1000
 CROSSING_HORIZON = 3.0  # x the straight-line time bound: how long a crosser keeps clear of start and goal

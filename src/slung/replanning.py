@@ -43,7 +43,7 @@ from slung.control.reference import Reference
 from slung.control.tracker import PlanTracker, TrackerGains
 from slung.errors import ValidationError
 from slung.estimation import MeasurementGuard, ObserverNoise, StateObserver
-from slung.kinematics import state_from_positions
+from slung.model.kinematics import state_from_positions
 from slung.planner.inputs import state_bounds
 from slung.planner.options import check_options
 from slung.planner.problem import use_clock
@@ -573,7 +573,7 @@ def obstacle_centre(obstacle) -> np.ndarray:
 
 def _measurement_of(plan) -> tuple[np.ndarray, ...]:
     """The measurement (payload, its velocity, UAVs, their velocities) of a plan's first state."""
-    from slung.kinematics import uav_positions, uav_velocities
+    from slung.model.kinematics import uav_positions, uav_velocities
 
     sys = plan.scenario.system
     lengths = np.asarray(sys.cable_length, float)

@@ -56,9 +56,16 @@ import numpy as np
 
 from slung.atomic import atomic_write_text
 from slung.errors import SlungError, ValidationError
-from slung.geometry import Box, Cylinder, DistanceEngine, Obstacle, cable_body_bottom, obstacles_at
+from slung.model.geometry import (
+    Box,
+    Cylinder,
+    DistanceEngine,
+    Obstacle,
+    cable_body_bottom,
+    obstacles_at,
+)
+from slung.model.system import System, cable_directions
 from slung.resources import shipped_dirs
-from slung.system import System, cable_directions
 from slung.untrusted import check_path, parse_toml, read_text, save_error, short_repr
 
 

@@ -38,9 +38,9 @@ from typing import Any
 
 import numpy as np
 
-from slung.dynamics import Model
 from slung.errors import ValidationError
-from slung.system import cable_directions
+from slung.model.dynamics import Model
+from slung.model.system import cable_directions
 
 # what a figure may miss its limit by and still pass (units of the figure)
 TOLERANCES: dict[str, float] = {

@@ -15,7 +15,7 @@ import numpy as np
 
 from slung._reduce import clip
 from slung.errors import ValidationError
-from slung.fast_model import FastModel
+from slung.model.fast_model import FastModel
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from slung._reduce import clip
-from slung.geometry import Box, Cylinder
+from slung.model.geometry import Box, Cylinder
 from slung.sim.geometry_checks import cylinder_table, moving_columns, shift_back
 
 OBS_BOUND = 100.0  # every observation entry lies in [-OBS_BOUND, OBS_BOUND]

@@ -134,7 +134,7 @@ def gl_available() -> bool:
 def write_flight_gif(flight: Flight, scenario, path, fps: int = 10, width: int = 480, height: int = 360) -> Path | None:
     """A GIF of the flight at ``fps`` frames per second; None (with a printed reason) when no
     OpenGL context can be made."""
-    from slung.kinematics import state_from_positions
+    from slung.model.kinematics import state_from_positions
 
     try:
         renderer = Renderer(scenario, width, height)

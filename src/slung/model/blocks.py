@@ -1,6 +1,6 @@
 """Named blocks of a flat vector, declared once and laid end to end: the planner's decision and
 parameter vectors (:mod:`slung.planner.layout`) and the model parameters ``theta``
-(:func:`slung.system.parameter_blocks`) are each one :class:`Blocks`."""
+(:func:`slung.model.system.parameter_blocks`) are each one :class:`Blocks`."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 CasADi evaluates SX functions on its virtual machine; the same functions written as C by its
 code generator and compiled run several times faster. The planner's derivative kernels
-(:mod:`slung.planner.kernels`) and the model's numeric functions (:mod:`slung.dynamics`:
+(:mod:`slung.planner.kernels`) and the model's numeric functions (:mod:`slung.model.dynamics`:
 accelerations, tensions, RK4 steps) are compiled this way.
 
 ``SLUNG_COMPILE`` chooses: ``auto`` (default: compile when a C compiler is found, else evaluate

@@ -24,12 +24,12 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from slung import kinematics
-from slung._sx_numpy import numpy_function
-from slung.compiled import compiled_or_vm, wanted
 from slung.errors import ValidationError
-from slung.integrators import rk4_step
-from slung.system import System, control_size, coordinate_size, parameter_blocks, state_size
+from slung.model import kinematics
+from slung.model._sx_numpy import numpy_function
+from slung.model.compiled import compiled_or_vm, wanted
+from slung.model.integrators import rk4_step
+from slung.model.system import System, control_size, coordinate_size, parameter_blocks, state_size
 
 # numpy evaluation runs in chunks: large enough to amortise Python's per-instruction overhead,
 # small enough that the work registers stay in cache (measured: 4096 is fastest for n = 3)
@@ -40,9 +40,9 @@ COMPILED_BATCH_MAX = 1024
 
 
 def cable_direction_symbolic(alpha, beta) -> ca.SX:
-    """Deprecated alias of :func:`slung.kinematics.cable_directions` (which takes CasADi
+    """Deprecated alias of :func:`slung.model.kinematics.cable_directions` (which takes CasADi
     scalars too); kept for one release."""
-    warnings.warn("slung.dynamics.cable_direction_symbolic is deprecated: use slung.kinematics.cable_directions, "
+    warnings.warn("slung.model.dynamics.cable_direction_symbolic is deprecated: use slung.model.kinematics.cable_directions, "
                   "which takes CasADi angles too", DeprecationWarning, stacklevel=2)
     return kinematics.cable_directions(alpha, beta)
 
@@ -161,7 +161,7 @@ def rk4_step_function(n: int) -> ca.Function:
 @dataclass(frozen=True)
 class NumericFunctions:
     """The model's CasADi functions that numeric code calls, compiled to C or on CasADi's VM
-    (:mod:`slung.compiled`; the same values either way)."""
+    (:mod:`slung.model.compiled`; the same values either way)."""
 
     batch: ca.Function  # (q, qd, u, theta) -> (qdd, tension); columns of a batch map
     rk4_step: ca.Function  # rk4_step_function

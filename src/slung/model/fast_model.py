@@ -1,6 +1,6 @@
 """The rigid-cable point-mass model (paper Section 2) in batched numpy: :class:`FastModel`.
 
-The equations are those of :mod:`slung.dynamics` (n point-mass UAVs on rigid massless cables
+The equations are those of :mod:`slung.model.dynamics` (n point-mass UAVs on rigid massless cables
 to a point-mass payload), evaluated here in their Newton-Euler form so that many environments
 step as one array operation (:class:`slung.sim.AnalyticSim` integrates it by RK4). With
 ``eta_i`` the cable directions and ``T_i`` the tensions,
@@ -12,7 +12,7 @@ from ``(diag(1/m) + G / m_p) T = eta_i . u_i / m_i + l_i |eta_i'|^2`` with ``G_i
 The n x n solve is done by the Woodbury identity through one 3 x 3 matrix
 ``S = m_p I + sum_i m_i eta_i eta_i^T`` (explicit adjugate), so any n vectorises without LAPACK
 calls. ``tests/test_sim_analytic.py`` checks ``qdd`` and the tensions against the symbolic
-Euler-Lagrange model (:class:`slung.dynamics.Model`) to 1e-9 on random states: it is the same
+Euler-Lagrange model (:class:`slung.model.dynamics.Model`) to 1e-9 on random states: it is the same
 model, written in the form that is fast in numpy (about 20x the throughput of the generic
 translation of the symbolic graph).
 """
@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from slung import kinematics
-from slung.system import System
+from slung.model import kinematics
+from slung.model.system import System
 
 
 class FastModel:

@@ -2,8 +2,8 @@
 
 ``rate`` maps a state to its derivative; the rules use only ``+`` and ``*`` on what it returns,
 so the same function builds the planner's symbolic transcription
-(:mod:`slung.planner.transcription`) and steps numpy states (:meth:`slung.dynamics.Model.rk4_step`).
-:meth:`slung.fast_model.FastModel.rk4_stepped` is the one specialised RK4: it carries the cable
+(:mod:`slung.planner.transcription`) and steps numpy states (:meth:`slung.model.dynamics.Model.rk4_step`).
+:meth:`slung.model.fast_model.FastModel.rk4_stepped` is the one specialised RK4: it carries the cable
 angles' cos/sin between stages, which a generic rule cannot.
 """
 

@@ -29,7 +29,7 @@ def cable_directions(alpha: Any, beta: Any) -> Any:
 def cable_components(trig: Sequence[Any]) -> tuple[Any, Any, Any]:
     """The cable unit vector's components ``(x, y, z)`` from ``(cos a, sin a, cos b, sin b)``
     (arrays of any one shape): what :func:`cable_directions` stacks, for the code that keeps
-    the angles' cosines and sines between steps (:class:`slung.fast_model.FastModel`)."""
+    the angles' cosines and sines between steps (:class:`slung.model.fast_model.FastModel`)."""
     ca, sa, cb, sb = trig
     return ca * cb, sa * cb, sb
 

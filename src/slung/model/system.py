@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slung.blocks import Blocks
 from slung.errors import ValidationError
-from slung.kinematics import cable_directions  # noqa: F401 - also read from here (slung.system)
+from slung.model.blocks import Blocks
+from slung.model.kinematics import cable_directions  # noqa: F401 - also read from here (slung.model.system)
 
 STANDARD_GRAVITY = 9.81  # m/s^2, the value the paper's platform uses
 

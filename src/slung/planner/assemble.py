@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from slung.dynamics import Model
+from slung.model.dynamics import Model
 from slung.planner.guess import straight_line_guess
 from slung.planner.inputs import control_weight, states_of
 from slung.planner.problem import Planner

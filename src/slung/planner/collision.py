@@ -30,8 +30,8 @@ import casadi as ca
 import numpy as np
 
 from slung.choices import COLLISIONS
-from slung.geometry import Box, Cylinder, cable_box_bounds, cable_rotation
-from slung.system import cable_directions
+from slung.model.geometry import Box, Cylinder, cable_box_bounds, cable_rotation
+from slung.model.system import cable_directions
 
 
 def check_collision(name: str) -> str:
@@ -43,11 +43,11 @@ def check_collision(name: str) -> str:
 
 
 def cable_unit_symbolic(alpha, beta):
-    """Deprecated alias of :func:`slung.kinematics.cable_directions` (which takes CasADi
+    """Deprecated alias of :func:`slung.model.kinematics.cable_directions` (which takes CasADi
     scalars too); kept for one release."""
     import warnings
 
-    warnings.warn("slung.planner.collision.cable_unit_symbolic is deprecated: use slung.kinematics.cable_directions",
+    warnings.warn("slung.planner.collision.cable_unit_symbolic is deprecated: use slung.model.kinematics.cable_directions",
                   DeprecationWarning, stacklevel=2)
     return cable_directions(alpha, beta)
 

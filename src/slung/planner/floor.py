@@ -2,7 +2,7 @@
 
 Every cable body (the cuboid around a cable, which holds the payload and UAV ends) must stay
 ``limits.floor_clearance_min`` above the scenario's ``floor``. How far a cuboid reaches below
-the payload depends only on its cable's angles (:func:`slung.geometry.cable_body_bottom`), and
+the payload depends only on its cable's angles (:func:`slung.model.geometry.cable_body_bottom`), and
 those are bounded by the swing ranges, so the deepest reach over the ranges turns the floor into
 a plain variable bound on the payload's z: no constraint rows, the NLP's structure unchanged.
 Between the nodes the bound is held by ``floor_margin`` and checked densely by
@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from slung.geometry import cable_body_bottom
-from slung.system import cable_directions
+from slung.model.geometry import cable_body_bottom
+from slung.model.system import cable_directions
 
 #: grid points per angle range; the reach is smooth in the angles, so the grid's error is far
 #: below the 1 mm added to the bound

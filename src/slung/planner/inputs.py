@@ -13,14 +13,14 @@ from typing import Any
 
 import numpy as np
 
-from slung.dynamics import Model
+from slung.model.dynamics import Model
+from slung.model.system import cable_directions
 from slung.planner import collision as col
 from slung.planner.floor import payload_floor
 from slung.planner.guess import WARM_START_OPTIONS, start_state, time_lower_bound
 from slung.planner.layout import scalar_values, velocity_size
 from slung.planner.problem import Planner
 from slung.planner.transcription import stage_accelerations
-from slung.system import cable_directions
 
 
 # ---- parameters, bounds, initial point ---------------------------------------------------------

@@ -8,7 +8,7 @@ node are generated as C (~1 MB), compiled once per problem shape and machine (ca
 and the NLP's derivatives are assembled from N and N-1 calls of them (``Function.map``) plus a
 constant scatter matrix. The values are those of CasADi's own derivatives to rounding (tested).
 
-``SLUNG_COMPILE`` chooses whether they are compiled (:mod:`slung.compiled`: compiled and
+``SLUNG_COMPILE`` chooses whether they are compiled (:mod:`slung.model.compiled`: compiled and
 cached on disk, or evaluated on CasADi's virtual machine); either way the values are the same,
 so a plan does not depend on whether a compiler is installed.
 """
@@ -20,7 +20,7 @@ from typing import Any, Protocol
 import casadi as ca
 import numpy as np
 
-from slung.compiled import compiled_or_vm
+from slung.model.compiled import compiled_or_vm
 
 
 # ---- the kernels ------------------------------------------------------------------------------
@@ -131,7 +131,7 @@ def assembled_derivatives(planner: BlockedNLP, compile_kernels: bool = True,
     see :meth:`Planner.get_solver`) for ``nlpsol``, and ``g`` itself, from the interval and
     node kernels (the rows, their Jacobians and Hessians, compiled together when
     ``compile_kernels``), and whether they were compiled (a failed compile under
-    ``SLUNG_COMPILE=auto`` is a warning, :func:`slung.compiled.compiled_or_vm`, at
+    ``SLUNG_COMPILE=auto`` is a warning, :func:`slung.model.compiled.compiled_or_vm`, at
     ``stacklevel`` from the caller)."""
     nw, ng = planner.nw, int(planner.g.numel())
     interval_rows, interval_cols = planner.interval_block()

@@ -4,7 +4,7 @@ symbolic build (:mod:`slung.planner.problem`), the numeric packing (:mod:`slung.
 pair switching (:mod:`slung.planner.pairs`), the shifted warm start (:mod:`slung.planner.shift`)
 and the warm-start layout (:mod:`slung.learn.warmstart.layout`).
 
-Decision vector, in order (N intervals, nq = 3 + 2n, nx = 2 nq, nu = 3n, :mod:`slung.system`)::
+Decision vector, in order (N intervals, nq = 3 + 2n, nx = 2 nq, nu = 3n, :mod:`slung.model.system`)::
 
     t_final (1) | states (N+1, nx) | controls (N, nu), in units of each UAV's weight m_i g |
     stage_accelerations (N, stages, nq) | end_accelerations (N, nq) |
@@ -12,7 +12,7 @@ Decision vector, in order (N intervals, nq = 3 + 2n, nx = 2 nq, nu = 3n, :mod:`s
 
 Parameter vector, in order::
 
-    theta (2n + 2): the system (slung.system.parameter_blocks) | scalars (SCALARS) |
+    theta (2n + 2): the system (slung.model.system.parameter_blocks) | scalars (SCALARS) |
     obstacles (K, 4 rows) dual: [A row-major, b] / (K, 3) distance: [x, y, radius], each followed
         by its velocity (dual: vx, vy, vz; distance: vx, vy; m/s) in a shape with moving obstacles |
     x_lo (nx - 3), x_hi (nx - 3): bounds of x[3:] at the points between the nodes
@@ -42,8 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from slung.blocks import Block, Blocks
-from slung.system import control_size, coordinate_size, parameter_blocks, state_size
+from slung.model.blocks import Block, Blocks
+from slung.model.system import control_size, coordinate_size, parameter_blocks, state_size
 
 __all__ = ["SCALARS", "SCALAR_VALUES", "NLP_OPTIONS", "Block", "Blocks", "Row", "RowBlock", "Section", "NlpRows",
            "NlpLayout", "interval_rows", "node_rows", "interior_taus", "velocity_size"]

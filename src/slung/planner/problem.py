@@ -28,14 +28,14 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from slung.compiled import wanted
-from slung.dynamics import symbolic_model
-from slung.kinematics import cable_directions
+from slung.model.compiled import wanted
+from slung.model.dynamics import symbolic_model
+from slung.model.kinematics import cable_directions
+from slung.model.system import System, parameter_blocks
 from slung.planner import collision as col
 from slung.planner import kernels
 from slung.planner.layout import SCALARS, NlpLayout, NlpRows, RowCollector, interior_taus
 from slung.planner.transcription import step_implicit
-from slung.system import System, parameter_blocks
 
 # Degenerate minimum-time problem: stop at the first acceptable iterate once t_N has settled
 # (one, not two in a row: the crawl's constraint violation oscillates, so two in a row came at

@@ -102,7 +102,7 @@ class Plan:
         """States (..., nx) at times t (...) in s, re-integrated from the preceding node with its
         control by the plan's own transcription (Euler or RK4 sub-steps), so values at nodes are
         the node states and in between what the solver assumed. Times are clipped to [0, t_N]."""
-        from slung.dynamics import Model
+        from slung.model.dynamics import Model
 
         integrator, steps = sample_settings(self.options)
         if self.nodes < 1 or not (math.isfinite(self.t_final) and self.t_final >= 0):
@@ -139,7 +139,7 @@ class Plan:
     def uav_setpoints(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """UAV position and velocity setpoints ((T, n, 3) m, (T, n, 3) m/s) at ``times`` (T,):
         what the paper streamed to each UAV's Pixhawk."""
-        from slung.dynamics import Model
+        from slung.model.dynamics import Model
 
         model = Model(self.scenario.system)
         x = self.sample(times)

@@ -20,7 +20,7 @@ import numpy as np
 
 from slung.choices import Collision, Integrator, Search
 from slung.errors import ValidationError
-from slung.kinematics import cable_directions, uav_positions
+from slung.model.kinematics import cable_directions, uav_positions
 from slung.planner import collision as col
 from slung.planner.assemble import assemble, failed_plan, initial_state, solve_message
 from slung.planner.guess import (
@@ -379,7 +379,7 @@ def choose_obstacles(scenario, guess: dict[str, Any], opts: dict[str, Any], coll
     # where a moving obstacle will be depends on the plan's timing: always in the NLP
     kept = sorted(set(kept) | {k for k, o in enumerate(scenario.obstacles) if o.moving})
     if collision == "distance":
-        from slung.system import cable_directions
+        from slung.model.system import cable_directions
 
         z = (payload[:, None, :] + np.asarray(scenario.system.cable_length)[:, None]
              * cable_directions(alpha, beta))[..., 2]

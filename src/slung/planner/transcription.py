@@ -22,7 +22,7 @@ import numpy as np
 
 from slung.choices import INTEGRATORS
 from slung.errors import ValidationError
-from slung.integrators import euler_step, rk4_step
+from slung.model.integrators import euler_step, rk4_step
 
 
 def check_integrator(name: str) -> str:

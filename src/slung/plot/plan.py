@@ -14,9 +14,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
-from slung.dynamics import Model
 from slung.errors import ValidationError
-from slung.geometry import Box, Cylinder
+from slung.model.dynamics import Model
+from slung.model.geometry import Box, Cylinder
 from slung.plot.common import LIMIT_STYLE, OBSTACLE_COLOR, PAYLOAD_COLOR, _finish
 
 DEFAULT_SAMPLES = 200

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from slung.fast_model import FastModel
+from slung.model.fast_model import FastModel
 from slung.sim.analytic import AnalyticSim
 
 __all__ = ["AnalyticSim", "FastModel", "MujocoSim", "build_mjcf"]

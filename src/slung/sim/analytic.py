@@ -1,7 +1,7 @@
 """Analytic backend: the rigid-cable point-mass model (paper Section 2) integrated by RK4.
 
-The model is :class:`slung.fast_model.FastModel` (batched numpy, checked against the symbolic
-:class:`slung.dynamics.Model` by ``tests/test_sim_analytic.py``); :class:`AnalyticSim` steps
+The model is :class:`slung.model.fast_model.FastModel` (batched numpy, checked against the symbolic
+:class:`slung.model.dynamics.Model` by ``tests/test_sim_analytic.py``); :class:`AnalyticSim` steps
 many copies of it at once.
 """
 
@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from slung import kinematics
 from slung.errors import ValidationError
-from slung.fast_model import FastModel
-from slung.system import System
+from slung.model import kinematics
+from slung.model.fast_model import FastModel
+from slung.model.system import System
 
 __all__ = ["AnalyticSim", "FastModel"]
 
@@ -161,17 +161,17 @@ class AnalyticSim:
 @cache
 def single_step_function(n: int) -> Any:
     """``(x (nx), u (nu), theta (2n+2), h) -> (x after one RK4 step of length h, tensions (n)
-    at x)`` for ``n`` UAVs, compiled to C (:mod:`slung.compiled`); None where nothing is compiled
+    at x)`` for ``n`` UAVs, compiled to C (:mod:`slung.model.compiled`); None where nothing is compiled
     (``SLUNG_COMPILE=0``, no C compiler, a failed compile): the numpy model steps then. The one
     copy of a single environment steps through it (a CasADi call costs less than the numpy
     model's per-call overhead at B = 1)."""
-    from slung.compiled import compiled_or_vm, wanted
+    from slung.model.compiled import compiled_or_vm, wanted
 
     if not wanted():
         return None
     import casadi as ca
 
-    from slung.dynamics import rk4_step_function, symbolic_model
+    from slung.model.dynamics import rk4_step_function, symbolic_model
 
     model, nq = symbolic_model(n), 3 + 2 * n
     x, u = ca.SX.sym("x", 2 * nq), ca.SX.sym("u", 3 * n)

@@ -1,6 +1,6 @@
 """Fast, batched clearance checks between the team and the obstacles (numpy).
 
-The planner's exact cuboid distances (:class:`slung.geometry.DistanceEngine`) are too slow to
+The planner's exact cuboid distances (:class:`slung.model.geometry.DistanceEngine`) are too slow to
 run at every control step of many environments; these checks sample each cable segment at
 ``samples`` points and measure point-to-obstacle distances in closed form (vertical cylinders,
 boxes). For a segment of length l the sampled distance exceeds the true one by at most
@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from slung._reduce import clip, max_last
-from slung.geometry import Box, Cylinder
+from slung.model.geometry import Box, Cylinder
 
 
 def moving_columns(obstacles, times) -> list[int]:

@@ -26,10 +26,10 @@ import numpy as np
 
 from slung.control.attitude import AttitudeController, AttitudeGains, frame_inertia
 from slung.errors import ValidationError
-from slung.fast_model import FastModel
-from slung.geometry import Box, Cylinder
 from slung.gl_backend import import_mujoco
-from slung.kinematics import state_from_positions
+from slung.model.fast_model import FastModel
+from slung.model.geometry import Box, Cylinder
+from slung.model.kinematics import state_from_positions
 from slung.scenario import Scenario
 from slung.sim.geometry_checks import cable_obstacle_clearance
 
@@ -492,7 +492,7 @@ class MujocoSim:
     def x(self) -> np.ndarray:
         """The analytic state (1, nx) closest to the MuJoCo state (angles of the actual
         UAV-payload directions, rates from their relative velocity; each azimuth within pi of
-        the last one read or set, as the analytic model's, :func:`slung.kinematics.state_from_positions`)."""
+        the last one read or set, as the analytic model's, :func:`slung.model.kinematics.state_from_positions`)."""
         x = state_from_positions(self.payload_position(), self.payload_velocity(), self.uav_positions(),
                                  self.uav_velocities(), near_alpha=getattr(self, "_alpha", None))
         self._alpha = x[:, 3: self.system.nq: 2].copy()
@@ -500,9 +500,9 @@ class MujocoSim:
 
 
 def state_from_bodies(p: np.ndarray, pd: np.ndarray, xi: np.ndarray, xid: np.ndarray) -> np.ndarray:
-    """Deprecated alias of :func:`slung.kinematics.state_from_positions` (kept for one release)."""
+    """Deprecated alias of :func:`slung.model.kinematics.state_from_positions` (kept for one release)."""
     import warnings
 
-    warnings.warn("slung.sim.mujoco_backend.state_from_bodies is deprecated: use slung.kinematics.state_from_positions",
+    warnings.warn("slung.sim.mujoco_backend.state_from_bodies is deprecated: use slung.model.kinematics.state_from_positions",
                   DeprecationWarning, stacklevel=2)
     return state_from_positions(p, pd, xi, xid)

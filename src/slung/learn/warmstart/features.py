@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 
 from slung.errors import ValidationError
-from slung.geometry import Cylinder
+from slung.model.geometry import Cylinder
+from slung.model.system import cable_directions
 from slung.planner.guess import time_lower_bound
-from slung.system import cable_directions
 
 D_OBSTACLE = 10
 D_TRIPLE = 16

@@ -32,8 +32,8 @@ from slung.errors import SlungError
 from slung.learn.warmstart import features
 from slung.learn.warmstart.layout import Canonical
 from slung.learn.warmstart.targets import cold_base, primal_guess
+from slung.model.system import cable_directions
 from slung.planner.solve import check_options, choose_obstacles
-from slung.system import cable_directions
 
 MARGIN = 0.25  # m: clearance below which a candidate is penalised (cuboid half-width, d_s, slack)
 TIME_WEIGHT = 0.02  # m of clearance shortfall one second of t_N is worth

@@ -27,7 +27,6 @@ import numpy as np
 import torch
 
 from slung.atomic import atomic_write_bytes
-from slung.dynamics import Model
 from slung.errors import SlungError, ValidationError
 from slung.learn.torch_files import read_torch_file
 from slung.learn.warmstart import features
@@ -44,6 +43,7 @@ from slung.learn.warmstart.targets import (
     primal_guess,
 )
 from slung.learn.warmstart.training import FitConfig, FitResult, evaluate_loss, fit
+from slung.model.dynamics import Model
 from slung.planner.inputs import end_accelerations
 from slung.planner.options import check_options
 from slung.planner.solve import choose_obstacles

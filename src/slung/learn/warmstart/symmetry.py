@@ -28,11 +28,11 @@ from functools import lru_cache
 import numpy as np
 
 from slung.errors import SlungError
-from slung.geometry import Cylinder
+from slung.model.geometry import Cylinder
+from slung.model.system import System, coordinate_size
 from slung.planner import get_planner
 from slung.planner.inputs import parameters
 from slung.planner.options import check_options
-from slung.system import System, coordinate_size
 
 
 # ---- the scenario maps -----------------------------------------------------------------------
