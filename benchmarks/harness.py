@@ -153,7 +153,7 @@ def write_json(path: str | Path, results: Any, benchmark: str | None = None,
                argv: Sequence[str] | None = None, **meta: Any) -> Path:
     """Write ``{"benchmark", "command", **meta, "results", "machine"}`` to ``path`` atomically
     (parent folders made)."""
-    from slung.atomic import atomic_write_text
+    from slung.infra.atomic import atomic_write_text
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -30,8 +30,8 @@ import numpy as np  # noqa: E402
 from provenance import provenance  # noqa: E402
 
 import slung  # noqa: E402
-from slung.atomic import atomic_write_text  # noqa: E402
 from slung.families import Suite  # noqa: E402
+from slung.infra.atomic import atomic_write_text  # noqa: E402
 from slung.planner.guess import straight_line_guess  # noqa: E402
 
 #: relative size of the perturbation of the guess's states

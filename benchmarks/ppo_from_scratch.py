@@ -35,8 +35,8 @@ import numpy as np
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
-from slung.atomic import atomic_write_text
 from slung.envs.sb3 import vec_env
+from slung.infra.atomic import atomic_write_text
 
 
 class Curve(BaseCallback):

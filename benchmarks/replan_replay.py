@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         problems = fly(args.suite, args.split, args.count, args.seeds)
         if args.save is not None:
-            from slung.atomic import atomic_write_bytes
+            from slung.infra.atomic import atomic_write_bytes
 
             atomic_write_bytes(args.save, pickle.dumps(problems))
     print(f"{len(problems)} re-plans; replaying under {', '.join(args.variants)}", flush=True)

@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
         if new != text:
             stale.append(path.relative_to(ROOT).as_posix())
             if not args.check:
-                from slung.atomic import atomic_write_text
+                from slung.infra.atomic import atomic_write_text
 
                 atomic_write_text(path, new)
     if stale:

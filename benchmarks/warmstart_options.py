@@ -35,8 +35,8 @@ def main(argv: list[str]) -> int:
 
     import slung
     from slung import policies
-    from slung.console import key_value  # the CLI's KEY=VALUE parser (JSON values)
     from slung.families import Suite
+    from slung.infra.console import key_value  # the CLI's KEY=VALUE parser (JSON values)
     from slung.learn.warmstart import evaluate as ev
     from slung.learn.warmstart.library import library_guess
 

@@ -7,7 +7,7 @@ import stat
 
 import pytest
 
-from slung.atomic import atomic_write, atomic_write_text
+from slung.infra.atomic import atomic_write, atomic_write_text
 
 
 @pytest.mark.skipif(not hasattr(os, "fchmod"), reason="file modes are POSIX")

@@ -216,7 +216,7 @@ def test_env_ids_without_import_slung():
 def test_mujoco_gl_defaulted_in_one_place():
     setters = [path.relative_to(SRC).as_posix() for path in (SRC / "slung").rglob("*.py")
                if 'environ["MUJOCO_GL"]' in path.read_text() or 'setdefault("MUJOCO_GL"' in path.read_text()]
-    assert setters == ["slung/gl_backend.py"]
+    assert setters == ["slung/infra/gl_backend.py"]
 
 
 def test_registration_hook_leaves_gymnasium_as_it_was():

@@ -436,7 +436,7 @@ def test_a_closed_pipe_ends_the_command_quietly():
     import subprocess
     import sys
 
-    code = ("import sys; from slung.console import run_handler\n"
+    code = ("import sys; from slung.infra.console import run_handler\n"
             "def handler(args):\n"
             "    for k in range(200000): print('line', k)\n"
             "sys.exit(run_handler(handler, None))\n")
@@ -484,7 +484,7 @@ def test_a_toml_file_named_npz_at_the_command_line(tmp_path, capsys):
 def test_the_key_value_parser_is_public_and_bounded():
     import argparse
 
-    from slung.console import key_value
+    from slung.infra.console import key_value
 
     assert key_value("nodes=30") == ("nodes", 30)
     assert key_value("collision=dual") == ("collision", "dual")

@@ -82,7 +82,7 @@ def test_a_damaged_cached_library_is_compiled_again(private_cache, monkeypatch):
     monkeypatch.setenv("SLUNG_COMPILE", "1")
     repaired = Planner(shape)
     assert repaired.compiled and library.stat().st_size > 1000
-    assert not list(private_cache.glob(".*.tmp"))  # slung.atomic's temporary files
+    assert not list(private_cache.glob(".*.tmp"))  # slung.infra.atomic's temporary files
 
 
 def test_a_plan_says_which_derivatives_it_used(sim2):

@@ -89,7 +89,7 @@ def test_plans_keep_their_fingerprints(case):
 
 def record() -> None:
     """Plan every case again and write the file (temporary file, then rename)."""
-    from slung.atomic import atomic_write_text
+    from slung.infra.atomic import atomic_write_text
 
     cases = {}
     for case in CASES:

@@ -76,7 +76,7 @@ def iterations_bound(case: dict) -> int:
 def record() -> None:
     """Solve every case on this release, add its figures to the file (its t_N the reference if
     it is the pinned release) and write the file (temporary file, then rename)."""
-    from slung.atomic import atomic_write_text
+    from slung.infra.atomic import atomic_write_text
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
     from provenance import casadi_build

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slung._reduce import max_last, min_last
+from slung.infra._reduce import max_last, min_last
 
 
 @pytest.mark.parametrize("shape", [(7, 2), (4096, 3), (5, 3, 15), (6, 40), (1, 1), (3,)])

@@ -12,14 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from slung.subprocesses import die_with_parent, parent_death_signal
+from slung.infra.subprocesses import die_with_parent, parent_death_signal
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux only")
 
 PARENT = r"""
 import multiprocessing as mp, sys, time
 from concurrent.futures import ProcessPoolExecutor
-from slung.subprocesses import die_with_parent
+from slung.infra.subprocesses import die_with_parent
 
 def pid_after(seconds):
     import os

@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from importlib import import_module
 
-from slung.console import run_handler
+from slung.infra.console import run_handler
 
 # (module, registration function): each adds its subparsers and sets ``handler`` on them
 COMMAND_GROUPS = (
@@ -48,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``slung`` script; returns the exit status (2 for bad input, one line
-    on stderr: :func:`slung.console.run_handler`)."""
+    on stderr: :func:`slung.infra.console.run_handler`)."""
     args = build_parser().parse_args(argv)
     return run_handler(args.handler, args)
 

@@ -47,7 +47,7 @@ def run_demo(scenario, out: Path, *, plan=None, plan_path: Path | None = None, h
     """The demo (see the module docstring); returns the metrics written to ``metrics.json``.
     ``plan`` (a Plan) or ``plan_path`` skip the planning step."""
     from slung.errors import ValidationError
-    from slung.gl_backend import choose_gl_backend
+    from slung.infra.gl_backend import choose_gl_backend
 
     if not hold >= 0:
         raise ValidationError("hold", f"must be >= 0 s, got {hold!r}")
@@ -190,6 +190,6 @@ def _figures(plan, flown, analytic, sc, out: Path, gif: bool, echo) -> list[Path
 
 
 def _write_json(path: Path, data: dict) -> None:
-    from slung.atomic import atomic_write_text
+    from slung.infra.atomic import atomic_write_text
 
     atomic_write_text(path, json.dumps(data, indent=2, default=float) + "\n")

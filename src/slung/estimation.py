@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from slung.errors import ValidationError
+from slung.infra.untrusted import check_number, real_array, short_repr
 from slung.model.dynamics import Model
-from slung.untrusted import check_number, real_array, short_repr
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ import numpy as np
 
 from slung.choices import SPLITS
 from slung.errors import SlungError, ValidationError
+from slung.infra.untrusted import parse_toml, read_text, short_repr
 from slung.layouts import LAYOUTS
 from slung.model.system import System
 from slung.scenario import (
@@ -36,7 +37,6 @@ from slung.scenario import (
     Scenario,
     scenario_dirs,
 )
-from slung.untrusted import parse_toml, read_text, short_repr
 
 _MAX_DRAWS = 1000
 

@@ -83,9 +83,9 @@ def check_replanner(scenario: Any, plan: Any, dt: Any, options: Any, gains: Any,
         ValidationError: naming the argument (``options.<field>`` for a field of a dict).
     """
     from slung.control.tracker import TrackerGains
+    from slung.infra.untrusted import check_number
     from slung.planner.result import Plan
     from slung.scenario import Scenario
-    from slung.untrusted import check_number
 
     if not isinstance(scenario, Scenario):
         raise ValidationError("scenario", f"must be a slung.Scenario, got {type(scenario).__name__}")
@@ -127,7 +127,7 @@ def inject_solver_faults(rate: float, seed: int = 0) -> Iterator[dict[str, int]]
     import numpy as np
 
     import slung.replanning as replanning
-    from slung.untrusted import check_number
+    from slung.infra.untrusted import check_number
 
     rate = check_number("rate", rate, low=0.0, high=1.0)
     rng, counts = np.random.default_rng(seed), {"replans": 0, "injected": 0}

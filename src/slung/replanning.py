@@ -43,6 +43,7 @@ from slung.control.reference import Reference
 from slung.control.tracker import PlanTracker, TrackerGains
 from slung.errors import ValidationError
 from slung.estimation import MeasurementGuard, ObserverNoise, StateObserver
+from slung.infra.untrusted import check_number
 from slung.model.kinematics import state_from_positions
 from slung.planner.inputs import state_bounds
 from slung.planner.options import check_options
@@ -50,7 +51,6 @@ from slung.planner.problem import use_clock
 from slung.planner.result import PlanStatus
 from slung.planner.shift import shifted_guess
 from slung.planner.solve import plan as plan_task
-from slung.untrusted import check_number
 
 ObstaclePrediction = Literal["known", "constant-velocity"]
 _LOG = logging.getLogger(__name__)

@@ -54,8 +54,10 @@ from typing import Any, cast
 
 import numpy as np
 
-from slung.atomic import atomic_write_text
 from slung.errors import SlungError, ValidationError
+from slung.infra.atomic import atomic_write_text
+from slung.infra.resources import shipped_dirs
+from slung.infra.untrusted import check_path, parse_toml, read_text, save_error, short_repr
 from slung.model.geometry import (
     Box,
     Cylinder,
@@ -65,8 +67,6 @@ from slung.model.geometry import (
     obstacles_at,
 )
 from slung.model.system import System, cable_directions
-from slung.resources import shipped_dirs
-from slung.untrusted import check_path, parse_toml, read_text, save_error, short_repr
 
 
 @dataclass(frozen=True)

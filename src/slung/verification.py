@@ -187,8 +187,8 @@ def verify(plan, *, substeps: int = 20, tolerances: dict[str, float] | None = No
         tolerances: overrides of :data:`TOLERANCES`.
         accuracy: allowed payload error (m) at the nodes and at the goal.
     """
+    from slung.infra.untrusted import check_number
     from slung.planner.result import Plan
-    from slung.untrusted import check_number
 
     if not isinstance(plan, Plan):
         raise ValidationError("plan", f"must be a slung.Plan (slung.Plan.load(path) reads a file), "

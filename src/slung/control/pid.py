@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slung._reduce import clip
 from slung.errors import ValidationError
+from slung.infra._reduce import clip
 
 
 @dataclass(frozen=True)

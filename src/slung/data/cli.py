@@ -17,9 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from slung.choices import EXPERTS
-from slung.console import key_value, run_handler
 from slung.data.generate import default_out
-from slung.untrusted import check_seconds
+from slung.infra.console import key_value, run_handler
+from slung.infra.untrusted import check_seconds
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -147,7 +147,7 @@ def _solve(args: argparse.Namespace) -> int:
     if summary.produced == 0:
         print(f"nothing to solve: all {summary.requested} requested records are in {out}")
     if args.json:
-        from slung.atomic import atomic_write_text
+        from slung.infra.atomic import atomic_write_text
 
         atomic_write_text(args.json, json.dumps(summary.to_dict(), indent=1) + "\n")
     if summary.produced > 0 and summary.solved == 0:

@@ -47,8 +47,8 @@ from slung.choices import EXPERTS, Action, Backend, Expert, Split, Task
 from slung.data.loader import Solutions, load_solutions
 from slung.data.shards import DatasetError
 from slung.errors import ValidationError
+from slung.infra.untrusted import check_seconds
 from slung.registration import register_envs
-from slung.untrusted import check_seconds
 
 ENV_IDS = {"track": "slung/Track-v0", "reach": "slung/Reach-v0"}
 SIDECAR = "slung"  # folder inside the Minari dataset folder with each episode's scenario and plan

@@ -82,10 +82,10 @@ def check_plan_keywords(keywords: dict[str, Any]) -> None:
     """The :func:`slung.plan` keywords of a job (``collision``, ``integrator``, ``nodes``,
     ``solver``, ...) checked as :func:`slung.plan` checks them, before the first record."""
     from slung.errors import ValidationError
+    from slung.infra.untrusted import check_number
     from slung.planner import collision
     from slung.planner.solve import MAX_NODES
     from slung.planner.transcription import check_integrator
-    from slung.untrusted import check_number
 
     if "collision" in keywords:
         collision.check_collision(keywords["collision"])

@@ -27,7 +27,7 @@ from slung.data.records import STATUSES, Record
 from slung.data.shards import DatasetError, sha256, write_shard
 from slung.errors import ValidationError
 from slung.families import Suite
-from slung.untrusted import check_seconds
+from slung.infra.untrusted import check_seconds
 
 
 def default_out(suite: str, split: str) -> Path:

@@ -16,8 +16,8 @@ import numpy as np
 
 from slung.data.manifest import Manifest
 from slung.data.shards import DatasetError, read_shard, sha256
+from slung.infra.untrusted import parse_json
 from slung.scenario import Scenario
-from slung.untrusted import parse_json
 
 
 @dataclass(frozen=True)

@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from slung.atomic import atomic_write_text
 from slung.data.shards import FORMAT, FORMAT_VERSION, DatasetError
 from slung.errors import SlungError
-from slung.untrusted import parse_json, read_text
+from slung.infra.atomic import atomic_write_text
+from slung.infra.untrusted import parse_json, read_text
 
 MANIFEST = "manifest.json"
 LOCK = ".lock"

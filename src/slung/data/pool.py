@@ -24,7 +24,7 @@ from typing import Any, cast
 from slung.data.expert import JobSpec, job_prepare, job_run, job_stopped
 from slung.data.records import Record
 from slung.errors import SlungError
-from slung.subprocesses import die_with_parent
+from slung.infra.subprocesses import die_with_parent
 
 # a worker that has not got its expert ready this long past the guard is stopped (a hung import or
 # build); generous, since a fresh process on a loaded machine takes tens of seconds to start

@@ -21,9 +21,9 @@ from typing import Any
 import h5py
 import numpy as np
 
-from slung.atomic import temporary_beside
 from slung.data.records import Record
 from slung.errors import SlungError
+from slung.infra.atomic import temporary_beside
 
 FORMAT = "slung-solutions"
 FORMAT_VERSION = 1

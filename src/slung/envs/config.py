@@ -7,8 +7,8 @@ from dataclasses import dataclass, fields
 
 from slung.choices import ACTIONS, BACKENDS, TASKS  # noqa: F401 - re-exported: the env modules read them here
 from slung.errors import ValidationError
+from slung.infra.untrusted import check_number
 from slung.scenario import MAX_OBSTACLES
-from slung.untrusted import check_number
 
 REWARDS = ("progress", "legacy")
 OBSTACLE_SLOTS = ("sticky", "nearest")

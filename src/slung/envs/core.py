@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from slung._reduce import clip, min_last
 from slung.control import make_pid, start_hover_force
 from slung.envs.config import EnvConfig
 from slung.envs.disturbances import Disturbances
 from slung.errors import ValidationError
+from slung.infra._reduce import clip, min_last
 from slung.sim.flight import ANALYTIC_STEP, min_separation, slack_cables
 from slung.sim.geometry_checks import cable_obstacle_clearance, point_obstacle_distance
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slung._reduce import clip
+from slung.infra._reduce import clip
 from slung.model.geometry import Box, Cylinder
 from slung.sim.geometry_checks import cylinder_table, moving_columns, shift_back
 

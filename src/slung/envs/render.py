@@ -2,7 +2,7 @@
 
 The analytic backend has no scene of its own: its state is placed into a MuJoCo model of the
 same scenario (:meth:`slung.sim.MujocoSim.set_state`) just for drawing. Rendering needs an
-OpenGL context: ``MUJOCO_GL=egl`` (the default, :mod:`slung.gl_backend`) or ``osmesa``; without one
+OpenGL context: ``MUJOCO_GL=egl`` (the default, :mod:`slung.infra.gl_backend`) or ``osmesa``; without one
 :class:`Renderer` raises a :class:`~slung.SlungError` that says so. :func:`write_flight_gif`: a GIF
 (Pillow) of a flown trajectory; without OpenGL it is skipped with a message instead of failing.
 """
@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from slung.atomic import atomic_write_bytes
 from slung.errors import SlungError
-from slung.gl_backend import import_mujoco
+from slung.infra.atomic import atomic_write_bytes
+from slung.infra.gl_backend import import_mujoco
 from slung.sim.flight import Flight
 
 CAMERAS = ("overview", "top")  # the generated model's cameras

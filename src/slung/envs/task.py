@@ -56,7 +56,7 @@ import math
 
 import numpy as np
 
-from slung._reduce import max_last, min_last
+from slung.infra._reduce import max_last, min_last
 
 # termination codes: REASONS[code]; 0 = the episode goes on
 REASONS = ("", "divergence", "collision", "tension_lost", "swing", "separation", "cable_vertical", "success")

@@ -26,7 +26,7 @@ from slung.envs.gym_env import check_reset, make_config
 from slung.envs.observe import OBS_BOUND
 from slung.envs.scenarios import ScenarioSource
 from slung.errors import ValidationError
-from slung.untrusted import check_number
+from slung.infra.untrusted import check_number
 
 #: copies one vector env holds at most (each keeps its simulator state and observation buffers)
 MAX_NUM_ENVS = 100_000

@@ -23,6 +23,8 @@ MOVED: dict[str, str] = {
     **{f"slung.{name}": f"slung.model.{name}" for name in (
         "system", "kinematics", "dynamics", "fast_model", "integrators", "compiled", "geometry",
         "_sx_numpy", "blocks")},
+    **{f"slung.{name}": f"slung.infra.{name}" for name in (
+        "atomic", "console", "untrusted", "resources", "subprocesses", "_reduce", "gl_backend")},
 }
 
 REMOVAL = "0.2.0"  # the release that drops the old paths

@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from slung.errors import SlungError
-from slung.resources import shipped_dirs
+from slung.infra.resources import shipped_dirs
 
 
 def policy_dirs() -> list[Path]:

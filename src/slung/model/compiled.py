@@ -33,7 +33,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from slung.atomic import atomic_write
+from slung.infra.atomic import atomic_write
 
 COMPILE_ENV = "SLUNG_COMPILE"
 # -O1: the kernels are long straight-line code; -O2 took twice as long to compile and ran no faster
@@ -192,7 +192,7 @@ def library_problem(library: Path, expected: dict) -> str:
     import json
 
     from slung.errors import SlungError
-    from slung.untrusted import open_regular, parse_json
+    from slung.infra.untrusted import open_regular, parse_json
 
     manifest = manifest_path(library)
     if not library.exists():
@@ -254,7 +254,7 @@ def _compile(source: str, compiler: list[str] | None, library: Path) -> None:
         with open(out, "rb") as built:
             digest = _sha256(built)
             built.seek(0)
-            # slung.atomic: another process sees all of it or none; the manifest last, so that a
+            # slung.infra.atomic: another process sees all of it or none; the manifest last, so that a
             # library without one (a crash between) is compiled again
             atomic_write(library, lambda target: shutil.copyfileobj(built, target))
         import json

@@ -22,7 +22,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from slung.errors import ValidationError
-from slung.gl_backend import import_mujoco
+from slung.infra.gl_backend import import_mujoco
 
 
 @dataclass(frozen=True)

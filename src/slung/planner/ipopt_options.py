@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from slung.errors import ValidationError
-from slung.untrusted import short_repr
+from slung.infra.untrusted import short_repr
 
 TABLE = Path(__file__).with_name("ipopt_options.json")
 

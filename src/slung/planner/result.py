@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from slung.atomic import atomic_write_bytes
 from slung.errors import ValidationError
+from slung.infra.atomic import atomic_write_bytes
+from slung.infra.untrusted import NpzArchive, check_path, parse_json, save_error
 from slung.planner.transcription import step_numeric
-from slung.untrusted import NpzArchive, check_path, parse_json, save_error
 
 FORMAT_VERSION = 1
 

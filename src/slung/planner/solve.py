@@ -20,6 +20,7 @@ import numpy as np
 
 from slung.choices import Collision, Integrator, Search
 from slung.errors import ValidationError
+from slung.infra.untrusted import check_number, check_seconds, real_array, short_repr
 from slung.model.kinematics import cable_directions, uav_positions
 from slung.planner import collision as col
 from slung.planner.assemble import assemble, failed_plan, initial_state, solve_message
@@ -39,7 +40,6 @@ from slung.planner.rounds import TimeBudget, solve_rounds
 from slung.planner.search import check_search, search_plans
 from slung.planner.transcription import check_integrator
 from slung.scenario import Scenario, lift_shortfall
-from slung.untrusted import check_number, check_seconds, real_array, short_repr
 
 DEFAULT_COLLISION: Collision = "dual"
 DEFAULT_INTEGRATOR: Integrator = "rk4"

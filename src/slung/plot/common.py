@@ -8,8 +8,8 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from slung.atomic import atomic_write
 from slung.errors import ValidationError
+from slung.infra.atomic import atomic_write
 
 LIMIT_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}
 OBSTACLE_COLOR = "0.55"

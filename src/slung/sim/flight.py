@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slung._reduce import min_last
 from slung.choices import Backend
 from slung.control import ExpertController, PIDGains, Reference, SwingGains
 from slung.errors import ValidationError
+from slung.infra._reduce import min_last
 from slung.sim.analytic import AnalyticSim
 from slung.sim.geometry_checks import cable_obstacle_clearance, point_obstacle_distance
 

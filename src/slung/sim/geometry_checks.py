@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slung._reduce import clip, max_last
+from slung.infra._reduce import clip, max_last
 from slung.model.geometry import Box, Cylinder
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from slung.control.attitude import AttitudeController, AttitudeGains, frame_inertia
 from slung.errors import ValidationError
-from slung.gl_backend import import_mujoco
+from slung.infra.gl_backend import import_mujoco
 from slung.model.fast_model import FastModel
 from slung.model.geometry import Box, Cylinder
 from slung.model.kinematics import state_from_positions

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from slung.atomic import atomic_write_text
+from slung.infra.atomic import atomic_write_text
 from slung.plot.common import save_figure
 
 CURVE_ROWS = 12  # rows of the curve table in the card (the plot has every point)

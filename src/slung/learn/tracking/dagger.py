@@ -55,8 +55,8 @@ from typing import Any
 
 import numpy as np
 
-from slung.atomic import atomic_write_text
 from slung.errors import SlungError, ValidationError
+from slung.infra.atomic import atomic_write_text
 
 LABELS = "labels.json"  # per iteration: the shards written so far (the resume point)
 SUMMARY = "summary.json"  # per iteration: roll-out figures and the training report

@@ -17,8 +17,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from slung.console import key_value
 from slung.errors import SlungError
+from slung.infra.console import key_value
 
 
 def add_dagger_command(subparsers: Any) -> None:

@@ -37,10 +37,10 @@ from typing import Any
 
 import numpy as np
 
-from slung.atomic import atomic_write_text
 from slung.envs.task import DELIVERY_SETTLE, DELIVERY_TOLERANCE
 from slung.envs.task import delivered as delivery_test
 from slung.errors import ValidationError
+from slung.infra.atomic import atomic_write_text
 
 METRICS = ("rmse", "peak_swing", "residual_swing", "flight_swing", "peak_swing_at", "time_to_deliver", "final_error")
 EXPERT = "expert"

@@ -24,8 +24,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from slung.console import key_value  # the --option KEY=VALUE parser (JSON values)
 from slung.errors import SlungError, ValidationError
+from slung.infra.console import key_value  # the --option KEY=VALUE parser (JSON values)
 
 
 def add_evaluate_commands(subparsers: Any) -> None:

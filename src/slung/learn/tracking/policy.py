@@ -33,8 +33,8 @@ from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from slung.atomic import atomic_write
 from slung.errors import SlungError, ValidationError
+from slung.infra.atomic import atomic_write
 from slung.learn.torch_files import read_torch_file
 
 FORMAT = "slung-tracking-policy"

@@ -19,9 +19,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from slung.console import key_value
 from slung.envs.config import ACTIONS
 from slung.errors import SlungError, ValidationError
+from slung.infra.console import key_value
 
 
 def add_train_commands(subparsers: Any) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from slung.atomic import atomic_write_text
+from slung.infra.atomic import atomic_write_text
 
 
 def write_card(model, path: str | Path) -> Path:

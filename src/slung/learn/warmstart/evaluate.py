@@ -30,16 +30,16 @@ from typing import Any
 import numpy as np
 
 import slung
-from slung.atomic import atomic_write_text
 from slung.errors import SlungError, ValidationError
 from slung.families import Suite
+from slung.infra.atomic import atomic_write_text
+from slung.infra.subprocesses import die_with_parent
 from slung.learn.warmstart.library import library_guess
 from slung.learn.warmstart.model import WarmStartModel
 from slung.learn.warmstart.neighbour import neighbour_guess
 from slung.planner import get_planner, warm_start
 from slung.planner.guess import WARM_START_OPTIONS
 from slung.plot.common import save_figure
-from slung.subprocesses import die_with_parent
 
 METHODS = ("cold", "nearest", "learned-primal", "learned-primal-dual", "library-primal", "library-primal-dual",
            "oracle")

@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from slung.atomic import atomic_write_bytes
 from slung.errors import SlungError, ValidationError
+from slung.infra.atomic import atomic_write_bytes
 from slung.learn.torch_files import read_torch_file
 from slung.learn.warmstart import features
 from slung.learn.warmstart.layout import Canonical, Layout

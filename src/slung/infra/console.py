@@ -17,7 +17,7 @@ from collections.abc import Callable
 from typing import Any
 
 from slung.errors import SlungError, ValidationError
-from slung.untrusted import parse_json
+from slung.infra.untrusted import parse_json
 
 BAD_INPUT = 2
 INTERRUPTED = 130

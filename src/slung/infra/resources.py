@@ -20,7 +20,7 @@ def shipped_dirs(packaged: str, repo: str) -> list[Path]:
             dirs.append(shipped)
     except (ModuleNotFoundError, TypeError):
         pass
-    checkout = Path(__file__).resolve().parents[2] / repo
+    checkout = Path(__file__).resolve().parents[3] / repo  # src/slung/infra/resources.py -> the checkout
     if checkout.is_dir():
         dirs.append(checkout)
     return dirs
