@@ -25,6 +25,8 @@ MOVED: dict[str, str] = {
         "_sx_numpy", "blocks")},
     **{f"slung.{name}": f"slung.infra.{name}" for name in (
         "atomic", "console", "untrusted", "resources", "subprocesses", "_reduce", "gl_backend")},
+    **{f"slung.{name}": f"slung.closedloop.{name}" for name in (
+        "replanning", "replan_options", "estimation", "contingency")},
 }
 
 REMOVAL = "0.2.0"  # the release that drops the old paths
