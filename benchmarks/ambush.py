@@ -25,12 +25,12 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 def main(argv: list[str] | None = None) -> int:
     import slung
+    from slung.closedloop.replan_options import check_replan_options
+    from slung.closedloop.replanning import replan_statistics
     from slung.envs import DISTURBANCES, PUSH
     from slung.families import Suite
     from slung.infra.console import key_value
     from slung.learn.tracking import evaluate as te
-    from slung.replan_options import check_replan_options
-    from slung.replanning import replan_statistics
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suite", default="ambush-3uav")

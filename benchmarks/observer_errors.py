@@ -2,7 +2,7 @@
 
 Flies the re-planner (the tracking evaluation's protocol: MuJoCo, ``disturbances="default"``)
 on ``--count`` test scenarios, and beside it, on the same sensed states and the thrusts the
-re-planner commanded, a :class:`slung.estimation.StateObserver` for every ``--model-errors``
+re-planner commanded, a :class:`slung.closedloop.estimation.StateObserver` for every ``--model-errors``
 pair (payload m/s^2, angles rad/s^2). Prints and writes the RMS error against the simulator's
 true state of the payload position, the cable angles, the payload velocity and the angle rates.
 
@@ -26,8 +26,8 @@ import numpy as np  # noqa: E402
 
 def fly(scenario, plan, seed: int, pairs: list[tuple[float, float]]) -> dict[str, list[np.ndarray]]:
     """One episode: per step the true state, the measured one and each observer's estimate."""
+    from slung.closedloop.estimation import ObserverNoise, StateObserver
     from slung.envs import DISTURBANCES
-    from slung.estimation import ObserverNoise, StateObserver
     from slung.learn.tracking import evaluate as te
     from slung.learn.tracking.flights import fly_episode
     from slung.model.kinematics import state_from_positions

@@ -33,10 +33,10 @@ def mispredicted(scenario, factor: float):
 
 def main(argv: list[str] | None = None) -> int:
     import slung
+    from slung.closedloop.replanning import ReplanOptions, replan_statistics
     from slung.envs import DISTURBANCES
     from slung.families import Suite
     from slung.learn.tracking import evaluate as te
-    from slung.replanning import ReplanOptions, replan_statistics
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suite", default="crossing-3uav")

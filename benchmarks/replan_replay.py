@@ -2,7 +2,7 @@
 
 Flies the re-planner on the tracking evaluation's protocol (MuJoCo, ``disturbances="default"``,
 seed ``1000 i + s``) on ``--count`` test scenarios x ``--seeds``, keeps every re-plan's problem
-(:class:`slung.replanning.ReplanProblem`: the world, the plan in force, the shift, the start the
+(:class:`slung.closedloop.replanning.ReplanProblem`: the world, the plan in force, the shift, the start the
 observer gave), then solves each one again under every ``--variants`` IPOPT option set in turn
 (A B A B ..., so that the machine's drift hits them alike) and without a time limit, so that
 the tail shows. Per variant: re-plans, IPOPT iterations and whole-re-plan wall time (warm start,
@@ -32,7 +32,7 @@ import numpy as np  # noqa: E402
 
 def variants() -> dict[str, dict]:
     """The IPOPT option sets compared (each replaces the re-plans' own, not merged with it)."""
-    from slung.replanning import REPLAN_IPOPT
+    from slung.closedloop.replanning import REPLAN_IPOPT
 
     mumps = ("mumps_permuting_scaling", "mumps_scaling", "mumps_mem_percent")
     return {
@@ -61,7 +61,7 @@ def fly(suite: str, split: str, count: int, seeds: int) -> list:
 
 def replay(problems: list, names: list[str]) -> dict[str, list[dict]]:
     """Each problem solved under every variant in turn: per variant its rows."""
-    from slung.replanning import REPLAN_PLANNER_OPTIONS, solve_replan
+    from slung.closedloop.replanning import REPLAN_PLANNER_OPTIONS, solve_replan
 
     sets = variants()
     rows: dict[str, list[dict]] = {name: [] for name in names}

@@ -3,7 +3,7 @@
 For each scenario, a plan from the start; then a chain of re-plans ``--period`` s apart, each
 from the newest plan's own state ``period`` later (plus Gaussian noise of ``--noise`` m and m/s
 on the payload's position and velocity, the sensor noise's order; brought inside the bounds as
-the re-planner does, :func:`slung.replanning.admissible_start`) with the newest plan shifted
+the re-planner does, :func:`slung.closedloop.replanning.admissible_start`) with the newest plan shifted
 as the warm start, until less than ``--min-remaining`` s are left. Every option set runs the
 same chains, one chain of each in turn (A B A B ...), so that the machine's drift hits them
 alike. Per option set: re-plans, IPOPT iterations median / p95, whole ``slung.plan`` wall time
@@ -28,7 +28,7 @@ harness.single_threaded()
 
 import numpy as np  # noqa: E402
 
-#: IPOPT options of each variant, over the planner's own (slung.replanning.REPLAN_IPOPT is "replan")
+#: IPOPT options of each variant, over the planner's own (slung.closedloop.replanning.REPLAN_IPOPT is "replan")
 VARIANTS = {
     "adaptive": {"acceptable_iter": 1},
     "replan": None,  # the re-planner's defaults
@@ -40,8 +40,8 @@ def chain(scenario, first, ipopt: dict, period: float, noise: float, min_remaini
     """One chain of re-plans (see the module docstring): per re-plan its iterations, wall time
     (s), status and t_N."""
     import slung
+    from slung.closedloop.replanning import REPLAN_PLANNER_OPTIONS, admissible_start
     from slung.planner.shift import shifted_guess
-    from slung.replanning import REPLAN_PLANNER_OPTIONS, admissible_start
 
     rng = np.random.default_rng(seed)
     nq = scenario.system.nq
@@ -73,8 +73,8 @@ def summary(rows: list[dict]) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     import slung
+    from slung.closedloop.replanning import REPLAN_IPOPT
     from slung.families import Suite
-    from slung.replanning import REPLAN_IPOPT
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suite", default="forest-3uav")

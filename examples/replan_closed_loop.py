@@ -23,10 +23,10 @@ import gymnasium
 import numpy as np
 
 import slung
+from slung.closedloop.replanning import replan_record
 from slung.envs import DISTURBANCES
 from slung.families import Suite
 from slung.plot.replanning import plot_replanned_path, plot_replans
-from slung.replanning import replan_record
 
 
 def main() -> None:

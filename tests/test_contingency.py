@@ -1,4 +1,4 @@
-"""The re-planner's safety layer (slung.contingency): the dense check, the fallback, a cut
+"""The re-planner's safety layer (slung.closedloop.contingency): the dense check, the fallback, a cut
 re-plan's flyable command, compute_slowdown and the push disturbance."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import slung
-from slung.contingency import GuardOptions, SafetyGuard, contingency_reference
+from slung.closedloop.contingency import GuardOptions, SafetyGuard, contingency_reference
 from slung.control.reference import Reference
 from slung.model.geometry import Cylinder
 from slung.model.kinematics import uav_positions, uav_velocities
@@ -58,7 +58,7 @@ def test_a_clear_plan_is_flown_and_a_safe_new_plan_ends_the_fallback(sim1_plan):
     state = sim1_plan.states[0]
     assert guard.step(0.0, sc.obstacles, reference, 0.0, state, False)[0] is reference
     guard.contingency = (contingency_reference(sc.system, state, 0.02, 1.5, None, 3.0), 0.0, "brake")
-    guard.engagements.append(slung.contingency.Engagement(0.0, -1.0, "brake"))
+    guard.engagements.append(slung.closedloop.contingency.Engagement(0.0, -1.0, "brake"))
     assert guard.step(0.02, sc.obstacles, reference, 0.0, state, False)[0] is not reference  # kept
     assert guard.step(0.04, sc.obstacles, reference, 0.0, state, True)[0] is reference  # a new clear plan
     assert not guard.engaged and guard.engagements[0].until == pytest.approx(0.04)

@@ -10,11 +10,11 @@ import minari
 import numpy as np
 import pytest
 
+from slung.closedloop.replanning import ReplanOptions
 from slung.data import DatasetError, solve_dataset
 from slung.data.cli import main as cli_main
 from slung.data.demos import make_demos, make_env, replay
 from slung.errors import ValidationError
-from slung.replanning import ReplanOptions
 
 HOVER = "slung.data.testing:hover_expert"
 COUNT = 3

@@ -12,10 +12,10 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import slung.envs
 from slung import Scenario, ValidationError
+from slung.closedloop.replan_options import check_replan_options
+from slung.closedloop.replanning import Replanner, ReplanOptions
 from slung.envs.episodes import Episodes
 from slung.envs.replan_expert import ReplanExpert
-from slung.replan_options import check_replan_options
-from slung.replanning import Replanner, ReplanOptions
 
 FIXED = {"delay": 0.05}  # a fixed compute delay: the run does not depend on the machine's speed
 

@@ -1,4 +1,4 @@
-"""The re-planner's state observer (slung.estimation): its gains, and that it estimates better
+"""The re-planner's state observer (slung.closedloop.estimation): its gains, and that it estimates better
 than a raw measurement."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import slung
+from slung.closedloop.estimation import ObserverNoise, StateObserver, steady_state_gain
 from slung.errors import ValidationError
-from slung.estimation import ObserverNoise, StateObserver, steady_state_gain
 from slung.model.dynamics import Model
 
 

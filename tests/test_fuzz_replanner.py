@@ -65,7 +65,7 @@ OPTIONS = st.dictionaries(st.sampled_from(OPTION_FIELDS + ["bogus"]),
 
 
 def options_case(fields):
-    from slung.replan_options import check_replan_options
+    from slung.closedloop.replan_options import check_replan_options
 
     if set(fields) <= set(OPTION_FIELDS):  # the dataclass itself (unknown keywords: Python's TypeError)
         outcome("ReplanOptions", lambda: slung.ReplanOptions(**fields), 10)

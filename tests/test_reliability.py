@@ -163,10 +163,10 @@ def test_the_ipopt_message_names_the_option_not_a_source_file():
 
 
 def test_every_ipopt_option_slung_sets_is_known():
+    from slung.closedloop.replanning import REPLAN_IPOPT
     from slung.planner.guess import WARM_START_OPTIONS
     from slung.planner.ipopt_options import check_ipopt
     from slung.planner.problem import DEFAULT_IPOPT
-    from slung.replanning import REPLAN_IPOPT
 
     for options in (DEFAULT_IPOPT, WARM_START_OPTIONS, REPLAN_IPOPT):
         check_ipopt(options, "ipopt")
@@ -422,7 +422,7 @@ def _fly(plan, fault=None, options=None, steps_after=3.0):
 
 
 def test_a_replan_that_raises_inside_the_solver_keeps_the_plan_in_force(sim2_plan, caplog):
-    from slung.replan_options import inject_solver_faults
+    from slung.closedloop.replan_options import inject_solver_faults
 
     with inject_solver_faults(0.5, seed=3) as counts:
         replanner, miss = _fly(sim2_plan)
@@ -464,7 +464,7 @@ def test_a_measurement_far_off_is_rejected_by_the_gate(sim2_plan):
 
 
 def test_a_measurement_that_stays_off_is_followed_after_the_gate_steps():
-    from slung.estimation import GATE_STEPS, MeasurementGuard
+    from slung.closedloop.estimation import GATE_STEPS, MeasurementGuard
 
     start = (np.zeros(3), np.zeros(3), np.zeros((2, 3)), np.zeros((2, 3)))
     guard = MeasurementGuard(2, start)
@@ -476,7 +476,7 @@ def test_a_measurement_that_stays_off_is_followed_after_the_gate_steps():
 
 
 def test_an_obstacle_measurement_that_jumps_keeps_its_prediction():
-    from slung.estimation import MeasurementGuard
+    from slung.closedloop.estimation import MeasurementGuard
     from slung.families import Suite
 
     scenario = Suite.load("crossing-3uav").scenario("test", 0)

@@ -1,4 +1,4 @@
-"""Plans from any state, the shifted warm start and the re-planner (slung.replanning)."""
+"""Plans from any state, the shifted warm start and the re-planner (slung.closedloop.replanning)."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import slung
+from slung.closedloop.replanning import REPLAN_IPOPT
 from slung.errors import ValidationError
 from slung.model.kinematics import state_from_positions, uav_positions, uav_velocities
 from slung.planner.shift import overlap_weights, shifted_guess
-from slung.replanning import REPLAN_IPOPT
 
 # sim2_plan: tests/conftest.py (planned once per session)
 
@@ -180,7 +180,7 @@ def test_margins_of_the_replans_remake_the_first_plan(sim2_plan):
     replanner = slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02, options)
     first = replanner.plan
     assert first is not sim2_plan and first.success and first.options["tension_margin"] == 0.3
-    assert first.options["ipopt"] == slung.replanning.REPLAN_IPOPT  # re-centred as a re-plan
+    assert first.options["ipopt"] == slung.closedloop.replanning.REPLAN_IPOPT  # re-centred as a re-plan
     assert first.tensions.min() >= sim2_plan.scenario.limits.tension_min + 0.3 - 1e-3
     assert slung.Replanner(sim2_plan.scenario, first, 0.02, options).plan is first  # has them already
 
@@ -201,7 +201,7 @@ def test_a_replan_cut_by_its_time_limit_hands_its_iterate_to_the_next(sim2_plan,
     """With ``resume`` the re-plan after one its time limit cut starts from that one's last
     iterate, shifted by the time between their measurements; without, from the plan in force.
     Every logged problem can be solved again (what benchmarks/replan_replay.py does)."""
-    from slung.replanning import REPLAN_PLANNER_OPTIONS, solve_replan
+    from slung.closedloop.replanning import REPLAN_PLANNER_OPTIONS, solve_replan
 
     options = slung.ReplanOptions(time_limit=1e-4, delay=0.0, resume=resume)
     replanner = slung.Replanner(sim2_plan.scenario, sim2_plan, 0.02, options)

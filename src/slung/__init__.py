@@ -20,9 +20,9 @@ from slung.registration import register_when_gymnasium_loads
 from slung.scenario import Scenario
 
 if TYPE_CHECKING:
+    from slung.closedloop.replanning import Replanner, ReplanOptions
     from slung.model.dynamics import Model
     from slung.planner import Plan, plan
-    from slung.replanning import Replanner, ReplanOptions
     from slung.verification import Report, verify
 
 __version__ = "0.1.0"
@@ -42,8 +42,8 @@ _LAZY = {
     "Plan": "slung.planner",
     "verify": "slung.verification",
     "Report": "slung.verification",
-    "Replanner": "slung.replanning",
-    "ReplanOptions": "slung.replanning",
+    "Replanner": "slung.closedloop.replanning",
+    "ReplanOptions": "slung.closedloop.replanning",
 }
 
 

@@ -81,7 +81,7 @@ class GuardOptions:
 
 
 class ObstacleTrack:
-    """Where the obstacles are (their reference points, :func:`slung.replanning.obstacle_centre`)
+    """Where the obstacles are (their reference points, :func:`slung.closedloop.replanning.obstacle_centre`)
     and how fast they move: ``known`` velocities, or estimated from two measurements at least
     ``spacing`` s apart (the first plan's belief until then)."""
 

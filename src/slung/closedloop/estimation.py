@@ -241,7 +241,7 @@ class MeasurementGuard:
 
 
 def _centre(obstacle) -> np.ndarray:
-    """A reference point (3,) m of an obstacle that moves with it (as slung.replanning's)."""
+    """A reference point (3,) m of an obstacle that moves with it (as slung.closedloop.replanning's)."""
     if hasattr(obstacle, "half_size"):
         return np.asarray(obstacle.center, float)
     return np.array([*obstacle.center, obstacle.base], float)

@@ -1,5 +1,5 @@
 """Re-planner options given as plain data (env keywords, CLI ``KEY=VALUE`` pairs, JSON
-metadata), checked into a :class:`~slung.replanning.ReplanOptions` with errors naming
+metadata), checked into a :class:`~slung.closedloop.replanning.ReplanOptions` with errors naming
 ``replan_options.<field>``. The environments (``expert="replan"``) and ``slung dataset demos``
 read them here."""
 
@@ -10,9 +10,9 @@ import dataclasses
 from collections.abc import Iterator
 from typing import Any
 
+from slung.closedloop.replanning import ReplanOptions
 from slung.errors import ValidationError
 from slung.planner.options import check_options
-from slung.replanning import ReplanOptions
 
 FIELDS = tuple(f.name for f in dataclasses.fields(ReplanOptions))
 
@@ -121,12 +121,12 @@ class InjectedSolverFault(RuntimeError):
 @contextlib.contextmanager
 def inject_solver_faults(rate: float, seed: int = 0) -> Iterator[dict[str, int]]:
     """Within the block, a share ``rate`` of the re-plans (drawn with ``seed``) raise
-    :class:`InjectedSolverFault` inside their solve (``slung.replanning.solve_replan``), as a
+    :class:`InjectedSolverFault` inside their solve (``slung.closedloop.replanning.solve_replan``), as a
     solver crash would: the re-planner must keep the plan in force and fly on. Yields counts
     ``{"replans": ..., "injected": ...}``."""
     import numpy as np
 
-    import slung.replanning as replanning
+    import slung.closedloop.replanning as replanning
     from slung.infra.untrusted import check_number
 
     rate = check_number("rate", rate, low=0.0, high=1.0)

@@ -4,7 +4,7 @@ A layer above :mod:`slung.planner` and :mod:`slung.control` (which the simulator
 cannot import the planner itself): ``slung.Replanner``.
 
 Every ``period`` seconds :class:`Replanner` takes the team's state (the estimate of a
-:class:`~slung.estimation.StateObserver` fed with the noisy measurements at every control
+:class:`~slung.closedloop.estimation.StateObserver` fed with the noisy measurements at every control
 step), plans from it to the goal (:func:`slung.plan` with ``initial_state``), warm-started with
 its newest plan shifted to now (primal and dual, :func:`slung.planner.shift.shifted_guess`),
 under ``time_limit``; a
@@ -39,10 +39,10 @@ from typing import Any, Literal
 
 import numpy as np
 
+from slung.closedloop.estimation import MeasurementGuard, ObserverNoise, StateObserver
 from slung.control.reference import Reference
 from slung.control.tracker import PlanTracker, TrackerGains
 from slung.errors import ValidationError
-from slung.estimation import MeasurementGuard, ObserverNoise, StateObserver
 from slung.infra.untrusted import check_number
 from slung.model.kinematics import state_from_positions
 from slung.planner.inputs import state_bounds
@@ -79,10 +79,10 @@ class ReplanOptions:
         trigger: None re-plans every period; a distance (m) re-plans only when the measured
             payload is farther than that from where the plan in force puts it (event-triggered:
             a plan that is being flown well is left alone).
-        observer: True re-plans from the estimate of a :class:`~slung.estimation.StateObserver`
+        observer: True re-plans from the estimate of a :class:`~slung.closedloop.estimation.StateObserver`
             updated every control step (the model's prediction corrected by the measurements),
             False from each raw measurement.
-        observer_noise: :class:`~slung.estimation.ObserverNoise` fields over its defaults
+        observer_noise: :class:`~slung.closedloop.estimation.ObserverNoise` fields over its defaults
             (the environments' sensor noise, the model's error).
         resume: True warm-starts the re-plan after one its time limit cut from that one's last
             iterate (the work done carries over, as in real-time iteration schemes), False from
@@ -91,7 +91,7 @@ class ReplanOptions:
             measured delay (``delay="measured"``) times it, and its solve's time limit divided by
             it (the iterations a slower machine does within ``time_limit``). 1: this machine.
             A fixed ``delay`` is left as it is.
-        fallback: True flies a contingency (brake, hold or evade; :mod:`slung.contingency`)
+        fallback: True flies a contingency (brake, hold or evade; :mod:`slung.closedloop.contingency`)
             whenever the plan in force meets the estimated world within ``guard["horizon"]``
             (1 s), until a plan that does not takes effect; False flies the plan in force
             whatever (the check still counts those steps: ``Replanner.safety``).
@@ -103,7 +103,7 @@ class ReplanOptions:
         fallback_time_limit: the time limit of a re-plan made while the fallback flies (the
             team braked or evading, safe for now: the re-plan may take longer to find the way
             on); None: ``time_limit``.
-        guard: :class:`~slung.contingency.GuardOptions` fields over its defaults.
+        guard: :class:`~slung.closedloop.contingency.GuardOptions` fields over its defaults.
         clock: what a re-plan's measured delay and its time limit count: ``"wall"`` (the wall
             clock: on a machine busy with other work the re-plans get less done and take
             effect later than on an idle one) or ``"cpu"`` (the re-planning thread's CPU time:
@@ -145,7 +145,7 @@ class ReplanOptions:
         if isinstance(self.accept_horizon, bool) or not isinstance(self.accept_horizon, (int, float)) \
                 or not math.isfinite(self.accept_horizon) or self.accept_horizon <= 0:
             raise ValidationError("accept_horizon", f"must be a number of seconds > 0, got {self.accept_horizon!r}")
-        from slung.contingency import GuardOptions
+        from slung.closedloop.contingency import GuardOptions
 
         if not isinstance(self.guard, dict) or set(self.guard) - set(GuardOptions.__dataclass_fields__):
             raise ValidationError("guard", f"must be a dict of {', '.join(GuardOptions.__dataclass_fields__)}, "
@@ -177,7 +177,7 @@ class ReplanOptions:
             raise ValidationError("replan", f"must be True or False, got {self.replan!r}")
         if self.obstacles not in ("known", "constant-velocity"):
             raise ValidationError("obstacles", f"must be 'known' or 'constant-velocity', got {self.obstacles!r}")
-        from slung.replan_options import check_solver_options
+        from slung.closedloop.replan_options import check_solver_options
 
         check_solver_options(self)  # ipopt against IPOPT's option list, planner_options as slung.plan's
 
@@ -260,7 +260,7 @@ class Replanner:
 
     def __init__(self, scenario, plan, dt: float, options: ReplanOptions | dict[str, Any] | None = None,
                  gains: TrackerGains | None = None, hold: float = 5.0) -> None:
-        from slung.replan_options import check_replanner
+        from slung.closedloop.replan_options import check_replanner
 
         dt, options, hold = check_replanner(scenario, plan, dt, options, gains, hold)
         self.scenario, self.dt, self.hold = scenario, dt, hold
@@ -316,9 +316,9 @@ class Replanner:
                   search="straight", options={**self._planner_options, "ipopt": self._ipopt})
 
     def _make_guard(self):
-        """The :class:`~slung.contingency.SafetyGuard` of a scenario with obstacles: with the
+        """The :class:`~slung.closedloop.contingency.SafetyGuard` of a scenario with obstacles: with the
         fallback when re-planning, else only counting (the open loop)."""
-        from slung.contingency import GuardOptions, SafetyGuard
+        from slung.closedloop.contingency import GuardOptions, SafetyGuard
 
         if not self.scenario.obstacles:
             return None
@@ -330,7 +330,7 @@ class Replanner:
 
     @property
     def safety(self) -> dict[str, int]:
-        """The guard's counts (:attr:`slung.contingency.SafetyGuard.counts`): control steps on
+        """The guard's counts (:attr:`slung.closedloop.contingency.SafetyGuard.counts`): control steps on
         a plan whose next second meets the estimated world, fallback engagements and steps,
         cut re-plans' iterates flown."""
         if self._guard is None:
@@ -339,7 +339,7 @@ class Replanner:
 
     @property
     def engagements(self) -> list:
-        """Every fallback of the episode (:class:`slung.contingency.Engagement`)."""
+        """Every fallback of the episode (:class:`slung.closedloop.contingency.Engagement`)."""
         return [] if self._guard is None else list(self._guard.engagements)
 
     # ---- state ------------------------------------------------------------------------------
@@ -373,7 +373,7 @@ class Replanner:
         velocity (3,) and UAV positions and velocities (n, 3); re-plans first when one is due.
         ``obstacles``: the obstacles as measured now (``obstacles="constant-velocity"``).
 
-        The arguments are checked (:class:`~slung.estimation.MeasurementGuard`): a wrong shape,
+        The arguments are checked (:class:`~slung.closedloop.estimation.MeasurementGuard`): a wrong shape,
         a time not finite, negative or earlier than the last is a ValidationError naming it; a
         measurement holding NaN, or one far from where the last one puts the team, is a sensor
         fault, replaced by that prediction (the observer predicts instead of correcting)."""
@@ -481,7 +481,7 @@ class Replanner:
     def _iterate_ok(self, new, t: float) -> bool:
         """Whether the last iterate ``new`` of a re-plan measured at ``t`` that did not succeed
         may be flown (``fly_iterates``): nearly feasible, and its first ``accept_horizon``
-        seconds clear of the world as estimated now (:mod:`slung.contingency`)."""
+        seconds clear of the world as estimated now (:mod:`slung.closedloop.contingency`)."""
         if not self.options.fly_iterates or self._guard is None or new.states is None:
             return False
         violation = new.stats.get("constraint_violation")

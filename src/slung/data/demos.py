@@ -108,7 +108,7 @@ def _check(task: str, backend: str, action: str, expert: str = "plan", replan_op
     if expert == "replan":
         if action != "force":
             raise ValidationError("expert", f"'replan' commands thrusts: use action 'force', not {action!r}")
-        from slung.replan_options import check_replan_options
+        from slung.closedloop.replan_options import check_replan_options
 
         check_replan_options(replan_options)
     elif replan_options is not None:
@@ -334,7 +334,7 @@ def _metadata(sols: Solutions, suite: str, split: str, task: str, env_kwargs: di
     expert = env_kwargs["expert"]
     replan = {}
     if expert == "replan":
-        from slung.replan_options import check_replan_options
+        from slung.closedloop.replan_options import check_replan_options
 
         replan = {"replan_options": dataclasses.asdict(check_replan_options(env_kwargs.get("replan_options")))}
     return {"env_id": ENV_IDS[task], "env_kwargs": env_kwargs, "task": task, "suite": job["suite"],

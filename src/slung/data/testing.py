@@ -125,7 +125,7 @@ def replan_ready_options() -> dict[str, Any]:
     """Plan options under which :class:`~slung.Replanner` takes a plan as its first plan as it is
     (the re-plans' margins and IPOPT options): its preflight solve, which builds the NLP, is
     skipped, so tests of the re-planner as an expert need no planner build."""
-    from slung.replanning import REPLAN_IPOPT, REPLAN_PLANNER_OPTIONS
+    from slung.closedloop.replanning import REPLAN_IPOPT, REPLAN_PLANNER_OPTIONS
 
     return {**{k: v for k, v in REPLAN_PLANNER_OPTIONS.items() if k.endswith("_margin")}, "ipopt": dict(REPLAN_IPOPT)}
 

@@ -23,8 +23,8 @@ from slung.envs.task import DeliveryWindow, reward_bound
 from slung.errors import ValidationError
 
 if TYPE_CHECKING:  # loaded with the planner, for expert "replan" only
+    from slung.closedloop.replanning import ReplanOptions
     from slung.envs.replan_expert import ReplanExpert
-    from slung.replanning import ReplanOptions
 
 REACH_TIME_LIMIT = 20.0  # s: default episode length of the reach task
 RESIDUAL = {"residual": "setpoint", "residual-force": "force", "residual-tracker": "force"}  # mode -> space it corrects
@@ -70,7 +70,7 @@ class Episodes:
             raise ValidationError("replan_options", "is read by expert='replan' only")
         self.replan_options: ReplanOptions | None = None
         if expert == "replan":  # the planner (CasADi) is loaded for this expert only
-            from slung.replan_options import check_replan_options
+            from slung.closedloop.replan_options import check_replan_options
 
             self.replan_options = check_replan_options(replan_options)
         self.replanners: ReplanExpert | None = None  # expert "replan": made with the expert

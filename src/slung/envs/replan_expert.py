@@ -1,7 +1,7 @@
-"""The re-planner as the environments' expert: one :class:`~slung.replanning.Replanner` per copy.
+"""The re-planner as the environments' expert: one :class:`~slung.closedloop.replanning.Replanner` per copy.
 
 With ``expert="replan"`` an environment's ``expert_action()`` flies the thrusts of a
-receding-horizon re-planner (:mod:`slung.replanning`) for each copy's sensed (noisy) state at
+receding-horizon re-planner (:mod:`slung.closedloop.replanning`) for each copy's sensed (noisy) state at
 that copy's own time, in place of the plan flown by the cascade PID. Each copy's re-planner
 starts again from the first plan at that copy's reset; with moving obstacles it is given the
 obstacles where they are at the copy's time.
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slung.replanning import Replanner, ReplanOptions
+from slung.closedloop.replanning import Replanner, ReplanOptions
 
 
 class ReplanExpert:

@@ -1,5 +1,5 @@
 """Re-plans over time: each re-plan's solve wall time and IPOPT iterations against the episode's
-clock, from :func:`slung.replanning.replan_record` columns (one per episode; ``slung evaluate
+clock, from :func:`slung.closedloop.replanning.replan_record` columns (one per episode; ``slung evaluate
 tracking --controller replan --json ...`` writes them under ``meta.replans``)."""
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def plot_replanned_path(scenario, flown: np.ndarray, replans: Sequence[Any], pat
     (thin, coloured by when it was made) and the flown payload path (thick), with the stretches
     flown on the safety fallback in red (``fallbacks``: (from, until) s, until NaN: to the end;
     ``Replanner.engagements``; ``dt``: the time between the samples of ``flown``). ``flown``
-    (T, 3) m; ``replans``: :class:`slung.replanning.Replan` entries (``Replanner.log``)."""
+    (T, 3) m; ``replans``: :class:`slung.closedloop.replanning.Replan` entries (``Replanner.log``)."""
     from matplotlib import cm
 
     from slung.plot.plan import draw_obstacles_top

@@ -646,7 +646,7 @@ def write_minari(records: list[dict[str, Any]], dataset_id: str, config: DaggerC
                                          f"{'the expert' if job.student is None else 'the student'} (beta {job.beta:g}), "
                                          "every step labelled by the re-planner (infos['expert_action'])."),
             data_format="hdf5")
-    from slung.replan_options import check_replan_options
+    from slung.closedloop.replan_options import check_replan_options
 
     dataset.storage.update_metadata({"slung": {
         "kind": "dagger", "expert": EXPERT, "labeller": LABELLER,

@@ -118,7 +118,7 @@ def tracker_controller(backend: str = "mujoco") -> Controller:
 def integral_tracker_controller(backend: str = "mujoco") -> Controller:
     """The re-planner's ablation: its tracker and integral term flying the first plan, with no
     re-plan (``ReplanOptions(replan=False)``)."""
-    from slung.replanning import ReplanOptions
+    from slung.closedloop.replanning import ReplanOptions
 
     controller = replan_controller(backend, ReplanOptions(replan=False))
     return Controller(INTEGRAL_TRACKER, controller.make_env, controller.act,
@@ -126,11 +126,11 @@ def integral_tracker_controller(backend: str = "mujoco") -> Controller:
 
 
 def replan_controller(backend: str = "mujoco", options=None) -> Controller:
-    """The re-planner (:class:`~slung.replanning.Replanner`): slung/Track-v0 in force mode with
+    """The re-planner (:class:`~slung.closedloop.replanning.Replanner`): slung/Track-v0 in force mode with
     ``expert="replan"``, flown by its ``expert_action()`` (the planner re-run from the measured
     state every period, warm-started, the newest plan flown by the plan tracker with an
     integral term). ``meta["replans"]`` collects every episode's re-plan log."""
-    from slung.replanning import ReplanOptions
+    from slung.closedloop.replanning import ReplanOptions
 
     options = options or ReplanOptions()
     log: list[dict[str, Any]] = []
@@ -152,9 +152,9 @@ def replan_controller(backend: str = "mujoco", options=None) -> Controller:
 
 def replan_log(controller: Controller) -> list[dict[str, Any]]:
     """The re-plans of every episode a :func:`replan_controller` flew, as JSON-ready rows: per
-    episode the scenario and the :func:`slung.replanning.replan_record` columns (their
-    statistics: :func:`slung.replanning.replan_statistics`)."""
-    from slung.replanning import replan_record
+    episode the scenario and the :func:`slung.closedloop.replanning.replan_record` columns (their
+    statistics: :func:`slung.closedloop.replanning.replan_statistics`)."""
+    from slung.closedloop.replanning import replan_record
 
     return [{"scenario": episode["scenario"], **replan_record(episode["replans"]),
              "safety": dict(episode.get("safety", {})),
@@ -163,7 +163,7 @@ def replan_log(controller: Controller) -> list[dict[str, Any]]:
 
 
 def safety_totals(controller: Controller) -> dict[str, int]:
-    """The safety guard's counts (:attr:`slung.contingency.SafetyGuard.counts`) summed over
+    """The safety guard's counts (:attr:`slung.closedloop.contingency.SafetyGuard.counts`) summed over
     every episode a :func:`replan_controller` (or its ablation) flew: ``unsafe_plan_steps``
     (control steps flown on a plan whose next second meets the estimated world), fallback
     engagements and steps, cut re-plans' iterates flown."""

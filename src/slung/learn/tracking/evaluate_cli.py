@@ -62,7 +62,7 @@ def add_evaluate_commands(subparsers: Any) -> None:
                         "for event-triggered re-plans, delay=0.05 for a fixed compute delay)")
     p.add_argument("--inject-solver-faults", type=float, default=0.0, metavar="RATE",
                    help="a share of the re-plans (0..1) that raise inside their solve, as a solver crash "
-                        "would (slung.replan_options.inject_solver_faults): the re-planner must fly on")
+                        "would (slung.closedloop.replan_options.inject_solver_faults): the re-planner must fly on")
     p.add_argument("--compute-slowdown", type=float, default=None, metavar="FACTOR",
                    help="ReplanOptions.compute_slowdown for --controller replan: every re-plan's measured delay x "
                         "FACTOR and its time limit / FACTOR (a machine FACTOR times slower)")
@@ -149,8 +149,8 @@ def _controllers(args: argparse.Namespace) -> tuple[list, dict[str, dict]]:
     if args.tracker or "tracker" in args.controller:
         controllers.append(tracker_controller(args.backend))
     if "replan" in args.controller:
+        from slung.closedloop.replan_options import check_replan_options
         from slung.learn.tracking.evaluate import replan_controller
-        from slung.replan_options import check_replan_options
 
         replan_options = dict(args.replan_option)
         if args.compute_slowdown is not None:
@@ -226,7 +226,7 @@ def _run(args: argparse.Namespace, te) -> tuple[list, dict[str, Any], dict[str, 
     if not cases:
         raise SlungError("no solved scenario to fly")
     options = _options(args)
-    from slung.replan_options import inject_solver_faults
+    from slung.closedloop.replan_options import inject_solver_faults
 
     t0 = time.perf_counter()
     with inject_solver_faults(args.inject_solver_faults, seed=0) as injected:
@@ -241,7 +241,7 @@ def _run(args: argparse.Namespace, te) -> tuple[list, dict[str, Any], dict[str, 
         print(f"injected solver faults: {injected['injected']} of {injected['replans']} re-plans")
     for c in controllers:
         if c.name == te.REPLAN:
-            from slung.replanning import replan_statistics
+            from slung.closedloop.replanning import replan_statistics
 
             meta["replans"] = te.replan_log(c)
             meta["replan_statistics"] = replan_statistics(meta["replans"])
