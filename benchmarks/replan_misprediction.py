@@ -33,7 +33,8 @@ def mispredicted(scenario, factor: float):
 
 def main(argv: list[str] | None = None) -> int:
     import slung
-    from slung.closedloop.replanning import ReplanOptions, replan_statistics
+    from slung.closedloop.replan_options import ReplanOptions
+    from slung.closedloop.replanning import replan_statistics
     from slung.envs import DISTURBANCES
     from slung.families import Suite
     from slung.learn.tracking import evaluate as te

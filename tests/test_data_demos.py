@@ -10,7 +10,7 @@ import minari
 import numpy as np
 import pytest
 
-from slung.closedloop.replanning import ReplanOptions
+from slung.closedloop.replan_options import ReplanOptions
 from slung.data import DatasetError, solve_dataset
 from slung.data.cli import main as cli_main
 from slung.data.demos import make_demos, make_env, replay

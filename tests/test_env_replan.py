@@ -12,8 +12,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import slung.envs
 from slung import Scenario, ValidationError
-from slung.closedloop.replan_options import check_replan_options
-from slung.closedloop.replanning import Replanner, ReplanOptions
+from slung.closedloop.replan_options import ReplanOptions, check_replan_options
+from slung.closedloop.replanning import Replanner
 from slung.envs.episodes import Episodes
 from slung.envs.replan_expert import ReplanExpert
 

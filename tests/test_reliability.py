@@ -422,7 +422,7 @@ def _fly(plan, fault=None, options=None, steps_after=3.0):
 
 
 def test_a_replan_that_raises_inside_the_solver_keeps_the_plan_in_force(sim2_plan, caplog):
-    from slung.closedloop.replan_options import inject_solver_faults
+    from slung.closedloop.faults import inject_solver_faults
 
     with inject_solver_faults(0.5, seed=3) as counts:
         replanner, miss = _fly(sim2_plan)

@@ -20,7 +20,8 @@ from slung.registration import register_when_gymnasium_loads
 from slung.scenario import Scenario
 
 if TYPE_CHECKING:
-    from slung.closedloop.replanning import Replanner, ReplanOptions
+    from slung.closedloop.replan_options import ReplanOptions
+    from slung.closedloop.replanning import Replanner
     from slung.model.dynamics import Model
     from slung.planner import Plan, plan
     from slung.verification import Report, verify
@@ -43,7 +44,7 @@ _LAZY = {
     "verify": "slung.verification",
     "Report": "slung.verification",
     "Replanner": "slung.closedloop.replanning",
-    "ReplanOptions": "slung.closedloop.replanning",
+    "ReplanOptions": "slung.closedloop.replan_options",
 }
 
 

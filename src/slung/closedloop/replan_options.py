@@ -1,18 +1,146 @@
-"""Re-planner options given as plain data (env keywords, CLI ``KEY=VALUE`` pairs, JSON
-metadata), checked into a :class:`~slung.closedloop.replanning.ReplanOptions` with errors naming
-``replan_options.<field>``. The environments (``expert="replan"``) and ``slung dataset demos``
+"""The re-planner's options, :class:`ReplanOptions` (``slung.ReplanOptions``), and their checks:
+given as plain data (env keywords, CLI ``KEY=VALUE`` pairs, JSON metadata) they are checked
+into a ReplanOptions with errors naming ``replan_options.<field>``. The environments (``expert="replan"``) and ``slung dataset demos``
 read them here."""
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-from collections.abc import Iterator
-from typing import Any
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
 
-from slung.closedloop.replanning import ReplanOptions
+from slung.closedloop.estimation import ObserverNoise
 from slung.errors import ValidationError
+from slung.infra.untrusted import check_number
 from slung.planner.options import check_options
+
+ObstaclePrediction = Literal["known", "constant-velocity"]
+
+
+@dataclass(frozen=True)
+class ReplanOptions:
+    """How :class:`~slung.closedloop.replanning.Replanner` re-plans (times in s).
+
+    Attributes:
+        period: time between re-plans (10 Hz by default).
+        time_limit: wall-clock limit of one re-plan (:func:`slung.plan`'s ``time_limit``): 0.2 s
+            keeps a re-plan's wall time under 250 ms, and cuts about one re-plan in five
+            (forest-3uav closed loop; docs/replanning.md).
+        delay: ``"measured"`` (a plan takes effect its solve's wall time after its
+            measurement) or a fixed delay in s.
+        min_remaining: no re-plan when the newest plan has less than this left.
+        obstacles: what a re-plan assumes of the obstacles' future: ``"known"`` (their
+            velocities) or ``"constant-velocity"`` (estimated from the last two measured poses).
+        integral_gain: N per (m s) of integrated payload error, on every UAV.
+        integral_limit: bound (N) of the integral term per axis and UAV.
+        ipopt: IPOPT options of the re-plans, over the planner's (see :data:`~slung.closedloop.replanning.REPLAN_IPOPT`).
+        planner_options: other :func:`slung.plan` options of the re-plans.
+        replan: False flies the first plan with the tracker and its integral term and never
+            re-plans: the ablation that tells what the re-plans add.
+        trigger: None re-plans every period; a distance (m) re-plans only when the measured
+            payload is farther than that from where the plan in force puts it (event-triggered:
+            a plan that is being flown well is left alone).
+        observer: True re-plans from the estimate of a :class:`~slung.closedloop.estimation.StateObserver`
+            updated every control step (the model's prediction corrected by the measurements),
+            False from each raw measurement.
+        observer_noise: :class:`~slung.closedloop.estimation.ObserverNoise` fields over its defaults
+            (the environments' sensor noise, the model's error).
+        resume: True warm-starts the re-plan after one its time limit cut from that one's last
+            iterate (the work done carries over, as in real-time iteration schemes), False from
+            the plan in force again.
+        compute_slowdown: the re-plans as on a machine this many times slower: every re-plan's
+            measured delay (``delay="measured"``) times it, and its solve's time limit divided by
+            it (the iterations a slower machine does within ``time_limit``). 1: this machine.
+            A fixed ``delay`` is left as it is.
+        fallback: True flies a contingency (brake, hold or evade; :mod:`slung.closedloop.contingency`)
+            whenever the plan in force meets the estimated world within ``guard["horizon"]``
+            (1 s), until a plan that does not takes effect; False flies the plan in force
+            whatever (the check still counts those steps: ``Replanner.safety``).
+        fly_iterates: True flies the last iterate of a re-plan that did not succeed (its time
+            limit cut it, or IPOPT gave up) when it is nearly feasible (constraint violation
+            at most :data:`~slung.closedloop.replanning.ITERATE_VIOLATION`) and its next ``accept_horizon`` s pass the check against the
+            estimated world: real-time iteration, the next re-plan continuing from it.
+        accept_horizon: seconds of such an iterate that must be clear of the estimated world.
+        fallback_time_limit: the time limit of a re-plan made while the fallback flies (the
+            team braked or evading, safe for now: the re-plan may take longer to find the way
+            on); None: ``time_limit``.
+        guard: :class:`~slung.closedloop.contingency.GuardOptions` fields over its defaults.
+        clock: what a re-plan's measured delay and its time limit count: ``"wall"`` (the wall
+            clock: on a machine busy with other work the re-plans get less done and take
+            effect later than on an idle one) or ``"cpu"`` (the re-planning thread's CPU time:
+            what the solve costs on a core of its own, whatever else the machine runs).
+    """
+
+    period: float = 0.1
+    time_limit: float = 0.2
+    delay: float | Literal["measured"] = "measured"
+    min_remaining: float = 0.4
+    obstacles: ObstaclePrediction = "known"
+    integral_gain: float = 6.0
+    integral_limit: float = 3.0
+    ipopt: dict[str, Any] = field(default_factory=dict)
+    planner_options: dict[str, Any] = field(default_factory=dict)
+    replan: bool = True
+    trigger: float | None = None
+    observer: bool = True
+    observer_noise: dict[str, float] = field(default_factory=dict)
+    resume: bool = True
+    compute_slowdown: float = 1.0
+    fallback: bool = True
+    fly_iterates: bool = False
+    accept_horizon: float = 2.0
+    fallback_time_limit: float | None = 1.0
+    guard: dict[str, Any] = field(default_factory=dict)
+    clock: Literal["wall", "cpu"] = "wall"
+
+    def __post_init__(self) -> None:
+        if self.clock not in ("wall", "cpu"):
+            raise ValidationError("clock", f"must be 'wall' or 'cpu', got {self.clock!r}")
+        for name in ("fallback", "fly_iterates"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
+        if self.fallback_time_limit is not None and (
+                isinstance(self.fallback_time_limit, bool) or not isinstance(self.fallback_time_limit, (int, float))
+                or not math.isfinite(self.fallback_time_limit) or self.fallback_time_limit <= 0):
+            raise ValidationError("fallback_time_limit", f"must be None or seconds > 0, got {self.fallback_time_limit!r}")
+        if isinstance(self.accept_horizon, bool) or not isinstance(self.accept_horizon, (int, float)) \
+                or not math.isfinite(self.accept_horizon) or self.accept_horizon <= 0:
+            raise ValidationError("accept_horizon", f"must be a number of seconds > 0, got {self.accept_horizon!r}")
+        from slung.closedloop.contingency import GuardOptions
+
+        if not isinstance(self.guard, dict) or set(self.guard) - set(GuardOptions.__dataclass_fields__):
+            raise ValidationError("guard", f"must be a dict of {', '.join(GuardOptions.__dataclass_fields__)}, "
+                                  f"got {self.guard!r}")
+        try:
+            GuardOptions(**self.guard)
+        except ValidationError as exc:
+            raise ValidationError(exc.field, exc.reason) from exc
+        if isinstance(self.compute_slowdown, bool) or not isinstance(self.compute_slowdown, (int, float)) \
+                or not math.isfinite(self.compute_slowdown) or self.compute_slowdown <= 0:
+            raise ValidationError("compute_slowdown", f"must be a finite factor > 0, got {self.compute_slowdown!r}")
+        for name in ("observer", "resume"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
+        if not isinstance(self.observer_noise, dict) or set(self.observer_noise) - set(ObserverNoise.__dataclass_fields__):
+            raise ValidationError("observer_noise", f"must be a dict of {', '.join(ObserverNoise.__dataclass_fields__)},"
+                                  f" got {self.observer_noise!r}")
+        try:
+            ObserverNoise(**self.observer_noise)
+        except ValidationError as exc:
+            raise ValidationError(f"observer_noise.{exc.field.removeprefix('noise.')}", exc.reason) from exc
+        check_number("trigger", self.trigger, low=0.0, allow_none=True, what="None or a distance in m >= 0")
+        for name in ("period", "time_limit", "min_remaining", "integral_gain", "integral_limit"):
+            check_number(name, getattr(self, name), low=0.0, low_open=name in ("period", "time_limit"),
+                         what="a finite number >= 0 (> 0 for period and time_limit)")
+        if self.delay != "measured":
+            check_number("delay", self.delay, low=0.0, what="'measured' or a number of seconds >= 0")
+        if not isinstance(self.replan, bool):
+            raise ValidationError("replan", f"must be True or False, got {self.replan!r}")
+        if self.obstacles not in ("known", "constant-velocity"):
+            raise ValidationError("obstacles", f"must be 'known' or 'constant-velocity', got {self.obstacles!r}")
+        check_solver_options(self)  # ipopt against IPOPT's option list, planner_options as slung.plan's
+
 
 FIELDS = tuple(f.name for f in dataclasses.fields(ReplanOptions))
 
@@ -83,7 +211,6 @@ def check_replanner(scenario: Any, plan: Any, dt: Any, options: Any, gains: Any,
         ValidationError: naming the argument (``options.<field>`` for a field of a dict).
     """
     from slung.control.tracker import TrackerGains
-    from slung.infra.untrusted import check_number
     from slung.planner.result import Plan
     from slung.scenario import Scenario
 
@@ -111,37 +238,3 @@ def check_replanner(scenario: Any, plan: Any, dt: Any, options: Any, gains: Any,
     except ValidationError as exc:
         raise ValidationError(exc.field.replace("replan_options", "options", 1), exc.reason) from exc
     return dt, checked, hold
-
-
-# ---- injected faults (benchmarks, tests) ---------------------------------------------------------
-class InjectedSolverFault(RuntimeError):
-    """What :func:`inject_solver_faults` raises inside a re-plan's solve."""
-
-
-@contextlib.contextmanager
-def inject_solver_faults(rate: float, seed: int = 0) -> Iterator[dict[str, int]]:
-    """Within the block, a share ``rate`` of the re-plans (drawn with ``seed``) raise
-    :class:`InjectedSolverFault` inside their solve (``slung.closedloop.replanning.solve_replan``), as a
-    solver crash would: the re-planner must keep the plan in force and fly on. Yields counts
-    ``{"replans": ..., "injected": ...}``."""
-    import numpy as np
-
-    import slung.closedloop.replanning as replanning
-    from slung.infra.untrusted import check_number
-
-    rate = check_number("rate", rate, low=0.0, high=1.0)
-    rng, counts = np.random.default_rng(seed), {"replans": 0, "injected": 0}
-    original = replanning.solve_replan
-
-    def faulty(*args: Any, **kwargs: Any):
-        counts["replans"] += 1
-        if rng.random() < rate:
-            counts["injected"] += 1
-            raise InjectedSolverFault("injected solver fault")
-        return original(*args, **kwargs)
-
-    replanning.solve_replan = faulty
-    try:
-        yield counts
-    finally:
-        replanning.solve_replan = original

@@ -35,15 +35,14 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from slung.closedloop.estimation import MeasurementGuard, ObserverNoise, StateObserver
+from slung.closedloop.replan_options import ReplanOptions, check_replanner
 from slung.control.reference import Reference
 from slung.control.tracker import PlanTracker, TrackerGains
-from slung.errors import ValidationError
-from slung.infra.untrusted import check_number
 from slung.model.kinematics import state_from_positions
 from slung.planner.inputs import state_bounds
 from slung.planner.options import check_options
@@ -52,134 +51,7 @@ from slung.planner.result import PlanStatus
 from slung.planner.shift import shifted_guess
 from slung.planner.solve import plan as plan_task
 
-ObstaclePrediction = Literal["known", "constant-velocity"]
 _LOG = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class ReplanOptions:
-    """How :class:`Replanner` re-plans (times in s).
-
-    Attributes:
-        period: time between re-plans (10 Hz by default).
-        time_limit: wall-clock limit of one re-plan (:func:`slung.plan`'s ``time_limit``): 0.2 s
-            keeps a re-plan's wall time under 250 ms, and cuts about one re-plan in five
-            (forest-3uav closed loop; docs/replanning.md).
-        delay: ``"measured"`` (a plan takes effect its solve's wall time after its
-            measurement) or a fixed delay in s.
-        min_remaining: no re-plan when the newest plan has less than this left.
-        obstacles: what a re-plan assumes of the obstacles' future: ``"known"`` (their
-            velocities) or ``"constant-velocity"`` (estimated from the last two measured poses).
-        integral_gain: N per (m s) of integrated payload error, on every UAV.
-        integral_limit: bound (N) of the integral term per axis and UAV.
-        ipopt: IPOPT options of the re-plans, over the planner's (see :data:`REPLAN_IPOPT`).
-        planner_options: other :func:`slung.plan` options of the re-plans.
-        replan: False flies the first plan with the tracker and its integral term and never
-            re-plans: the ablation that tells what the re-plans add.
-        trigger: None re-plans every period; a distance (m) re-plans only when the measured
-            payload is farther than that from where the plan in force puts it (event-triggered:
-            a plan that is being flown well is left alone).
-        observer: True re-plans from the estimate of a :class:`~slung.closedloop.estimation.StateObserver`
-            updated every control step (the model's prediction corrected by the measurements),
-            False from each raw measurement.
-        observer_noise: :class:`~slung.closedloop.estimation.ObserverNoise` fields over its defaults
-            (the environments' sensor noise, the model's error).
-        resume: True warm-starts the re-plan after one its time limit cut from that one's last
-            iterate (the work done carries over, as in real-time iteration schemes), False from
-            the plan in force again.
-        compute_slowdown: the re-plans as on a machine this many times slower: every re-plan's
-            measured delay (``delay="measured"``) times it, and its solve's time limit divided by
-            it (the iterations a slower machine does within ``time_limit``). 1: this machine.
-            A fixed ``delay`` is left as it is.
-        fallback: True flies a contingency (brake, hold or evade; :mod:`slung.closedloop.contingency`)
-            whenever the plan in force meets the estimated world within ``guard["horizon"]``
-            (1 s), until a plan that does not takes effect; False flies the plan in force
-            whatever (the check still counts those steps: ``Replanner.safety``).
-        fly_iterates: True flies the last iterate of a re-plan that did not succeed (its time
-            limit cut it, or IPOPT gave up) when it is nearly feasible (constraint violation
-            at most :data:`ITERATE_VIOLATION`) and its next ``accept_horizon`` s pass the check against the
-            estimated world: real-time iteration, the next re-plan continuing from it.
-        accept_horizon: seconds of such an iterate that must be clear of the estimated world.
-        fallback_time_limit: the time limit of a re-plan made while the fallback flies (the
-            team braked or evading, safe for now: the re-plan may take longer to find the way
-            on); None: ``time_limit``.
-        guard: :class:`~slung.closedloop.contingency.GuardOptions` fields over its defaults.
-        clock: what a re-plan's measured delay and its time limit count: ``"wall"`` (the wall
-            clock: on a machine busy with other work the re-plans get less done and take
-            effect later than on an idle one) or ``"cpu"`` (the re-planning thread's CPU time:
-            what the solve costs on a core of its own, whatever else the machine runs).
-    """
-
-    period: float = 0.1
-    time_limit: float = 0.2
-    delay: float | Literal["measured"] = "measured"
-    min_remaining: float = 0.4
-    obstacles: ObstaclePrediction = "known"
-    integral_gain: float = 6.0
-    integral_limit: float = 3.0
-    ipopt: dict[str, Any] = field(default_factory=dict)
-    planner_options: dict[str, Any] = field(default_factory=dict)
-    replan: bool = True
-    trigger: float | None = None
-    observer: bool = True
-    observer_noise: dict[str, float] = field(default_factory=dict)
-    resume: bool = True
-    compute_slowdown: float = 1.0
-    fallback: bool = True
-    fly_iterates: bool = False
-    accept_horizon: float = 2.0
-    fallback_time_limit: float | None = 1.0
-    guard: dict[str, Any] = field(default_factory=dict)
-    clock: Literal["wall", "cpu"] = "wall"
-
-    def __post_init__(self) -> None:
-        if self.clock not in ("wall", "cpu"):
-            raise ValidationError("clock", f"must be 'wall' or 'cpu', got {self.clock!r}")
-        for name in ("fallback", "fly_iterates"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
-        if self.fallback_time_limit is not None and (
-                isinstance(self.fallback_time_limit, bool) or not isinstance(self.fallback_time_limit, (int, float))
-                or not math.isfinite(self.fallback_time_limit) or self.fallback_time_limit <= 0):
-            raise ValidationError("fallback_time_limit", f"must be None or seconds > 0, got {self.fallback_time_limit!r}")
-        if isinstance(self.accept_horizon, bool) or not isinstance(self.accept_horizon, (int, float)) \
-                or not math.isfinite(self.accept_horizon) or self.accept_horizon <= 0:
-            raise ValidationError("accept_horizon", f"must be a number of seconds > 0, got {self.accept_horizon!r}")
-        from slung.closedloop.contingency import GuardOptions
-
-        if not isinstance(self.guard, dict) or set(self.guard) - set(GuardOptions.__dataclass_fields__):
-            raise ValidationError("guard", f"must be a dict of {', '.join(GuardOptions.__dataclass_fields__)}, "
-                                  f"got {self.guard!r}")
-        try:
-            GuardOptions(**self.guard)
-        except ValidationError as exc:
-            raise ValidationError(exc.field, exc.reason) from exc
-        if isinstance(self.compute_slowdown, bool) or not isinstance(self.compute_slowdown, (int, float)) \
-                or not math.isfinite(self.compute_slowdown) or self.compute_slowdown <= 0:
-            raise ValidationError("compute_slowdown", f"must be a finite factor > 0, got {self.compute_slowdown!r}")
-        for name in ("observer", "resume"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
-        if not isinstance(self.observer_noise, dict) or set(self.observer_noise) - set(ObserverNoise.__dataclass_fields__):
-            raise ValidationError("observer_noise", f"must be a dict of {', '.join(ObserverNoise.__dataclass_fields__)},"
-                                  f" got {self.observer_noise!r}")
-        try:
-            ObserverNoise(**self.observer_noise)
-        except ValidationError as exc:
-            raise ValidationError(f"observer_noise.{exc.field.removeprefix('noise.')}", exc.reason) from exc
-        check_number("trigger", self.trigger, low=0.0, allow_none=True, what="None or a distance in m >= 0")
-        for name in ("period", "time_limit", "min_remaining", "integral_gain", "integral_limit"):
-            check_number(name, getattr(self, name), low=0.0, low_open=name in ("period", "time_limit"),
-                         what="a finite number >= 0 (> 0 for period and time_limit)")
-        if self.delay != "measured":
-            check_number("delay", self.delay, low=0.0, what="'measured' or a number of seconds >= 0")
-        if not isinstance(self.replan, bool):
-            raise ValidationError("replan", f"must be True or False, got {self.replan!r}")
-        if self.obstacles not in ("known", "constant-velocity"):
-            raise ValidationError("obstacles", f"must be 'known' or 'constant-velocity', got {self.obstacles!r}")
-        from slung.closedloop.replan_options import check_solver_options
-
-        check_solver_options(self)  # ipopt against IPOPT's option list, planner_options as slung.plan's
 
 
 #: a re-plan starts next to its optimum: a small barrier parameter held (monotone) rather than
@@ -260,8 +132,6 @@ class Replanner:
 
     def __init__(self, scenario, plan, dt: float, options: ReplanOptions | dict[str, Any] | None = None,
                  gains: TrackerGains | None = None, hold: float = 5.0) -> None:
-        from slung.closedloop.replan_options import check_replanner
-
         dt, options, hold = check_replanner(scenario, plan, dt, options, gains, hold)
         self.scenario, self.dt, self.hold = scenario, dt, hold
         self.options = options

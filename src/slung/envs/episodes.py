@@ -23,7 +23,7 @@ from slung.envs.task import DeliveryWindow, reward_bound
 from slung.errors import ValidationError
 
 if TYPE_CHECKING:  # loaded with the planner, for expert "replan" only
-    from slung.closedloop.replanning import ReplanOptions
+    from slung.closedloop.replan_options import ReplanOptions
     from slung.envs.replan_expert import ReplanExpert
 
 REACH_TIME_LIMIT = 20.0  # s: default episode length of the reach task

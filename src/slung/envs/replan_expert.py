@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from slung.closedloop.replanning import Replanner, ReplanOptions
+from slung.closedloop.replan_options import ReplanOptions
+from slung.closedloop.replanning import Replanner
 
 
 class ReplanExpert:

@@ -118,7 +118,7 @@ def tracker_controller(backend: str = "mujoco") -> Controller:
 def integral_tracker_controller(backend: str = "mujoco") -> Controller:
     """The re-planner's ablation: its tracker and integral term flying the first plan, with no
     re-plan (``ReplanOptions(replan=False)``)."""
-    from slung.closedloop.replanning import ReplanOptions
+    from slung.closedloop.replan_options import ReplanOptions
 
     controller = replan_controller(backend, ReplanOptions(replan=False))
     return Controller(INTEGRAL_TRACKER, controller.make_env, controller.act,
@@ -130,7 +130,7 @@ def replan_controller(backend: str = "mujoco", options=None) -> Controller:
     ``expert="replan"``, flown by its ``expert_action()`` (the planner re-run from the measured
     state every period, warm-started, the newest plan flown by the plan tracker with an
     integral term). ``meta["replans"]`` collects every episode's re-plan log."""
-    from slung.closedloop.replanning import ReplanOptions
+    from slung.closedloop.replan_options import ReplanOptions
 
     options = options or ReplanOptions()
     log: list[dict[str, Any]] = []

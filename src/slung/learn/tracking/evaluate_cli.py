@@ -62,7 +62,7 @@ def add_evaluate_commands(subparsers: Any) -> None:
                         "for event-triggered re-plans, delay=0.05 for a fixed compute delay)")
     p.add_argument("--inject-solver-faults", type=float, default=0.0, metavar="RATE",
                    help="a share of the re-plans (0..1) that raise inside their solve, as a solver crash "
-                        "would (slung.closedloop.replan_options.inject_solver_faults): the re-planner must fly on")
+                        "would (slung.closedloop.faults.inject_solver_faults): the re-planner must fly on")
     p.add_argument("--compute-slowdown", type=float, default=None, metavar="FACTOR",
                    help="ReplanOptions.compute_slowdown for --controller replan: every re-plan's measured delay x "
                         "FACTOR and its time limit / FACTOR (a machine FACTOR times slower)")
@@ -226,7 +226,7 @@ def _run(args: argparse.Namespace, te) -> tuple[list, dict[str, Any], dict[str, 
     if not cases:
         raise SlungError("no solved scenario to fly")
     options = _options(args)
-    from slung.closedloop.replan_options import inject_solver_faults
+    from slung.closedloop.faults import inject_solver_faults
 
     t0 = time.perf_counter()
     with inject_solver_faults(args.inject_solver_faults, seed=0) as injected:
