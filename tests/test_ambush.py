@@ -54,7 +54,7 @@ def test_a_belief_scales_the_movers_and_only_them():
 def test_the_ambush_lane_is_free_of_standing_cylinders():
     import numpy as np
 
-    from slung.layouts import _line_distance
+    from slung.families.obstacle_layouts import _line_distance
 
     suite = Suite.load("ambush-3uav")
     for index in range(5):

@@ -27,6 +27,7 @@ MOVED: dict[str, str] = {
         "atomic", "console", "untrusted", "resources", "subprocesses", "_reduce", "gl_backend")},
     **{f"slung.{name}": f"slung.closedloop.{name}" for name in (
         "replanning", "replan_options", "estimation", "contingency")},
+    "slung.layouts": "slung.families.obstacle_layouts",
 }
 
 REMOVAL = "0.2.0"  # the release that drops the old paths

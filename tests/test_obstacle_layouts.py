@@ -8,7 +8,7 @@ import pytest
 
 from slung import ValidationError
 from slung.families import ForestFamily, Suite, sample, shipped_suites
-from slung.layouts import LAYOUTS
+from slung.families.obstacle_layouts import LAYOUTS
 from slung.model.geometry import Box, Cylinder
 
 CROSSING = ["crossing-2uav", "crossing-3uav", "crossing-4uav"]

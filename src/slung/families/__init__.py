@@ -3,7 +3,7 @@
 A :class:`ForestFamily` draws a transport task: a team of n UAVs in an even formation
 (azimuths ``alpha_0 + 2 pi i / n``) carries the payload from a start region on the -y side to a
 goal region on the +y side, with obstacles placed at random in between by its ``layout``
-(:mod:`slung.layouts`: a forest of cylinders, boxes, a mix, a wall with a gap, an overhang,
+(:mod:`slung.families.obstacle_layouts`: a forest of cylinders, boxes, a mix, a wall with a gap, an overhang,
 cylinders crossing the corridor at constant velocity). Each draw comes from ``numpy.random.Generator`` only, and every returned scenario has
 passed :meth:`Scenario.validate` (draws that fail are rejected and redrawn, from the same
 generator, so the result is still a function of the seed).
@@ -24,8 +24,8 @@ import numpy as np
 
 from slung.choices import SPLITS
 from slung.errors import SlungError, ValidationError
+from slung.families.obstacle_layouts import LAYOUTS
 from slung.infra.untrusted import parse_toml, read_text, short_repr
-from slung.layouts import LAYOUTS
 from slung.model.system import System
 from slung.scenario import (
     MAX_OBSTACLES,
@@ -69,12 +69,12 @@ class ForestFamily:
     uav_separation_min: float = 0.9
     tilt_max_deg: float = 45.0
     payload_velocity_max: float = 0.8
-    layout: str = "forest"  # slung.layouts.LAYOUTS
+    layout: str = "forest"  # slung.families.obstacle_layouts.LAYOUTS
     goal_z: tuple[float, float] | None = None  # goal payload heights (default: payload_z)
     gap_width: tuple[float, float] = (2.0, 2.5)  # layout "wall": width of the gap (m)
     wall_thickness: float = 0.2  # layouts "wall" and "overhang": depth along y (m)
     overhang_base: tuple[float, float] = (2.1, 2.5)  # layout "overhang": height of its underside (m)
-    # layout "crossing" (slung.layouts.crossing): how many of the obstacles move, their speed (m/s),
+    # layout "crossing" (slung.families.obstacle_layouts.crossing): how many of the obstacles move, their speed (m/s),
     # their heading off square to the start-goal line (deg), where along the line they cross it
     # (fraction) and when (x the straight-line time to there)
     crossing_count: tuple[int, int] = (1, 3)
