@@ -30,8 +30,6 @@ MOVED: dict[str, str] = {
     "slung.layouts": "slung.families.obstacle_layouts",
 }
 
-REMOVAL = "0.2.0"  # the release that drops the old paths
-
 
 def is_moved(attr: str) -> bool:
     """Whether ``slung.<attr>`` is a moved module's old path."""
@@ -56,7 +54,7 @@ _QUIET: set[str] = set()  # old paths being imported by load(), which has warned
 
 
 def _warn(old: str, stacklevel: int) -> None:
-    warnings.warn(f"{old} moved to {MOVED[old]}; the old path goes in slung {REMOVAL}",
+    warnings.warn(f"{old} is deprecated: it moved to {MOVED[old]}; the old path is kept for one release",
                   DeprecationWarning, stacklevel=stacklevel + 1)
 
 
