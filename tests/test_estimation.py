@@ -1,4 +1,4 @@
-"""The re-planner's state observer (slung.estimation): its gains, and that it estimates better
+"""The re-planner's state observer (slung.closedloop.estimation): its gains, and that it estimates better
 than a raw measurement."""
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import slung
-from slung.dynamics import Model
+from slung.closedloop.estimation import ObserverNoise, StateObserver, steady_state_gain
 from slung.errors import ValidationError
-from slung.estimation import ObserverNoise, StateObserver, steady_state_gain
+from slung.model.dynamics import Model
 
 
 def test_the_gain_trusts_the_measurement_more_when_the_model_is_worse():

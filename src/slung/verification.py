@@ -38,9 +38,9 @@ from typing import Any
 
 import numpy as np
 
-from slung.dynamics import Model
 from slung.errors import ValidationError
-from slung.system import cable_directions
+from slung.model.dynamics import Model
+from slung.model.system import cable_directions
 
 # what a figure may miss its limit by and still pass (units of the figure)
 TOLERANCES: dict[str, float] = {
@@ -187,8 +187,8 @@ def verify(plan, *, substeps: int = 20, tolerances: dict[str, float] | None = No
         tolerances: overrides of :data:`TOLERANCES`.
         accuracy: allowed payload error (m) at the nodes and at the goal.
     """
+    from slung.infra.untrusted import check_number
     from slung.planner.result import Plan
-    from slung.untrusted import check_number
 
     if not isinstance(plan, Plan):
         raise ValidationError("plan", f"must be a slung.Plan (slung.Plan.load(path) reads a file), "

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slung._reduce import clip
 from slung.errors import ValidationError
-from slung.fast_model import FastModel
+from slung.infra._reduce import clip
+from slung.model.fast_model import FastModel
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,8 @@ import numpy as np
 
 from slung.choices import Collision, Integrator, Search
 from slung.errors import ValidationError
-from slung.kinematics import cable_directions, uav_positions
+from slung.infra.untrusted import check_number, check_seconds, real_array, short_repr
+from slung.model.kinematics import cable_directions, uav_positions
 from slung.planner import collision as col
 from slung.planner.assemble import assemble, failed_plan, initial_state, solve_message
 from slung.planner.guess import (
@@ -39,7 +40,6 @@ from slung.planner.rounds import TimeBudget, solve_rounds
 from slung.planner.search import check_search, search_plans
 from slung.planner.transcription import check_integrator
 from slung.scenario import Scenario, lift_shortfall
-from slung.untrusted import check_number, check_seconds, real_array, short_repr
 
 DEFAULT_COLLISION: Collision = "dual"
 DEFAULT_INTEGRATOR: Integrator = "rk4"
@@ -379,7 +379,7 @@ def choose_obstacles(scenario, guess: dict[str, Any], opts: dict[str, Any], coll
     # where a moving obstacle will be depends on the plan's timing: always in the NLP
     kept = sorted(set(kept) | {k for k, o in enumerate(scenario.obstacles) if o.moving})
     if collision == "distance":
-        from slung.system import cable_directions
+        from slung.model.system import cable_directions
 
         z = (payload[:, None, :] + np.asarray(scenario.system.cable_length)[:, None]
              * cable_directions(alpha, beta))[..., 2]

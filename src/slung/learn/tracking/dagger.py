@@ -55,8 +55,8 @@ from typing import Any
 
 import numpy as np
 
-from slung.atomic import atomic_write_text
 from slung.errors import SlungError, ValidationError
+from slung.infra.atomic import atomic_write_text
 
 LABELS = "labels.json"  # per iteration: the shards written so far (the resume point)
 SUMMARY = "summary.json"  # per iteration: roll-out figures and the training report
@@ -646,7 +646,7 @@ def write_minari(records: list[dict[str, Any]], dataset_id: str, config: DaggerC
                                          f"{'the expert' if job.student is None else 'the student'} (beta {job.beta:g}), "
                                          "every step labelled by the re-planner (infos['expert_action'])."),
             data_format="hdf5")
-    from slung.replan_options import check_replan_options
+    from slung.closedloop.replan_options import check_replan_options
 
     dataset.storage.update_metadata({"slung": {
         "kind": "dagger", "expert": EXPERT, "labeller": LABELLER,

@@ -38,8 +38,8 @@ import numpy as np
 
 from slung.control.reference import Reference
 from slung.errors import ValidationError
-from slung.fast_model import FastModel
-from slung.system import cable_directions
+from slung.model.fast_model import FastModel
+from slung.model.system import cable_directions
 
 if TYPE_CHECKING:
     from slung.scenario import Scenario
@@ -81,7 +81,7 @@ class GuardOptions:
 
 
 class ObstacleTrack:
-    """Where the obstacles are (their reference points, :func:`slung.replanning.obstacle_centre`)
+    """Where the obstacles are (their reference points, :func:`slung.closedloop.replanning.obstacle_centre`)
     and how fast they move: ``known`` velocities, or estimated from two measurements at least
     ``spacing`` s apart (the first plan's belief until then)."""
 

@@ -4,7 +4,7 @@ A layer above :mod:`slung.planner` and :mod:`slung.control` (which the simulator
 cannot import the planner itself): ``slung.Replanner``.
 
 Every ``period`` seconds :class:`Replanner` takes the team's state (the estimate of a
-:class:`~slung.estimation.StateObserver` fed with the noisy measurements at every control
+:class:`~slung.closedloop.estimation.StateObserver` fed with the noisy measurements at every control
 step), plans from it to the goal (:func:`slung.plan` with ``initial_state``), warm-started with
 its newest plan shifted to now (primal and dual, :func:`slung.planner.shift.shifted_guess`),
 under ``time_limit``; a
@@ -35,151 +35,23 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
+from slung.closedloop.estimation import MeasurementGuard, ObserverNoise, StateObserver
+from slung.closedloop.replan_options import ReplanOptions, check_replanner
 from slung.control.reference import Reference
 from slung.control.tracker import PlanTracker, TrackerGains
-from slung.errors import ValidationError
-from slung.estimation import MeasurementGuard, ObserverNoise, StateObserver
-from slung.kinematics import state_from_positions
+from slung.model.kinematics import state_from_positions
 from slung.planner.inputs import state_bounds
 from slung.planner.options import check_options
 from slung.planner.problem import use_clock
 from slung.planner.result import PlanStatus
 from slung.planner.shift import shifted_guess
 from slung.planner.solve import plan as plan_task
-from slung.untrusted import check_number
 
-ObstaclePrediction = Literal["known", "constant-velocity"]
 _LOG = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class ReplanOptions:
-    """How :class:`Replanner` re-plans (times in s).
-
-    Attributes:
-        period: time between re-plans (10 Hz by default).
-        time_limit: wall-clock limit of one re-plan (:func:`slung.plan`'s ``time_limit``): 0.2 s
-            keeps a re-plan's wall time under 250 ms, and cuts about one re-plan in five
-            (forest-3uav closed loop; docs/replanning.md).
-        delay: ``"measured"`` (a plan takes effect its solve's wall time after its
-            measurement) or a fixed delay in s.
-        min_remaining: no re-plan when the newest plan has less than this left.
-        obstacles: what a re-plan assumes of the obstacles' future: ``"known"`` (their
-            velocities) or ``"constant-velocity"`` (estimated from the last two measured poses).
-        integral_gain: N per (m s) of integrated payload error, on every UAV.
-        integral_limit: bound (N) of the integral term per axis and UAV.
-        ipopt: IPOPT options of the re-plans, over the planner's (see :data:`REPLAN_IPOPT`).
-        planner_options: other :func:`slung.plan` options of the re-plans.
-        replan: False flies the first plan with the tracker and its integral term and never
-            re-plans: the ablation that tells what the re-plans add.
-        trigger: None re-plans every period; a distance (m) re-plans only when the measured
-            payload is farther than that from where the plan in force puts it (event-triggered:
-            a plan that is being flown well is left alone).
-        observer: True re-plans from the estimate of a :class:`~slung.estimation.StateObserver`
-            updated every control step (the model's prediction corrected by the measurements),
-            False from each raw measurement.
-        observer_noise: :class:`~slung.estimation.ObserverNoise` fields over its defaults
-            (the environments' sensor noise, the model's error).
-        resume: True warm-starts the re-plan after one its time limit cut from that one's last
-            iterate (the work done carries over, as in real-time iteration schemes), False from
-            the plan in force again.
-        compute_slowdown: the re-plans as on a machine this many times slower: every re-plan's
-            measured delay (``delay="measured"``) times it, and its solve's time limit divided by
-            it (the iterations a slower machine does within ``time_limit``). 1: this machine.
-            A fixed ``delay`` is left as it is.
-        fallback: True flies a contingency (brake, hold or evade; :mod:`slung.contingency`)
-            whenever the plan in force meets the estimated world within ``guard["horizon"]``
-            (1 s), until a plan that does not takes effect; False flies the plan in force
-            whatever (the check still counts those steps: ``Replanner.safety``).
-        fly_iterates: True flies the last iterate of a re-plan that did not succeed (its time
-            limit cut it, or IPOPT gave up) when it is nearly feasible (constraint violation
-            at most :data:`ITERATE_VIOLATION`) and its next ``accept_horizon`` s pass the check against the
-            estimated world: real-time iteration, the next re-plan continuing from it.
-        accept_horizon: seconds of such an iterate that must be clear of the estimated world.
-        fallback_time_limit: the time limit of a re-plan made while the fallback flies (the
-            team braked or evading, safe for now: the re-plan may take longer to find the way
-            on); None: ``time_limit``.
-        guard: :class:`~slung.contingency.GuardOptions` fields over its defaults.
-        clock: what a re-plan's measured delay and its time limit count: ``"wall"`` (the wall
-            clock: on a machine busy with other work the re-plans get less done and take
-            effect later than on an idle one) or ``"cpu"`` (the re-planning thread's CPU time:
-            what the solve costs on a core of its own, whatever else the machine runs).
-    """
-
-    period: float = 0.1
-    time_limit: float = 0.2
-    delay: float | Literal["measured"] = "measured"
-    min_remaining: float = 0.4
-    obstacles: ObstaclePrediction = "known"
-    integral_gain: float = 6.0
-    integral_limit: float = 3.0
-    ipopt: dict[str, Any] = field(default_factory=dict)
-    planner_options: dict[str, Any] = field(default_factory=dict)
-    replan: bool = True
-    trigger: float | None = None
-    observer: bool = True
-    observer_noise: dict[str, float] = field(default_factory=dict)
-    resume: bool = True
-    compute_slowdown: float = 1.0
-    fallback: bool = True
-    fly_iterates: bool = False
-    accept_horizon: float = 2.0
-    fallback_time_limit: float | None = 1.0
-    guard: dict[str, Any] = field(default_factory=dict)
-    clock: Literal["wall", "cpu"] = "wall"
-
-    def __post_init__(self) -> None:
-        if self.clock not in ("wall", "cpu"):
-            raise ValidationError("clock", f"must be 'wall' or 'cpu', got {self.clock!r}")
-        for name in ("fallback", "fly_iterates"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
-        if self.fallback_time_limit is not None and (
-                isinstance(self.fallback_time_limit, bool) or not isinstance(self.fallback_time_limit, (int, float))
-                or not math.isfinite(self.fallback_time_limit) or self.fallback_time_limit <= 0):
-            raise ValidationError("fallback_time_limit", f"must be None or seconds > 0, got {self.fallback_time_limit!r}")
-        if isinstance(self.accept_horizon, bool) or not isinstance(self.accept_horizon, (int, float)) \
-                or not math.isfinite(self.accept_horizon) or self.accept_horizon <= 0:
-            raise ValidationError("accept_horizon", f"must be a number of seconds > 0, got {self.accept_horizon!r}")
-        from slung.contingency import GuardOptions
-
-        if not isinstance(self.guard, dict) or set(self.guard) - set(GuardOptions.__dataclass_fields__):
-            raise ValidationError("guard", f"must be a dict of {', '.join(GuardOptions.__dataclass_fields__)}, "
-                                  f"got {self.guard!r}")
-        try:
-            GuardOptions(**self.guard)
-        except ValidationError as exc:
-            raise ValidationError(exc.field, exc.reason) from exc
-        if isinstance(self.compute_slowdown, bool) or not isinstance(self.compute_slowdown, (int, float)) \
-                or not math.isfinite(self.compute_slowdown) or self.compute_slowdown <= 0:
-            raise ValidationError("compute_slowdown", f"must be a finite factor > 0, got {self.compute_slowdown!r}")
-        for name in ("observer", "resume"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
-        if not isinstance(self.observer_noise, dict) or set(self.observer_noise) - set(ObserverNoise.__dataclass_fields__):
-            raise ValidationError("observer_noise", f"must be a dict of {', '.join(ObserverNoise.__dataclass_fields__)},"
-                                  f" got {self.observer_noise!r}")
-        try:
-            ObserverNoise(**self.observer_noise)
-        except ValidationError as exc:
-            raise ValidationError(f"observer_noise.{exc.field.removeprefix('noise.')}", exc.reason) from exc
-        check_number("trigger", self.trigger, low=0.0, allow_none=True, what="None or a distance in m >= 0")
-        for name in ("period", "time_limit", "min_remaining", "integral_gain", "integral_limit"):
-            check_number(name, getattr(self, name), low=0.0, low_open=name in ("period", "time_limit"),
-                         what="a finite number >= 0 (> 0 for period and time_limit)")
-        if self.delay != "measured":
-            check_number("delay", self.delay, low=0.0, what="'measured' or a number of seconds >= 0")
-        if not isinstance(self.replan, bool):
-            raise ValidationError("replan", f"must be True or False, got {self.replan!r}")
-        if self.obstacles not in ("known", "constant-velocity"):
-            raise ValidationError("obstacles", f"must be 'known' or 'constant-velocity', got {self.obstacles!r}")
-        from slung.replan_options import check_solver_options
-
-        check_solver_options(self)  # ipopt against IPOPT's option list, planner_options as slung.plan's
 
 
 #: a re-plan starts next to its optimum: a small barrier parameter held (monotone) rather than
@@ -260,8 +132,6 @@ class Replanner:
 
     def __init__(self, scenario, plan, dt: float, options: ReplanOptions | dict[str, Any] | None = None,
                  gains: TrackerGains | None = None, hold: float = 5.0) -> None:
-        from slung.replan_options import check_replanner
-
         dt, options, hold = check_replanner(scenario, plan, dt, options, gains, hold)
         self.scenario, self.dt, self.hold = scenario, dt, hold
         self.options = options
@@ -316,9 +186,9 @@ class Replanner:
                   search="straight", options={**self._planner_options, "ipopt": self._ipopt})
 
     def _make_guard(self):
-        """The :class:`~slung.contingency.SafetyGuard` of a scenario with obstacles: with the
+        """The :class:`~slung.closedloop.contingency.SafetyGuard` of a scenario with obstacles: with the
         fallback when re-planning, else only counting (the open loop)."""
-        from slung.contingency import GuardOptions, SafetyGuard
+        from slung.closedloop.contingency import GuardOptions, SafetyGuard
 
         if not self.scenario.obstacles:
             return None
@@ -330,7 +200,7 @@ class Replanner:
 
     @property
     def safety(self) -> dict[str, int]:
-        """The guard's counts (:attr:`slung.contingency.SafetyGuard.counts`): control steps on
+        """The guard's counts (:attr:`slung.closedloop.contingency.SafetyGuard.counts`): control steps on
         a plan whose next second meets the estimated world, fallback engagements and steps,
         cut re-plans' iterates flown."""
         if self._guard is None:
@@ -339,7 +209,7 @@ class Replanner:
 
     @property
     def engagements(self) -> list:
-        """Every fallback of the episode (:class:`slung.contingency.Engagement`)."""
+        """Every fallback of the episode (:class:`slung.closedloop.contingency.Engagement`)."""
         return [] if self._guard is None else list(self._guard.engagements)
 
     # ---- state ------------------------------------------------------------------------------
@@ -373,7 +243,7 @@ class Replanner:
         velocity (3,) and UAV positions and velocities (n, 3); re-plans first when one is due.
         ``obstacles``: the obstacles as measured now (``obstacles="constant-velocity"``).
 
-        The arguments are checked (:class:`~slung.estimation.MeasurementGuard`): a wrong shape,
+        The arguments are checked (:class:`~slung.closedloop.estimation.MeasurementGuard`): a wrong shape,
         a time not finite, negative or earlier than the last is a ValidationError naming it; a
         measurement holding NaN, or one far from where the last one puts the team, is a sensor
         fault, replaced by that prediction (the observer predicts instead of correcting)."""
@@ -481,7 +351,7 @@ class Replanner:
     def _iterate_ok(self, new, t: float) -> bool:
         """Whether the last iterate ``new`` of a re-plan measured at ``t`` that did not succeed
         may be flown (``fly_iterates``): nearly feasible, and its first ``accept_horizon``
-        seconds clear of the world as estimated now (:mod:`slung.contingency`)."""
+        seconds clear of the world as estimated now (:mod:`slung.closedloop.contingency`)."""
         if not self.options.fly_iterates or self._guard is None or new.states is None:
             return False
         violation = new.stats.get("constraint_violation")
@@ -573,7 +443,7 @@ def obstacle_centre(obstacle) -> np.ndarray:
 
 def _measurement_of(plan) -> tuple[np.ndarray, ...]:
     """The measurement (payload, its velocity, UAVs, their velocities) of a plan's first state."""
-    from slung.kinematics import uav_positions, uav_velocities
+    from slung.model.kinematics import uav_positions, uav_velocities
 
     sys = plan.scenario.system
     lengths = np.asarray(sys.cable_length, float)

@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from slung.dynamics import Model
 from slung.errors import ValidationError
-from slung.untrusted import check_number, real_array, short_repr
+from slung.infra.untrusted import check_number, real_array, short_repr
+from slung.model.dynamics import Model
 
 
 @dataclass(frozen=True)
@@ -241,7 +241,7 @@ class MeasurementGuard:
 
 
 def _centre(obstacle) -> np.ndarray:
-    """A reference point (3,) m of an obstacle that moves with it (as slung.replanning's)."""
+    """A reference point (3,) m of an obstacle that moves with it (as slung.closedloop.replanning's)."""
     if hasattr(obstacle, "half_size"):
         return np.asarray(obstacle.center, float)
     return np.array([*obstacle.center, obstacle.base], float)
