@@ -24,7 +24,8 @@ def test_runtime_tuples_are_the_literal_values():
 def test_public_signatures_use_the_literals():
     hints = get_type_hints(slung.plan)
     assert hints["collision"] == choices.Collision and hints["integrator"] == choices.Integrator
-    env = get_type_hints(TransportEnv.__init__)
+    # the env's hints name Scenario and Plan, imported for type checkers only
+    env = get_type_hints(TransportEnv.__init__, localns={"Scenario": slung.Scenario, "Plan": slung.Plan})
     assert (env["task"], env["backend"], env["action"]) == (choices.Task, choices.Backend, choices.Action)
     assert get_type_hints(fly_plan)["backend"] == choices.Backend
 

@@ -146,12 +146,16 @@ def test_crashed_worker_is_replaced_and_recorded(tmp_path):
 
 
 def test_cli_solve_in_process(tmp_path, capsys):
-    rc = cli_main(["solve", "forest-2uav", "--count", "3", "--out", str(tmp_path / "d"), "--expert", FAKE,
+    # the fake solves records 4 and 5 of the first six (a run where every record fails ends with 1)
+    rc = cli_main(["solve", "forest-2uav", "--count", "6", "--out", str(tmp_path / "d"), "--expert", FAKE,
                    "--no-progress", "--option", "sleep=0", "--json", str(tmp_path / "s.json")])
     assert rc == 0
     printed = capsys.readouterr().out
-    assert "solves/min" in printed and "3 produced now" in printed
-    assert json.loads((tmp_path / "s.json").read_text())["produced"] == 3
+    assert "solves/min" in printed and "6 produced now" in printed
+    assert json.loads((tmp_path / "s.json").read_text())["produced"] == 6
+    rc = cli_main(["solve", "forest-2uav", "--count", "3", "--out", str(tmp_path / "f"), "--expert", FAKE,
+                   "--no-progress", "--option", "sleep=0"])
+    assert rc == 1, "every one of the first three records fails"
     assert cli_main(["solve", "no-such-suite", "--out", str(tmp_path / "e")]) == 2
 
 

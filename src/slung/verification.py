@@ -177,6 +177,10 @@ def _dense_from_nodes(plan, pieces: np.ndarray) -> np.ndarray:
     return np.concatenate([dense, pieces[-1, -1:]], axis=0)
 
 
+#: what :func:`verify` reads of a :class:`slung.Plan`
+_PLAN_FIELDS = ("scenario", "status", "states", "controls", "t_final", "nodes")
+
+
 def verify(plan, *, substeps: int = 20, tolerances: dict[str, float] | None = None,
            accuracy: float = ACCURACY_M) -> Report:
     """Check ``plan`` against every limit of its scenario on a fine RK4 re-simulation.
@@ -188,9 +192,8 @@ def verify(plan, *, substeps: int = 20, tolerances: dict[str, float] | None = No
         accuracy: allowed payload error (m) at the nodes and at the goal.
     """
     from slung.infra.untrusted import check_number
-    from slung.planner.result import Plan
 
-    if not isinstance(plan, Plan):
+    if not all(hasattr(plan, name) for name in _PLAN_FIELDS):  # a Plan (not imported: the planner imports this)
         raise ValidationError("plan", f"must be a slung.Plan (slung.Plan.load(path) reads a file), "
                               f"got {type(plan).__name__}")
     substeps = check_number("substeps", substeps, low=1, high=10_000, integer=True)

@@ -23,8 +23,8 @@ from slung.infra.console import key_value
 
 def add_dagger_command(subparsers: Any) -> None:
     """Register ``slung train dagger``."""
+    from slung.learn.tracking.cli_common import add_net_arguments
     from slung.learn.tracking.dagger import BACKENDS
-    from slung.learn.tracking.train_cli import _net_args
 
     p = subparsers.add_parser("dagger", help="DAgger: tracking students labelled by the re-planner (resumable)",
                               description="Roll the student out with the disturbances, label every visited state "
@@ -48,7 +48,7 @@ def add_dagger_command(subparsers: Any) -> None:
     p.add_argument("--patience", type=int, default=15)
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--lr", type=float, default=1e-3)
-    _net_args(p)
+    add_net_arguments(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-final-rollouts", action="store_true", help="do not fly the last student once more")
     p.add_argument("--run", required=True, type=Path, help="run folder (labels, per-iteration students; resumable)")
@@ -65,15 +65,15 @@ def add_dagger_command(subparsers: Any) -> None:
 def _train_dagger(args: argparse.Namespace) -> int:
     import torch
 
+    from slung.learn.tracking.cli_common import command_line, net_options, save_with_card
     from slung.learn.tracking.dagger import DaggerConfig, run_dagger
-    from slung.learn.tracking.train_cli import _command, _net, _save
 
     torch.set_num_threads(1)
     try:
         config = DaggerConfig(str(args.solutions), count=args.count, seeds=args.seeds, iterations=args.iterations,
                               backend=args.sim, action=args.action, multiagent=args.multiagent,
                               disturbances=args.disturbances, beta_decay=args.beta_decay,
-                              replan_options=dict(args.replan_option), net=_net(args), max_epochs=args.max_epochs,
+                              replan_options=dict(args.replan_option), net=net_options(args), max_epochs=args.max_epochs,
                               patience=args.patience, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
                               env_options=dict(args.option), final_rollouts=not args.no_final_rollouts)
         report = run_dagger(config, args.run, workers=args.workers, backend=args.backend, address=args.address,
@@ -86,8 +86,8 @@ def _train_dagger(args: argparse.Namespace) -> int:
         if args.out is not None:
             if report.policy is None:
                 raise SlungError("no student trained")
-            report.policy.card["command"] = _command(args, "dagger")
-            print(_save(report.policy, args.out))
+            report.policy.card["command"] = command_line(args, "dagger")
+            print(save_with_card(report.policy, args.out))
     except SlungError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

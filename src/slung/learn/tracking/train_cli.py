@@ -13,7 +13,6 @@ its model card (``.md`` and ``-curves.png``) beside it. Bad input: ``error: ...`
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -22,6 +21,12 @@ from typing import Any
 from slung.envs.config import ACTIONS
 from slung.errors import SlungError, ValidationError
 from slung.infra.console import key_value
+from slung.learn.tracking.cli_common import (
+    add_net_arguments,
+    command_line,
+    net_options,
+    save_with_card,
+)
 
 
 def add_train_commands(subparsers: Any) -> None:
@@ -41,7 +46,7 @@ def add_train_commands(subparsers: Any) -> None:
     bc.add_argument("--weight-decay", type=float, default=0.0)
     bc.add_argument("--patience", type=int, default=20, help="epochs without validation gain before stopping")
     bc.add_argument("--val-fraction", type=float, default=0.2, help="share of episodes held out for validation")
-    _net_args(bc)
+    add_net_arguments(bc)
     bc.add_argument("--seed", type=int, default=0)
     bc.add_argument("--no-progress", action="store_true")
     bc.set_defaults(handler=_train_bc)
@@ -86,7 +91,7 @@ def add_train_commands(subparsers: Any) -> None:
     ppo.add_argument("--eval-every", type=int, default=25_000,
                      help="steps between evaluations of the deterministic policy on fixed episodes (0: none)")
     ppo.add_argument("--eval-episodes", type=int, default=8)
-    _net_args(ppo)
+    add_net_arguments(ppo)
     ppo.add_argument("--log-dir", type=Path, default=None, help="SB3 CSV log folder (default: none written)")
     ppo.add_argument("--no-progress", action="store_true")
     ppo.set_defaults(handler=_train_ppo)
@@ -95,56 +100,17 @@ def add_train_commands(subparsers: Any) -> None:
     add_dagger_command(subparsers)  # train dagger
 
 
-def _net_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--net", default="128,128", help="hidden layer sizes of the policy and value MLPs")
-    p.add_argument("--activation", default="tanh", choices=["tanh", "relu", "elu"])
-    p.add_argument("--sde", action="store_true",
-                   help="generalised state-dependent exploration (SB3 use_sde: noise smooth in time)")
-
-
-def _net(args: argparse.Namespace) -> dict[str, Any]:
-    try:
-        sizes = [int(s) for s in args.net.split(",") if s.strip()]
-    except ValueError as exc:
-        raise ValidationError("net", f"needs comma-separated layer sizes, got {args.net!r}") from exc
-    return {"net_arch": sizes, "activation": args.activation, "use_sde": args.sde}
-
-
-def _command(args: argparse.Namespace, name: str) -> str:
-    """The command line of ``args`` (every option spelled out, defaults included), for the card."""
-    parts = ["slung", "train", name]
-    for key, value in vars(args).items():
-        if key in ("handler", "command", "train_command") or value is None or value is False:
-            continue
-        flag = "--" + key.replace("_", "-")
-        if value is True:
-            parts.append(flag)
-        elif isinstance(value, list):
-            parts += [f"{flag} {k}={json.dumps(v)}" for k, v in value]
-        else:
-            parts.append(f"{flag} {value}")
-    return " ".join(parts)
-
-
-def _save(tp, out: Path) -> str:
-    from slung.learn.tracking.card import write_tracking_card
-
-    path = tp.save(out)
-    card = write_tracking_card(tp, path)
-    return f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) and {card}"
-
-
 def _train_bc(args: argparse.Namespace) -> int:
     from slung.learn.tracking.bc import load_demos, train_bc
 
     try:
         demos = load_demos(args.demos, multiagent=args.multiagent, progress=not args.no_progress)
-        tp, report = train_bc(demos, net=_net(args), loss=args.loss, max_epochs=args.max_epochs,
+        tp, report = train_bc(demos, net=net_options(args), loss=args.loss, max_epochs=args.max_epochs,
                               batch_size=args.batch_size, lr=args.lr, weight_decay=args.weight_decay,
                               patience=args.patience, val_fraction=args.val_fraction, seed=args.seed,
                               progress=not args.no_progress)
-        tp.card["command"] = _command(args, "bc")
-        done = _save(tp, args.out)
+        tp.card["command"] = command_line(args, "bc")
+        done = save_with_card(tp, args.out)
     except SlungError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -199,10 +165,10 @@ def _train_ppo(args: argparse.Namespace) -> int:
                            eval_episodes=args.eval_episodes, batched=args.batched)
         options = _env_options(args)
         t0 = time.perf_counter()
-        tp = train_ppo(options, multiagent=args.multiagent, init=init, net=_net(args), config=config,
+        tp = train_ppo(options, multiagent=args.multiagent, init=init, net=net_options(args), config=config,
                        seed=args.seed, progress=not args.no_progress, log_dir=args.log_dir)
-        tp.card["command"] = _command(args, "ppo")
-        done = _save(tp, args.out)
+        tp.card["command"] = command_line(args, "ppo")
+        done = save_with_card(tp, args.out)
     except SlungError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
