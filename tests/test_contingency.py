@@ -151,3 +151,88 @@ def test_a_push_kicks_the_pushed_body_once(sim1_plan, backend):
     assert np.allclose(speeds["calm"][:before], speeds["push"][:before], atol=1e-9)
     kick = np.linalg.norm(speeds["push"][-1] - speeds["calm"][-1])
     assert kick > 0.05
+
+
+def _crossing_the_line(plan, speed: float, fraction: float, when: float):
+    """The plan's world with one tall cylinder (and nothing else) crossing the straight
+    start-goal line at ``fraction`` of the way at ``when`` s, square to it."""
+    sc = plan.scenario
+    a, b = np.asarray(sc.start.payload[:2]), np.asarray(sc.goal.payload[:2])
+    along = (b - a) / np.linalg.norm(b - a)
+    across = np.array([-along[1], along[0]])
+    centre = a + fraction * (b - a) - across * speed * when
+    crosser = Cylinder((float(centre[0]), float(centre[1])), 0.15, 8.0,
+                       velocity=(float(across[0] * speed), float(across[1] * speed), 0.0))
+    return sc.replace(obstacles=(crosser,))
+
+
+def test_the_wait_then_go_guess_waits_for_a_crosser_to_pass(sim1_plan):
+    """From a held state the guess holds until the straight line is clear of the crosser as it
+    moves, then flies it: its first node is the start, its path keeps the clearance asked
+    for at every node, and it waits only when the straight line would meet the crosser."""
+    from slung.contingency import ObstacleTrack, body_clearance, wait_then_go_guess
+    from slung.planner.guess import straight_line_guess
+
+    start = np.concatenate([sim1_plan.scenario.start.q(), np.zeros(sim1_plan.scenario.system.nq)])
+    nq, nodes = sim1_plan.scenario.system.nq, sim1_plan.nodes
+    t_go = straight_line_guess(sim1_plan.scenario, nodes, start)["t_final"]
+    world = _crossing_the_line(sim1_plan, 0.5, 0.5, 0.5 * t_go)
+    guess, wait = wait_then_go_guess(world, nodes, start, 0.3)
+    assert wait > 0.0 and guess["t_final"] == pytest.approx(wait + t_go)
+    assert guess["states"].shape == (nodes + 1, 2 * nq) and guess["controls"].shape == (nodes, 3 * world.system.n)
+    np.testing.assert_allclose(guess["states"][0], start)
+    np.testing.assert_allclose(guess["states"][-1, :nq], world.goal.q())
+    track = ObstacleTrack(world.obstacles, np.array([o.velocity for o in world.obstacles]), known=True)
+    times = np.linspace(0.0, guess["t_final"], nodes + 1)
+    assert body_clearance(world.system, world.body, track, times, guess["states"][:, :nq]).min() >= 0.3 - 0.05
+    # the straight line flown at once would meet it
+    straight = straight_line_guess(world, nodes, start)
+    times = np.linspace(0.0, straight["t_final"], nodes + 1)
+    assert body_clearance(world.system, world.body, track, times, straight["states"][:, :nq]).min() < 0.3
+    # a crosser that has passed already: no wait, the straight line itself
+    gone, wait = wait_then_go_guess(_crossing_the_line(sim1_plan, 0.5, 0.5, -6.0), nodes, start, 0.3)
+    assert wait == 0.0
+    np.testing.assert_allclose(gone["states"], straight["states"])
+
+
+@pytest.mark.parametrize("fresh", [True, False])
+def test_a_held_team_replans_from_where_the_contingency_puts_it(sim1_plan, fresh):
+    """While the fallback flies, re-plans go on after the plan in force's clock has run out
+    (min_remaining counts a plan that is flown); with ``fresh_guess`` each starts from the
+    wait-then-go guess out of the contingency's state one delay ahead, and its plan's clock
+    starts there, taking effect no earlier."""
+    from slung.replanning import WAIT_CLEARANCE
+
+    from slung.families import believed_world
+
+    world = _crossing_the_line(sim1_plan, 0.5, 0.5, 3.0)
+    first = slung.plan(believed_world(world, 0.0), search="straight")  # the crosser believed standing
+    assert first.success
+    options = slung.ReplanOptions(delay=0.3, fallback_time_limit=0.3, fresh_guess=fresh, obstacles="known")
+    replanner = slung.Replanner(world, first, 0.02, options)
+    sys = world.system
+    guard = replanner._guard
+    t = first.t_final + 1.0  # the first plan's clock has run out
+    state = first.sample(np.array([0.3 * first.t_final]))[0]
+    brake = contingency_reference(sys, state, 0.02, 1.5, None, 3.0)
+    guard.contingency = (brake, t - 0.5, "brake")
+    guard.engagements.append(slung.contingency.Engagement(t - 0.5, -1.0, "brake"))
+    replanner._next_replan = t
+    p, a, b = sys.unpack_q(state[: sys.nq])
+    v, ad, bd = sys.unpack_q(state[sys.nq:])
+    lengths = np.asarray(sys.cable_length)
+    replanner.thrust(t, p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths),
+                     world.obstacles_at(t))
+    assert len(replanner.log) == 1
+    problem = replanner.log[0].problem
+    if not fresh:
+        assert problem.guess is None
+        return
+    ahead = brake.states[brake.index(int(round((t + 0.3 - (t - 0.5)) / 0.02)))]
+    np.testing.assert_allclose(problem.start[:3], ahead[:3], atol=1e-9)
+    assert problem.guess is not None and problem.guess["t_final"] > 0
+    np.testing.assert_allclose(problem.guess["states"][0], problem.start)
+    assert WAIT_CLEARANCE > 0
+    if replanner._pending is not None:
+        _, origin, effective = replanner._pending
+        assert origin == pytest.approx(t + 0.3) and effective >= origin - 1e-9

@@ -331,3 +331,44 @@ class SafetyGuard:
         if scores[best] < scores[0] + 0.05:
             best = 0
         return candidates[best][0], t, candidates[best][1]
+
+
+def wait_then_go_guess(scenario: Scenario, nodes: int, start: np.ndarray, clearance: float, step: float = 0.25,
+                       longest: float = 8.0, check_dt: float = 0.1) -> tuple[dict, float]:
+    """A re-plan's guess from ``start`` (nx,) in ``scenario`` (its obstacles where they are now,
+    moving at their velocities): hold where the team is for a wait ``w``, then the straight
+    line to the goal (:func:`slung.planner.guess.straight_line_guess`), ``w`` the first multiple
+    of ``step`` s up to ``longest`` whose path keeps ``clearance`` (m) from every obstacle as
+    it moves (checked every ``check_dt`` s). A guess behind a crosser rather than through it:
+    the shifted plan a held team would otherwise be warm-started from runs through it.
+    Returns (the guess dict, w)."""
+    from slung.planner.guess import straight_line_guess
+
+    system = scenario.system
+    nq = system.nq
+    x0 = np.asarray(start, float).copy()
+    go = straight_line_guess(scenario, nodes, x0)
+    t_go = float(go["t_final"])
+    velocities = np.array([o.velocity for o in scenario.obstacles], float).reshape(-1, 3)
+    track = ObstacleTrack(scenario.obstacles, velocities, known=True)
+    fine = np.linspace(0.0, 1.0, max(int(math.ceil(t_go / check_dt)), 2) + 1)
+    law = 3 * fine**2 - 2 * fine**3
+    q_go = x0[None, :nq] + law[:, None] * (scenario.goal.q() - x0[:nq])[None]
+    wait = 0.0
+    for wait in np.arange(0.0, longest + 1e-9, step):
+        q = np.concatenate([x0[None, :nq], q_go])
+        times = np.concatenate([[0.0], wait + fine * t_go])
+        if float(body_clearance(system, scenario.body, track, times, q).min()) >= clearance:
+            break
+    wait = float(wait)
+    total = wait + t_go
+    tau = np.linspace(0.0, total, nodes + 1)
+    phase = np.clip((tau - wait) / t_go, 0.0, 1.0)
+    s, s_dot = 3 * phase**2 - 2 * phase**3, (6 * phase - 6 * phase**2) / t_go
+    q0, q1 = x0[:nq], scenario.goal.q()
+    q = q0 + s[:, None] * (q1 - q0)
+    qd = s_dot[:, None] * (q1 - q0)
+    qd[0] = x0[nq:]
+    _, alpha, beta = system.unpack_q(q)
+    controls = np.stack([system.hover_control(alpha[k], beta[k]) for k in range(nodes)])
+    return {"t_final": total, "states": np.concatenate([q, qd], axis=1), "controls": controls}, wait

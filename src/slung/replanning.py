@@ -103,6 +103,12 @@ class ReplanOptions:
         fallback_time_limit: the time limit of a re-plan made while the fallback flies (the
             team braked or evading, safe for now: the re-plan may take longer to find the way
             on); None: ``time_limit``.
+        fresh_guess: True warm-starts a re-plan made while the fallback flies (in a world with
+            moving obstacles) not from the plan in force shifted, nor from a cut re-plan's last
+            iterate, but from the held state: hold until the straight line to the goal is clear
+            of the obstacles as predicted, then fly it
+            (:func:`slung.contingency.wait_then_go_guess`). False: the shifted plan, as every
+            other re-plan.
         guard: :class:`~slung.contingency.GuardOptions` fields over its defaults.
         clock: what a re-plan's measured delay and its time limit count: ``"wall"`` (the wall
             clock: on a machine busy with other work the re-plans get less done and take
@@ -129,13 +135,14 @@ class ReplanOptions:
     fly_iterates: bool = False
     accept_horizon: float = 2.0
     fallback_time_limit: float | None = 1.0
+    fresh_guess: bool = True
     guard: dict[str, Any] = field(default_factory=dict)
     clock: Literal["wall", "cpu"] = "wall"
 
     def __post_init__(self) -> None:
         if self.clock not in ("wall", "cpu"):
             raise ValidationError("clock", f"must be 'wall' or 'cpu', got {self.clock!r}")
-        for name in ("fallback", "fly_iterates"):
+        for name in ("fallback", "fly_iterates", "fresh_guess"):
             if not isinstance(getattr(self, name), bool):
                 raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
         if self.fallback_time_limit is not None and (
@@ -200,6 +207,11 @@ REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "acceptable_obj_change_tol
 REPLAN_PLANNER_OPTIONS: dict[str, Any] = {"verify_substeps": 5, "tension_margin": 0.3}
 
 
+#: m: the clearance from the obstacles (as predicted to move) that the path of a held team's
+#: fresh guess keeps (:func:`slung.contingency.wait_then_go_guess`)
+WAIT_CLEARANCE = 0.3
+
+
 #: the largest constraint violation (IPOPT's, scaled: m, N, rad) of a re-plan's last iterate
 #: that ``fly_iterates`` flies
 ITERATE_VIOLATION = 0.005
@@ -210,12 +222,15 @@ class ReplanProblem:
     """What one re-plan solves: a plan from ``start`` (nx,) to the goal in ``world`` (the
     scenario as the re-plan sees it), warm-started with the plan ``warm_from`` (the plan in
     force, or the last iterate of a re-plan its time limit cut) shifted by ``shift`` s along
-    it (:func:`solve_replan`)."""
+    it (:func:`solve_replan`); or, when ``guess`` is given (a guess dict, e.g.
+    :func:`slung.contingency.wait_then_go_guess`), from that guess on ``warm_from``'s N and
+    obstacles."""
 
     world: Any
     warm_from: Any
     shift: float
     start: np.ndarray
+    guess: dict[str, Any] | None = None
 
 
 def solve_replan(problem: ReplanProblem, planner_options: dict[str, Any], ipopt: dict[str, Any],
@@ -225,7 +240,14 @@ def solve_replan(problem: ReplanProblem, planner_options: dict[str, Any], ipopt:
     (:func:`~slung.planner.shift.shifted_guess`), under ``planner_options``, IPOPT options
     ``ipopt`` and ``time_limit`` (s)."""
     warm = problem.warm_from
-    guess = shifted_guess(warm, min(problem.shift, warm.t_final * (1 - 1e-9)), problem.start)
+    if problem.guess is not None:
+        guess = dict(problem.guess)
+        kept = warm.multipliers.get("kept_obstacles")
+        if kept is not None:  # the warm start's obstacles: the same NLP shape, nothing built
+            guess.setdefault("kept_obstacles", kept)
+    else:
+        # a plan whose clock has not started yet (made for a held team) is shifted by nothing
+        guess = shifted_guess(warm, min(max(problem.shift, 0.0), warm.t_final * (1 - 1e-9)), problem.start)
     return plan_task(problem.world, nodes=warm.nodes, initial_state=problem.start, initial_guess=guess,
                      search="straight", time_limit=time_limit, options={**planner_options, "ipopt": ipopt})
 
@@ -385,7 +407,11 @@ class Replanner:
         state = self._state(t, payload, payload_vel, uav, uav_vel) if self.options.replan else None
         if state is not None and t + 1e-9 >= self._next_replan:
             self._next_replan = t + self.options.period
-            if self.plan.t_final - (t - self.origin) > self.options.min_remaining and self._off_plan(t, payload):
+            # while the fallback flies, the plan in force is not flown: its clock running out
+            # says nothing of the way left (a held team stopped re-planning for good)
+            held = self._held()
+            if held or (self.plan.t_final - (t - self.origin) > self.options.min_remaining
+                        and self._off_plan(t, payload)):
                 self._replan(t, state, obstacles)
                 self._take_pending(t)
         reference, tracker, origin = self.reference, self.tracker, self.origin
@@ -442,6 +468,11 @@ class Replanner:
             self._use(plan, origin)
             self._new_plan = True
 
+    def _held(self) -> bool:
+        """Whether the fallback flies (and no plan that took effect since may end it: the team
+        then flies that plan, not the contingency)."""
+        return self._guard is not None and self._guard.engaged and not self._new_plan
+
     def _replan(self, t: float, measured: np.ndarray, obstacles: tuple | None) -> None:
         """Plan from ``measured`` (nx,) at ``t``; queue the plan to take effect after its delay."""
         clock = time.thread_time if self.options.clock == "cpu" else time.perf_counter
@@ -449,12 +480,28 @@ class Replanner:
         warm_from, origin = self.plan, self.origin
         if self._unfinished is not None and t - self._unfinished[1] < self._unfinished[0].t_final:
             warm_from, origin = self._unfinished
-        problem = ReplanProblem(self._world_at(t, obstacles), warm_from, t - origin,
-                                admissible_start(self.scenario, measured, self._planner_options))
         slowdown = float(self.options.compute_slowdown)
         limit = self.options.time_limit
-        if self._guard is not None and self._guard.engaged and self.options.fallback_time_limit is not None:
+        held = self._held()
+        if held and self.options.fallback_time_limit is not None:
             limit = self.options.fallback_time_limit
+        world = self._world_at(t, obstacles)
+        guess, lead = None, 0.0
+        if held and self.options.fresh_guess and self.scenario.moving and self._guard.contingency is not None:
+            # a held team: the plan in force (and the iterates resumed from it) runs through the
+            # crosser it was braked for; start again from where the team is, behind the crosser,
+            # and from where the contingency puts it once this re-plan can take effect, not from
+            # where it was measured (a plan that leaves before it takes effect starts with a jump)
+            from slung.contingency import wait_then_go_guess
+
+            lead = limit if self.options.delay == "measured" else float(self.options.delay)
+            ref, c_origin, _ = self._guard.contingency
+            measured = ref.states[int(ref.index(int(round((t + lead - c_origin) / self.dt))))]
+            world = world.at_time(lead)
+        start = admissible_start(self.scenario, measured, self._planner_options)
+        if lead:
+            guess, _ = wait_then_go_guess(world, warm_from.nodes, start, WAIT_CLEARANCE)
+        problem = ReplanProblem(world, warm_from, t - origin, start, guess)
         try:
             with use_clock(clock):
                 new = solve_replan(problem, self._planner_options, self._ipopt, limit / slowdown)
@@ -470,13 +517,14 @@ class Replanner:
         wall = (clock() - t0) * slowdown
         self._unfinished = (new, t) if cut and self.options.resume else None
         delay = wall if self.options.delay == "measured" else float(self.options.delay)
-        effective = t + delay
+        # a held team's plan starts where the contingency puts it at t + lead: not before
+        effective = t + max(delay, lead)
         # one solver: the next re-plan starts once this one is done
         self._next_replan = max(self._next_replan, effective)
         self.log.append(Replan(t, new.status.value, int(new.stats.get("iterations", 0)), wall,
                                float(new.t_final), effective if flown else math.nan, new, problem))
         if flown:
-            self._pending = (new, t, effective)
+            self._pending = (new, t + lead, effective)
 
     def _iterate_ok(self, new, t: float) -> bool:
         """Whether the last iterate ``new`` of a re-plan measured at ``t`` that did not succeed
