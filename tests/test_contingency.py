@@ -236,3 +236,21 @@ def test_a_held_team_replans_from_where_the_contingency_puts_it(sim1_plan, fresh
     if replanner._pending is not None:
         _, origin, effective = replanner._pending
         assert origin == pytest.approx(t + 0.3) and effective >= origin - 1e-9
+
+
+def test_the_replans_tension_margin_stays_under_the_hover_tensions():
+    """A plan ends hovering at the goal: a tension margin over the hover tensions there makes
+    every re-plan infeasible (ambush-3uav test 2 hovers a cable at 0.36 N, T_min 0.2 N), so the
+    re-planner's default margin is cut down to them, and only there."""
+    from slung.families import Suite
+    from slung.replanning import REPLAN_PLANNER_OPTIONS, TENSION_SLACK, endpoint_tensions, feasible_tension_margin
+
+    default = REPLAN_PLANNER_OPTIONS["tension_margin"]
+    tight = Suite.load("ambush-3uav").scenario("test", 2)
+    hover = endpoint_tensions(tight)
+    assert hover.shape == (2, tight.system.n) and hover.min() < tight.limits.tension_min + default
+    margin = feasible_tension_margin(tight, default)
+    assert 0.0 < margin < default
+    assert margin == pytest.approx(hover.min() - tight.limits.tension_min - TENSION_SLACK)
+    roomy = slung.Scenario.load("paper-sim2")
+    assert feasible_tension_margin(roomy, default) == default

@@ -212,6 +212,11 @@ REPLAN_PLANNER_OPTIONS: dict[str, Any] = {"verify_substeps": 5, "tension_margin"
 WAIT_CLEARANCE = 0.3
 
 
+#: N: what the re-plans' tension margin keeps below the least hover tension at the start and
+#: the goal (:func:`feasible_tension_margin`)
+TENSION_SLACK = 0.02
+
+
 #: the largest constraint violation (IPOPT's, scaled: m, N, rad) of a re-plan's last iterate
 #: that ``fly_iterates`` flies
 ITERATE_VIOLATION = 0.005
@@ -289,6 +294,8 @@ class Replanner:
         self.options = options
         self.gains = gains
         self._planner_options = {**REPLAN_PLANNER_OPTIONS, **self.options.planner_options}
+        if "tension_margin" not in self.options.planner_options:
+            self._planner_options["tension_margin"] = feasible_tension_margin(scenario, REPLAN_PLANNER_OPTIONS["tension_margin"])
         self._ipopt = {**REPLAN_IPOPT, **self.options.ipopt}
         self._nq = scenario.system.nq
         self._observer = (StateObserver(scenario.system, self.dt, ObserverNoise(**self.options.observer_noise))
@@ -595,6 +602,32 @@ def replan_statistics(records: Sequence[dict[str, Any]]) -> dict[str, float]:
     return {"replans": int(its.size), "iterations_median": float(np.median(its)),
             "iterations_p95": float(np.percentile(its, 95)), "wall_median_s": float(np.median(wall)),
             "wall_p95_s": float(np.percentile(wall, 95)), "used_rate": float(used.mean())}
+
+
+def endpoint_tensions(scenario) -> np.ndarray:
+    """The cable tensions (2, n) N of the team hovering at rest in the scenario's start and goal
+    configurations (where every plan begins or ends)."""
+    from slung.fast_model import FastModel
+
+    system = scenario.system
+    model = FastModel(system)
+    out = []
+    for config in (scenario.start, scenario.goal):
+        q = np.asarray(config.q(), float)
+        _, alpha, beta = system.unpack_q(q)
+        u = np.asarray(system.hover_control(alpha, beta), float).reshape(-1)
+        _, tension = model.accelerations_and_tensions(np.concatenate([q, np.zeros(system.nq)]), u)
+        out.append(np.asarray(tension, float).reshape(-1))
+    return np.array(out)
+
+
+def feasible_tension_margin(scenario, margin: float, slack: float = TENSION_SLACK) -> float:
+    """``margin`` (N over T_min), or less where the team hovering at its start or goal holds
+    less: a plan ends at rest at the goal, with the hover tensions, so a margin above them makes
+    every plan infeasible (on some ambush-3uav tasks a cable carries 0.36-0.44 N there, under
+    T_min + 0.3 N); ``slack`` N is kept below them."""
+    low = float(endpoint_tensions(scenario).min()) - float(scenario.limits.tension_min) - slack
+    return float(min(margin, max(low, 0.0)))
 
 
 def admissible_start(scenario, measured: np.ndarray, planner_options: dict[str, Any] | None = None) -> np.ndarray:
