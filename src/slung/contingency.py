@@ -52,19 +52,23 @@ class GuardOptions:
     """How :class:`SafetyGuard` checks and falls back (m, s, m/s^2).
 
     Attributes:
-        horizon: seconds ahead of the reference flown that must stay clear (1 s).
+        horizon: seconds ahead of the reference flown that must stay clear (2 s: with 1 s a
+            crosser coming up from behind at the team's own pace was seen only when no
+            evasion could clear it any more; ambush-3uav test 14 and 18).
         margin: clearance (m) below which a reference meets an obstacle.
         check_dt: time between the check's samples.
-        contingency_horizon: seconds over which the contingencies are compared.
+        contingency_horizon: seconds over which the contingencies are compared (6 s: over
+            3 s an evasion along a crosser's own heading looked clear and was then caught
+            up with where it held, pinned against a standing cylinder).
         decel: the contingency's payload acceleration bound.
         evade_distance: how far an evading contingency goes.
         headings: evasion directions (evenly spread in the horizontal plane; 0: brake only).
     """
 
-    horizon: float = 1.0
+    horizon: float = 2.0
     margin: float = 0.0
     check_dt: float = 0.1
-    contingency_horizon: float = 3.0
+    contingency_horizon: float = 6.0
     decel: float = 1.5
     evade_distance: float = 1.5
     headings: int = 8

@@ -93,7 +93,7 @@ class ReplanOptions:
             A fixed ``delay`` is left as it is.
         fallback: True flies a contingency (brake, hold or evade; :mod:`slung.contingency`)
             whenever the plan in force meets the estimated world within ``guard["horizon"]``
-            (1 s), until a plan that does not takes effect; False flies the plan in force
+            (2 s), until a plan that does not takes effect; False flies the plan in force
             whatever (the check still counts those steps: ``Replanner.safety``).
         fly_iterates: True flies the last iterate of a re-plan that did not succeed (its time
             limit cut it, or IPOPT gave up) when it is nearly feasible (constraint violation
@@ -360,7 +360,7 @@ class Replanner:
     @property
     def safety(self) -> dict[str, int]:
         """The guard's counts (:attr:`slung.contingency.SafetyGuard.counts`): control steps on
-        a plan whose next second meets the estimated world, fallback engagements and steps,
+        a plan whose next ``guard["horizon"]`` s meet the estimated world, fallback engagements and steps,
         cut re-plans' iterates flown."""
         if self._guard is None:
             return {}
