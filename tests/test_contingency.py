@@ -201,9 +201,8 @@ def test_a_held_team_replans_from_where_the_contingency_puts_it(sim1_plan, fresh
     (min_remaining counts a plan that is flown); with ``fresh_guess`` each starts from the
     wait-then-go guess out of the contingency's state one delay ahead, and its plan's clock
     starts there, taking effect no earlier."""
-    from slung.replanning import WAIT_CLEARANCE
-
     from slung.families import believed_world
+    from slung.replanning import WAIT_CLEARANCE
 
     world = _crossing_the_line(sim1_plan, 0.5, 0.5, 3.0)
     first = slung.plan(believed_world(world, 0.0), search="straight")  # the crosser believed standing
@@ -243,7 +242,12 @@ def test_the_replans_tension_margin_stays_under_the_hover_tensions():
     every re-plan infeasible (ambush-3uav test 2 hovers a cable at 0.36 N, T_min 0.2 N), so the
     re-planner's default margin is cut down to them, and only there."""
     from slung.families import Suite
-    from slung.replanning import REPLAN_PLANNER_OPTIONS, TENSION_SLACK, endpoint_tensions, feasible_tension_margin
+    from slung.replanning import (
+        REPLAN_PLANNER_OPTIONS,
+        TENSION_SLACK,
+        endpoint_tensions,
+        feasible_tension_margin,
+    )
 
     default = REPLAN_PLANNER_OPTIONS["tension_margin"]
     tight = Suite.load("ambush-3uav").scenario("test", 2)
@@ -254,3 +258,27 @@ def test_the_replans_tension_margin_stays_under_the_hover_tensions():
     assert margin == pytest.approx(hover.min() - tight.limits.tension_min - TENSION_SLACK)
     roomy = slung.Scenario.load("paper-sim2")
     assert feasible_tension_margin(roomy, default) == default
+
+
+def test_a_crosser_from_behind_is_evaded_across_its_path_not_along_it(sim1_plan):
+    """A cylinder coming up behind the team at about its pace: the contingency flown stays
+    clear of it over the whole comparison (6 s by default), and it is not the evasion straight
+    along the cylinder's heading (which it would catch up with where it holds)."""
+    sc = sim1_plan.scenario
+    t = 0.5 * sim1_plan.t_final
+    state = sim1_plan.sample(np.array([t]))[0]
+    nq = sc.system.nq
+    heading = state[nq: nq + 2] / np.linalg.norm(state[nq: nq + 2])
+    behind = state[:2] - 2.6 * heading
+    crosser = Cylinder((float(behind[0]), float(behind[1])), 0.15, 8.0,
+                       velocity=(float(0.55 * heading[0]), float(0.55 * heading[1]), 0.0))
+    world = sc.replace(obstacles=(crosser,))
+    guard = SafetyGuard(world, 0.02, GuardOptions(), known=True)
+    guard.track.observe(t, world.obstacles_at(t))
+    reference, origin, kind = guard.best_contingency(t, state)
+    assert GuardOptions().contingency_horizon >= 6.0
+    assert guard.clearance(reference, origin, t, GuardOptions().contingency_horizon) > 0.0
+    if kind.startswith("evade"):
+        angle = np.radians(float(kind.split()[1]))
+        along = float(np.dot([np.cos(angle), np.sin(angle)], heading))
+        assert along < 0.9, kind  # not the heading straight along the crosser's
