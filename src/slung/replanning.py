@@ -377,8 +377,7 @@ class Replanner:
         self.log: list[Replan] = []
         self._use(self._first, 0.0)
         self._pending: tuple[Any, float, float] | None = None  # (plan, origin, effective at)
-        self._unfinished: tuple[Any, float] | None = None  # (iterate of a cut re-plan, its clock's origin)
-        self._unfinished_fresh = False  # that iterate came from a held team's fresh guess
+        self._unfinished: tuple[Any, float] | None = None  # (iterate of a cut re-plan, its measurement time)
         self._next_replan = self.options.period
         self._integral = np.zeros(3)
         self._last_obstacles: tuple[float, np.ndarray] | None = None
@@ -507,17 +506,9 @@ class Replanner:
             measured = ref.states[int(ref.index(int(round((t + lead - c_origin) / self.dt))))]
             world = world.at_time(lead)
         start = admissible_start(self.scenario, measured, self._planner_options)
-        shift = t - origin
         if lead:
-            if self._unfinished is not None and self._unfinished_fresh \
-                    and t + lead - self._unfinished[1] < self._unfinished[0].t_final:
-                # the last held re-plan's cut iterate: it started behind the crosser already, and
-                # a 2-UAV team's needs more than one fallback time limit (130-190 iterations)
-                warm_from, origin = self._unfinished
-                shift = t + lead - origin
-            else:
-                guess, _ = wait_then_go_guess(world, warm_from.nodes, start, WAIT_CLEARANCE)
-        problem = ReplanProblem(world, warm_from, shift, start, guess)
+            guess, _ = wait_then_go_guess(world, warm_from.nodes, start, WAIT_CLEARANCE)
+        problem = ReplanProblem(world, warm_from, t - origin, start, guess)
         try:
             with use_clock(clock):
                 new = solve_replan(problem, self._planner_options, self._ipopt, limit / slowdown)
@@ -531,8 +522,7 @@ class Replanner:
         cut = new.status == PlanStatus.TIME_LIMIT and new.multipliers.get("x") is not None
         flown = new.success or self._iterate_ok(new, t)
         wall = (clock() - t0) * slowdown
-        self._unfinished = (new, t + lead) if cut and self.options.resume else None
-        self._unfinished_fresh = bool(lead)
+        self._unfinished = (new, t) if cut and self.options.resume else None
         delay = wall if self.options.delay == "measured" else float(self.options.delay)
         # a held team's plan starts where the contingency puts it at t + lead: not before
         effective = t + max(delay, lead)
