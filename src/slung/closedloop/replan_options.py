@@ -55,7 +55,7 @@ class ReplanOptions:
             A fixed ``delay`` is left as it is.
         fallback: True flies a contingency (brake, hold or evade; :mod:`slung.closedloop.contingency`)
             whenever the plan in force meets the estimated world within ``guard["horizon"]``
-            (1 s), until a plan that does not takes effect; False flies the plan in force
+            (2 s), until a plan that does not takes effect; False flies the plan in force
             whatever (the check still counts those steps: ``Replanner.safety``).
         fly_iterates: True flies the last iterate of a re-plan that did not succeed (its time
             limit cut it, or IPOPT gave up) when it is nearly feasible (constraint violation
@@ -65,6 +65,12 @@ class ReplanOptions:
         fallback_time_limit: the time limit of a re-plan made while the fallback flies (the
             team braked or evading, safe for now: the re-plan may take longer to find the way
             on); None: ``time_limit``.
+        fresh_guess: True warm-starts a re-plan made while the fallback flies (in a world with
+            moving obstacles) not from the plan in force shifted, nor from a cut re-plan's last
+            iterate, but from the held state: hold until the straight line to the goal is clear
+            of the obstacles as predicted, then fly it
+            (:func:`slung.closedloop.contingency.wait_then_go_guess`). False: the shifted plan,
+            as every other re-plan.
         guard: :class:`~slung.closedloop.contingency.GuardOptions` fields over its defaults.
         clock: what a re-plan's measured delay and its time limit count: ``"wall"`` (the wall
             clock: on a machine busy with other work the re-plans get less done and take
@@ -91,13 +97,14 @@ class ReplanOptions:
     fly_iterates: bool = False
     accept_horizon: float = 2.0
     fallback_time_limit: float | None = 1.0
+    fresh_guess: bool = True
     guard: dict[str, Any] = field(default_factory=dict)
     clock: Literal["wall", "cpu"] = "wall"
 
     def __post_init__(self) -> None:
         if self.clock not in ("wall", "cpu"):
             raise ValidationError("clock", f"must be 'wall' or 'cpu', got {self.clock!r}")
-        for name in ("fallback", "fly_iterates"):
+        for name in ("fallback", "fly_iterates", "fresh_guess"):
             if not isinstance(getattr(self, name), bool):
                 raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
         if self.fallback_time_limit is not None and (

@@ -72,6 +72,16 @@ REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "acceptable_obj_change_tol
 REPLAN_PLANNER_OPTIONS: dict[str, Any] = {"verify_substeps": 5, "tension_margin": 0.3}
 
 
+#: m: the clearance from the obstacles (as predicted to move) that the path of a held team's
+#: fresh guess keeps (:func:`slung.closedloop.contingency.wait_then_go_guess`)
+WAIT_CLEARANCE = 0.3
+
+
+#: N: what the re-plans' tension margin keeps below the least hover tension at the start and
+#: the goal (:func:`feasible_tension_margin`)
+TENSION_SLACK = 0.02
+
+
 #: the largest constraint violation (IPOPT's, scaled: m, N, rad) of a re-plan's last iterate
 #: that ``fly_iterates`` flies
 ITERATE_VIOLATION = 0.005
@@ -82,12 +92,15 @@ class ReplanProblem:
     """What one re-plan solves: a plan from ``start`` (nx,) to the goal in ``world`` (the
     scenario as the re-plan sees it), warm-started with the plan ``warm_from`` (the plan in
     force, or the last iterate of a re-plan its time limit cut) shifted by ``shift`` s along
-    it (:func:`solve_replan`)."""
+    it (:func:`solve_replan`); or, when ``guess`` is given (a guess dict, e.g.
+    :func:`slung.closedloop.contingency.wait_then_go_guess`), from that guess on ``warm_from``'s N and
+    obstacles."""
 
     world: Any
     warm_from: Any
     shift: float
     start: np.ndarray
+    guess: dict[str, Any] | None = None
 
 
 def solve_replan(problem: ReplanProblem, planner_options: dict[str, Any], ipopt: dict[str, Any],
@@ -97,7 +110,14 @@ def solve_replan(problem: ReplanProblem, planner_options: dict[str, Any], ipopt:
     (:func:`~slung.planner.shift.shifted_guess`), under ``planner_options``, IPOPT options
     ``ipopt`` and ``time_limit`` (s)."""
     warm = problem.warm_from
-    guess = shifted_guess(warm, min(problem.shift, warm.t_final * (1 - 1e-9)), problem.start)
+    if problem.guess is not None:
+        guess = dict(problem.guess)
+        kept = warm.multipliers.get("kept_obstacles")
+        if kept is not None:  # the warm start's obstacles: the same NLP shape, nothing built
+            guess.setdefault("kept_obstacles", kept)
+    else:
+        # a plan whose clock has not started yet (made for a held team) is shifted by nothing
+        guess = shifted_guess(warm, min(max(problem.shift, 0.0), warm.t_final * (1 - 1e-9)), problem.start)
     return plan_task(problem.world, nodes=warm.nodes, initial_state=problem.start, initial_guess=guess,
                      search="straight", time_limit=time_limit, options={**planner_options, "ipopt": ipopt})
 
@@ -137,6 +157,8 @@ class Replanner:
         self.options = options
         self.gains = gains
         self._planner_options = {**REPLAN_PLANNER_OPTIONS, **self.options.planner_options}
+        if "tension_margin" not in self.options.planner_options:
+            self._planner_options["tension_margin"] = feasible_tension_margin(scenario, REPLAN_PLANNER_OPTIONS["tension_margin"])
         self._ipopt = {**REPLAN_IPOPT, **self.options.ipopt}
         self._nq = scenario.system.nq
         self._observer = (StateObserver(scenario.system, self.dt, ObserverNoise(**self.options.observer_noise))
@@ -201,7 +223,7 @@ class Replanner:
     @property
     def safety(self) -> dict[str, int]:
         """The guard's counts (:attr:`slung.closedloop.contingency.SafetyGuard.counts`): control steps on
-        a plan whose next second meets the estimated world, fallback engagements and steps,
+        a plan whose next ``guard["horizon"]`` s meet the estimated world, fallback engagements and steps,
         cut re-plans' iterates flown."""
         if self._guard is None:
             return {}
@@ -255,7 +277,11 @@ class Replanner:
         state = self._state(t, payload, payload_vel, uav, uav_vel) if self.options.replan else None
         if state is not None and t + 1e-9 >= self._next_replan:
             self._next_replan = t + self.options.period
-            if self.plan.t_final - (t - self.origin) > self.options.min_remaining and self._off_plan(t, payload):
+            # while the fallback flies, the plan in force is not flown: its clock running out
+            # says nothing of the way left (a held team stopped re-planning for good)
+            held = self._held()
+            if held or (self.plan.t_final - (t - self.origin) > self.options.min_remaining
+                        and self._off_plan(t, payload)):
                 self._replan(t, state, obstacles)
                 self._take_pending(t)
         reference, tracker, origin = self.reference, self.tracker, self.origin
@@ -312,6 +338,11 @@ class Replanner:
             self._use(plan, origin)
             self._new_plan = True
 
+    def _held(self) -> bool:
+        """Whether the fallback flies (and no plan that took effect since may end it: the team
+        then flies that plan, not the contingency)."""
+        return self._guard is not None and self._guard.engaged and not self._new_plan
+
     def _replan(self, t: float, measured: np.ndarray, obstacles: tuple | None) -> None:
         """Plan from ``measured`` (nx,) at ``t``; queue the plan to take effect after its delay."""
         clock = time.thread_time if self.options.clock == "cpu" else time.perf_counter
@@ -319,12 +350,28 @@ class Replanner:
         warm_from, origin = self.plan, self.origin
         if self._unfinished is not None and t - self._unfinished[1] < self._unfinished[0].t_final:
             warm_from, origin = self._unfinished
-        problem = ReplanProblem(self._world_at(t, obstacles), warm_from, t - origin,
-                                admissible_start(self.scenario, measured, self._planner_options))
         slowdown = float(self.options.compute_slowdown)
         limit = self.options.time_limit
-        if self._guard is not None and self._guard.engaged and self.options.fallback_time_limit is not None:
+        held = self._held()
+        if held and self.options.fallback_time_limit is not None:
             limit = self.options.fallback_time_limit
+        world = self._world_at(t, obstacles)
+        guess, lead = None, 0.0
+        if held and self.options.fresh_guess and self.scenario.moving and self._guard.contingency is not None:
+            # a held team: the plan in force (and the iterates resumed from it) runs through the
+            # crosser it was braked for; start again from where the team is, behind the crosser,
+            # and from where the contingency puts it once this re-plan can take effect, not from
+            # where it was measured (a plan that leaves before it takes effect starts with a jump)
+            from slung.closedloop.contingency import wait_then_go_guess
+
+            lead = limit if self.options.delay == "measured" else float(self.options.delay)
+            ref, c_origin, _ = self._guard.contingency
+            measured = ref.states[int(ref.index(int(round((t + lead - c_origin) / self.dt))))]
+            world = world.at_time(lead)
+        start = admissible_start(self.scenario, measured, self._planner_options)
+        if lead:
+            guess, _ = wait_then_go_guess(world, warm_from.nodes, start, WAIT_CLEARANCE)
+        problem = ReplanProblem(world, warm_from, t - origin, start, guess)
         try:
             with use_clock(clock):
                 new = solve_replan(problem, self._planner_options, self._ipopt, limit / slowdown)
@@ -340,13 +387,14 @@ class Replanner:
         wall = (clock() - t0) * slowdown
         self._unfinished = (new, t) if cut and self.options.resume else None
         delay = wall if self.options.delay == "measured" else float(self.options.delay)
-        effective = t + delay
+        # a held team's plan starts where the contingency puts it at t + lead: not before
+        effective = t + max(delay, lead)
         # one solver: the next re-plan starts once this one is done
         self._next_replan = max(self._next_replan, effective)
         self.log.append(Replan(t, new.status.value, int(new.stats.get("iterations", 0)), wall,
                                float(new.t_final), effective if flown else math.nan, new, problem))
         if flown:
-            self._pending = (new, t, effective)
+            self._pending = (new, t + lead, effective)
 
     def _iterate_ok(self, new, t: float) -> bool:
         """Whether the last iterate ``new`` of a re-plan measured at ``t`` that did not succeed
@@ -417,6 +465,32 @@ def replan_statistics(records: Sequence[dict[str, Any]]) -> dict[str, float]:
     return {"replans": int(its.size), "iterations_median": float(np.median(its)),
             "iterations_p95": float(np.percentile(its, 95)), "wall_median_s": float(np.median(wall)),
             "wall_p95_s": float(np.percentile(wall, 95)), "used_rate": float(used.mean())}
+
+
+def endpoint_tensions(scenario) -> np.ndarray:
+    """The cable tensions (2, n) N of the team hovering at rest in the scenario's start and goal
+    configurations (where every plan begins or ends)."""
+    from slung.fast_model import FastModel
+
+    system = scenario.system
+    model = FastModel(system)
+    out = []
+    for config in (scenario.start, scenario.goal):
+        q = np.asarray(config.q(), float)
+        _, alpha, beta = system.unpack_q(q)
+        u = np.asarray(system.hover_control(alpha, beta), float).reshape(-1)
+        _, tension = model.accelerations_and_tensions(np.concatenate([q, np.zeros(system.nq)]), u)
+        out.append(np.asarray(tension, float).reshape(-1))
+    return np.array(out)
+
+
+def feasible_tension_margin(scenario, margin: float, slack: float = TENSION_SLACK) -> float:
+    """``margin`` (N over T_min), or less where the team hovering at its start or goal holds
+    less: a plan ends at rest at the goal, with the hover tensions, so a margin above them makes
+    every plan infeasible (on some ambush-3uav tasks a cable carries 0.36-0.44 N there, under
+    T_min + 0.3 N); ``slack`` N is kept below them."""
+    low = float(endpoint_tensions(scenario).min()) - float(scenario.limits.tension_min) - slack
+    return float(min(margin, max(low, 0.0)))
 
 
 def admissible_start(scenario, measured: np.ndarray, planner_options: dict[str, Any] | None = None) -> np.ndarray:
