@@ -1,6 +1,7 @@
 """The open loop and the re-planner on the same episodes of a suite, one episode at a time,
 each result appended to a JSON-lines file as it comes (a long run on a busy machine keeps what
-it has flown), then the summary table and one JSON like ``slung evaluate tracking --json``.
+it has flown), then the summary table and one JSON like ``slung evaluate tracking --json`` (that layout, which
+``slung.learn.tracking.evaluate`` reads back, not the harness's; the harness sets the threads).
 
 The first plan of each scenario is made in the suite's believed world (``Suite.believed``:
 the ambush suites' crossers standing still) and flown in the true one; the re-planner is not
@@ -14,13 +15,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 
 def main(argv: list[str] | None = None) -> int:

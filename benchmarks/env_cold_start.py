@@ -19,6 +19,10 @@ import tempfile
 import time
 from pathlib import Path
 
+import harness
+
+harness.single_threaded()  # the children inherit it
+
 CHILD = """
 import time, json
 t0 = time.perf_counter()

@@ -19,11 +19,15 @@ import json
 import time
 import warnings
 
-import gymnasium
-import numpy as np
+import harness
 
-import slung.envs  # noqa: F401 - registers the ids
-from slung.envs.observe import OBS_BOUND
+harness.single_threaded()
+
+import gymnasium  # noqa: E402
+import numpy as np  # noqa: E402
+
+import slung.envs  # noqa: E402, F401 - registers the ids
+from slung.envs.observe import OBS_BOUND  # noqa: E402
 
 MODES = ("force", "setpoint", "residual", "residual-force", "residual-tracker")
 
