@@ -17,11 +17,15 @@ import json
 import time
 from collections import Counter
 
-import gymnasium
-import numpy as np
+import harness
 
-import slung.envs  # noqa: F401 - registers the environments
-from slung.envs.scenarios import ScenarioSource, plan_for
+harness.single_threaded()
+
+import gymnasium  # noqa: E402
+import numpy as np  # noqa: E402
+
+import slung.envs  # noqa: E402, F401 - registers the environments
+from slung.envs.scenarios import ScenarioSource, plan_for  # noqa: E402
 
 
 def fly(env, seed: int) -> tuple[dict, float]:
@@ -61,13 +65,13 @@ def main() -> None:
         env.close()
         row = {"delivered": float(np.mean([i["is_success"] for i in infos])),
                "endings": dict(Counter(i["termination"] or "time_limit" for i in infos)),
-               "final_error_median_m": float(np.median([i["payload_error"] for i in infos])),
-               "wall_median_s": float(np.median(walls))}
+               "final_error_median_m": harness.median(i["payload_error"] for i in infos),
+               "wall_median_s": harness.median(walls)}
         if replans:
             row.update({"replans": len(replans),
                         "used_rate": float(np.mean([np.isfinite(r.effective_at) for r in replans])),
-                        "iterations_median": float(np.median([r.iterations for r in replans])),
-                        "solve_wall_median_s": float(np.median([r.wall_s for r in replans]))})
+                        "iterations_median": harness.median(r.iterations for r in replans),
+                        "solve_wall_median_s": harness.median(r.wall_s for r in replans)})
         results[expert] = row
     print(json.dumps({"scenario": args.scenario, "backend": args.backend, "action": args.action,
                       "disturbances": args.disturbances, "seeds": args.seeds, "delay": args.delay,
