@@ -3,7 +3,8 @@
 Solves ``--count`` scenarios of a suite's split from scratch (a fresh folder each run, so
 nothing is resumed) with the real expert (``slung.plan`` + ``slung.verify``) and prints a
 table: records per status with shares, verified share, wall time, solves per minute, mean
-solve time in a worker and median t_N of the solved plans. Writes JSON.
+solve time in a worker and median t_N of the solved plans. Writes a harness JSON (``results``:
+the runs; ``args``, ``options``; ``machine``).
 
     .venv/bin/python benchmarks/datasets.py [--suite forest-3uav] [--count 20] [--workers 2]
         [--backend process|ray] [--nodes N] [--collision dual|distance] [--integrator rk4|euler]
@@ -14,17 +15,19 @@ solve time in a worker and median t_N of the solved plans. Writes JSON.
 from __future__ import annotations
 
 import argparse
-import json
-import statistics
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+import harness
 
-from slung.data import load_solutions, solve_dataset
-from slung.data.records import STATUSES
-from slung.scenario import atomic_write_text
+harness.single_threaded()
+
+import numpy as np  # noqa: E402
+
+from slung.data import load_solutions, solve_dataset  # noqa: E402
+from slung.data.records import STATUSES  # noqa: E402
 
 
 def one_run(args: argparse.Namespace, options: dict[str, Any]) -> dict[str, Any]:
@@ -40,8 +43,8 @@ def one_run(args: argparse.Namespace, options: dict[str, Any]) -> dict[str, Any]
         return {
             **summary.to_dict(),
             "verified": int(np.sum(sols["verify/ok"])),
-            "median_t_final_s": float(np.median(sols.t_final[solved])) if solved.any() else float("nan"),
-            "median_iterations": float(np.median(sols["stats/iterations"][solved])) if solved.any() else float("nan"),
+            "median_t_final_s": harness.median(sols.t_final[solved]),
+            "median_iterations": harness.median(sols["stats/iterations"][solved]),
         }
 
 
@@ -56,11 +59,11 @@ def table(runs: list[dict[str, Any]], args: argparse.Namespace) -> str:
         k = last["statuses"].get(status, 0)
         lines.append(f"{status:<12} {k:6d} {100.0 * k / produced:7.1f}%")
     lines.append(f"{'verify ok':<12} {last['verified']:6d} {100.0 * last['verified'] / produced:7.1f}%")
-    rate = statistics.median(r["rate_per_min"] for r in runs)
+    rate = harness.median(r["rate_per_min"] for r in runs)
     lines += ["-" * 28,
               f"solves/min (median)     {rate:8.2f}",
-              f"wall s (median)         {statistics.median(r['wall_s'] for r in runs):8.1f}",
-              f"mean solve s in worker  {statistics.median(r['mean_solve_s'] for r in runs):8.2f}",
+              f"wall s (median)         {harness.median(r['wall_s'] for r in runs):8.1f}",
+              f"mean solve s in worker  {harness.median(r['mean_solve_s'] for r in runs):8.2f}",
               f"median t_N of solved s  {last['median_t_final_s']:8.3f}",
               f"median iterations       {last['median_iterations']:8.1f}"]
     return "\n".join(lines)
@@ -84,8 +87,8 @@ def main() -> None:
     options = {k: getattr(args, k) for k in ("nodes", "collision", "integrator") if getattr(args, k) is not None}
     runs = [one_run(args, options) for _ in range(args.repeats)]
     print(table(runs, args))
-    atomic_write_text(args.json, json.dumps({"args": vars(args) | {"json": str(args.json)},
-                                             "options": options, "runs": runs}, indent=1) + "\n")
+    harness.write_json(args.json, runs, benchmark="datasets", argv=sys.argv,
+                       args=vars(args) | {"json": str(args.json)}, options=options)
     print(f"wrote {args.json}")
 
 
