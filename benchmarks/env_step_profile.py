@@ -15,18 +15,21 @@ which inflates Python calls more than C):
 * ``rest``: everything else in the step (Python overhead of the env layers, infos).
 
 Shares are what the profile says about where to work; absolute speed is benchmarks/env_speed.py.
+
+``--json``: a harness JSON, ``results`` the seconds per step by backend and group (the load
+average is the machine's ``load_1min``).
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
-import json
-import os
 import pstats
 import sys
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 # (group, (file suffix, function name)): cumulative times; nested groups are subtracted below
 PROBES = {
@@ -117,9 +120,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:<20}{cells[0]:>18}{cells[1]:>18}")
     print(f"{'step':<20}{1e6 * sum(results['mujoco'].values()):>16.0f}us{1e6 * sum(results['analytic'].values()):>16.0f}us")
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as handle:
-            json.dump({"steps": args.steps, "disturbances": args.disturbances,
-                       "seconds_per_step": results, "load_average_1min": os.getloadavg()[0]}, handle, indent=2)
+        command = sys.argv if argv is None else [__file__, *argv]
+        harness.write_json(args.json, results, benchmark="env_step_profile", argv=command, steps=args.steps,
+                           disturbances=args.disturbances)
     return 0
 
 
