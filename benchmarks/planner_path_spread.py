@@ -13,25 +13,27 @@ put first on the path (a venv outside the project's):
         benchmarks/planner_path_spread.py --seeds 0 1 2 3 '{"acceptable_iter": 2}' '{}'
 
 Scenarios: the paper's by name, or ``suite:split:index``.
+``--json``: a harness JSON, ``results`` the rows printed, ``provenance`` the CasADi wheel's
+builds (benchmarks/provenance.py; older files have ``{"meta", "rows"}``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 import numpy as np  # noqa: E402
 from provenance import provenance  # noqa: E402
 
 import slung  # noqa: E402
 from slung.families import Suite  # noqa: E402
-from slung.infra.atomic import atomic_write_text  # noqa: E402
 from slung.planner.guess import straight_line_guess  # noqa: E402
 
 #: relative size of the perturbation of the guess's states
@@ -78,8 +80,8 @@ def main(argv: list[str] | None = None) -> int:
                              "ipopt_time_s": plan.stats["ipopt_time_s"], "cpu_s": time.process_time() - start})
                 print(json.dumps(rows[-1]), flush=True)
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(args.json, json.dumps({"meta": provenance(), "rows": rows}, indent=1) + "\n")
+        command = sys.argv if argv is None else [__file__, *argv]
+        harness.write_json(args.json, rows, benchmark="planner_path_spread", argv=command, provenance=provenance())
     return 0
 
 
