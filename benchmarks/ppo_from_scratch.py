@@ -10,8 +10,9 @@ rollout is n_envs x n_steps = 2048 steps, SB3's default size) on
 return and success rate (``info["is_success"]``) of the episodes that ended in it; at the end
 the deterministic policy flies ``--eval-episodes`` seeded episodes. Written as JSON and as a
 figure (return and success vs steps, averaged over 20k-step windows, one line per seed) next
-to it (``.png``). ``--merge A.json B.json --out C.json`` joins runs made apart (one process
-per seed) into one file and figure.
+to it (``.png``); the JSON is a harness file (``results``: the runs; env, action, steps ... beside
+them). ``--merge A.json B.json --out C.json`` joins runs made apart (one process per seed) into
+one file and figure (older files, the runs at the top level, merge too).
 
 ``--multiagent``: multi-agent PPO from scratch on the PettingZoo env (``slung.envs.parallel_env``,
 one agent per UAV) with parameter sharing through SuperSuit + SB3
@@ -28,15 +29,22 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
-import numpy as np
-from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback
+import harness
 
-from slung.envs.sb3 import vec_env
-from slung.infra.atomic import atomic_write_text
+harness.single_threaded()
+
+import numpy as np  # noqa: E402
+from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
+
+from slung.envs.sb3 import vec_env  # noqa: E402
+
+#: the harness's own keys of a result file (the rest is the run's header: env, action, steps, ...)
+HARNESS_KEYS = ("benchmark", "command", "results", "machine")
 
 
 class Curve(BaseCallback):
@@ -152,6 +160,21 @@ def plot(result: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def save(result: dict, path: Path) -> None:
+    """A harness JSON (``results``: the runs; the header beside them) and its figure (``.png``)."""
+    harness.write_json(path, result["runs"], benchmark="ppo_from_scratch", argv=sys.argv,
+                       **{k: v for k, v in result.items() if k != "runs"})
+    plot(result, path.with_suffix(".png"))
+
+
+def load(path: Path) -> dict:
+    """``{header..., "runs"}`` of a result file: a harness JSON, or an older one (the runs at the top)."""
+    doc = harness.read_json(path)
+    if harness.results_of(doc) is doc:
+        return doc
+    return {**{k: v for k, v in doc.items() if k not in HARNESS_KEYS}, "runs": harness.results_of(doc)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="slung/Track-v0")
@@ -167,10 +190,8 @@ def main() -> None:
                         help="the PettingZoo env, one PPO policy shared by the agents (SuperSuit + SB3)")
     args = parser.parse_args()
     if args.merge:
-        parts = [json.loads(p.read_text()) for p in args.merge]
-        result = {**parts[0], "runs": [run for part in parts for run in part["runs"]]}
-        atomic_write_text(args.out, json.dumps(result, indent=1))
-        plot(result, args.out.with_suffix(".png"))
+        parts = [load(p) for p in args.merge]
+        save({**parts[0], "runs": [run for part in parts for run in part["runs"]]}, args.out)
         return
     result = {"env": args.env + (" (PettingZoo, shared policy)" if args.multiagent else ""), "action": args.action,
               "scenario": "paper-sim2", "steps": args.steps, "n_envs": args.n_envs, "n_steps": args.n_steps,
@@ -180,8 +201,7 @@ def main() -> None:
                     args.multiagent)
         result["runs"].append(run)
         print(json.dumps({"seed": seed, "wall_s": run["wall_s"], "final": run["final"]}), flush=True)
-        atomic_write_text(args.out, json.dumps(result, indent=1))
-        plot(result, args.out.with_suffix(".png"))
+        save(result, args.out)
 
 
 if __name__ == "__main__":
