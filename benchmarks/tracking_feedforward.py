@@ -19,14 +19,18 @@ from __future__ import annotations
 
 import argparse
 
-import gymnasium as gym
-import numpy as np
+import harness
 
-import slung  # noqa: F401 - registers the ids
-from slung.control import PlanTracker, TrackerGains
-from slung.data import load_solutions
-from slung.envs import DISTURBANCES
-from slung.learn.tracking.flights import fly_episode
+harness.single_threaded()
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import slung  # noqa: E402, F401 - registers the ids
+from slung.control import PlanTracker, TrackerGains  # noqa: E402
+from slung.data import load_solutions  # noqa: E402
+from slung.envs import DISTURBANCES  # noqa: E402
+from slung.learn.tracking.flights import fly_episode  # noqa: E402
 
 # (label, gains or None for the expert): kp/kd on the payload, then on the cables (N/m, N s/m)
 CONTROLLERS = (
@@ -72,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, options in (("calm", {}), ("disturbed", DISTURBANCES)):
         for label, gains in CONTROLLERS:
             runs = [fly(sols.scenario(r), sols.plan(r), int(r), options, gains, args.backend) for r in rows]
-            rmse, swing = np.median(np.array(runs), axis=0)
+            rmse, swing = (harness.median(column) for column in zip(*runs, strict=True))
             print(f"{name:<12}{label:<38}{rmse:>17.4f}{swing:>25.2f}", flush=True)
     return 0
 
