@@ -12,9 +12,13 @@ from __future__ import annotations
 import argparse
 import time
 
-import slung
-from slung.envs import TransportVectorEnv
-from slung.envs.scenarios import plan_for
+import harness
+
+harness.single_threaded()
+
+import slung  # noqa: E402
+from slung.envs import TransportVectorEnv  # noqa: E402
+from slung.envs.scenarios import plan_for  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
