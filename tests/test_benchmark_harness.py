@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -37,3 +38,20 @@ def test_write_json_records_the_machine(tmp_path):
     assert {"cpu", "cores", "python", "commit", "libraries", "threads"} <= set(doc["machine"])
     assert harness.results_of(doc) == [{"n": 2, "v": 0.5}] and harness.results_of([1]) == [1]
     assert [p.name for p in path.parent.iterdir()] == ["x.json"]  # no temporary file left
+
+
+#: the harness itself and the modules the scripts import (not scripts)
+NOT_SCRIPTS = {"harness.py", "provenance.py", "tables.py"}
+#: scripts still being moved onto the harness elsewhere; a name here that imports it fails below
+PENDING = {"dagger_compute.py"}
+IMPORTS_HARNESS = re.compile(r"^import harness$", re.M)
+
+
+def test_every_benchmark_script_imports_the_harness():
+    """A new script under benchmarks/ sets its threads, times and writes JSON through the harness."""
+    scripts = sorted(p for p in harness.REPO.joinpath("benchmarks").glob("*.py") if p.name not in NOT_SCRIPTS)
+    assert len(scripts) > 20
+    missing = {p.name for p in scripts if not IMPORTS_HARNESS.search(p.read_text(encoding="utf-8"))}
+    assert missing <= PENDING, f"{sorted(missing - PENDING)}: `import harness` (benchmarks/harness.py)"
+    done = PENDING - missing
+    assert not done, f"{sorted(done)} import the harness now: take them off PENDING"
