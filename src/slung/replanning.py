@@ -39,6 +39,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from slung.control.integral import INTEGRAL_GAIN, INTEGRAL_LIMIT, PayloadIntegral
 from slung.control.reference import Reference
 from slung.control.tracker import PlanTracker, TrackerGains
 from slung.errors import ValidationError
@@ -115,8 +116,8 @@ class ReplanOptions:
     delay: float | Literal["measured"] = "measured"
     min_remaining: float = 0.4
     obstacles: ObstaclePrediction = "known"
-    integral_gain: float = 6.0
-    integral_limit: float = 3.0
+    integral_gain: float = INTEGRAL_GAIN
+    integral_limit: float = INTEGRAL_LIMIT
     ipopt: dict[str, Any] = field(default_factory=dict)
     planner_options: dict[str, Any] = field(default_factory=dict)
     replan: bool = True
@@ -350,7 +351,7 @@ class Replanner:
         self._pending: tuple[Any, float, float] | None = None  # (plan, origin, effective at)
         self._unfinished: tuple[Any, float] | None = None  # (iterate of a cut re-plan, its measurement time)
         self._next_replan = self.options.period
-        self._integral = np.zeros(3)
+        self._integral = PayloadIntegral(1, self.dt, self.options.integral_gain, self.options.integral_limit)
         self._last_obstacles: tuple[float, np.ndarray] | None = None
         self._last_thrust: np.ndarray | None = None  # (nu,) N commanded at the last step
         self._new_plan = False
@@ -400,12 +401,16 @@ class Replanner:
                 tracker = self._trackers[id(reference)]
         k = np.array([int(round((t - origin) / self.dt))])
         force = tracker(k, uav[None], uav_vel[None], payload[None], payload_vel[None])[0]
-        error = reference.payload_pos(k[0] + 1) - payload
-        limit = self.options.integral_limit
-        self._integral = np.clip(self._integral + self.options.integral_gain * error * self.dt, -limit, limit)
-        thrust = force + self._integral[None]
+        integral = self._integral.update((reference.payload_pos(k[0] + 1) - payload)[None])[0]
+        thrust = force + integral[None]
         self._last_thrust = thrust.reshape(-1)
         return thrust
+
+    @property
+    def integral(self) -> np.ndarray:
+        """The integral term (3,) N on every UAV's thrust after the last :meth:`thrust` call
+        (:class:`~slung.control.PayloadIntegral`; zero before the first)."""
+        return self._integral.value[0].copy()
 
     @property
     def last_thrust(self) -> np.ndarray | None:

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, fields
 
 from slung.choices import ACTIONS, BACKENDS, TASKS  # noqa: F401 - re-exported: the env modules read them here
+from slung.control.integral import INTEGRAL_GAIN, INTEGRAL_LIMIT
 from slung.errors import ValidationError
 from slung.scenario import MAX_OBSTACLES
 from slung.untrusted import check_number
@@ -66,6 +67,14 @@ class EnvConfig:
         residual_scale: residual actions: the share of the setpoint range ("residual") or of
             the thrust range ("residual-force", "residual-tracker") that an action of 1 adds
             to the base action in that space (zero action = the expert, or the plan tracker).
+        integral_gain, integral_limit: the integral term on the payload's tracking error
+            (:class:`~slung.control.PayloadIntegral`, N per (m s) and N) that action
+            ``"residual-tracker-integral"`` adds to the plan tracker's thrusts and
+            ``observe_integral`` observes; the re-planner's defaults
+            (:attr:`slung.ReplanOptions.integral_gain`).
+        observe_integral: track task: observations end with that integral term / (m_p g) (3),
+            kept along the flight whatever flies it (off by default: the observation layouts
+            of policies trained without it stay as they were).
 
     Disturbances (all 0 = none; :data:`DISTURBANCES` is the preset used for evaluation). What
     the simulator flies differs from what the plan, the expert and the PID assume:
@@ -116,6 +125,9 @@ class EnvConfig:
     success_bonus: float = 10.0
     failure_penalty: float = 10.0
     residual_scale: float = 0.25
+    integral_gain: float = INTEGRAL_GAIN
+    integral_limit: float = INTEGRAL_LIMIT
+    observe_integral: bool = False
     wind_gust: float = 0.0
     wind_tau: float = 1.0
     payload_mass_error: float = 0.0
@@ -139,6 +151,9 @@ class EnvConfig:
                 check_number(f.name, value, low=0, high=MAX_OBSTACLES, integer=True)
             elif f.name in _CHOICES:
                 check_choice(f.name, value, _CHOICES[f.name])
+            elif f.name == "observe_integral":
+                if not isinstance(value, bool):
+                    raise ValidationError(f.name, f"must be True or False, got {value!r}")
             elif value is None and f.name == "time_limit":
                 continue
             elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:

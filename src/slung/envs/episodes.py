@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from slung.choices import EXPERTS
-from slung.control import ExpertController, PlanTracker, Reference
+from slung.control import ExpertController, PayloadIntegral, PlanTracker, Reference
 from slung.envs import observe, task
 from slung.envs.config import ACTIONS, BACKENDS, TASKS, EnvConfig, check_choice
 from slung.envs.core import TransportCore
@@ -27,9 +27,13 @@ if TYPE_CHECKING:  # loaded with the planner, for expert "replan" only
     from slung.replanning import ReplanOptions
 
 REACH_TIME_LIMIT = 20.0  # s: default episode length of the reach task
-RESIDUAL = {"residual": "setpoint", "residual-force": "force", "residual-tracker": "force"}  # mode -> space it corrects
+RESIDUAL = {"residual": "setpoint", "residual-force": "force", "residual-tracker": "force",
+            "residual-tracker-integral": "force"}  # mode -> space it corrects
 # residual modes whose observations also hold the plan's thrusts now
-THRUST_OBSERVED = ("residual-force", "residual-tracker")
+THRUST_OBSERVED = ("residual-force", "residual-tracker", "residual-tracker-integral")
+# residual modes whose base is the plan tracker (+ the integral term: TRACKER_INTEGRAL)
+TRACKER_BASED = ("residual-tracker", "residual-tracker-integral")
+TRACKER_INTEGRAL = "residual-tracker-integral"
 
 
 class Episodes:
@@ -44,14 +48,18 @@ class Episodes:
             "residual-force" (the same on the expert's thrust action; its observations also
             hold the plan's thrusts now, the feed-forward the expert's PID lacks) |
             "residual-tracker" (the same on the thrust of :class:`~slung.control.PlanTracker`,
-            the plan's thrusts fed forward with PDs on the payload and the cables).
+            the plan's thrusts fed forward with PDs on the payload and the cables) |
+            "residual-tracker-integral" (the same on the plan tracker's thrusts plus the
+            re-planner's integral term on the payload error, :class:`~slung.control.PayloadIntegral`
+            with ``config.integral_gain`` and ``integral_limit``, kept along the flight: a zero
+            action flies "tracker + integral", the re-planner without re-plans).
         num: B.
         config: :class:`EnvConfig`.
         plan: track task: the Plan (or a path to one) to follow; planned (and cached) if None.
             Reach task: optional, gives the expert a plan to fly.
         expert: what :meth:`expert_action` flies: "plan" (the plan by the cascade PID with a
             swing damper) or "replan" (a :class:`~slung.Replanner` per copy, thrusts: force
-            and residual-force / residual-tracker modes only).
+            and the residual thrust modes only).
         replan_options: expert "replan": a dict of :class:`~slung.ReplanOptions` fields (or a
             ReplanOptions).
     """
@@ -86,13 +94,20 @@ class Episodes:
         self.plan = plan_for(scenario, plan) if (task == "track" or plan is not None) else None
         self.reference = Reference.from_plan(self.plan, config.control_dt, config.hold) if self.plan else None
         self.expert = ExpertController(self.reference, scenario) if self.reference else None
+        self._check_integral(task)
         self._make_replanners()
         self._base: tuple[int, np.ndarray] | None = None  # (state version, residual base) of this step
         self._version = 0  # counts steps and resets: the residual base is computed once per state
         self.tracker: PlanTracker | None = None
-        if action == "residual-tracker":
+        if action in TRACKER_BASED:
             assert self.reference is not None  # a residual action has a plan (checked above)
             self.tracker = PlanTracker(self.reference)
+        # the integral term (action residual-tracker-integral, option observe_integral): updated
+        # once per state of each copy (the step it was last updated at, -1 after a reset)
+        self.integral: PayloadIntegral | None = None
+        self._integral_step = np.full(num, -1, dtype=np.int64)
+        if action == TRACKER_INTEGRAL or config.observe_integral:
+            self.integral = PayloadIntegral(num, config.control_dt, config.integral_gain, config.integral_limit)
         if config.time_limit is not None:
             self.limit_steps = int(math.ceil(config.time_limit / config.control_dt - 1e-9))
         elif task == "track":
@@ -117,6 +132,19 @@ class Episodes:
         self.agent_slots = observe.ObstacleSlots(num * self.n, self.obstacles, K, config.obstacle_slots)
         self.reward_bound = reward_bound(scenario, config, self.track, self.limit_steps)
 
+    def _check_integral(self, task_name: str) -> None:
+        """The integral term needs a plan; beside the re-planner it must be the re-planner's."""
+        c = self.config
+        if not (self.action == TRACKER_INTEGRAL or c.observe_integral):
+            return
+        if task_name != "track":
+            raise ValidationError("observe_integral" if c.observe_integral else "action",
+                                  "the integral term integrates the payload's error from the plan: track task only")
+        o = self.replan_options
+        if o is not None and (o.integral_gain, o.integral_limit) != (c.integral_gain, c.integral_limit):
+            raise ValidationError("integral_gain", f"the env's integral term ({c.integral_gain}, {c.integral_limit}) "
+                                  f"differs from the re-planner's ({o.integral_gain}, {o.integral_limit})")
+
     @property
     def track(self) -> bool:
         return self.task == "track"
@@ -128,11 +156,13 @@ class Episodes:
 
     def obs_size(self) -> int:
         c = self.config
-        return observe.centralised_size(self.n, c.obstacles_observed, len(c.lookahead), self.track, self.thrust_observed)
+        return observe.centralised_size(self.n, c.obstacles_observed, len(c.lookahead), self.track, self.thrust_observed,
+                                        c.observe_integral)
 
     def agent_obs_size(self) -> int:
         c = self.config
-        return observe.agent_size(self.n, c.obstacles_observed, len(c.lookahead), self.track, self.thrust_observed)
+        return observe.agent_size(self.n, c.obstacles_observed, len(c.lookahead), self.track, self.thrust_observed,
+                                  c.observe_integral)
 
     @property
     def thrust_observed(self) -> bool:
@@ -164,6 +194,9 @@ class Episodes:
                 self.expert.reset(self.num, index=index)
         if self.replanners is not None:
             self.replanners.reset(index)
+        if self.integral is not None:
+            self.integral.reset(index)
+            self._integral_step[index] = -1
         self.ended[index] = 0
         self._version += 1
 
@@ -174,6 +207,8 @@ class Episodes:
 
         Raises ValidationError (state untouched) for a NaN/inf or mis-shaped action."""
         a = self.core.check_action(action)
+        if self.integral is not None:
+            self.integral_now()  # every state flown from updates the integral once
         if self.action in RESIDUAL:
             base = self._residual_base()
             flown = np.clip(base + self.config.residual_scale * a, -1.0, 1.0)
@@ -264,7 +299,24 @@ class Episodes:
         pieces = {"payload_ahead": self.reference.payload_pos(k[:, None] + ahead[None]), "uav_pos": pos, "uav_vel": vel}
         if self.thrust_observed:
             pieces["uav_thrust"] = self.reference.uav_thrust(k) / self._uav_weight
+        if self.config.observe_integral:
+            pieces["payload_integral"] = self.integral_now() / self.weight
         return pieces
+
+    def integral_now(self) -> np.ndarray:
+        """The integral term (B, 3) N in the state now: updated with the sensed payload's error
+        from the plan one step ahead (:class:`~slung.control.PayloadIntegral`) once per state,
+        as the re-planner updates its own before it commands a step (a copy that did not step
+        keeps its term)."""
+        assert self.integral is not None and self.reference is not None  # made for the track task
+        k = np.asarray(self.core.step_index)
+        due = self._integral_step != k
+        if due.any():
+            before = self.integral.value.copy()
+            self.integral.update(self.reference.payload_pos(k + 1) - self.core.observed.payload)
+            self.integral.value[~due] = before[~due]
+            self._integral_step[due] = k[due]
+        return self.integral.value
 
     def _elapsed(self) -> np.ndarray:
         return np.minimum(self.core.step_index / self.limit_steps, 1.0)
@@ -299,7 +351,7 @@ class Episodes:
                 a = np.clip((a - self._residual_base()) / self.config.residual_scale, -1.0, 1.0)
         elif self.action in ("residual", "residual-force"):
             a = np.zeros((self.num, self.n, self.action_size))
-        elif self.action == "residual-tracker":
+        elif self.action in TRACKER_BASED:
             a = np.clip((self._expert_force_action() - self._residual_base()) / self.config.residual_scale, -1.0, 1.0)
         elif self.core.action == "force":
             a = self._expert_force_action()
@@ -339,10 +391,13 @@ class Episodes:
             return self._base[1]
         if self.action == "residual":
             base = self._expert_setpoint_action()
-        elif self.action == "residual-tracker":
+        elif self.action in TRACKER_BASED:
             s, k = self.core.observed, self.core.step_index
             assert self.tracker is not None  # made for this action
-            base = self.core.force_to_action(self.tracker(k, s.uav, s.uav_vel, s.payload, s.payload_vel))
+            force = self.tracker(k, s.uav, s.uav_vel, s.payload, s.payload_vel)
+            if self.action == TRACKER_INTEGRAL:
+                force = force + self.integral_now()[:, None]
+            base = self.core.force_to_action(force)
         else:
             base = self._expert_force_action()
         self._base = (self._version, base)

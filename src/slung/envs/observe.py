@@ -7,14 +7,16 @@ Centralised (Gymnasium, and PettingZoo's ``state()``), all positions relative, S
     point (3) and a presence weight in [0, 1]; :class:`ObstacleSlots` says which obstacle holds
     which slot and how the weight fades), elapsed fraction of the time limit (1),
     track task only: planned payload at each look-ahead step - payload (3L),
-    planned UAVs - UAVs (3n), planned UAV velocities (3n), and in residual-force or -tracker mode the
-    plan's thrusts now / (m_i g) (3n).
+    planned UAVs - UAVs (3n), planned UAV velocities (3n), in the residual thrust modes the
+    plan's thrusts now / (m_i g) (3n), and with ``observe_integral`` the integral term on the
+    payload error / (m_p g) (3).
 
 Per agent i (PettingZoo): own position - payload (3), own velocity (3), payload - goal (3),
 payload velocity (3), own tension / (m_p g) (1), each teammate's position - own (3) and
 velocity (3) in the order i+1, i+2, ... (cyclic), nearest obstacles to the UAV (4K), elapsed
 fraction (1); track task: own planned position - own (3), own planned velocity (3), planned
-payload look-ahead - payload (3L), and in residual-force or -tracker mode its planned thrust / (m_i g) (3).
+payload look-ahead - payload (3L), in the residual thrust modes its planned thrust / (m_i g) (3), and
+with ``observe_integral`` the integral term / (m_p g) (3).
 
 Moving obstacles are observed where they are at each copy's time (``times``); the sizes do not
 change.
@@ -178,7 +180,8 @@ def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, el
     B, n = snap.uav.shape[:2]
     L = 0 if track is None else track["payload_ahead"].shape[1]
     thrust = track is not None and "uav_thrust" in track
-    out = np.empty((B, centralised_size(n, count, L, track is not None, thrust)), dtype=np.float32)
+    integral = track is not None and "payload_integral" in track
+    out = np.empty((B, centralised_size(n, count, L, track is not None, thrust, integral)), dtype=np.float32)
     rel = snap.uav - snap.payload[:, None]
     k = 6 + 6 * n
     out[:, 0:3], out[:, 3:6] = snap.payload - goal, snap.payload_vel  # one pass each, into float32
@@ -196,8 +199,12 @@ def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, el
         k += 3 * L
         out[:, k:k + 3 * n] = (track["uav_pos"] - snap.uav).reshape(B, -1)
         out[:, k + 3 * n:k + 6 * n] = track["uav_vel"].reshape(B, -1)
+        k += 6 * n
         if thrust:
-            out[:, k + 6 * n:] = track["uav_thrust"].reshape(B, -1)
+            out[:, k:k + 3 * n] = track["uav_thrust"].reshape(B, -1)
+            k += 3 * n
+        if integral:
+            out[:, k:k + 3] = track["payload_integral"]
     return bounded(out)
 
 
@@ -224,6 +231,8 @@ def per_agent(snap, goal: np.ndarray, weight: float, obstacles, count: int, elap
                       (track["payload_ahead"] - snap.payload[:, None]).reshape(B, -1)]
             if "uav_thrust" in track:
                 parts.append(track["uav_thrust"][:, i])
+            if "payload_integral" in track:
+                parts.append(track["payload_integral"])
         rows.append(np.concatenate(parts, axis=-1))
     return bounded(np.stack(rows, axis=1).astype(np.float32))
 
@@ -235,11 +244,16 @@ def bounded(obs: np.ndarray) -> np.ndarray:
     return np.clip(obs, -OBS_BOUND, OBS_BOUND, out=obs)
 
 
-def centralised_size(n: int, count: int, lookahead: int, track: bool, thrust: bool = False) -> int:
-    """Length of a centralised observation (``thrust``: with the plan's thrusts)."""
-    return 6 + 6 * n + n + 4 * count + 1 + ((3 * lookahead + 6 * n + (3 * n if thrust else 0)) if track else 0)
+def centralised_size(n: int, count: int, lookahead: int, track: bool, thrust: bool = False,
+                     integral: bool = False) -> int:
+    """Length of a centralised observation (``thrust``: with the plan's thrusts; ``integral``:
+    with the integral term)."""
+    extra = 3 * lookahead + 6 * n + (3 * n if thrust else 0) + (3 if integral else 0)
+    return 6 + 6 * n + n + 4 * count + 1 + (extra if track else 0)
 
 
-def agent_size(n: int, count: int, lookahead: int, track: bool, thrust: bool = False) -> int:
-    """Length of one agent's observation (``thrust``: with its planned thrust)."""
-    return 13 + 6 * (n - 1) + 4 * count + 1 + ((6 + 3 * lookahead + (3 if thrust else 0)) if track else 0)
+def agent_size(n: int, count: int, lookahead: int, track: bool, thrust: bool = False, integral: bool = False) -> int:
+    """Length of one agent's observation (``thrust``: with its planned thrust; ``integral``:
+    with the integral term)."""
+    return 13 + 6 * (n - 1) + 4 * count + 1 + ((6 + 3 * lookahead + (3 if thrust else 0) + (3 if integral else 0))
+                                               if track else 0)

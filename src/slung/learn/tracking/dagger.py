@@ -26,7 +26,13 @@ success of iteration k's roll-outs is the success of student k - 1 on the traini
 
 **Students.** ``action="residual-tracker"`` (default): the policy's output is a correction to the
 plan tracker's thrusts (the label is the re-planner's thrust minus the tracker's, over
-``residual_scale``), so a zero output is the plan tracker. ``multiagent``: one policy shared by
+``residual_scale``), so a zero output is the plan tracker. ``"residual-tracker-integral"``: the
+same over the plan tracker plus the re-planner's integral term on the payload error, kept by the
+env along the student's own flight (:class:`~slung.control.PayloadIntegral`): a zero output is
+"tracker + integral", and the label is the re-planner's thrust minus that base in the state
+visited, with the base's own integral. The label of plain ``"residual-tracker"`` holds the
+re-planner's integral, memory that its observation does not show; env option
+``observe_integral`` adds the env's integral to the observation (docs/design-notes/dagger-students.md). ``multiagent``: one policy shared by
 the UAVs, each acting on its own PettingZoo observation (``Episodes.agent_observations``, stored
 with every step) and labelled with its own 3 thrust values.
 
@@ -66,6 +72,8 @@ EXPERT = "replan"
 LABELLER = ("slung.Replanner beside the flown controller (expert='replan'): its action in every visited state, "
             "re-planned every period from the sensed state the flown controller reached, its newest plan tracked "
             "with its integral term")
+#: the students' action modes: the re-planner commands thrusts
+DAGGER_ACTIONS = ("residual-tracker", "residual-tracker-integral", "residual-force", "force")
 # fields of DaggerConfig that change the data or the students (compared on resume)
 RESUME_KEYS = ("solutions", "count", "seeds", "backend", "action", "multiagent", "disturbances", "beta_decay",
                "replan_options", "net", "max_epochs", "patience", "batch_size", "lr", "seed", "env_options")
@@ -81,7 +89,7 @@ class DaggerConfig:
         seeds: roll-outs per scenario and iteration (reset seeds differ per iteration).
         iterations: students trained (iteration 0 is BC of expert roll-outs).
         backend: simulation backend of the roll-outs.
-        action: the students' action mode ("residual-tracker", "residual-force" or "force").
+        action: the students' action mode (:data:`DAGGER_ACTIONS`).
         multiagent: one shared per-UAV policy on the per-agent observations.
         disturbances: "default" (:data:`slung.envs.DISTURBANCES`) or "none".
         beta_decay: iteration k >= 1 lets the expert fly a step with probability beta_decay ** k.
@@ -118,9 +126,9 @@ class DaggerConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValidationError(name, f"must be an integer >= 1, got {value!r}")
-        if self.action not in ("residual-tracker", "residual-force", "force"):
-            raise ValidationError("action", "the re-planner commands thrusts: 'residual-tracker', 'residual-force' "
-                                            f"or 'force', got {self.action!r}")
+        if self.action not in DAGGER_ACTIONS:
+            raise ValidationError("action", f"the re-planner commands thrusts: one of {', '.join(DAGGER_ACTIONS)}, "
+                                            f"got {self.action!r}")
         if self.disturbances not in ("default", "none"):
             raise ValidationError("disturbances", f"must be 'default' or 'none', got {self.disturbances!r}")
         if not 0.0 <= self.beta_decay <= 1.0:

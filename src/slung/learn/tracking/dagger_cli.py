@@ -23,7 +23,7 @@ from slung.errors import SlungError
 
 def add_dagger_command(subparsers: Any) -> None:
     """Register ``slung train dagger``."""
-    from slung.learn.tracking.dagger import BACKENDS
+    from slung.learn.tracking.dagger import BACKENDS, DAGGER_ACTIONS
     from slung.learn.tracking.train_cli import _net_args
 
     p = subparsers.add_parser("dagger", help="DAgger: tracking students labelled by the re-planner (resumable)",
@@ -37,7 +37,7 @@ def add_dagger_command(subparsers: Any) -> None:
     p.add_argument("--beta-decay", type=float, default=0.0,
                    help="iteration k >= 1: the expert flies a step with probability BETA_DECAY**k (default 0)")
     p.add_argument("--multiagent", action="store_true", help="one shared per-UAV policy on the per-agent observations")
-    p.add_argument("--action", default="residual-tracker", choices=["residual-tracker", "residual-force", "force"])
+    p.add_argument("--action", default="residual-tracker", choices=list(DAGGER_ACTIONS))
     p.add_argument("--sim", default="mujoco", choices=["analytic", "mujoco"], help="simulation backend")
     p.add_argument("--disturbances", default="default", choices=["default", "none"])
     p.add_argument("--option", type=key_value, action="append", default=[], metavar="KEY=VALUE",

@@ -47,6 +47,7 @@ EXPERT = "expert"
 TRACKER = "plan-tracker"
 REPLAN = "replan"
 INTEGRAL_TRACKER = "tracker+integral"
+INTEGRAL_BASE = "tracker+integral-base"
 
 
 @dataclass
@@ -123,6 +124,16 @@ def integral_tracker_controller(backend: str = "mujoco") -> Controller:
     controller = replan_controller(backend, ReplanOptions(replan=False))
     return Controller(INTEGRAL_TRACKER, controller.make_env, controller.act,
                       meta={**controller.meta, "kind": "tracker+integral"})
+
+
+def integral_base_controller(backend: str = "mujoco") -> Controller:
+    """The base of ``action="residual-tracker-integral"`` students flown alone (zero residual):
+    the plan tracker plus the re-planner's integral term, kept by the env, on the env's plan.
+    The same control law as :func:`integral_tracker_controller` without a re-planner, which
+    first solves the plan again under the re-plans' margins (unless it was made under them)."""
+    return Controller(INTEGRAL_BASE, _track_env_maker(backend, "residual-tracker-integral"),
+                      lambda env, obs: np.zeros(env.action_space.shape, np.float32),
+                      meta={"kind": "tracker+integral", "action": "residual-tracker-integral (zero residual)"})
 
 
 def replan_controller(backend: str = "mujoco", options=None) -> Controller:

@@ -52,11 +52,13 @@ def add_evaluate_commands(subparsers: Any) -> None:
     p.add_argument("--no-expert", action="store_true", help="leave the expert out")
     p.add_argument("--tracker", action="store_true",
                    help="also fly the plan tracker (thrust feed-forward, payload and cable PDs) alone")
-    p.add_argument("--controller", action="append", default=[], choices=["tracker", "replan", "tracker-integral"],
+    p.add_argument("--controller", action="append", default=[], choices=["tracker", "replan", "tracker-integral",
+                                                                           "tracker-integral-base"],
                    help="also fly a built-in controller (repeatable): tracker (as --tracker), replan "
                         "(slung.Replanner: the planner re-run from the measured state at up to 10 Hz, its compute "
                         "delay simulated) or tracker-integral (its ablation: the first plan, the re-planner's "
-                        "tracker and integral term, no re-plan)")
+                        "tracker and integral term, no re-plan) or tracker-integral-base (the same control law "
+                        "kept by the env on its plan: the base of residual-tracker-integral students, zero residual)")
     p.add_argument("--replan-option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
                    help="a slung.ReplanOptions field for --controller replan (repeatable; e.g. trigger=0.1 "
                         "for event-triggered re-plans, delay=0.05 for a fixed compute delay)")
@@ -162,6 +164,10 @@ def _controllers(args: argparse.Namespace) -> tuple[list, dict[str, dict]]:
         from slung.learn.tracking.evaluate import integral_tracker_controller
 
         controllers.append(integral_tracker_controller(args.backend))
+    if "tracker-integral-base" in args.controller:
+        from slung.learn.tracking.evaluate import integral_base_controller
+
+        controllers.append(integral_base_controller(args.backend))
     curves = {}
     for name in args.policy:
         policy = policies.load(name)
