@@ -76,6 +76,26 @@ def test_env_integral_is_the_replanners_along_the_flight(case, flown):
     env.close()
 
 
+@pytest.mark.parametrize("expert_integral", ["own", "base"])
+def test_expert_integral_chooses_whose_integral_the_label_holds(case, expert_integral):
+    """With the re-planner's integral made to differ from the env's, its label holds the
+    difference ("own") or not ("base": the re-planner's thrust with the base's integral)."""
+    env = _env(case, expert_integral=expert_integral)
+    env.reset(seed=2)
+    episodes = env.unwrapped.episodes
+    for _ in range(5):
+        env.step(env.unwrapped.expert_action())
+    replanner = episodes.replanners.replanners[0]
+    replanner._integral.value += 0.5  # N on every axis: what its own flight would have built
+    label = env.unwrapped.expert_action()
+    assert np.abs(episodes.integral.value - replanner.integral).min() > 0.4
+    if expert_integral == "own":
+        assert np.abs(label).min() > 0.05
+    else:
+        np.testing.assert_allclose(label, 0.0, atol=1e-6)
+    env.close()
+
+
 def test_zero_residual_is_tracker_plus_integral(case):
     """The base is the plan tracker's base (residual-tracker) plus the integral on every UAV."""
     a, b = _env(case), _env(case, action="residual-tracker")
@@ -127,7 +147,10 @@ def test_the_observation_changes_only_when_asked(case):
 
 
 @pytest.mark.parametrize("kwargs, field", [({"observe_integral": 1}, "observe_integral"),
-                                           ({"integral_gain": 5.0}, "integral_gain")])
+                                           ({"integral_gain": 5.0}, "integral_gain"),
+                                           ({"expert_integral": "theirs"}, "expert_integral"),
+                                           ({"action": "residual-tracker", "expert_integral": "base"},
+                                            "expert_integral")])
 def test_bad_integral_options_name_the_field(case, kwargs, field):
     with pytest.raises(ValidationError, match=field):
         _env(case, **kwargs)

@@ -14,7 +14,9 @@ from slung.untrusted import check_number
 REWARDS = ("progress", "legacy")
 OBSTACLE_SLOTS = ("sticky", "nearest")
 PUSH_BODIES = ("payload", "uav")
-_CHOICES = {"reward": REWARDS, "obstacle_slots": OBSTACLE_SLOTS, "push_body": PUSH_BODIES}
+EXPERT_INTEGRALS = ("own", "base")
+_CHOICES = {"reward": REWARDS, "obstacle_slots": OBSTACLE_SLOTS, "push_body": PUSH_BODIES,
+            "expert_integral": EXPERT_INTEGRALS}
 
 
 @dataclass(frozen=True)
@@ -75,6 +77,12 @@ class EnvConfig:
         observe_integral: track task: observations end with that integral term / (m_p g) (3),
             kept along the flight whatever flies it (off by default: the observation layouts
             of policies trained without it stay as they were).
+        expert_integral: ``expert="replan"`` in action ``"residual-tracker-integral"``: the
+            integral term in the re-planner's thrusts that :meth:`~slung.envs.episodes.Episodes.expert_action`
+            labels with: ``"own"`` (the re-planner's, integrated against its newest plan) or
+            ``"base"`` (the env's, the base's own, integrated against the first plan: the label
+            is then what the re-plans add to "tracker + integral", and the integral is no memory
+            the student cannot see).
 
     Disturbances (all 0 = none; :data:`DISTURBANCES` is the preset used for evaluation). What
     the simulator flies differs from what the plan, the expert and the PID assume:
@@ -128,6 +136,7 @@ class EnvConfig:
     integral_gain: float = INTEGRAL_GAIN
     integral_limit: float = INTEGRAL_LIMIT
     observe_integral: bool = False
+    expert_integral: str = "own"
     wind_gust: float = 0.0
     wind_tau: float = 1.0
     payload_mass_error: float = 0.0

@@ -136,11 +136,16 @@ class Episodes:
         """The integral term needs a plan; beside the re-planner it must be the re-planner's."""
         c = self.config
         if not (self.action == TRACKER_INTEGRAL or c.observe_integral):
+            if c.expert_integral == "base":
+                raise ValidationError("expert_integral", f"'base' needs action {TRACKER_INTEGRAL!r}")
             return
         if task_name != "track":
             raise ValidationError("observe_integral" if c.observe_integral else "action",
                                   "the integral term integrates the payload's error from the plan: track task only")
         o = self.replan_options
+        if c.expert_integral == "base" and (o is None or self.action != TRACKER_INTEGRAL):
+            raise ValidationError("expert_integral", f"'base' swaps the re-planner's integral for the base's: expert "
+                                  f"'replan' and action {TRACKER_INTEGRAL!r} only")
         if o is not None and (o.integral_gain, o.integral_limit) != (c.integral_gain, c.integral_limit):
             raise ValidationError("integral_gain", f"the env's integral term ({c.integral_gain}, {c.integral_limit}) "
                                   f"differs from the re-planner's ({o.integral_gain}, {o.integral_limit})")
@@ -381,7 +386,8 @@ class Episodes:
     def _replan_force_action(self) -> np.ndarray:
         """The re-planners' thrust action (B, n, 3) for the sensed states at each copy's time."""
         assert self.replanners is not None  # expert "replan" with a plan
-        force = self.replanners.thrust(self.core.observed, self.core.step_index, self.core.hover)
+        integral = self.integral_now() if self.config.expert_integral == "base" else None
+        force = self.replanners.thrust(self.core.observed, self.core.step_index, self.core.hover, integral)
         return self.core.force_to_action(force)
 
     def _residual_base(self) -> np.ndarray:

@@ -36,9 +36,12 @@ class ReplanExpert:
         for b in np.asarray(index, dtype=int):
             self.replanners[b].reset()
 
-    def thrust(self, observed, step_index: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    def thrust(self, observed, step_index: np.ndarray, fallback: np.ndarray,
+               integral: np.ndarray | None = None) -> np.ndarray:
         """Thrusts (B, n, 3) N for the sensed snapshot ``observed`` at steps ``step_index`` (B,);
-        a copy whose sensed state is not finite (it diverged) gets ``fallback`` (n, 3) N."""
+        a copy whose sensed state is not finite (it diverged) gets ``fallback`` (n, 3) N.
+        ``integral`` (B, 3) N: each re-planner's integral term replaced by this one (the
+        re-planner's own state, its integral included, is left as it is)."""
         out = np.empty((len(self.replanners), *fallback.shape))
         for b, replanner in enumerate(self.replanners):
             pieces = (observed.payload[b], observed.payload_vel[b], observed.uav[b], observed.uav_vel[b])
@@ -48,4 +51,6 @@ class ReplanExpert:
             t = float(step_index[b]) * self.dt
             obstacles = self.scenario.obstacles_at(t) if self.scenario.moving else None
             out[b] = replanner.thrust(t, *pieces, obstacles)
+            if integral is not None:
+                out[b] += integral[b] - replanner.integral
         return out

@@ -112,6 +112,33 @@ def _metrics(c: dict[str, Any], stem: str) -> str:
     return f"{text}\n\n{note}" if text else note
 
 
+def evaluation_markdown(paths, controllers) -> str:
+    """The card's metrics from ``slung evaluate tracking --json`` files ``paths``: their commands
+    and one table of ``controllers`` (names of their rows, in that order; the policy and the
+    controllers it is compared with), which must have flown the same (scenario, seed) episodes."""
+    from slung.errors import SlungError
+    from slung.learn.tracking.evaluate import read_json, summarise, table
+
+    rows, metas = [], []
+    for path in paths:
+        results, meta = read_json(path)
+        rows += results
+        metas.append(meta)
+    chosen = [r for name in controllers for r in rows if r.controller == name]
+    missing = [name for name in controllers if not any(r.controller == name for r in chosen)]
+    if missing:
+        raise SlungError(f"no rows of {', '.join(missing)} in {', '.join(map(str, paths))}")
+    episodes = {name: sorted((r.index, r.seed) for r in chosen if r.controller == name) for name in controllers}
+    if len({tuple(v) for v in episodes.values()}) != 1:
+        raise SlungError("the controllers did not fly the same episodes")
+    first = metas[0]
+    where = (f"{first.get('suite')} {first.get('split')} split, {len(first.get('scenarios', []))} scenarios x "
+             f"{first.get('seeds')} seeds, {first.get('backend')}, options `{json.dumps(first.get('options', {}), sort_keys=True)}`")
+    commands = "; ".join(f"`{m.get('command', '')}`" for m in metas)
+    return "\n".join([f"Held-out evaluation ({commands}; {where}), on the same episodes:", "",
+                      table(summarise(chosen))])
+
+
 def _plot_curves(curves: dict[str, list], path: Path) -> Path | None:
     """Training curve figure: every curve against the first key (steps or epochs)."""
     keys = [k for k, v in curves.items() if isinstance(v, list) and len(v) > 1]
