@@ -159,3 +159,19 @@ def test_bad_integral_options_name_the_field(case, kwargs, field):
 def test_reach_has_no_plan_error_to_integrate(case):
     with pytest.raises(ValidationError, match="observe_integral"):
         gymnasium.make("slung/Reach-v0", scenario=case[0], observe_integral=True)
+
+
+def test_no_residual_in_the_hold_when_asked(case):
+    """residual_in_hold=False: from the plan's t_N (1 s, step 50) on the action is ignored."""
+    a = _env(case, residual_in_hold=False, time_limit=1.3)
+    b = _env(case, time_limit=1.3)
+    a.reset(seed=4)
+    b.reset(seed=4)
+    rng = np.random.default_rng(1)
+    for k in range(65):
+        action = rng.uniform(-1, 1, a.action_space.shape).astype(np.float32)
+        oa = a.step(action)[0]
+        ob = b.step(action if k < 50 else np.zeros_like(action))[0]
+        np.testing.assert_array_equal(oa, ob)
+    a.close()
+    b.close()

@@ -83,6 +83,10 @@ class EnvConfig:
             ``"base"`` (the env's, the base's own, integrated against the first plan: the label
             is then what the re-plans add to "tracker + integral", and the integral is no memory
             the student cannot see).
+        residual_in_hold: residual modes: False ignores the action from the plan's t_N on (the
+            hold over the goal is flown by the base alone). With ``expert="replan"`` in
+            ``"residual-tracker-integral"`` mode and ``expert_integral="base"`` the label is zero
+            there once the re-planner's own newest plan has ended (it then flies the base).
 
     Disturbances (all 0 = none; :data:`DISTURBANCES` is the preset used for evaluation). What
     the simulator flies differs from what the plan, the expert and the PID assume:
@@ -137,6 +141,7 @@ class EnvConfig:
     integral_limit: float = INTEGRAL_LIMIT
     observe_integral: bool = False
     expert_integral: str = "own"
+    residual_in_hold: bool = True
     wind_gust: float = 0.0
     wind_tau: float = 1.0
     payload_mass_error: float = 0.0
@@ -160,7 +165,7 @@ class EnvConfig:
                 check_number(f.name, value, low=0, high=MAX_OBSTACLES, integer=True)
             elif f.name in _CHOICES:
                 check_choice(f.name, value, _CHOICES[f.name])
-            elif f.name == "observe_integral":
+            elif f.name in ("observe_integral", "residual_in_hold"):
                 if not isinstance(value, bool):
                     raise ValidationError(f.name, f"must be True or False, got {value!r}")
             elif value is None and f.name == "time_limit":

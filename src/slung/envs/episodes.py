@@ -108,6 +108,8 @@ class Episodes:
         self._integral_step = np.full(num, -1, dtype=np.int64)
         if action == TRACKER_INTEGRAL or config.observe_integral:
             self.integral = PayloadIntegral(num, config.control_dt, config.integral_gain, config.integral_limit)
+        # the plan's t_N in control steps (residual_in_hold=False: no residual from then on)
+        self._plan_steps = int(round(self.plan.t_final / config.control_dt)) if self.plan is not None else 0
         if config.time_limit is not None:
             self.limit_steps = int(math.ceil(config.time_limit / config.control_dt - 1e-9))
         elif task == "track":
@@ -216,6 +218,8 @@ class Episodes:
             self.integral_now()  # every state flown from updates the integral once
         if self.action in RESIDUAL:
             base = self._residual_base()
+            if not self.config.residual_in_hold:
+                a = np.where((self.core.step_index >= self._plan_steps)[:, None, None], 0.0, a)
             flown = np.clip(base + self.config.residual_scale * a, -1.0, 1.0)
         else:
             flown = a

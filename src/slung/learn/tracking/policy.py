@@ -44,7 +44,8 @@ ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU
 # EnvConfig fields that fix the observation layout or what an action means: a policy records
 # them so that the env it acts in is the env it was trained in
 ENV_CONFIG_KEYS = ("control_dt", "lookahead", "obstacles_observed", "obstacle_slots", "setpoint_pos_range",
-                   "setpoint_vel_range", "residual_scale", "integral_gain", "integral_limit", "observe_integral")
+                   "setpoint_vel_range", "residual_scale", "integral_gain", "integral_limit", "observe_integral",
+                   "residual_in_hold")
 # what a policy file that does not record a key was trained with (files written before the key)
 ENV_CONFIG_BEFORE = {"obstacle_slots": "nearest"}
 DEFAULT_NET = {"net_arch": {"pi": [128, 128], "vf": [128, 128]}, "activation": "tanh", "log_std_init": -1.0,
