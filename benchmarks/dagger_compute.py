@@ -3,8 +3,9 @@
 Flies each controller on ``--count`` test scenarios (MuJoCo, ``disturbances="default"``) and
 times, per 50 Hz control step, only the controller's own work, never the simulator:
 
-* a student: its observation (``Episodes.observation`` or ``agent_observations``), the plan
-  tracker's thrusts its residual corrects (``residual-tracker``), and the policy's inference
+* a student: its observation (``Episodes.observation`` or ``agent_observations``; with
+  ``observe_integral`` it updates the integral term), the base thrusts its residual corrects
+  (the plan tracker's, + the integral term in ``residual-tracker-integral``), and the policy's inference
   (``TrackingPolicy.action``, CPU torch, 1 thread);
 * the re-planner: ``expert_action()``, i.e. its observer, the re-plans (solved in the control
   loop every 0.1 s, so their wall time is amortised over the steps) and the tracker with its
@@ -31,6 +32,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+from slung.envs.episodes import RESIDUAL  # noqa: E402
+
 
 def student_steps(policy, scenario, plan, seed: int, options: dict) -> list[float]:
     """Seconds of the student's work at every step of one episode."""
@@ -41,7 +44,7 @@ def student_steps(policy, scenario, plan, seed: int, options: dict) -> list[floa
     while True:
         t0 = time.process_time()
         obs = episodes.agent_observations()[0] if policy.multiagent else episodes.observation()[0]
-        if episodes.action in ("residual-tracker", "residual-force", "residual"):
+        if episodes.action in RESIDUAL:  # (the integral term, if any, was updated by the observation)
             episodes._version += 1  # recompute the base thrusts now (cached per state otherwise)
             episodes._residual_base()
         action = policy.action(obs)

@@ -587,7 +587,9 @@ def _rollout_figures(records: list[dict[str, Any]], job: LabelJob, seconds: floa
 
 def _card(config: DaggerConfig, curve: list[dict[str, Any]], out: Path) -> dict[str, Any]:
     trained = [c for c in curve if "val_mse" in c]
-    return {"data": {"expert": LABELLER, "replan_options": config.replan_options or "defaults",
+    expert = LABELLER + ("; its integral term replaced by the base's (expert_integral='base')"
+                         if config.env_options.get("expert_integral") == "base" else "")
+    return {"data": {"expert": expert, "replan_options": config.replan_options or "defaults",
                      "solutions": config.solutions, "scenarios": config.count, "seeds_per_iteration": config.seeds,
                      "iterations": config.iterations, "beta_decay": config.beta_decay,
                      "disturbances": config.disturbances, "labels": trained[-1]["aggregated_labels"] if trained else 0,
