@@ -16,8 +16,8 @@ machine the wall time of a 50 µs step is mostly the time the process waited for
 re-planner's re-plans run in this process (IPOPT and MUMPS on one thread), so their CPU time is
 counted in full.
 
-    .venv/bin/python benchmarks/dagger_compute.py --policy track-dagger-forest-3uav \\
-        --policy track-dagger-ma-forest-3uav --count 2 --json benchmarks/results/dagger-compute-forest-3uav.json
+    .venv/bin/python benchmarks/dagger_compute.py --policy track-dagger-forest-3uav --count 2 \\
+        --json benchmarks/results/dagger-compute-forest-3uav.json
 """
 
 from __future__ import annotations

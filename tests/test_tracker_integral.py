@@ -175,3 +175,25 @@ def test_no_residual_in_the_hold_when_asked(case):
         np.testing.assert_array_equal(oa, ob)
     a.close()
     b.close()
+
+
+def test_card_metrics_need_the_same_episodes(tmp_path):
+    from slung.errors import SlungError
+    from slung.learn.tracking.card import evaluation_markdown
+    from slung.learn.tracking.evaluate import EpisodeResult, summarise, write_json
+
+    def row(name, index, seed, delivered=True):
+        return EpisodeResult(name, f"s{index}", index, seed, 10, "", "", delivered, delivered, False, False,
+                             0.1, 2.0, 1.0, 3.0, 0.02, 0.1)
+
+    rows = [row(n, i, s) for n in ("student", "base") for i in (0, 1) for s in (0, 1)]
+    meta = {"command": "slung evaluate tracking ...", "suite": "forest-3uav", "split": "test", "scenarios": [0, 1],
+            "seeds": 2, "backend": "mujoco", "options": {}}
+    write_json(tmp_path / "a.json", rows, summarise(rows), meta)
+    text = evaluation_markdown([tmp_path / "a.json"], ["student", "base"])
+    assert "| student | 4 |" in text and "| base | 4 |" in text and "2 scenarios x 2 seeds" in text
+    write_json(tmp_path / "b.json", rows[:3] + rows[4:], summarise(rows), meta)  # the student flew one fewer
+    with pytest.raises(SlungError, match="same episodes"):
+        evaluation_markdown([tmp_path / "b.json"], ["student", "base"])
+    with pytest.raises(SlungError, match="no rows of expert"):
+        evaluation_markdown([tmp_path / "a.json"], ["student", "expert"])

@@ -1,6 +1,8 @@
 """DAgger with the re-planner as the expert: students that fly without an optimiser.
 
-    run = DaggerConfig(solutions="out/datasets/forest-3uav-train", count=16, iterations=4)
+    run = DaggerConfig(solutions="out/datasets/forest-3uav-train", count=14, iterations=4,
+                       action="residual-tracker-integral",
+                       env_options={"observe_integral": True, "expert_integral": "base", "residual_in_hold": False})
     report = run_dagger(run, "runs/dagger-forest-3uav", workers=2)       # resumable
     report.policy.save("policies/track-dagger-forest-3uav.pt")
 
