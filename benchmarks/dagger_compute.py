@@ -3,8 +3,9 @@
 Flies each controller on ``--count`` test scenarios (MuJoCo, ``disturbances="default"``) and
 times, per 50 Hz control step, only the controller's own work, never the simulator:
 
-* a student: its observation (``Episodes.observation`` or ``agent_observations``), the plan
-  tracker's thrusts its residual corrects (``residual-tracker``), and the policy's inference
+* a student: its observation (``Episodes.observation`` or ``agent_observations``; with
+  ``observe_integral`` it updates the integral term), the base thrusts its residual corrects
+  (the plan tracker's, + the integral term in ``residual-tracker-integral``), and the policy's inference
   (``TrackingPolicy.action``, CPU torch, 1 thread);
 * the re-planner: ``expert_action()``, i.e. its observer, the re-plans (solved in the control
   loop every 0.1 s, so their wall time is amortised over the steps) and the tracker with its
@@ -15,21 +16,24 @@ machine the wall time of a 50 µs step is mostly the time the process waited for
 re-planner's re-plans run in this process (IPOPT and MUMPS on one thread), so their CPU time is
 counted in full.
 
-    .venv/bin/python benchmarks/dagger_compute.py --policy track-dagger-forest-3uav \\
-        --policy track-dagger-ma-forest-3uav --count 2 --json benchmarks/results/dagger-compute-forest-3uav.json
+    .venv/bin/python benchmarks/dagger_compute.py --policy track-dagger-forest-3uav --count 2 \\
+        --json benchmarks/results/dagger-compute-forest-3uav.json
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
+import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import harness
+
+harness.single_threaded()
 
 import numpy as np  # noqa: E402
+
+from slung.envs.episodes import RESIDUAL  # noqa: E402
 
 
 def student_steps(policy, scenario, plan, seed: int, options: dict) -> list[float]:
@@ -41,7 +45,7 @@ def student_steps(policy, scenario, plan, seed: int, options: dict) -> list[floa
     while True:
         t0 = time.process_time()
         obs = episodes.agent_observations()[0] if policy.multiagent else episodes.observation()[0]
-        if episodes.action in ("residual-tracker", "residual-force", "residual"):
+        if episodes.action in RESIDUAL:  # (the integral term, if any, was updated by the observation)
             episodes._version += 1  # recompute the base thrusts now (cached per state otherwise)
             episodes._residual_base()
         action = policy.action(obs)
@@ -116,8 +120,8 @@ def main() -> None:
             times += student_steps(policy, sols.scenario(r), sols.plan(r), 1000 * int(sols.index[r]), options)
         mean = 1e6 * float(np.mean(times))
         out["controllers"][Path(name).stem] = {
-            "us_per_step_mean": mean, "us_per_step_median": 1e6 * float(np.median(times)),
-            "us_per_step_p99": 1e6 * float(np.percentile(times, 99)), "steps": len(times),
+            "us_per_step_mean": mean, "us_per_step_median": 1e6 * harness.median(times),
+            "us_per_step_p99": 1e6 * harness.percentile(times, 99), "steps": len(times),
             "replan_over_student": out["controllers"]["replan"]["us_per_step_mean"] / mean}
     print("| controller | µs per step, mean | median | re-planner / this |")
     print("|---|---|---|---|")
@@ -126,7 +130,7 @@ def main() -> None:
         print(f"| {name} | {c['us_per_step_mean']:.0f} | {c['us_per_step_median']:.0f} | "
               f"{'-' if ratio is None else f'{ratio:.0f}x'} |")
     if args.json:
-        args.json.write_text(json.dumps(out, indent=1))
+        harness.write_json(args.json, out, benchmark="dagger_compute", argv=sys.argv)
         print(f"wrote {args.json}")
 
 

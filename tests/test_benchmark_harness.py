@@ -40,10 +40,11 @@ def test_write_json_records_the_machine(tmp_path):
     assert [p.name for p in path.parent.iterdir()] == ["x.json"]  # no temporary file left
 
 
-#: the harness itself and the modules the scripts import (not scripts)
-NOT_SCRIPTS = {"harness.py", "provenance.py", "tables.py"}
+#: the harness itself, the modules the scripts import, and scripts that time nothing
+#: (ship_student.py writes a student's model card from evaluation JSONs)
+NOT_SCRIPTS = {"harness.py", "provenance.py", "tables.py", "ship_student.py"}
 #: scripts still being moved onto the harness elsewhere; a name here that imports it fails below
-PENDING = {"dagger_compute.py"}
+PENDING: set[str] = set()
 IMPORTS_HARNESS = re.compile(r"^import harness$", re.M)
 
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from slung.closedloop.estimation import ObserverNoise
+from slung.control.integral import INTEGRAL_GAIN, INTEGRAL_LIMIT
 from slung.errors import ValidationError
 from slung.infra.untrusted import check_number
 from slung.planner.options import check_options
@@ -83,8 +84,8 @@ class ReplanOptions:
     delay: float | Literal["measured"] = "measured"
     min_remaining: float = 0.4
     obstacles: ObstaclePrediction = "known"
-    integral_gain: float = 6.0
-    integral_limit: float = 3.0
+    integral_gain: float = INTEGRAL_GAIN
+    integral_limit: float = INTEGRAL_LIMIT
     ipopt: dict[str, Any] = field(default_factory=dict)
     planner_options: dict[str, Any] = field(default_factory=dict)
     replan: bool = True

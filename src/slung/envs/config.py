@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, fields
 
 from slung.choices import ACTIONS, BACKENDS, TASKS  # noqa: F401 - re-exported: the env modules read them here
+from slung.control.integral import INTEGRAL_GAIN, INTEGRAL_LIMIT
 from slung.errors import ValidationError
 from slung.infra.untrusted import check_number
 from slung.scenario import MAX_OBSTACLES
@@ -13,7 +14,9 @@ from slung.scenario import MAX_OBSTACLES
 REWARDS = ("progress", "legacy")
 OBSTACLE_SLOTS = ("sticky", "nearest")
 PUSH_BODIES = ("payload", "uav")
-_CHOICES = {"reward": REWARDS, "obstacle_slots": OBSTACLE_SLOTS, "push_body": PUSH_BODIES}
+EXPERT_INTEGRALS = ("own", "base")
+_CHOICES = {"reward": REWARDS, "obstacle_slots": OBSTACLE_SLOTS, "push_body": PUSH_BODIES,
+            "expert_integral": EXPERT_INTEGRALS}
 
 
 @dataclass(frozen=True)
@@ -66,6 +69,24 @@ class EnvConfig:
         residual_scale: residual actions: the share of the setpoint range ("residual") or of
             the thrust range ("residual-force", "residual-tracker") that an action of 1 adds
             to the base action in that space (zero action = the expert, or the plan tracker).
+        integral_gain, integral_limit: the integral term on the payload's tracking error
+            (:class:`~slung.control.PayloadIntegral`, N per (m s) and N) that action
+            ``"residual-tracker-integral"`` adds to the plan tracker's thrusts and
+            ``observe_integral`` observes; the re-planner's defaults
+            (:attr:`slung.ReplanOptions.integral_gain`).
+        observe_integral: track task: observations end with that integral term / (m_p g) (3),
+            kept along the flight whatever flies it (off by default: the observation layouts
+            of policies trained without it stay as they were).
+        expert_integral: ``expert="replan"`` in action ``"residual-tracker-integral"``: the
+            integral term in the re-planner's thrusts that :meth:`~slung.envs.episodes.Episodes.expert_action`
+            labels with: ``"own"`` (the re-planner's, integrated against its newest plan) or
+            ``"base"`` (the env's, the base's own, integrated against the first plan: the label
+            is then what the re-plans add to "tracker + integral", and the integral is no memory
+            the student cannot see).
+        residual_in_hold: residual modes: False ignores the action from the plan's t_N on (the
+            hold over the goal is flown by the base alone). With ``expert="replan"`` in
+            ``"residual-tracker-integral"`` mode and ``expert_integral="base"`` the label is zero
+            there once the re-planner's own newest plan has ended (it then flies the base).
 
     Disturbances (all 0 = none; :data:`DISTURBANCES` is the preset used for evaluation). What
     the simulator flies differs from what the plan, the expert and the PID assume:
@@ -116,6 +137,11 @@ class EnvConfig:
     success_bonus: float = 10.0
     failure_penalty: float = 10.0
     residual_scale: float = 0.25
+    integral_gain: float = INTEGRAL_GAIN
+    integral_limit: float = INTEGRAL_LIMIT
+    observe_integral: bool = False
+    expert_integral: str = "own"
+    residual_in_hold: bool = True
     wind_gust: float = 0.0
     wind_tau: float = 1.0
     payload_mass_error: float = 0.0
@@ -139,6 +165,9 @@ class EnvConfig:
                 check_number(f.name, value, low=0, high=MAX_OBSTACLES, integer=True)
             elif f.name in _CHOICES:
                 check_choice(f.name, value, _CHOICES[f.name])
+            elif f.name in ("observe_integral", "residual_in_hold"):
+                if not isinstance(value, bool):
+                    raise ValidationError(f.name, f"must be True or False, got {value!r}")
             elif value is None and f.name == "time_limit":
                 continue
             elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
