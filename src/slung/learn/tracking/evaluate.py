@@ -176,8 +176,8 @@ def replan_log(controller: Controller) -> list[dict[str, Any]]:
 def safety_totals(controller: Controller) -> dict[str, int]:
     """The safety guard's counts (:attr:`slung.closedloop.contingency.SafetyGuard.counts`) summed over
     every episode a :func:`replan_controller` (or its ablation) flew: ``unsafe_plan_steps``
-    (control steps flown on a plan whose next second meets the estimated world), fallback
-    engagements and steps, cut re-plans' iterates flown."""
+    (control steps flown on a plan whose next ``GuardOptions.horizon`` s meet the estimated
+    world), fallback engagements and steps, cut re-plans' iterates flown."""
     totals: dict[str, int] = {}
     for episode in controller.meta.get("replans", []):
         for key, value in episode.get("safety", {}).items():
