@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from slung.control.reference import Reference
-from slung.errors import ValidationError
+from slung.infra.untrusted import check_number
 from slung.model.fast_model import FastModel
 from slung.model.system import cable_directions
 
@@ -75,13 +75,9 @@ class GuardOptions:
 
     def __post_init__(self) -> None:
         for name in ("horizon", "check_dt", "contingency_horizon", "decel", "evade_distance"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise ValidationError(f"guard.{name}", f"must be a finite number > 0, got {value!r}")
-        if isinstance(self.margin, bool) or not isinstance(self.margin, (int, float)) or not math.isfinite(self.margin):
-            raise ValidationError("guard.margin", f"must be a finite distance in m, got {self.margin!r}")
-        if isinstance(self.headings, bool) or not isinstance(self.headings, int) or self.headings < 0:
-            raise ValidationError("guard.headings", f"must be an integer >= 0, got {self.headings!r}")
+            check_number(f"guard.{name}", getattr(self, name), low=0.0, low_open=True)
+        check_number("guard.margin", self.margin, what="a finite distance in m")
+        check_number("guard.headings", self.headings, low=0, integer=True)
 
 
 class ObstacleTrack:

@@ -6,7 +6,6 @@ read them here."""
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -105,16 +104,12 @@ class ReplanOptions:
     def __post_init__(self) -> None:
         if self.clock not in ("wall", "cpu"):
             raise ValidationError("clock", f"must be 'wall' or 'cpu', got {self.clock!r}")
-        for name in ("fallback", "fly_iterates", "fresh_guess"):
+        for name in ("fallback", "fly_iterates", "fresh_guess", "observer", "resume", "replan"):
             if not isinstance(getattr(self, name), bool):
                 raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
-        if self.fallback_time_limit is not None and (
-                isinstance(self.fallback_time_limit, bool) or not isinstance(self.fallback_time_limit, (int, float))
-                or not math.isfinite(self.fallback_time_limit) or self.fallback_time_limit <= 0):
-            raise ValidationError("fallback_time_limit", f"must be None or seconds > 0, got {self.fallback_time_limit!r}")
-        if isinstance(self.accept_horizon, bool) or not isinstance(self.accept_horizon, (int, float)) \
-                or not math.isfinite(self.accept_horizon) or self.accept_horizon <= 0:
-            raise ValidationError("accept_horizon", f"must be a number of seconds > 0, got {self.accept_horizon!r}")
+        check_number("fallback_time_limit", self.fallback_time_limit, low=0.0, low_open=True, allow_none=True,
+                     what="None or seconds > 0")
+        check_number("accept_horizon", self.accept_horizon, low=0.0, low_open=True, what="a number of seconds > 0")
         from slung.closedloop.contingency import GuardOptions
 
         if not isinstance(self.guard, dict) or set(self.guard) - set(GuardOptions.__dataclass_fields__):
@@ -124,12 +119,7 @@ class ReplanOptions:
             GuardOptions(**self.guard)
         except ValidationError as exc:
             raise ValidationError(exc.field, exc.reason) from exc
-        if isinstance(self.compute_slowdown, bool) or not isinstance(self.compute_slowdown, (int, float)) \
-                or not math.isfinite(self.compute_slowdown) or self.compute_slowdown <= 0:
-            raise ValidationError("compute_slowdown", f"must be a finite factor > 0, got {self.compute_slowdown!r}")
-        for name in ("observer", "resume"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
+        check_number("compute_slowdown", self.compute_slowdown, low=0.0, low_open=True, what="a finite factor > 0")
         if not isinstance(self.observer_noise, dict) or set(self.observer_noise) - set(ObserverNoise.__dataclass_fields__):
             raise ValidationError("observer_noise", f"must be a dict of {', '.join(ObserverNoise.__dataclass_fields__)},"
                                   f" got {self.observer_noise!r}")
@@ -143,8 +133,6 @@ class ReplanOptions:
                          what="a finite number >= 0 (> 0 for period and time_limit)")
         if self.delay != "measured":
             check_number("delay", self.delay, low=0.0, what="'measured' or a number of seconds >= 0")
-        if not isinstance(self.replan, bool):
-            raise ValidationError("replan", f"must be True or False, got {self.replan!r}")
         if self.obstacles not in ("known", "constant-velocity"):
             raise ValidationError("obstacles", f"must be 'known' or 'constant-velocity', got {self.obstacles!r}")
         check_solver_options(self)  # ipopt against IPOPT's option list, planner_options as slung.plan's

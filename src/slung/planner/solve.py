@@ -118,7 +118,7 @@ def plan(scenario: Scenario, *, collision: Collision = DEFAULT_COLLISION,
     if not isinstance(scenario, Scenario):
         raise ValidationError("scenario", f"must be a slung.Scenario (Scenario.load(name)), got {type(scenario).__name__}")
     start = check_initial_state(scenario, initial_state)
-    t0 = time.perf_counter()
+    t0, budget_start = time.perf_counter(), TimeBudget.clock()  # the call's start: wall, and the limits' clock
     record = {"collision": collision, "integrator": integrator, "nodes": nodes, "solver": solver,
               **{k: v for k, v in opts.items() if k != "ipopt"}, "ipopt": dict(opts["ipopt"])}
     if start is not None:
@@ -130,7 +130,7 @@ def plan(scenario: Scenario, *, collision: Collision = DEFAULT_COLLISION,
     # count; an NLP build does not), each solve stopping early by what verify took last time
     key = (scenario.system.n, len(scenario.obstacles), nodes, int(opts["verify_substeps"]), bool(opts["verify"]))
     reserve = 0.0 if time_limit is None or not opts["verify"] else min(_VERIFY_S.get(key, 0.0), 0.5 * time_limit)
-    budget = TimeBudget(time_limit, started=TimeBudget.clock() - (time.perf_counter() - t0), reserve=reserve)
+    budget = TimeBudget(time_limit, started=budget_start, reserve=reserve)
     prepare = [time.perf_counter() - t0]  # counted once, by the first attempt
 
     def attempt(guess: dict[str, Any]) -> Plan:
