@@ -170,7 +170,8 @@ def test_the_wait_then_go_guess_waits_for_a_crosser_to_pass(sim1_plan):
     """From a held state the guess holds until the straight line is clear of the crosser as it
     moves, then flies it: its first node is the start, its path keeps the clearance asked
     for at every node, and it waits only when the straight line would meet the crosser."""
-    from slung.closedloop.contingency import ObstacleTrack, body_clearance, wait_then_go_guess
+    from slung.closedloop.clearance import BodyCheck, ObstacleTrack
+    from slung.closedloop.contingency import wait_then_go_guess
     from slung.planner.guess import straight_line_guess
 
     start = np.concatenate([sim1_plan.scenario.start.q(), np.zeros(sim1_plan.scenario.system.nq)])
@@ -183,12 +184,13 @@ def test_the_wait_then_go_guess_waits_for_a_crosser_to_pass(sim1_plan):
     np.testing.assert_allclose(guess["states"][0], start)
     np.testing.assert_allclose(guess["states"][-1, :nq], world.goal.q())
     track = ObstacleTrack(world.obstacles, np.array([o.velocity for o in world.obstacles]), known=True)
+    check = BodyCheck(world.system, world.body, world.obstacles)
     times = np.linspace(0.0, guess["t_final"], nodes + 1)
-    assert body_clearance(world.system, world.body, track, times, guess["states"][:, :nq]).min() >= 0.3 - 0.05
+    assert check(track, times, guess["states"][:, :nq]).min() >= 0.3 - 0.05
     # the straight line flown at once would meet it
     straight = straight_line_guess(world, nodes, start)
     times = np.linspace(0.0, straight["t_final"], nodes + 1)
-    assert body_clearance(world.system, world.body, track, times, straight["states"][:, :nq]).min() < 0.3
+    assert check(track, times, straight["states"][:, :nq]).min() < 0.3
     # a crosser that has passed already: no wait, the straight line itself
     gone, wait = wait_then_go_guess(_crossing_the_line(sim1_plan, 0.5, 0.5, -6.0), nodes, start, 0.3)
     assert wait == 0.0

@@ -8,11 +8,11 @@ obstacle was seen to move, or a re-plan that does not come in time, can lead the
 
 * **the check** (:meth:`SafetyGuard.clearance`): the cable bodies of a reference (the plan in
   force, a cut re-plan's last iterate, a contingency) over the next ``horizon`` seconds, every
-  ``check_dt``, against every obstacle moved at its estimated velocity (vectorised, no solver:
-  ~0.1 ms). A cylinder is exact up to the cuboid's corners (its axis against the cable's axis
-  segment within the cylinder's heights, minus the radius and the cuboid's half width); a box
-  counts as the cylinder around it. It "meets" the estimated world where the clearance is
-  below ``margin`` (m);
+  ``check_dt``, against every obstacle moved at its estimated velocity, measured as the planner
+  and :func:`slung.verify` measure it: the cable cuboids against the obstacles' true shapes,
+  exact where it matters (:class:`slung.closedloop.clearance.BodyCheck`: a vectorised lower
+  bound, then MuJoCo's exact distance for the pairs within 0.3 m). It "meets" the estimated
+  world where the clearance is below ``margin`` (m);
 * **the fallback**: when the reference flown meets the estimated world within ``horizon``
   seconds, the team flies a contingency instead, from where it is: to brake to a stop and hold
   (``brake``), or to evade to a point ``evade_distance`` away in one of ``headings``
@@ -36,16 +36,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from slung.closedloop.clearance import EXACT_WITHIN, BodyCheck, ObstacleTrack, reference_clearance
 from slung.control.reference import Reference
 from slung.infra.untrusted import check_number
 from slung.model.fast_model import FastModel
-from slung.model.system import cable_directions
 
 if TYPE_CHECKING:
     from slung.scenario import Scenario
-
-FAR = 10.0  # m: the clearance reported beyond an obstacle's heights
-
 
 @dataclass(frozen=True)
 class GuardOptions:
@@ -78,101 +75,6 @@ class GuardOptions:
             check_number(f"guard.{name}", getattr(self, name), low=0.0, low_open=True)
         check_number("guard.margin", self.margin, what="a finite distance in m")
         check_number("guard.headings", self.headings, low=0, integer=True)
-
-
-class ObstacleTrack:
-    """Where the obstacles are (their reference points, :func:`slung.closedloop.replanning.obstacle_centre`)
-    and how fast they move: ``known`` velocities, or estimated from two measurements at least
-    ``spacing`` s apart (the first plan's belief until then)."""
-
-    def __init__(self, obstacles, prior_velocities: np.ndarray, known: bool, spacing: float = 0.1) -> None:
-        self.shapes = tuple(obstacles)
-        self.known, self.spacing = bool(known), float(spacing)
-        self._prior = np.asarray(prior_velocities, float).reshape(len(self.shapes), 3)
-        self.reset()
-
-    def reset(self) -> None:
-        self.t = 0.0
-        self.centres = np.array([_centre(o) for o in self.shapes]).reshape(len(self.shapes), 3)
-        self.velocities = self._prior.copy()
-        self._previous: tuple[float, np.ndarray] | None = None
-
-    def observe(self, t: float, obstacles) -> None:
-        """The obstacles as measured at ``t`` (s): None keeps them moving as estimated."""
-        if obstacles is None:
-            return
-        centres = np.array([_centre(o) for o in obstacles]).reshape(len(self.shapes), 3)
-        if self.known:
-            self.velocities = np.array([o.velocity for o in obstacles], float).reshape(-1, 3)
-        elif self._previous is not None and t - self._previous[0] >= self.spacing - 1e-9:
-            self.velocities = (centres - self._previous[1]) / (t - self._previous[0])
-        if self._previous is None or t - self._previous[0] >= self.spacing - 1e-9:
-            self._previous = (t, centres)
-        self.t, self.centres = float(t), centres
-
-    def at(self, times: np.ndarray) -> np.ndarray:
-        """Reference points (T, m, 3) at episode ``times`` (T,) s, moved as estimated."""
-        return self.centres[None] + (np.asarray(times, float) - self.t)[:, None, None] * self.velocities[None]
-
-
-def _centre(obstacle) -> np.ndarray:
-    if hasattr(obstacle, "half_size"):
-        return np.asarray(obstacle.center, float)
-    return np.array([*obstacle.center, obstacle.base], float)
-
-
-def body_clearance(system, body, track: ObstacleTrack, times: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Clearance (T,) m of the cable bodies in coordinates ``q`` (T, nq) at episode ``times``
-    (T,) s from every obstacle of ``track`` where it is estimated then (the module docstring:
-    exact for cylinders up to the cuboid's corners)."""
-    times = np.asarray(times, float)
-    if not track.shapes:
-        return np.full(len(times), FAR)
-    payload, alpha, beta = system.unpack_q(np.asarray(q, float))
-    eta = cable_directions(alpha, beta)  # (T, n, 3)
-    lengths = np.asarray(system.cable_length, float)
-    w, e = float(body.half_width), float(body.end_margin)
-    centres = track.at(times)  # (T, m, 3)
-    radius, low, high = [], [], []
-    for o in track.shapes:
-        if hasattr(o, "half_size"):
-            radius.append(math.hypot(o.half_size[0], o.half_size[1]))
-            low.append(-o.half_size[2])
-            high.append(o.half_size[2])
-        else:
-            radius.append(o.radius)
-            low.append(0.0)
-            high.append(o.height)
-    radius_, low_, high_ = np.array(radius), np.array(low), np.array(high)
-    z_lo = centres[..., 2] + low_[None] - w  # (T, m)
-    z_hi = centres[..., 2] + high_[None] + w
-    p = payload[:, None, None, :]  # (T, 1, 1, 3)
-    d = eta[:, :, None, :]  # (T, n, 1, 3)
-    s0, s1 = -e, lengths[None, :, None] + e  # along the cable (m)
-    dz = d[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a = (z_lo[:, None, :] - p[..., 2]) / dz
-        b = (z_hi[:, None, :] - p[..., 2]) / dz
-    flat = np.abs(dz) < 1e-9
-    inside = (p[..., 2] >= z_lo[:, None, :]) & (p[..., 2] <= z_hi[:, None, :])
-    lo = np.where(flat, np.where(inside, s0, np.inf), np.maximum(s0, np.minimum(a, b)))
-    hi = np.where(flat, np.where(inside, s1, -np.inf), np.minimum(s1, np.maximum(a, b)))
-    rel = centres[:, None, :, :2] - p[..., :2]  # (T, 1, m, 2)
-    dxy = d[..., :2]
-    norm2 = np.maximum(np.sum(dxy * dxy, axis=-1), 1e-12)
-    s = np.clip(np.sum(rel * dxy, axis=-1) / norm2, lo, np.maximum(lo, hi))
-    gap = np.linalg.norm(rel - s[..., None] * dxy, axis=-1) - radius_[None, None] - w
-    gap = np.where(hi >= lo, gap, FAR)
-    return gap.min(axis=(1, 2))
-
-
-def reference_clearance(system, body, track: ObstacleTrack, reference: Reference, origin: float, t: float,
-                        horizon: float, check_dt: float) -> float:
-    """The least clearance (m) of ``reference`` (its clock started at episode time ``origin``)
-    over episode times [t, t + horizon] every ``check_dt`` (the plan's end held after t_N)."""
-    times = t + np.arange(0.0, horizon + 1e-9, check_dt)
-    k = reference.index(np.round((times - origin) / reference.dt).astype(int))
-    return float(body_clearance(system, body, track, times, reference.states[k, : system.nq]).min())
 
 
 def contingency_reference(system, state: np.ndarray, dt: float, decel: float, target: np.ndarray | None,
@@ -251,6 +153,7 @@ class SafetyGuard:
         prior = self.prior_velocities if self.prior_velocities is not None else \
             np.array([o.velocity for o in sc.obstacles], dtype=np.float64).reshape(-1, 3)
         self.track = ObstacleTrack(sc.obstacles, prior, self.known)
+        self.check = BodyCheck(sc.system, sc.body, sc.obstacles, max(EXACT_WITHIN, self.options.margin + 0.1))
         self.reset()
 
     def reset(self) -> None:
@@ -268,7 +171,7 @@ class SafetyGuard:
     def clearance(self, reference: Reference, origin: float, t: float, horizon: float | None = None) -> float:
         """:func:`reference_clearance` of ``reference`` from ``t`` against the estimated world."""
         o = self.options
-        return reference_clearance(self.scenario.system, self.scenario.body, self.track, reference, origin, t,
+        return reference_clearance(self.check, self.track, reference, origin, t,
                                    o.horizon if horizon is None else horizon, o.check_dt)
 
     def step(self, t: float, obstacles, reference: Reference, origin: float, state: np.ndarray,
@@ -351,6 +254,7 @@ def wait_then_go_guess(scenario: Scenario, nodes: int, start: np.ndarray, cleara
     t_go = float(go["t_final"])
     velocities = np.array([o.velocity for o in scenario.obstacles], float).reshape(-1, 3)
     track = ObstacleTrack(scenario.obstacles, velocities, known=True)
+    check = BodyCheck(system, scenario.body, scenario.obstacles, max(EXACT_WITHIN, clearance + 0.1))
     fine = np.linspace(0.0, 1.0, max(int(math.ceil(t_go / check_dt)), 2) + 1)
     law = 3 * fine**2 - 2 * fine**3
     q_go = x0[None, :nq] + law[:, None] * (scenario.goal.q() - x0[:nq])[None]
@@ -358,7 +262,7 @@ def wait_then_go_guess(scenario: Scenario, nodes: int, start: np.ndarray, cleara
     for wait in np.arange(0.0, longest + 1e-9, step):
         q = np.concatenate([x0[None, :nq], q_go])
         times = np.concatenate([[0.0], wait + fine * t_go])
-        if float(body_clearance(system, scenario.body, track, times, q).min()) >= clearance:
+        if float(check(track, times, q).min()) >= clearance:
             break
     wait = float(wait)
     total = wait + t_go

@@ -22,6 +22,7 @@ import numpy as np
 from slung.errors import ValidationError
 from slung.infra.untrusted import check_number, real_array, short_repr
 from slung.model.dynamics import Model
+from slung.model.geometry import reference_point
 
 
 @dataclass(frozen=True)
@@ -221,10 +222,10 @@ class MeasurementGuard:
             if type(seen) is not type(known):
                 raise ValidationError(f"obstacles[{k}]", f"must be a {type(known).__name__} as in the scenario, "
                                       f"got {type(seen).__name__}")
-        centres_a = np.array([_centre(seen) for seen in obstacles], dtype=float).reshape(len(obstacles), 3)
+        centres_a = np.array([reference_point(seen) for seen in obstacles], dtype=float).reshape(len(obstacles), 3)
         if self._obstacles is None:
             velocities = np.array([np.asarray(o.velocity, float) for o in expected])
-            prediction = np.array([_centre(o) for o in expected], float) + velocities * t
+            prediction = np.array([reference_point(o) for o in expected], float) + velocities * t
         else:
             t0, last, velocities = self._obstacles
             prediction = last + velocities * (t - t0)
@@ -238,13 +239,6 @@ class MeasurementGuard:
         self._obstacles = (t, accepted, velocities)
         self.obstacles_gated += int(jumped.sum())
         return tuple(_moved_to(o, c) if j else o for o, c, j in zip(obstacles, accepted, jumped, strict=True))
-
-
-def _centre(obstacle) -> np.ndarray:
-    """A reference point (3,) m of an obstacle that moves with it (as slung.closedloop.replanning's)."""
-    if hasattr(obstacle, "half_size"):
-        return np.asarray(obstacle.center, float)
-    return np.array([*obstacle.center, obstacle.base], float)
 
 
 def _moved_to(obstacle, centre: np.ndarray):

@@ -44,6 +44,7 @@ from slung.closedloop.replan_options import ReplanOptions, check_replanner
 from slung.control.integral import PayloadIntegral
 from slung.control.reference import Reference
 from slung.control.tracker import PlanTracker, TrackerGains
+from slung.model.geometry import reference_point
 from slung.model.kinematics import state_from_positions
 from slung.planner.inputs import state_bounds
 from slung.planner.options import check_options
@@ -436,7 +437,7 @@ class Replanner:
         """The scenario with ``obstacles`` (measured now), each moving at the velocity of its
         centre between the previous measurement and this one (at the first, the velocities the
         first plan was made with: the prior prediction)."""
-        centres = np.array([obstacle_centre(o) for o in obstacles])
+        centres = np.array([reference_point(o) for o in obstacles])
         velocities = np.array([o.velocity for o in self._first.scenario.obstacles], float)
         if self._last_obstacles is not None and t > self._last_obstacles[0]:
             velocities = (centres - self._last_obstacles[1]) / (t - self._last_obstacles[0])
@@ -510,14 +511,6 @@ def admissible_start(scenario, measured: np.ndarray, planner_options: dict[str, 
     start = np.clip(np.asarray(measured, float), lo, hi)
     start[:3] = measured[:3]
     return start
-
-
-def obstacle_centre(obstacle) -> np.ndarray:
-    """A reference point (3,) m of an obstacle that moves with it (a box's centre, a
-    cylinder's axis at its base)."""
-    if hasattr(obstacle, "half_size"):
-        return np.asarray(obstacle.center, float)
-    return np.array([*obstacle.center, obstacle.base], float)
 
 
 def _measurement_of(plan) -> tuple[np.ndarray, ...]:

@@ -188,6 +188,14 @@ def _velocity_entry(obstacle) -> dict:
     return {"velocity": list(obstacle.velocity)} if obstacle.moving else {}
 
 
+def reference_point(obstacle) -> np.ndarray:
+    """The point (3,) m that moves with an obstacle and fixes its pose: a box's centre, a
+    cylinder's axis at its base (what the closed loop's obstacle estimates track)."""
+    if isinstance(obstacle, Box):
+        return np.asarray(obstacle.center, float)
+    return np.array([*obstacle.center, obstacle.base], float)
+
+
 def cable_box_bounds(length, half_width: float, end_margin: float) -> np.ndarray:
     """The cuboid's body-frame bound vector ``g = [w, w, l + e, w, w, e]`` (..., 6) for cable
     lengths ``length`` (...) (m); the rows of ``G = [I; -I]`` (the CasADi form is in
@@ -264,6 +272,7 @@ class DistanceEngine:
         self._moving = np.array([k for k, o in enumerate(self.obstacles) if o.moving], dtype=int)
         self._centres0 = np.array([self.obstacles[k].geom_center for k in self._moving], float).reshape(-1, 3)
         self._velocities = np.array([self.obstacles[k].velocity for k in self._moving], float).reshape(-1, 3)
+        self._poses0 = np.array(self._data.geom_xpos[len(self.lengths):], float)  # every obstacle at t = 0
 
     def distances(self, payload: np.ndarray, eta: np.ndarray, distmax: float = 10.0,
                   times: np.ndarray | None = None) -> np.ndarray:
@@ -298,6 +307,33 @@ class DistanceEngine:
         finally:
             if moved is not None:  # back to t = 0 for the next call
                 d.geom_xpos[rows] = self._centres0
+        return out
+
+
+    def pair_distances(self, payload: np.ndarray, eta: np.ndarray, cable: np.ndarray, obstacle: np.ndarray,
+                       shift: np.ndarray, distmax: float = 10.0) -> np.ndarray:
+        """Signed distances (P,) in m of P (cuboid, obstacle) pairs: cuboid ``cable[p]`` (P,) with
+        the payload at ``payload[p]`` (P, 3) and its cable's unit vector ``eta[p]`` (P, 3), against
+        obstacle ``obstacle[p]`` (P,) displaced by ``shift[p]`` (P, 3) m from its t = 0 pose (an
+        obstacle where an estimate puts it, not where its own velocity does)."""
+        cable, obstacle = np.asarray(cable, dtype=int).reshape(-1), np.asarray(obstacle, dtype=int).reshape(-1)
+        payload, eta = np.asarray(payload, float).reshape(-1, 3), np.asarray(eta, float).reshape(-1, 3)
+        shift = np.asarray(shift, float).reshape(-1, 3)
+        out = np.full(len(cable), float(distmax))
+        if not len(cable):
+            return out
+        rotations = cable_rotation(eta).reshape(-1, 9)
+        centres = payload + 0.5 * self.lengths[cable, None] * eta
+        rows = len(self.lengths) + obstacle
+        poses = self._poses0[obstacle] + shift
+        geom_distance, m, d = self._mujoco.mj_geomDistance, self._model, self._data
+        try:
+            for p in range(len(cable)):
+                i, k = cable[p], rows[p]
+                d.geom_xpos[i], d.geom_xmat[i], d.geom_xpos[k] = centres[p], rotations[p], poses[p]
+                out[p] = geom_distance(m, d, i, k, distmax, None)
+        finally:  # back to t = 0 for the next call
+            d.geom_xpos[len(self.lengths):] = self._poses0
         return out
 
 

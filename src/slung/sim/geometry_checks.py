@@ -108,7 +108,7 @@ def cable_obstacle_clearance(payload: np.ndarray, uav: np.ndarray, obstacles, sa
     if cyl:
         table = cylinder_table(tuple(obstacles[j] for j in cyl), uav.dtype)
         if far is None:
-            out[..., cyl] = _cylinder_clearance(payload, uav, table, refine)
+            out[..., cyl] = segment_cylinder_distance(payload, uav, table, refine)
         else:
             _broad_phase_cylinders(out, payload, uav, table, np.asarray(cyl), refine, far)
     boxes = [j for j, o in enumerate(obstacles) if not isinstance(o, Cylinder)]
@@ -134,14 +134,16 @@ def _broad_phase_cylinders(out: np.ndarray, payload: np.ndarray, uav: np.ndarray
         rows = np.flatnonzero(close[:, j])
         one = np.ascontiguousarray(table[:, j:j + 1])
         if 2 * rows.size > len(close):  # most copies: measure them all, no gather
-            out[:, :, columns[j]] = _cylinder_clearance(payload, uav, one, refine)[..., 0]
+            out[:, :, columns[j]] = segment_cylinder_distance(payload, uav, one, refine)[..., 0]
         else:
-            out[rows, :, columns[j]] = _cylinder_clearance(payload[rows], uav[rows], one, refine)[..., 0]
+            out[rows, :, columns[j]] = segment_cylinder_distance(payload[rows], uav[rows], one, refine)[..., 0]
 
 
-def _cylinder_clearance(payload: np.ndarray, uav: np.ndarray, table: np.ndarray, refine: int = 0) -> np.ndarray:
-    """Segment-to-cylinder distances (B, n, kc) for the cylinder ``table`` (5, kc); ``refine``
-    golden-section steps make it exact near a rim too (see :func:`cable_obstacle_clearance`)."""
+def segment_cylinder_distance(payload: np.ndarray, uav: np.ndarray, table: np.ndarray, refine: int = 0) -> np.ndarray:
+    """Signed distances (B, n, kc) of the segments payload (B, 3) -> uav (B, n, 3) from the
+    vertical cylinders of ``table`` (5, kc): rows cx, cy, r, base, top, each (kc,) or broadcastable
+    to (B, n, kc) (a cylinder moved per copy); ``refine`` golden-section steps make it exact near
+    a rim too (see :func:`cable_obstacle_clearance`)."""
     cx0, cy0, r, base, top = table
     px, py, pz = (payload[:, None, None, i] for i in range(3))  # (B, 1, 1)
     d = uav - payload[:, None, :]
