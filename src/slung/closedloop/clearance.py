@@ -25,7 +25,11 @@ import numpy as np
 from slung.control.reference import Reference
 from slung.model.geometry import Cylinder, DistanceEngine, reference_point
 from slung.model.system import cable_directions
-from slung.sim.geometry_checks import cylinder_table, point_obstacle_distance, segment_cylinder_distance
+from slung.sim.geometry_checks import (
+    cylinder_table,
+    point_obstacle_distance,
+    segment_cylinder_distance,
+)
 
 FAR = 10.0  # m: the clearance reported without obstacles
 EXACT_WITHIN = 0.3  # m: pairs whose lower bound is below this are measured exactly
