@@ -1,4 +1,4 @@
-"""time_limit as a deadline: IPOPT stops at the first iteration past it, one IPOPT instance serves
+"""time_limit as a deadline: IPOPT stops before an iteration that would end past it, one IPOPT instance serves
 every limit, and a task no flight could cover is refused before solving (the wall-time figures
 are in benchmarks/time_limits.py, never asserted here)."""
 
@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import time
 
+import numpy as np
 import pytest
 
 import slung
@@ -14,6 +15,7 @@ from slung.planner import PlanStatus
 from slung.planner.inputs import solve_inputs
 from slung.planner.options import check_options
 from slung.planner.result import map_status
+from slung.planner.rounds import NOT_STARTED
 from slung.planner.solve import get_planner, problem_shape, straight_line_guess
 
 
@@ -30,13 +32,12 @@ def _planner_and_args(sim2):
     return planner, {**args, "lbg": planner.lbg, "ubg": planner.ubg}
 
 
-def test_a_passed_deadline_stops_ipopt_at_its_first_iteration(sim2):
+def test_a_passed_deadline_does_not_start_ipopt(sim2):
     planner, args = _planner_and_args(sim2)
     solver = planner.get_solver({})
-    planner.solve(solver, args, deadline=time.perf_counter() - 1.0)
-    stats = solver.stats()
-    assert stats["return_status"] == "User_Requested_Stop" and stats["iter_count"] <= 1
-    assert map_status(stats["return_status"]) is PlanStatus.TIME_LIMIT
+    out = planner.solve(solver, args, deadline=time.perf_counter() - 1.0)
+    assert "skipped" in out
+    assert map_status(NOT_STARTED["return_status"]) is PlanStatus.TIME_LIMIT
     planner.solve(solver, args, deadline=None)  # the next solve has no deadline left over
     assert map_status(solver.stats()["return_status"]) is PlanStatus.SOLVED
 
@@ -67,3 +68,27 @@ def test_stats_describe_the_call_they_come_from(sim2):
     again = slung.plan(sim2)
     assert again.stats["build_time_s"] == 0.0 and not again.stats["built_now"]
     assert again.stats["shape_build_time_s"] > 0.0
+
+
+def test_the_deadline_stops_before_an_iteration_that_would_end_past_it(sim2):
+    """Kept by anticipation: with this NLP's iteration time measured, IPOPT stops at the last
+    callback from which one more iteration would end past the deadline, and is not started at
+    all when its start-up alone would (the starting point comes back, a time_limit status)."""
+    planner, args = _planner_and_args(sim2)
+    solver = planner.get_solver({})
+    planner.solve(solver, args, deadline=None)  # measures the start-up, the iterations, the return
+    d = planner.deadline
+    assert d.lead_s > 0 and d.step_s > 0 and d.tail_s >= 0
+    planner.solve(solver, args, deadline=time.perf_counter() + d.lead_s + 0.5 * d.step_s)
+    stats = solver.stats()
+    assert stats["return_status"] == "User_Requested_Stop" and stats["iter_count"] == 0
+    out = planner.solve(solver, args, deadline=time.perf_counter() + 0.1 * d.lead_s)
+    assert "skipped" in out and np.array_equal(out["x"], args["x0"])
+    assert np.all(np.isfinite(out["g"])) and np.isfinite(out["f"][0])
+
+
+def test_a_limit_too_short_to_start_gives_the_guess_with_a_time_limit_status(sim2):
+    slung.plan(sim2)  # the NLP measured
+    plan = slung.plan(sim2, time_limit=1e-4)
+    assert plan.status is PlanStatus.TIME_LIMIT and plan.stats["iterations"] == 0
+    assert np.all(np.isfinite(plan.states)) and np.isfinite(plan.stats["objective"])

@@ -133,16 +133,41 @@ class use_clock:  # noqa: N801 - a context manager used as a function
 
 
 class Deadline(ca.Callback):
-    """IPOPT's iteration callback (CasADi ``iteration_callback``): asks IPOPT to stop once
-    ``time.perf_counter()`` has passed :attr:`at` (s; ``inf`` for no limit). Sized for the
-    padded NLP (``nx`` variables, ``ng`` rows, ``np`` parameters); keep a reference as long as
-    the solvers that use it."""
+    """IPOPT's iteration callback (CasADi ``iteration_callback``): asks IPOPT to stop before the
+    iteration that would end past :attr:`at` (``limit_clock()`` s; ``inf`` for no limit). Sized
+    for the padded NLP (``nx`` variables, ``ng`` rows, ``np`` parameters); keep a reference as
+    long as the solvers that use it.
+
+    An iteration cannot be interrupted, so the deadline is kept by anticipation: each callback
+    stops IPOPT when the next iteration and the return after it (their durations on this NLP's
+    last solves: :attr:`step_s`, :attr:`tail_s`) would end past :attr:`at`;
+    :meth:`Planner.solve` does not start IPOPT at all when even its start-up (:attr:`lead_s`,
+    to the first callback) would.
+    """
 
     def __init__(self, nx: int, ng: int, np_: int) -> None:
         ca.Callback.__init__(self)
         self.sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": np_, "f": 1}
         self.at = math.inf
+        #: s on the limits' clock, measured on this NLP's solves (0 until measured)
+        self.lead_s = self.step_s = self.tail_s = 0.0
+        self._last: float | None = None  # the previous callback's (or the solve's start's) time
+        self._calls = 0
         self.construct("slung_deadline", {})
+
+    def start(self, at: float) -> None:
+        """A solve starts now with deadline ``at`` (``limit_clock()`` s)."""
+        self.at, self._last, self._calls = at, limit_clock(), 0
+
+    def finish(self) -> None:
+        """The solve has returned: how long its return took after the last callback."""
+        if self._last is not None and self._calls:
+            self.tail_s = limit_clock() - self._last
+        self._last = None
+
+    def predicted_start(self) -> float:
+        """``limit_clock()`` s at which a solve started now would reach its first callback."""
+        return limit_clock() + self.lead_s
 
     def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
@@ -160,7 +185,15 @@ class Deadline(ca.Callback):
         return ca.Sparsity.dense(self.sizes[ca.nlpsol_out(i)], 1)
 
     def eval(self, arg):  # CasADi's Callback types arg as Sequence[DM]
-        return [1 if limit_clock() > self.at else 0]
+        now = limit_clock()
+        if self._last is not None:
+            took = now - self._last
+            if self._calls == 0:
+                self.lead_s = took
+            else:  # smoothed: one long iteration (a restoration step) does not rule the next
+                self.step_s = took if self.step_s == 0.0 else 0.5 * (self.step_s + took)
+        self._last, self._calls = now, self._calls + 1
+        return [1 if now + self.step_s + self.tail_s > self.at else 0]
 
 
 class Planner:
@@ -174,6 +207,7 @@ class Planner:
         self._solvers: dict[str, Any] = {}
         self._derivatives: dict[str, ca.Function] | None = None
         self._g_function: ca.Function | None = None
+        self._f_function: ca.Function | None = None
         self.compiled = wanted()  # compiled kernels, or on CasADi's VM (slung.planner.kernels)
         self.built_now = True  # until the first solve of this build reports it (Plan.stats["built_now"])
         self._deadline: Deadline | None = None
@@ -482,14 +516,39 @@ class Planner:
     def solve(self, solver: ca.Function, args: dict[str, Any], deadline: float | None = None) -> dict[str, np.ndarray]:
         """Run ``solver`` (from :meth:`get_solver`) on ``args`` in terms of ``w`` (nw,): pads
         ``x0``/``lbx``/``ubx``/``lam_x0`` with the free variable and strips it from ``x`` and
-        ``lam_x``; IPOPT stops at the first iteration past ``deadline`` (``time.perf_counter()``
-        seconds; return status ``User_Requested_Stop``). Returns numpy arrays ``x`` (nw,), ``f``,
-        ``g``, ``lam_g``, ``lam_x`` (nw,)."""
-        self.deadline.at = math.inf if deadline is None else float(deadline)
+        ``lam_x``; IPOPT stops before the iteration that would end past ``deadline``
+        (``limit_clock()`` s; return status ``User_Requested_Stop``), and is not started when
+        it could not reach its first iteration by then (:meth:`unsolved`; :class:`Deadline`).
+        Returns numpy arrays ``x`` (nw,), ``f``, ``g``, ``lam_g``, ``lam_x`` (nw,)."""
+        at = math.inf if deadline is None else float(deadline)
         padded = dict(args)
         for name, value in (("x0", 0.0), ("lbx", -np.inf), ("ubx", np.inf), ("lam_x0", 0.0)):
             if name in padded:
                 padded[name] = np.append(np.asarray(padded[name], float).reshape(-1), value)
-        out = {k: np.asarray(v).reshape(-1) for k, v in solver(**padded).items()}
+        if self.deadline.predicted_start() + self.deadline.tail_s > at:
+            return self.unsolved(padded)
+        self.deadline.start(at)
+        try:
+            out = {k: np.asarray(v).reshape(-1) for k, v in solver(**padded).items()}
+        finally:
+            self.deadline.finish()
         out["x"], out["lam_x"] = out["x"][: self.nw], out["lam_x"][: self.nw]
         return out
+
+    def unsolved(self, padded: dict[str, Any]) -> dict[str, np.ndarray]:
+        """What :meth:`solve` returns when the deadline leaves no time to start IPOPT: the
+        starting point itself, its objective and constraints, the given multipliers, and
+        ``skipped`` (``STOPPED_BEFORE_START`` as the return status)."""
+        x0 = np.asarray(padded["x0"], float)
+        p = np.asarray(padded.get("p", np.zeros(self.np)), float)
+        g = np.asarray(self.derivatives()["g"](x0, p)).reshape(-1)
+        lam_g = np.asarray(padded.get("lam_g0", np.zeros(g.size)), float).reshape(-1)
+        lam_x = np.asarray(padded.get("lam_x0", np.zeros(x0.size)), float).reshape(-1)
+        return {"x": x0[: self.nw], "f": np.asarray(self.objective_function()(x0[: self.nw], p)).reshape(-1),
+                "g": g, "lam_g": lam_g, "lam_x": lam_x[: self.nw], "skipped": np.ones(1)}
+
+    def objective_function(self) -> ca.Function:
+        """``f(w (nw,), p (np,)) -> t_final + regularisation``: the objective, without solving."""
+        if self._f_function is None:
+            self._f_function = ca.Function("slung_f", [self.nlp["x"], self.nlp["p"]], [self.nlp["f"]])
+        return self._f_function

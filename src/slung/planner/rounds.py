@@ -137,4 +137,9 @@ def solve_round(planner: Planner, args: dict[str, Any], ipopt: dict[str, Any], o
     solver = planner.get_solver(dict(ipopt))
     t_solve = time.perf_counter()
     out = planner.solve(solver, used, deadline)
-    return out, used, solver.stats(), time.perf_counter() - t_solve
+    stats = NOT_STARTED if out.pop("skipped", None) is not None else solver.stats()
+    return out, used, dict(stats), time.perf_counter() - t_solve
+
+
+#: the statistics of a solve the deadline left no time to start (:meth:`Planner.unsolved`)
+NOT_STARTED = {"return_status": "User_Requested_Stop", "iter_count": 0, "success": False, "not_started": True}

@@ -206,6 +206,9 @@ def solve_kept(scenario, kept: list[int], guess: dict[str, Any], opts: dict[str,
                budget: TimeBudget, prepare: float) -> Plan:
     """Build (cached) the NLP with the obstacles ``kept`` and solve it from ``guess``."""
     shape = problem_shape(scenario, len(kept), record["nodes"], record["collision"], record["integrator"], opts)
+    if shape not in _CACHE and budget.solving and not build_fits(budget):
+        return failed_plan(scenario, PlanStatus.TIME_LIMIT, "time limit: the time left would not cover building "
+                           "the NLP this guess needs", record["nodes"], record)
     built = time.perf_counter()
     try:
         planner = get_planner(shape)
@@ -234,6 +237,13 @@ def problem_shape(scenario, kept_count: int, nodes: int, collision: str, integra
     return ProblemShape(scenario.system.n, int(kept_count), col.obstacle_rows(scenario.obstacles, opts["sides"]),
                         int(nodes), collision, integrator, int(opts["steps"]), int(opts["cable_samples"]),
                         int(opts["interior_points"]), bool(opts["angle_rate_rows"]), bool(scenario.moving))
+
+
+def build_fits(budget: TimeBudget) -> bool:
+    """Whether what is left of ``budget`` covers an NLP build (as long as the longest one
+    built so far: a build cannot be stopped, and counts once a solve has started)."""
+    left = budget.left()
+    return left is None or left > max((p.build_time_s for p in _CACHE.values()), default=0.0)
 
 
 def get_planner(shape: ProblemShape) -> Planner:
