@@ -26,8 +26,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import platform
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -36,8 +34,6 @@ from typing import Any, TypeVar
 
 T = TypeVar("T")
 REPO = Path(__file__).resolve().parents[1]
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-LIBRARIES = ("numpy", "casadi", "mujoco", "gymnasium", "torch", "stable_baselines3")
 
 
 def single_threaded(threads: int = 1) -> None:
@@ -108,45 +104,12 @@ def stats(values: Iterable[float], prefix: str = "", suffix: str = "") -> dict[s
     return {(k if k == "samples" else f"{prefix}{k}{suffix}"): x for k, x in out.items()}
 
 
-def _git(*args: str) -> str | None:
-    try:
-        done = subprocess.run(["git", "-C", str(REPO), *args], capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return done.stdout.strip() if done.returncode == 0 else None
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def machine() -> dict[str, Any]:
-    """Where and with what the figures were measured."""
-    versions = {}
-    for name in LIBRARIES:
-        module = sys.modules.get(name)
-        if module is None:
-            try:
-                from importlib.metadata import version
+    """Where and with what the figures were measured (:func:`slung.infra.provenance.machine`)."""
+    # imported here, not at the top: this module is imported before numpy (single_threaded)
+    from slung.infra.provenance import machine as measured_on
 
-                versions[name] = version(name.replace("_", "-"))
-            except Exception:  # not installed
-                continue
-        else:
-            versions[name] = getattr(module, "__version__", None)
-    status = _git("status", "--porcelain", "--untracked-files=no")
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    return {"cpu": _cpu(), "cores": os.cpu_count(), "os": platform.platform(),
-            "python": platform.python_version(), "commit": _git("rev-parse", "--short=7", "HEAD"),
-            "dirty": bool(status) if status is not None else None, "libraries": versions,
-            "threads": {k: os.environ.get(k) for k in THREAD_VARS}, "load_1min": load,
-            "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    return measured_on(REPO)
 
 
 def write_json(path: str | Path, results: Any, benchmark: str | None = None,

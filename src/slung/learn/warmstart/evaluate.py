@@ -33,6 +33,7 @@ import slung
 from slung.errors import SlungError, ValidationError
 from slung.families import Suite
 from slung.infra.atomic import atomic_write_text
+from slung.infra.provenance import machine
 from slung.infra.subprocesses import die_with_parent
 from slung.learn.warmstart.library import library_guess
 from slung.learn.warmstart.model import WarmStartModel
@@ -341,9 +342,10 @@ def table(summary: dict[str, Any]) -> str:
 
 
 def write_json(path: str | Path, rows: Sequence[Row], summary: dict[str, Any], meta: dict[str, Any]) -> Path:
-    """Rows, summary, bars and run metadata as one JSON file (atomic write)."""
+    """Rows, summary, bars and run metadata (with :func:`slung.infra.provenance.machine`) as one
+    JSON file (atomic write)."""
     path = Path(path)
-    doc = {"meta": meta, "summary": summary, "bars": all_bars(summary), "rows": [asdict(r) for r in rows]}
+    doc = {"meta": {**meta, "machine": machine()}, "summary": summary, "bars": all_bars(summary), "rows": [asdict(r) for r in rows]}
     atomic_write_text(path, json.dumps(doc, indent=1, default=float, allow_nan=True))
     return path
 
