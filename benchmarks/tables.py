@@ -170,7 +170,23 @@ def warmstart_table() -> str:
     return "\n".join(lines) + f"\n\n{source}\n"
 
 
-TABLES: dict[str, Callable[[], str]] = {"warmstart": warmstart_table, "model": model_table, "model-full": model_full_table,
+def time_limits_table() -> str:
+    rows, meta = _load("time_limits.json")
+    lines = ["| case | limit s | wall s (median) | wall s (max) | allowed s | ok | status | slowest call: IPOPT / rest s |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        b = r["slowest"]
+        rest = b["prepare_s"] + b["verify_s"] + b["rest_s"]
+        lines.append(f"| {r['case']} | {r['limit_s']:g} | {r['wall_s_median']:.3f} | {r['wall_s_max']:.3f} | "
+                     f"{r['allowed_s']:.2f} | {'yes' if r['ok'] else '**no**'} | {', '.join(r['statuses'])} | "
+                     f"{b['ipopt_s']:.3f} / {rest:.3f} |")
+    passed = sum(r["ok"] for r in rows)
+    load = meta.get("load_1min")
+    how = f" ({passed} of {len(rows)} rows within the limit plus 0.05 s" + (f"; load {load:.1f}" if load else "") + ")"
+    return "\n".join(lines) + f"\n\n{_source(meta, 'time_limits.json', how)}.\n"
+
+
+TABLES: dict[str, Callable[[], str]] = {"time-limits": time_limits_table, "warmstart": warmstart_table, "model": model_table, "model-full": model_full_table,
                                         "planner": planner_table, "planner-full": planner_full_table,
                                         "env-speed": env_table}
 

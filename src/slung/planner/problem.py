@@ -459,7 +459,7 @@ class Planner:
         """An IPOPT instance with these options for the padded NLP (``nw + 1`` variables, see
         above); the derivatives are built once (:meth:`derivatives`) and shared. Instances are
         kept per set of options unless ``cache`` is False. A time limit is not an option of the
-        instance but a deadline checked at every iteration (:class:`Deadline`, set by
+        instance but a deadline kept by the iteration callback (:class:`Deadline`, set by
         :meth:`solve`), so one instance serves every limit. Call it through :meth:`solve`."""
         opts = {**DEFAULT_IPOPT, **ipopt}
         key = repr(sorted(opts.items()))

@@ -29,7 +29,7 @@ class TimeBudget:
     the NLP builds after the first solve count; building the call's first NLP does not
     (:meth:`exclude_build`). Each solve's deadline keeps ``reserve`` s back for the verify
     after it. Each solve stops at the deadline
-    (:class:`slung.planner.problem.Deadline`, checked at every IPOPT iteration)."""
+    (:class:`slung.planner.problem.Deadline`: before an IPOPT iteration that would end past it)."""
 
     @staticmethod
     def clock() -> float:
