@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -104,12 +105,29 @@ def stats(values: Iterable[float], prefix: str = "", suffix: str = "") -> dict[s
     return {(k if k == "samples" else f"{prefix}{k}{suffix}"): x for k, x in out.items()}
 
 
+def _started_at() -> dict[str, Any]:
+    """The commit and local changes of the tree when the script started (what it runs)."""
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(["git", "-C", str(REPO), *args], capture_output=True, text=True, timeout=10)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return done.stdout.strip() if done.returncode == 0 else None
+
+    status = git("status", "--porcelain", "--untracked-files=no")
+    return {"commit": git("rev-parse", "--short=7", "HEAD"), "dirty": bool(status) if status is not None else None}
+
+
+STARTED_AT = _started_at()
+
+
 def machine() -> dict[str, Any]:
-    """Where and with what the figures were measured (:func:`slung.infra.provenance.machine`)."""
+    """Where and with what the figures were measured (:func:`slung.infra.provenance.machine`),
+    with the commit the script started at."""
     # imported here, not at the top: this module is imported before numpy (single_threaded)
     from slung.infra.provenance import machine as measured_on
 
-    return measured_on(REPO)
+    return {**measured_on(REPO), **STARTED_AT}
 
 
 def write_json(path: str | Path, results: Any, benchmark: str | None = None,

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from slung.errors import SlungError
+from slung.infra.provenance import machine
 
 
 def add_learn_commands(subparsers: Any) -> None:
@@ -164,7 +165,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         count = min(args.count, len(suite.indices(args.split)) - args.start)
         indices: list[int] = list(range(args.start, args.start + count))
         t0 = time.perf_counter()
-        meta = {"command": f"slung {' '.join(sys.argv[1:])}",
+        meta = {"machine": machine(), "command": f"slung {' '.join(sys.argv[1:])}",
                 "model": str(args.model), "suite": args.suite, "split": args.split, "start": args.start,
                 "count": count, "methods": methods, "time_limit_s": args.time_limit, "workers": args.workers,
                 "planner": model.planner_kwargs()}

@@ -341,7 +341,7 @@ def write_json(path: str | Path, results: Sequence[EpisodeResult], summary: dict
                meta: dict[str, Any]) -> Path:
     """Rows, summary and run metadata (with :func:`slung.infra.provenance.machine`: the commit,
     the library releases) as one JSON file (written atomically)."""
-    text = json.dumps({"meta": {**meta, "machine": machine()}, "summary": summary, "rows": [asdict(r) for r in results]}, indent=1,
+    text = json.dumps({"meta": {"machine": machine(), **meta}, "summary": summary, "rows": [asdict(r) for r in results]}, indent=1,
                       default=float)
     return atomic_write_text(path, text)
 

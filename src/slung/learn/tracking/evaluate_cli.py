@@ -26,6 +26,7 @@ from typing import Any
 
 from slung.errors import SlungError, ValidationError
 from slung.infra.console import key_value  # the --option KEY=VALUE parser (JSON values)
+from slung.infra.provenance import machine
 
 
 def add_evaluate_commands(subparsers: Any) -> None:
@@ -217,6 +218,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace, te) -> tuple[list, dict[str, Any], dict[str, dict]]:
     if args.count < 1 or args.seeds < 1:
         raise ValidationError("count" if args.count < 1 else "seeds", "must be >= 1")
+    started = machine()  # the code as it was when the run began (a commit made meanwhile is not its)
     controllers, curves = _controllers(args)
     folder = args.solutions or Path("out/datasets") / f"{Path(args.suite).stem}-{args.split}"
     failed: dict[str, int] = {}
@@ -237,7 +239,7 @@ def _run(args: argparse.Namespace, te) -> tuple[list, dict[str, Any], dict[str, 
     t0 = time.perf_counter()
     with inject_solver_faults(args.inject_solver_faults, seed=0) as injected:
         results = te.evaluate(controllers, cases, range(args.seeds), options, progress=not args.no_progress)
-    meta = {"command": "slung " + " ".join(sys.argv[1:]), "suite": args.suite, "split": args.split,
+    meta = {"machine": started, "command": "slung " + " ".join(sys.argv[1:]), "suite": args.suite, "split": args.split,
             "scenarios": [int(i) for i, _, _ in cases], "seeds": args.seeds, "backend": args.backend,
             "options": options, "plans_from": str(folder) if folder.exists() else "slung.plan",
             "planner_failures": failed, "wall_s": time.perf_counter() - t0,

@@ -345,7 +345,7 @@ def write_json(path: str | Path, rows: Sequence[Row], summary: dict[str, Any], m
     """Rows, summary, bars and run metadata (with :func:`slung.infra.provenance.machine`) as one
     JSON file (atomic write)."""
     path = Path(path)
-    doc = {"meta": {**meta, "machine": machine()}, "summary": summary, "bars": all_bars(summary), "rows": [asdict(r) for r in rows]}
+    doc = {"meta": {"machine": machine(), **meta}, "summary": summary, "bars": all_bars(summary), "rows": [asdict(r) for r in rows]}
     atomic_write_text(path, json.dumps(doc, indent=1, default=float, allow_nan=True))
     return path
 
