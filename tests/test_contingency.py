@@ -239,6 +239,39 @@ def test_a_held_team_replans_from_where_the_contingency_puts_it(sim1_plan, fresh
         assert origin == pytest.approx(t + 0.3) and effective >= origin - 1e-9
 
 
+def test_a_held_team_at_rest_takes_its_plan_as_soon_as_it_is_solved(sim1_plan):
+    """A team the fallback holds still does not wait out the fallback's time limit: its re-plan
+    starts from the held state, one re-plan's compute ahead (the last one's, at first the time
+    limit), and its plan's clock starts when it takes effect, the team still at rest there."""
+    from slung.closedloop.replanning import resting_from
+
+    world = _crossing_the_line(sim1_plan, 0.5, 0.5, 3.0)
+    first = slung.plan(slung.families.believed_world(world, 0.0), search="straight")
+    options = slung.ReplanOptions(fallback_time_limit=1.0, obstacles="known")  # delay: measured
+    replanner = slung.Replanner(world, first, 0.02, options)
+    sys = world.system
+    t = 2.0
+    state = first.sample(np.array([0.5]))[0]
+    brake = contingency_reference(sys, state, 0.02, 1.5, None, 3.0)
+    rest = resting_from(brake, t - 2.5)
+    assert t - 2.5 < rest < t  # braked to a stop before t
+    assert np.allclose(brake.states[brake.index(int(round((rest - (t - 2.5)) / 0.02))), sys.nq:], 0.0)
+    replanner._guard.contingency = (brake, t - 2.5, "brake")
+    replanner._guard.engagements.append(slung.closedloop.contingency.Engagement(t - 2.5, -1.0, "brake"))
+    replanner._next_replan = t
+    p, a, b = sys.unpack_q(state[: sys.nq])
+    v, ad, bd = sys.unpack_q(state[sys.nq:])
+    lengths = np.asarray(sys.cable_length)
+    replanner.thrust(t, p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths),
+                     world.obstacles_at(t))
+    record = replanner.log[0]
+    np.testing.assert_allclose(record.problem.start[:3], brake.states[-1, :3], atol=1e-9)
+    if replanner._pending is not None:
+        _, origin, effective = replanner._pending
+        assert origin == effective == pytest.approx(t + max(record.wall_s, options.time_limit))
+        assert effective < t + options.fallback_time_limit or record.wall_s >= options.fallback_time_limit
+
+
 def test_the_replans_tension_margin_stays_under_the_hover_tensions():
     """A plan ends hovering at the goal: a tension margin over the hover tensions there makes
     every re-plan infeasible (ambush-3uav test 2 hovers a cable at 0.36 N, T_min 0.2 N), so the

@@ -244,6 +244,7 @@ class Replanner:
         self._pending: tuple[Any, float, float] | None = None  # (plan, origin, effective at)
         self._unfinished: tuple[Any, float] | None = None  # (iterate of a cut re-plan, its measurement time)
         self._next_replan = self.options.period
+        self._held_wall = self.options.time_limit  # s: the last held re-plan's compute (the next one's lead)
         self._integral = PayloadIntegral(1, self.dt, self.options.integral_gain, self.options.integral_limit)
         self._last_obstacles: tuple[float, np.ndarray] | None = None
         self._last_thrust: np.ndarray | None = None  # (nu,) N commanded at the last step
@@ -362,7 +363,7 @@ class Replanner:
         if held and self.options.fallback_time_limit is not None:
             limit = self.options.fallback_time_limit
         world = self._world_at(t, obstacles)
-        guess, lead = None, 0.0
+        guess, lead, still = None, 0.0, False
         if held and self.options.fresh_guess and self.scenario.moving and self._guard.contingency is not None:
             # a held team: the plan in force (and the iterates resumed from it) runs through the
             # crosser it was braked for; start again from where the team is, behind the crosser,
@@ -370,8 +371,15 @@ class Replanner:
             # where it was measured (a plan that leaves before it takes effect starts with a jump)
             from slung.closedloop.contingency import wait_then_go_guess
 
-            lead = limit if self.options.delay == "measured" else float(self.options.delay)
             ref, c_origin, _ = self._guard.contingency
+            rest = resting_from(ref, c_origin)
+            if self.options.delay != "measured":
+                lead = float(self.options.delay)
+            elif rest - t <= limit:  # held still by then: the plan may start when it is solved
+                lead = min(limit, max(rest - t, self._held_wall))
+            else:
+                lead = limit
+            still = rest <= t + lead + 1e-9
             measured = ref.states[int(ref.index(int(round((t + lead - c_origin) / self.dt))))]
             world = world.at_time(lead)
         start = admissible_start(self.scenario, measured, self._planner_options)
@@ -393,14 +401,18 @@ class Replanner:
         wall = (clock() - t0) * slowdown
         self._unfinished = (new, t) if cut and self.options.resume else None
         delay = wall if self.options.delay == "measured" else float(self.options.delay)
-        # a held team's plan starts where the contingency puts it at t + lead: not before
+        # a held team's plan starts where the contingency puts it at t + lead: not before; when
+        # the team holds still there, a re-plan that took longer starts as it is done
         effective = t + max(delay, lead)
+        if lead:
+            self._held_wall = wall
+        origin_new = effective if still else t + lead
         # one solver: the next re-plan starts once this one is done
         self._next_replan = max(self._next_replan, effective)
         self.log.append(Replan(t, new.status.value, int(new.stats.get("iterations", 0)), wall,
                                float(new.t_final), effective if flown else math.nan, new, problem))
         if flown:
-            self._pending = (new, t + lead, effective)
+            self._pending = (new, origin_new, effective)
 
     def _iterate_ok(self, new, t: float) -> bool:
         """Whether the last iterate ``new`` of a re-plan measured at ``t`` that did not succeed
@@ -497,6 +509,14 @@ def feasible_tension_margin(scenario, margin: float, slack: float = TENSION_SLAC
     T_min + 0.3 N); ``slack`` N is kept below them."""
     low = float(endpoint_tensions(scenario).min()) - float(scenario.limits.tension_min) - slack
     return float(min(margin, max(low, 0.0)))
+
+
+def resting_from(reference: Reference, origin: float) -> float:
+    """Episode time (s) from which ``reference`` (its clock started at ``origin``) holds still:
+    every later state at zero velocity (a contingency ends held); ``origin`` if it never moves."""
+    nq = reference.states.shape[1] // 2
+    moving = np.flatnonzero(np.abs(reference.states[:, nq:]).max(axis=1) > 1e-9)
+    return float(origin) if not len(moving) else float(origin + (moving[-1] + 1) * reference.dt)
 
 
 def admissible_start(scenario, measured: np.ndarray, planner_options: dict[str, Any] | None = None) -> np.ndarray:

@@ -173,7 +173,7 @@ def plan_from(scenario, guess: dict[str, Any], opts: dict[str, Any], record: dic
         return result
 
     def solve_again(kept_now: list[int], start: dict[str, Any], opts_now: dict[str, Any]) -> Plan:
-        again = solve_kept(scenario, kept_now, start, opts_now, record, budget, 0.0)
+        again = solve_kept(scenario, kept_now, start, opts_now, record, budget, 0.0, required=True)
         return put_back_left_out(scenario, again, kept_now, opts_now, record, budget)
 
     kept_now = [int(k) for k in result.multipliers.get("kept_obstacles", kept)]
@@ -195,7 +195,7 @@ def put_back_left_out(scenario, result: Plan, kept: list[int], opts: dict[str, A
                 f"time limit reached with the plan within the clearance of obstacle(s) {hit}, "
                 "left out of the NLP at the guess"))
         kept, added = sorted(kept + hit), added + hit
-        again = solve_kept(scenario, kept, warm_start(result, duals=False), opts, record, budget, 0.0)
+        again = solve_kept(scenario, kept, warm_start(result, duals=False), opts, record, budget, 0.0, required=True)
         result = added_up(again, result)
     if added:
         result.stats["obstacles_added"] = sorted(added)
@@ -203,10 +203,13 @@ def put_back_left_out(scenario, result: Plan, kept: list[int], opts: dict[str, A
 
 
 def solve_kept(scenario, kept: list[int], guess: dict[str, Any], opts: dict[str, Any], record: dict[str, Any],
-               budget: TimeBudget, prepare: float) -> Plan:
-    """Build (cached) the NLP with the obstacles ``kept`` and solve it from ``guess``."""
+               budget: TimeBudget, prepare: float, required: bool = False) -> Plan:
+    """Build (cached) the NLP with the obstacles ``kept`` and solve it from ``guess``. An NLP
+    not built yet is built once a limited call has started solving only when it is
+    ``required`` (an obstacle the plan meets put back, a refinement) or the time left covers
+    the build (another guess of a search is not worth overrunning the limit)."""
     shape = problem_shape(scenario, len(kept), record["nodes"], record["collision"], record["integrator"], opts)
-    if shape not in _CACHE and budget.solving and not build_fits(budget):
+    if shape not in _CACHE and budget.solving and not required and not build_fits(budget):
         return failed_plan(scenario, PlanStatus.TIME_LIMIT, "time limit: the time left would not cover building "
                            "the NLP this guess needs", record["nodes"], record)
     built = time.perf_counter()
