@@ -197,6 +197,20 @@ def test_the_wait_then_go_guess_waits_for_a_crosser_to_pass(sim1_plan):
     np.testing.assert_allclose(gone["states"], straight["states"])
 
 
+def _held_then_measured(replanner, contingency: Reference, since: float, t: float, state: np.ndarray) -> None:
+    """The fallback flying ``contingency`` since ``since`` s, then one control step at ``t`` with
+    the team measured at ``state`` (nx,), a re-plan due."""
+    sys = replanner.scenario.system
+    replanner._guard.contingency = (contingency, since, "brake")
+    replanner._guard.engagements.append(slung.closedloop.contingency.Engagement(since, -1.0, "brake"))
+    replanner._next_replan = t
+    p, a, b = sys.unpack_q(state[: sys.nq])
+    v, ad, bd = sys.unpack_q(state[sys.nq:])
+    lengths = np.asarray(sys.cable_length)
+    replanner.thrust(t, p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths),
+                     replanner.scenario.obstacles_at(t))
+
+
 @pytest.mark.parametrize("fresh", [True, False])
 def test_a_held_team_replans_from_where_the_contingency_puts_it(sim1_plan, fresh):
     """While the fallback flies, re-plans go on after the plan in force's clock has run out
@@ -212,18 +226,10 @@ def test_a_held_team_replans_from_where_the_contingency_puts_it(sim1_plan, fresh
     options = slung.ReplanOptions(delay=0.3, fallback_time_limit=0.3, fresh_guess=fresh, obstacles="known")
     replanner = slung.Replanner(world, first, 0.02, options)
     sys = world.system
-    guard = replanner._guard
     t = first.t_final + 1.0  # the first plan's clock has run out
     state = first.sample(np.array([0.3 * first.t_final]))[0]
     brake = contingency_reference(sys, state, 0.02, 1.5, None, 3.0)
-    guard.contingency = (brake, t - 0.5, "brake")
-    guard.engagements.append(slung.closedloop.contingency.Engagement(t - 0.5, -1.0, "brake"))
-    replanner._next_replan = t
-    p, a, b = sys.unpack_q(state[: sys.nq])
-    v, ad, bd = sys.unpack_q(state[sys.nq:])
-    lengths = np.asarray(sys.cable_length)
-    replanner.thrust(t, p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths),
-                     world.obstacles_at(t))
+    _held_then_measured(replanner, brake, t - 0.5, t, state)
     assert len(replanner.log) == 1
     problem = replanner.log[0].problem
     if not fresh:
@@ -256,14 +262,7 @@ def test_a_held_team_at_rest_takes_its_plan_as_soon_as_it_is_solved(sim1_plan):
     rest = resting_from(brake, t - 2.5)
     assert t - 2.5 < rest < t  # braked to a stop before t
     assert np.allclose(brake.states[brake.index(int(round((rest - (t - 2.5)) / 0.02))), sys.nq:], 0.0)
-    replanner._guard.contingency = (brake, t - 2.5, "brake")
-    replanner._guard.engagements.append(slung.closedloop.contingency.Engagement(t - 2.5, -1.0, "brake"))
-    replanner._next_replan = t
-    p, a, b = sys.unpack_q(state[: sys.nq])
-    v, ad, bd = sys.unpack_q(state[sys.nq:])
-    lengths = np.asarray(sys.cable_length)
-    replanner.thrust(t, p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths),
-                     world.obstacles_at(t))
+    _held_then_measured(replanner, brake, t - 2.5, t, state)
     record = replanner.log[0]
     np.testing.assert_allclose(record.problem.start[:3], brake.states[-1, :3], atol=1e-9)
     if replanner._pending is not None:
