@@ -316,3 +316,18 @@ def test_a_crosser_from_behind_is_evaded_across_its_path_not_along_it(sim1_plan)
         angle = np.radians(float(kind.split()[1]))
         along = float(np.dot([np.cos(angle), np.sin(angle)], heading))
         assert along < 0.9, kind  # not the heading straight along the crosser's
+
+
+def test_a_plan_verify_passes_never_trips_the_guard_by_default():
+    """The guard's default margin is what verify asks of a plan (obstacle_clearance_min less
+    verify's 5 mm): a verified plan among obstacles, flown as planned, meets no obstacle."""
+    from slung.verification import TOLERANCES
+
+    sc = slung.Scenario.load("paper-sim2")
+    plan = slung.plan(sc)
+    assert plan.success and slung.verify(plan).ok
+    guard = SafetyGuard(sc, 0.02, GuardOptions(), known=True)
+    assert guard.margin == pytest.approx(sc.limits.obstacle_clearance_min - TOLERANCES["distance_m"])
+    reference = Reference.from_plan(plan, 0.02, 1.0)
+    clear = guard.clearance(reference, 0.0, 0.0, horizon=plan.t_final)
+    assert guard.margin <= clear < guard.margin + 0.2  # it passes, and it is the plan's tight spot

@@ -12,7 +12,8 @@ obstacle was seen to move, or a re-plan that does not come in time, can lead the
   and :func:`slung.verify` measure it: the cable cuboids against the obstacles' true shapes,
   exact where it matters (:class:`slung.closedloop.clearance.BodyCheck`: a vectorised lower
   bound, then MuJoCo's exact distance for the pairs within 0.3 m). It "meets" the estimated
-  world where the clearance is below ``margin`` (m);
+  world where the clearance is below ``margin`` (m; by default what :func:`slung.verify` asks
+  of a plan: ``obstacle_clearance_min`` less its 5 mm tolerance);
 * **the fallback**: when the reference flown meets the estimated world within ``horizon``
   seconds, the team flies a contingency instead, from where it is: to brake to a stop and hold
   (``brake``), or to evade to a point ``evade_distance`` away in one of ``headings``
@@ -40,6 +41,7 @@ from slung.closedloop.clearance import EXACT_WITHIN, BodyCheck, ObstacleTrack, r
 from slung.control.reference import Reference
 from slung.infra.untrusted import check_number
 from slung.model.fast_model import FastModel
+from slung.verification import TOLERANCES
 
 if TYPE_CHECKING:
     from slung.scenario import Scenario
@@ -52,7 +54,10 @@ class GuardOptions:
         horizon: seconds ahead of the reference flown that must stay clear (2 s: with 1 s a
             crosser coming up from behind at the team's own pace was seen only when no
             evasion could clear it any more; ambush-3uav test 14 and 18).
-        margin: clearance (m) below which a reference meets an obstacle.
+        margin: clearance (m) below which a reference meets an obstacle; None (the default):
+            what :func:`slung.verify` asks of a plan, the scenario's ``obstacle_clearance_min``
+            less verify's distance tolerance (0.045 m for the defaults), so that a plan verify
+            passes, flown as planned in the world as estimated, never trips it.
         check_dt: time between the check's samples.
         contingency_horizon: seconds over which the contingencies are compared (6 s: over
             3 s an evasion along a crosser's own heading looked clear and was then caught
@@ -63,7 +68,7 @@ class GuardOptions:
     """
 
     horizon: float = 2.0
-    margin: float = 0.0
+    margin: float | None = None
     check_dt: float = 0.1
     contingency_horizon: float = 6.0
     decel: float = 1.5
@@ -73,7 +78,7 @@ class GuardOptions:
     def __post_init__(self) -> None:
         for name in ("horizon", "check_dt", "contingency_horizon", "decel", "evade_distance"):
             check_number(f"guard.{name}", getattr(self, name), low=0.0, low_open=True)
-        check_number("guard.margin", self.margin, what="a finite distance in m")
+        check_number("guard.margin", self.margin, allow_none=True, what="a finite distance in m or None")
         check_number("guard.headings", self.headings, low=0, integer=True)
 
 
@@ -118,6 +123,12 @@ def contingency_reference(system, state: np.ndarray, dt: float, decel: float, ta
                      thrust)
 
 
+def verified_clearance(scenario: Scenario) -> float:
+    """The clearance (m) from the obstacles that :func:`slung.verify` asks of a plan of
+    ``scenario``: ``limits.obstacle_clearance_min`` less verify's distance tolerance."""
+    return float(scenario.limits.obstacle_clearance_min) - TOLERANCES["distance_m"]
+
+
 @dataclass
 class Engagement:
     """One fallback: when it engaged (s), why (the plan's clearance, m), the contingency flown."""
@@ -153,7 +164,8 @@ class SafetyGuard:
         prior = self.prior_velocities if self.prior_velocities is not None else \
             np.array([o.velocity for o in sc.obstacles], dtype=np.float64).reshape(-1, 3)
         self.track = ObstacleTrack(sc.obstacles, prior, self.known)
-        self.check = BodyCheck(sc.system, sc.body, sc.obstacles, max(EXACT_WITHIN, self.options.margin + 0.1))
+        self.margin = verified_clearance(sc) if self.options.margin is None else float(self.options.margin)
+        self.check = BodyCheck(sc.system, sc.body, sc.obstacles, max(EXACT_WITHIN, self.margin + 0.1))
         self.reset()
 
     def reset(self) -> None:
@@ -183,7 +195,7 @@ class SafetyGuard:
         if self.engaged and not new_plan:
             return self._keep(t, state)
         clear = self.clearance(reference, origin, t)
-        if clear >= self.options.margin:
+        if clear >= self.margin:
             if self.engaged:
                 self.engagements[-1].until = t
                 self.contingency = None
@@ -205,7 +217,7 @@ class SafetyGuard:
             kept_ok = False
             if not fresh and self.contingency is not None:
                 ref, origin, _ = self.contingency
-                kept_ok = self.clearance(ref, origin, t) >= self.options.margin
+                kept_ok = self.clearance(ref, origin, t) >= self.margin
             if not kept_ok:
                 self.contingency = self.best_contingency(t, state)
                 self.engagements[-1].kind = self.contingency[2]
@@ -213,7 +225,7 @@ class SafetyGuard:
             assert self.contingency is not None, "set just above"
             ref, origin, _ = self.contingency
         self.counts["fallback_steps"] += 1
-        if self.clearance(ref, origin, t) < self.options.margin:
+        if self.clearance(ref, origin, t) < self.margin:
             self.counts["unsafe_fallback_steps"] += 1
         return ref, origin
 

@@ -430,7 +430,7 @@ class Replanner:
         except Exception:  # noqa: BLE001 - an iterate that cannot be tabulated is not flown
             return False
         clear = self._guard.clearance(reference, t, t, self.options.accept_horizon)
-        ok = clear >= self._guard.options.margin
+        ok = clear >= self._guard.margin
         _LOG.debug("iterate t=%.2f %s violation=%.3g clearance=%.3f", t, new.status.value, violation, clear)
         if ok:
             self._guard.counts["iterates_flown"] += 1
