@@ -56,7 +56,7 @@ def casadi_build() -> dict[str, Any]:
     import casadi
 
     folder = Path(casadi.__file__).parent
-    found: dict[str, Any] = {"casadi": casadi.__version__}
+    found: dict[str, Any] = {"casadi": getattr(casadi, "__version__", None)}
     for key, stem in (("ipopt_lib", "libipopt.so."), ("mumps_lib", "libcoinmumps.so.")):
         names = sorted(p.name[len(stem):] for p in folder.glob(stem + "*"))
         found[key] = max(names, key=len) if names else None
