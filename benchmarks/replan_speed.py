@@ -12,6 +12,8 @@ failures.
 
     .venv/bin/python benchmarks/replan_speed.py --suite forest-3uav --count 3 \\
         --variants replan adaptive --json benchmarks/results/replan_speed-forest-3uav.json
+
+``OVER_REPLAN``'s variants change one linear-solver setting of the re-planner's options.
 """
 
 from __future__ import annotations
@@ -33,6 +35,13 @@ VARIANTS = {
     "adaptive": {"acceptable_iter": 1},
     "replan": None,  # the re-planner's defaults
     "monotone-1e-4": {"acceptable_iter": 1, "mu_strategy": "monotone", "mu_init": 1e-4},
+}
+#: the re-planner's IPOPT options with one linear-solver setting changed (MUMPS' fill-reducing
+#: ordering, its pivot tolerance, IPOPT's iterative refinement): where a re-plan's time goes
+OVER_REPLAN = {
+    "mumps-amd": {"mumps_pivot_order": 0}, "mumps-amf": {"mumps_pivot_order": 2},
+    "mumps-qamd": {"mumps_pivot_order": 6}, "mumps-metis": {"mumps_pivot_order": 5},
+    "mumps-pivtol-1e-8": {"mumps_pivtol": 1e-8}, "no-refinement": {"min_refinement_steps": 0},
 }
 
 
@@ -85,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--noise", type=float, default=0.01)
     parser.add_argument("--min-remaining", type=float, default=0.4)
     parser.add_argument("--nodes", type=int, default=25, help="N of the first plan and so of every re-plan")
-    parser.add_argument("--variants", nargs="+", default=["replan", "adaptive"], choices=sorted(VARIANTS))
+    parser.add_argument("--variants", nargs="+", default=["replan", "adaptive"], choices=sorted([*VARIANTS, *OVER_REPLAN]))
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
 
@@ -98,7 +107,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{scenario.name}: no first plan ({first.status.value}), left out")
             continue
         for variant in args.variants:
-            ipopt = REPLAN_IPOPT if VARIANTS[variant] is None else VARIANTS[variant]
+            if variant in OVER_REPLAN:
+                ipopt = {**REPLAN_IPOPT, **OVER_REPLAN[variant]}
+            else:
+                ipopt = REPLAN_IPOPT if VARIANTS[variant] is None else VARIANTS[variant]
             got = chain(scenario, first, ipopt, args.period, args.noise, args.min_remaining, seed=i)
             rows[variant] += got
             print(f"{scenario.name} {variant}: {json.dumps(summary(got))}", flush=True)
