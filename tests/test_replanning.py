@@ -229,3 +229,38 @@ def test_a_replan_starts_from_the_observers_estimate_or_the_raw_measurement(sim2
         assert 0.0 < moved < 0.03
     else:
         assert moved == pytest.approx(0.05, abs=1e-9)
+
+
+def test_a_replan_from_a_state_past_its_limits_flies_from_the_nearest_admissible_one(sim2_plan):
+    """A push can leave the team past a limit (payload faster than allowed, a cable swung out of
+    its range): ``slung.plan`` refuses such a start (above), the re-planner plans from the
+    nearest state within the bounds (each coordinate clipped: the Euclidean projection onto the
+    box of bounds, 1 mm / 1 mrad inside) and gets a plan, not ``infeasible``."""
+    from slung.closedloop.replanning import (
+        REPLAN_PLANNER_OPTIONS,
+        ReplanProblem,
+        admissible_start,
+        solve_replan,
+    )
+    from slung.planner.inputs import state_bounds
+    from slung.planner.options import check_options
+
+    sc = sim2_plan.scenario
+    nq = sc.system.nq
+    t = 0.4 * sim2_plan.t_final
+    measured = sim2_plan.sample(np.array([t]))[0].copy()
+    lo, hi = state_bounds(sc, check_options(REPLAN_PLANNER_OPTIONS))
+    measured[nq] = 1.2 * hi[nq]  # the payload 20 % over its velocity limit along x
+    measured[3] = hi[3] + 0.05  # the first cable 0.05 rad past its swing range
+    assert not slung.plan(sc, initial_state=measured).success
+    start = admissible_start(sc, measured, REPLAN_PLANNER_OPTIONS)
+    inside = np.isfinite(hi) & (np.arange(len(hi)) >= 3)
+    assert np.all(start[inside] < hi[inside]) and np.all(start[inside] > lo[inside])
+    np.testing.assert_allclose(start[:3], measured[:3])
+    moved = np.abs(start - measured) > 1e-12
+    near_a_bound = (measured > hi - 1e-3 - 1e-12) | (measured < lo + 1e-3 + 1e-12)
+    assert moved[3] and moved[nq] and not np.any(moved & ~near_a_bound)  # only what was at or past a bound
+    assert start[nq] == pytest.approx(hi[nq] - 1e-3) and start[3] == pytest.approx(hi[3] - 1e-3)
+    new = solve_replan(ReplanProblem(sc, sim2_plan, t, start), dict(REPLAN_PLANNER_OPTIONS), dict(REPLAN_IPOPT))
+    assert new.success, new.message
+    np.testing.assert_allclose(new.states[0], start, atol=1e-6)
