@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"final={r.final_error:.3f} {row.get('safety', '')}", flush=True)
     summary = te.summarise(results)
     print(te.table(summary))
-    meta = {"command": "python benchmarks/ambush.py " + " ".join(sys.argv[1:]), "suite": args.suite,
+    meta = {"machine": harness.machine(), "command": "python benchmarks/ambush.py " + " ".join(sys.argv[1:]), "suite": args.suite,
             "split": args.split, "first": args.first, "count": args.count, "seeds": args.seeds,
             "options": options, "replan_options": replan, "first_plans_failed": failed,
             "wall_s": time.perf_counter() - t0, "plans_from": "Suite.believed"}
