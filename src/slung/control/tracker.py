@@ -102,7 +102,7 @@ class TrackerGains:
 TWO_UAV_ACROSS: dict[str, float] = {"kp_payload_across": 250.0, "kd_payload_across": 100.0,
                                     "kp_cable_across": 110.0, "kd_cable_across": 20.0, "across_force_max": 6.0}
 #: the team size from which the cables' radial gains are softened, and those gains (N/m, N s/m)
-RADIAL_FROM = 6
+RADIAL_FROM = 4
 LARGE_TEAM_RADIAL: dict[str, float] = {"kp_cable_radial": 1.0}
 
 
