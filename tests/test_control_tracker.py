@@ -96,6 +96,8 @@ def test_team_size_defaults_leave_three_uavs_as_they_were():
     assert not TrackerGains.for_team(3).across and not TrackerGains.for_team(3).radial
     assert TrackerGains.for_team(2).across and not TrackerGains.for_team(2).radial
     assert TrackerGains.for_team(6).radial and not TrackerGains.for_team(6).across
+    # four cables already over-determine the payload's place: the soft radial gain from four on
+    assert TrackerGains.for_team(4).radial and TrackerGains.for_team(5) == TrackerGains.for_team(8)
     with pytest.raises(ValidationError, match="kp_payload_across"):
         TrackerGains(kp_payload_across=-1.0)
 
