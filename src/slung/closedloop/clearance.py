@@ -12,8 +12,9 @@ where an estimate puts them, measured as the planner and :func:`slung.verify` me
   boxes are sampled, less half the sample spacing;
 * the exact signed distance (MuJoCo's ``mj_geomDistance``,
   :meth:`slung.model.geometry.DistanceEngine.pair_distances`) for the pairs whose bound comes
-  within ``exact_within`` m. Clearances below ``exact_within`` are therefore exact, the others
-  are lower bounds, never above the truth.
+  within ``exact_within`` m (:data:`EXACT_WITHIN`, or :data:`EXACT_ABOVE` m above the clearance
+  the caller compares with, whichever is larger). Clearances below ``exact_within`` are
+  therefore exact, the others are lower bounds, never above the truth.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from slung.sim.geometry_checks import (
 
 FAR = 10.0  # m: the clearance reported without obstacles
 EXACT_WITHIN = 0.3  # m: pairs whose lower bound is below this are measured exactly
+EXACT_ABOVE = 0.1  # m: and those within this of the threshold a caller compares clearances with
 BOX_SAMPLES = 16  # points per cable axis for a box's lower bound
 RIM_REFINE = 12  # golden-section steps: a cylinder's segment distance exact to ~1e-4 m
 
@@ -81,13 +83,15 @@ class ObstacleTrack:
 class BodyCheck:
     """Clearance of the n cable cuboids of ``system`` (``body``: their half width and end margin)
     from the obstacle shapes ``obstacles`` wherever an :class:`ObstacleTrack` of them puts them
-    (the module docstring: exact below ``exact_within`` m, a lower bound above)."""
+    (the module docstring: exact below ``exact_within`` m, a lower bound above). ``threshold``
+    (m): the clearance the caller compares the check's results with, which must be exact
+    around it."""
 
-    def __init__(self, system, body, obstacles, exact_within: float = EXACT_WITHIN) -> None:
+    def __init__(self, system, body, obstacles, threshold: float = 0.0) -> None:
         self.system, self.shapes = system, tuple(obstacles)
         self.lengths = np.asarray(system.cable_length, float)
         self.half_width, self.end_margin = float(body.half_width), float(body.end_margin)
-        self.exact_within = float(exact_within)
+        self.exact_within = max(EXACT_WITHIN, float(threshold) + EXACT_ABOVE)
         self.cylinders = [k for k, o in enumerate(self.shapes) if isinstance(o, Cylinder)]
         self.boxes = [k for k, o in enumerate(self.shapes) if not isinstance(o, Cylinder)]
         self._engine: DistanceEngine | None = None

@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from slung.closedloop.clearance import EXACT_WITHIN, BodyCheck, ObstacleTrack, reference_clearance
+from slung.closedloop.clearance import BodyCheck, ObstacleTrack, reference_clearance
 from slung.control.reference import Reference
 from slung.infra.untrusted import check_number
 from slung.model.fast_model import FastModel
@@ -45,6 +45,7 @@ from slung.verification import TOLERANCES
 
 if TYPE_CHECKING:
     from slung.scenario import Scenario
+
 
 @dataclass(frozen=True)
 class GuardOptions:
@@ -165,7 +166,7 @@ class SafetyGuard:
             np.array([o.velocity for o in sc.obstacles], dtype=np.float64).reshape(-1, 3)
         self.track = ObstacleTrack(sc.obstacles, prior, self.known)
         self.margin = verified_clearance(sc) if self.options.margin is None else float(self.options.margin)
-        self.check = BodyCheck(sc.system, sc.body, sc.obstacles, max(EXACT_WITHIN, self.margin + 0.1))
+        self.check = BodyCheck(sc.system, sc.body, sc.obstacles, threshold=self.margin)
         self.reset()
 
     def reset(self) -> None:
@@ -266,7 +267,7 @@ def wait_then_go_guess(scenario: Scenario, nodes: int, start: np.ndarray, cleara
     t_go = float(go["t_final"])
     velocities = np.array([o.velocity for o in scenario.obstacles], float).reshape(-1, 3)
     track = ObstacleTrack(scenario.obstacles, velocities, known=True)
-    check = BodyCheck(system, scenario.body, scenario.obstacles, max(EXACT_WITHIN, clearance + 0.1))
+    check = BodyCheck(system, scenario.body, scenario.obstacles, threshold=clearance)
     fine = np.linspace(0.0, 1.0, max(int(math.ceil(t_go / check_dt)), 2) + 1)
     law = 3 * fine**2 - 2 * fine**3
     q_go = x0[None, :nq] + law[:, None] * (scenario.goal.q() - x0[:nq])[None]
