@@ -510,7 +510,7 @@ class Planner:
         """The padded NLP that IPOPT evaluates: ``g`` from the (compiled) kernels,
         ``constraints(x (nw + 1,), p)``, instead of the whole SX graph on CasADi's VM."""
         x, p = ca.MX.sym("x", self.nw + 1), ca.MX.sym("p", self.np)
-        objective = ca.Function("slung_objective", [self.nlp["x"], self.nlp["p"]], [self.nlp["f"]])
+        objective = self.objective_function()
         return {"x": x, "p": p, "f": objective(x[: self.nw], p), "g": constraints(x, p)}
 
     def solve(self, solver: ca.Function, args: dict[str, Any], deadline: float | None = None) -> dict[str, np.ndarray]:
@@ -538,7 +538,7 @@ class Planner:
     def unsolved(self, padded: dict[str, Any]) -> dict[str, np.ndarray]:
         """What :meth:`solve` returns when the deadline leaves no time to start IPOPT: the
         starting point itself, its objective and constraints, the given multipliers, and
-        ``skipped`` (``STOPPED_BEFORE_START`` as the return status)."""
+        ``skipped`` (:data:`slung.planner.rounds.NOT_STARTED` gives its statistics)."""
         x0 = np.asarray(padded["x0"], float)
         p = np.asarray(padded.get("p", np.zeros(self.np)), float)
         g = np.asarray(self.derivatives()["g"](x0, p)).reshape(-1)
@@ -550,5 +550,5 @@ class Planner:
     def objective_function(self) -> ca.Function:
         """``f(w (nw,), p (np,)) -> t_final + regularisation``: the objective, without solving."""
         if self._f_function is None:
-            self._f_function = ca.Function("slung_f", [self.nlp["x"], self.nlp["p"]], [self.nlp["f"]])
+            self._f_function = ca.Function("slung_objective", [self.nlp["x"], self.nlp["p"]], [self.nlp["f"]])
         return self._f_function
