@@ -6,6 +6,7 @@ read them here."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -112,21 +113,10 @@ class ReplanOptions:
         check_number("accept_horizon", self.accept_horizon, low=0.0, low_open=True, what="a number of seconds > 0")
         from slung.closedloop.contingency import GuardOptions
 
-        if not isinstance(self.guard, dict) or set(self.guard) - set(GuardOptions.__dataclass_fields__):
-            raise ValidationError("guard", f"must be a dict of {', '.join(GuardOptions.__dataclass_fields__)}, "
-                                  f"got {self.guard!r}")
-        try:
-            GuardOptions(**self.guard)
-        except ValidationError as exc:
-            raise ValidationError(exc.field, exc.reason) from exc
+        check_nested("guard", self.guard, GuardOptions)
         check_number("compute_slowdown", self.compute_slowdown, low=0.0, low_open=True, what="a finite factor > 0")
-        if not isinstance(self.observer_noise, dict) or set(self.observer_noise) - set(ObserverNoise.__dataclass_fields__):
-            raise ValidationError("observer_noise", f"must be a dict of {', '.join(ObserverNoise.__dataclass_fields__)},"
-                                  f" got {self.observer_noise!r}")
-        try:
-            ObserverNoise(**self.observer_noise)
-        except ValidationError as exc:
-            raise ValidationError(f"observer_noise.{exc.field.removeprefix('noise.')}", exc.reason) from exc
+        check_nested("observer_noise", self.observer_noise, ObserverNoise,
+                     lambda nested: f"observer_noise.{nested.removeprefix('noise.')}")
         check_number("trigger", self.trigger, low=0.0, allow_none=True, what="None or a distance in m >= 0")
         for name in ("period", "time_limit", "min_remaining", "integral_gain", "integral_limit"):
             check_number(name, getattr(self, name), low=0.0, low_open=name in ("period", "time_limit"),
@@ -234,3 +224,16 @@ def check_replanner(scenario: Any, plan: Any, dt: Any, options: Any, gains: Any,
     except ValidationError as exc:
         raise ValidationError(exc.field.replace("replan_options", "options", 1), exc.reason) from exc
     return dt, checked, hold
+
+
+def check_nested(name: str, value: Any, options_class: type, rename: Callable[[str], str] | None = None) -> None:
+    """``value``: a dict of some of ``options_class``'s fields that builds one, else a
+    :class:`ValidationError` naming ``name`` (or the nested field the class names, through
+    ``rename``)."""
+    fields = options_class.__dataclass_fields__  # type: ignore[attr-defined]
+    if not isinstance(value, dict) or set(value) - set(fields):
+        raise ValidationError(name, f"must be a dict of {', '.join(fields)}, got {value!r}")
+    try:
+        options_class(**value)
+    except ValidationError as exc:
+        raise ValidationError(exc.field if rename is None else rename(exc.field), exc.reason) from exc
