@@ -86,3 +86,9 @@ def machine(root: Path | None = None) -> dict[str, Any]:
             "dirty": bool(status) if status is not None else None, "libraries": library_versions(),
             "casadi_build": casadi_build(), "threads": {k: os.environ.get(k) for k in THREAD_VARS},
             "load_1min": load, "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+
+
+def with_machine(meta: dict[str, Any]) -> dict[str, Any]:
+    """``meta`` with ``"machine"`` first: its own if it has one (taken when the run started),
+    else :func:`machine` now."""
+    return {"machine": meta["machine"] if "machine" in meta else machine(), **meta}

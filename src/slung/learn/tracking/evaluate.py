@@ -41,7 +41,7 @@ from slung.envs.task import DELIVERY_SETTLE, DELIVERY_TOLERANCE
 from slung.envs.task import delivered as delivery_test
 from slung.errors import ValidationError
 from slung.infra.atomic import atomic_write_text
-from slung.infra.provenance import machine
+from slung.infra.provenance import with_machine
 
 METRICS = ("rmse", "peak_swing", "residual_swing", "flight_swing", "peak_swing_at", "time_to_deliver", "final_error")
 EXPERT = "expert"
@@ -341,7 +341,7 @@ def write_json(path: str | Path, results: Sequence[EpisodeResult], summary: dict
                meta: dict[str, Any]) -> Path:
     """Rows, summary and run metadata (with :func:`slung.infra.provenance.machine`: the commit,
     the library releases) as one JSON file (written atomically)."""
-    text = json.dumps({"meta": {"machine": machine(), **meta}, "summary": summary, "rows": [asdict(r) for r in results]}, indent=1,
+    text = json.dumps({"meta": with_machine(meta), "summary": summary, "rows": [asdict(r) for r in results]}, indent=1,
                       default=float)
     return atomic_write_text(path, text)
 
