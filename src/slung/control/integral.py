@@ -42,9 +42,11 @@ class PayloadIntegral:
         else:
             self.value[np.asarray(index, dtype=int)] = 0.0
 
-    def update(self, error: np.ndarray) -> np.ndarray:
-        """One control step with payload errors ``error`` (B, 3) m (planned minus measured);
+    def update(self, error: np.ndarray, where: np.ndarray | None = None) -> np.ndarray:
+        """One control step with payload errors ``error`` (B, 3) m (planned minus measured), for
+        the copies ``where`` (B,) bool is True (all if None; the others keep their terms);
         returns the new terms (B, 3) N (the array itself, not a copy)."""
-        self.value = np.clip(self.value + self.gain * np.asarray(error, float).reshape(self.value.shape) * self.dt,
-                             -self.limit, self.limit)
+        stepped = np.clip(self.value + self.gain * np.asarray(error, float).reshape(self.value.shape) * self.dt,
+                          -self.limit, self.limit)
+        self.value = stepped if where is None else np.where(np.asarray(where, bool)[:, None], stepped, self.value)
         return self.value

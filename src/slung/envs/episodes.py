@@ -321,9 +321,7 @@ class Episodes:
         k = np.asarray(self.core.step_index)
         due = self._integral_step != k
         if due.any():
-            before = self.integral.value.copy()
-            self.integral.update(self.reference.payload_pos(k + 1) - self.core.observed.payload)
-            self.integral.value[~due] = before[~due]
+            self.integral.update(self.reference.payload_pos(k + 1) - self.core.observed.payload, where=due)
             self._integral_step[due] = k[due]
         return self.integral.value
 
