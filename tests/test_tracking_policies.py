@@ -77,6 +77,29 @@ def test_save_load_round_trip_gives_identical_predictions(tmp_path, sde):
     assert not list(tmp_path.glob("*.tmp"))  # atomic write left nothing behind
 
 
+@pytest.mark.parametrize("activation", ["tanh", "relu", "elu"])
+def test_the_numpy_forward_pass_is_torchs_action_and_follows_weight_updates(activation):
+    """The deterministic action runs in numpy (torch's overhead is most of a batch-1 call); it
+    equals torch's to float32 rounding, and a write to the weights (an optimiser step) is seen
+    at the next call, not a stale copy."""
+    net = {"net_arch": [16, 16], "activation": activation}
+    policy = build_policy(20, 6, net)
+    policy.features_extractor.fit(np.random.default_rng(0).normal(2.0, 3.0, (50, 20)))
+    tp = TrackingPolicy(policy, "bc", False, {"task": "track"}, net)
+    obs = np.random.default_rng(1).normal(0.0, 5.0, (9, 20)).astype(np.float32)
+
+    def torch_action():
+        with torch.no_grad():
+            return np.clip(policy._predict(torch.as_tensor(obs), deterministic=True).numpy(), -1.0, 1.0)
+
+    np.testing.assert_allclose(tp.action(obs), torch_action(), atol=1e-5)
+    assert tp._forward is not None  # the numpy path was taken
+    with torch.no_grad():
+        policy.action_net.bias.add_(0.3)  # in place, as an optimiser writes
+    np.testing.assert_allclose(tp.action(obs), torch_action(), atol=1e-5)
+    np.testing.assert_allclose(tp.action(obs[0]), torch_action()[0], atol=1e-5)
+
+
 def test_predict_names_a_bad_observation():
     tp = _policy()
     with pytest.raises(ValidationError, match="obs"):

@@ -31,11 +31,18 @@ import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
 
 from slung.errors import SlungError, ValidationError
 from slung.infra.atomic import atomic_write
 from slung.learn.torch_files import read_torch_file
+from slung.learn.tracking.inference import (
+    CLAMP,
+    NumpyForward,
+    actor_tensors,
+    numpy_forward,
+    tensors_version,
+)
 
 FORMAT = "slung-tracking-policy"
 FORMAT_VERSION = 1
@@ -72,7 +79,7 @@ class ObsNormaliser(BaseFeaturesExtractor):
         self.std.copy_(torch.as_tensor(np.maximum(obs.std(axis=0), floor), dtype=torch.float32))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.clamp((obs.flatten(1) - self.mean) / self.std, -10.0, 10.0)
+        return torch.clamp((obs.flatten(1) - self.mean) / self.std, -CLAMP, CLAMP)
 
 
 def check_net(net: dict[str, Any]) -> dict[str, Any]:
@@ -138,6 +145,9 @@ class TrackingPolicy:
     env_kwargs: dict[str, Any]
     net: dict[str, Any]
     card: dict[str, Any] = field(default_factory=dict)
+    _forward: NumpyForward | None = field(default=None, init=False, repr=False, compare=False)
+    _forward_key: tuple[Any, tuple[torch.Tensor, ...], tuple[int, ...]] | None = field(
+        default=None, init=False, repr=False, compare=False)  # (the policy, its actor's tensors, their versions)
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
@@ -180,10 +190,29 @@ class TrackingPolicy:
             raise ValidationError("obs", f"needs shape ({self.obs_size},) or (B, {self.obs_size}), got {x.shape}")
         if not np.all(np.isfinite(x)):
             raise ValidationError("obs", "contains NaN or inf")
-        with torch.no_grad():
-            actions = self.policy._predict(torch.as_tensor(x.reshape(-1, self.obs_size)), deterministic=deterministic)
-        out = np.clip(actions.numpy().astype(np.float32), -1.0, 1.0)
+        fast = self._numpy_forward() if deterministic else None
+        if fast is not None:
+            actions = fast(x.reshape(-1, self.obs_size))
+        else:
+            with torch.no_grad():
+                actions = self.policy._predict(torch.as_tensor(x.reshape(-1, self.obs_size)),
+                                               deterministic=deterministic).numpy()
+        out = np.clip(actions.astype(np.float32), -1.0, 1.0)
         return out[0] if x.ndim == 1 else out
+
+    def _numpy_forward(self) -> NumpyForward | None:
+        """The deterministic action's numpy forward pass (:mod:`~slung.learn.tracking.inference`),
+        made again after any write to the weights (a PPO update); None: torch acts."""
+        key = self._forward_key
+        if key is None or key[0] is not self.policy or tensors_version(key[1]) != key[2]:
+            extractor = self.policy.pi_features_extractor
+            normaliser = ((extractor.mean.numpy(), extractor.std.numpy()) if isinstance(extractor, ObsNormaliser)
+                          else None)
+            self._forward = (numpy_forward(self.policy, normaliser)
+                             if normaliser is not None or isinstance(extractor, FlattenExtractor) else None)
+            tensors = actor_tensors(self.policy)
+            self._forward_key = (self.policy, tensors, tensors_version(tensors))
+        return self._forward
 
     def act(self, observations: dict[str, np.ndarray], deterministic: bool = True) -> dict[str, np.ndarray]:
         """Multiagent: PettingZoo observations {agent: (obs_size,)} -> actions {agent: (act_size,)}."""
