@@ -8,7 +8,9 @@ PPO with stable-baselines3's default hyper-parameters except ``n_envs`` / ``n_st
 rollout is n_envs x n_steps = 2048 steps, SB3's default size) on
 :func:`slung.envs.sb3.vec_env` (paper-sim2, the default reward). Every rollout logs the mean
 return and success rate (``info["is_success"]``) of the episodes that ended in it; at the end
-the deterministic policy flies ``--eval-episodes`` seeded episodes. Written as JSON and as a
+the policy flies ``--eval-episodes`` seeded episodes twice, with its mean action (``final``:
+SB3's ``deterministic=True``) and sampled as in training (``final_stochastic``); ``--save DIR``
+keeps each seed's model. Written as JSON and as a
 figure (return and success vs steps, averaged over 20k-step windows, one line per seed) next
 to it (``.png``); the JSON is a harness file (``results``: the runs; env, action, steps ... beside
 them). ``--merge A.json B.json --out C.json`` joins runs made apart (one process per seed) into
@@ -71,7 +73,7 @@ class Curve(BaseCallback):
 
 
 def train(env_id: str, action: str, seed: int, steps: int, n_envs: int, n_steps: int, eval_episodes: int,
-          multiagent: bool = False) -> dict:
+          multiagent: bool = False, save: Path | None = None) -> dict:
     if multiagent:
         from slung.envs.sb3 import multiagent_vec_env
 
@@ -83,17 +85,22 @@ def train(env_id: str, action: str, seed: int, steps: int, n_envs: int, n_steps:
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps, callback=curve)
     wall = round(time.perf_counter() - t0, 1)
-    final = (evaluate_multiagent(model, env_id, action, seed, eval_episodes) if multiagent
-             else evaluate(model, env_id, action, seed, eval_episodes))
-    return {"seed": seed, "wall_s": wall, "curve": curve.rows, "final": final}
+    if save is not None:
+        save.mkdir(parents=True, exist_ok=True)
+        model.save(save / f"seed-{seed}.zip")
+    run = {"seed": seed, "wall_s": wall, "curve": curve.rows}
+    for key, deterministic in (("final", True), ("final_stochastic", False)):
+        run[key] = (evaluate_multiagent(model, env_id, action, seed, eval_episodes, deterministic) if multiagent
+                    else evaluate(model, env_id, action, seed, eval_episodes, deterministic))
+    return run
 
 
 def task_of(env_id: str) -> str:
     return "reach" if "Reach" in env_id else "track"
 
 
-def evaluate_multiagent(model, env_id: str, action: str, seed: int, episodes: int) -> dict:
-    """The deterministic shared policy, one action per agent, in the PettingZoo env."""
+def evaluate_multiagent(model, env_id: str, action: str, seed: int, episodes: int, deterministic: bool = True) -> dict:
+    """The shared policy (its mean action, or sampled), one action per agent, in the PettingZoo env."""
     from slung.envs import parallel_env
 
     env = parallel_env(scenario="paper-sim2", action=action, task=task_of(env_id))
@@ -103,7 +110,7 @@ def evaluate_multiagent(model, env_id: str, action: str, seed: int, episodes: in
         total, info = 0.0, {}
         while env.agents:
             observations, rewards, _, _, infos = env.step(
-                {a: model.predict(o, deterministic=True)[0] for a, o in observations.items()})
+                {a: model.predict(o, deterministic=deterministic)[0] for a, o in observations.items()})
             total += float(np.mean(list(rewards.values())))
             info = next(iter(infos.values()))
         returns.append(total)
@@ -111,12 +118,12 @@ def evaluate_multiagent(model, env_id: str, action: str, seed: int, episodes: in
     return {"episodes": episodes, "return": float(np.mean(returns)), "success": float(np.mean(success))}
 
 
-def evaluate(model, env_id: str, action: str, seed: int, episodes: int) -> dict:
-    """Mean return and success rate of the deterministic policy over ``episodes`` episodes."""
+def evaluate(model, env_id: str, action: str, seed: int, episodes: int, deterministic: bool = True) -> dict:
+    """Mean return and success rate of the policy (its mean action, or sampled) over ``episodes`` episodes."""
     test = vec_env(env_id, n_envs=episodes, seed=10_000 + seed, scenario="paper-sim2", action=action)
     obs, returns, success = test.reset(), np.full(episodes, np.nan), np.zeros(episodes, bool)
     while np.isnan(returns).any():
-        obs, _, dones, infos = test.step(model.predict(obs, deterministic=True)[0])
+        obs, _, dones, infos = test.step(model.predict(obs, deterministic=deterministic)[0])
         for i in np.flatnonzero(dones & np.isnan(returns)):
             returns[i], success[i] = infos[i]["episode"]["r"], infos[i]["is_success"]
     return {"episodes": episodes, "return": float(returns.mean()), "success": float(success.mean())}
@@ -151,9 +158,12 @@ def plot(result: dict, path: Path) -> None:
             end = run["curve"][-1]["steps"]
             ax_r.plot(end, run["final"]["return"], "*", ms=11, color=line.get_color())
             ax_s.plot(end, 100 * run["final"]["success"], "*", ms=11, color=line.get_color())
+        if run.get("final_stochastic"):  # the sampled policy at the end: a ring
+            end = run["curve"][-1]["steps"]
+            ax_s.plot(end, 100 * run["final_stochastic"]["success"], "o", ms=9, mfc="none", color=line.get_color())
     ax_r.set(xlabel="environment steps", ylabel="mean episode return", title=f"{result['env']} ({result['action']})")
     ax_s.set(xlabel="environment steps", ylabel="is_success (%)", ylim=(-2, 102),
-              title="is_success, 20k-step windows (star: final, deterministic)")
+              title="is_success, 20k-step windows (final: star mean action, ring sampled)")
     ax_r.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -186,6 +196,7 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--out", type=Path, default=Path("docs/ppo-from-scratch-track.json"))
     parser.add_argument("--merge", type=Path, nargs="+", default=None, help="join these result files into --out")
+    parser.add_argument("--save", type=Path, default=None, help="folder for each seed's model (seed-K.zip)")
     parser.add_argument("--multiagent", action="store_true",
                         help="the PettingZoo env, one PPO policy shared by the agents (SuperSuit + SB3)")
     args = parser.parse_args()
@@ -198,9 +209,10 @@ def main() -> None:
               "multiagent": args.multiagent, "runs": []}
     for seed in args.seeds:
         run = train(args.env, args.action, seed, args.steps, args.n_envs, args.n_steps, args.eval_episodes,
-                    args.multiagent)
+                    args.multiagent, args.save)
         result["runs"].append(run)
-        print(json.dumps({"seed": seed, "wall_s": run["wall_s"], "final": run["final"]}), flush=True)
+        print(json.dumps({"seed": seed, "wall_s": run["wall_s"], "final": run["final"],
+                          "final_stochastic": run["final_stochastic"]}), flush=True)
         save(result, args.out)
 
 
