@@ -5,7 +5,8 @@
         [--out docs/ppo-from-scratch-track.json]
 
 PPO with stable-baselines3's default hyper-parameters except ``n_envs`` / ``n_steps`` (the
-rollout is n_envs x n_steps = 2048 steps, SB3's default size) on
+rollout is n_envs x n_steps = 2048 steps, SB3's default size) and, where given, ``--lr`` and
+``--log-std-init`` on
 :func:`slung.envs.sb3.vec_env` (paper-sim2, the default reward). Every rollout logs the mean
 return and success rate (``info["is_success"]``) of the episodes that ended in it; at the end
 the policy flies ``--eval-episodes`` seeded episodes twice, with its mean action (``final``:
@@ -73,14 +74,17 @@ class Curve(BaseCallback):
 
 
 def train(env_id: str, action: str, seed: int, steps: int, n_envs: int, n_steps: int, eval_episodes: int,
-          multiagent: bool = False, save: Path | None = None) -> dict:
+          multiagent: bool = False, save: Path | None = None, ppo: dict | None = None) -> dict:
     if multiagent:
         from slung.envs.sb3 import multiagent_vec_env
 
         venv = multiagent_vec_env(n_envs=n_envs, seed=seed, scenario="paper-sim2", action=action, task=task_of(env_id))
     else:
         venv = vec_env(env_id, n_envs=n_envs, seed=seed, scenario="paper-sim2", action=action)
-    model = PPO("MlpPolicy", venv, n_steps=n_steps, seed=seed, verbose=0, device="cpu")
+    ppo = dict(ppo or {})
+    policy_kwargs = {"log_std_init": ppo.pop("log_std_init")} if "log_std_init" in ppo else None
+    model = PPO("MlpPolicy", venv, n_steps=n_steps, seed=seed, verbose=0, device="cpu", policy_kwargs=policy_kwargs,
+                **ppo)
     curve = Curve()
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps, callback=curve)
@@ -197,6 +201,9 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("docs/ppo-from-scratch-track.json"))
     parser.add_argument("--merge", type=Path, nargs="+", default=None, help="join these result files into --out")
     parser.add_argument("--save", type=Path, default=None, help="folder for each seed's model (seed-K.zip)")
+    parser.add_argument("--lr", type=float, default=None, help="PPO learning rate (default SB3's, 3e-4)")
+    parser.add_argument("--log-std-init", type=float, default=None,
+                        help="initial log std of the Gaussian policy (default SB3's, 0)")
     parser.add_argument("--multiagent", action="store_true",
                         help="the PettingZoo env, one PPO policy shared by the agents (SuperSuit + SB3)")
     args = parser.parse_args()
@@ -204,12 +211,14 @@ def main() -> None:
         parts = [load(p) for p in args.merge]
         save({**parts[0], "runs": [run for part in parts for run in part["runs"]]}, args.out)
         return
+    ppo = {k: v for k, v in (("learning_rate", args.lr), ("log_std_init", args.log_std_init)) if v is not None}
     result = {"env": args.env + (" (PettingZoo, shared policy)" if args.multiagent else ""), "action": args.action,
+              "ppo": ppo,
               "scenario": "paper-sim2", "steps": args.steps, "n_envs": args.n_envs, "n_steps": args.n_steps,
               "multiagent": args.multiagent, "runs": []}
     for seed in args.seeds:
         run = train(args.env, args.action, seed, args.steps, args.n_envs, args.n_steps, args.eval_episodes,
-                    args.multiagent, args.save)
+                    args.multiagent, args.save, ppo)
         result["runs"].append(run)
         print(json.dumps({"seed": seed, "wall_s": run["wall_s"], "final": run["final"],
                           "final_stochastic": run["final_stochastic"]}), flush=True)
