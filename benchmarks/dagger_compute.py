@@ -6,7 +6,7 @@ times, per 50 Hz control step, only the controller's own work, never the simulat
 * a student: its observation (``Episodes.observation`` or ``agent_observations``; with
   ``observe_integral`` it updates the integral term), the base thrusts its residual corrects
   (the plan tracker's, + the integral term in ``residual-tracker-integral``), and the policy's inference
-  (``TrackingPolicy.action``, CPU torch, 1 thread);
+  (``TrackingPolicy.action``: numpy, or with ``--torch-too`` also CPU torch, 1 thread);
 * the re-planner: ``expert_action()``, i.e. its observer, the re-plans (solved in the control
   loop every 0.1 s, so their wall time is amortised over the steps) and the tracker with its
   integral term.
@@ -90,6 +90,8 @@ def main() -> None:
     parser.add_argument("--solutions", type=Path, default=Path("out/datasets/forest-3uav-test"))
     parser.add_argument("--count", type=int, default=2)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--torch-too", action="store_true",
+                        help="also time each student with its inference through torch (numpy_inference=False)")
     args = parser.parse_args()
 
     import torch
@@ -113,13 +115,14 @@ def main() -> None:
                                     "us_per_step_median": 1e6 * float(np.median(replan)), "steps": len(replan),
                                     "replans": len(walls), "replan_wall_median_s": float(np.median(walls)),
                                     "replan_wall_mean_s": float(np.mean(walls))}
-    for name in args.policy:
+    for name, numpy_inference in [(n, flag) for n in args.policy for flag in ((True, False) if args.torch_too else (True,))]:
         policy = load(name)
+        policy.numpy_inference = numpy_inference
         times = []
         for r in rows:
             times += student_steps(policy, sols.scenario(r), sols.plan(r), 1000 * int(sols.index[r]), options)
         mean = 1e6 * float(np.mean(times))
-        out["controllers"][Path(name).stem] = {
+        out["controllers"][Path(name).stem + ("" if numpy_inference else " (torch inference)")] = {
             "us_per_step_mean": mean, "us_per_step_median": 1e6 * harness.median(times),
             "us_per_step_p99": 1e6 * harness.percentile(times, 99), "steps": len(times),
             "replan_over_student": out["controllers"]["replan"]["us_per_step_mean"] / mean}

@@ -167,7 +167,7 @@ def plot(result: dict, path: Path) -> None:
             ax_s.plot(end, 100 * run["final_stochastic"]["success"], "o", ms=9, mfc="none", color=line.get_color())
     ax_r.set(xlabel="environment steps", ylabel="mean episode return", title=f"{result['env']} ({result['action']})")
     ax_s.set(xlabel="environment steps", ylabel="is_success (%)", ylim=(-2, 102),
-              title="is_success, 20k-step windows (final: star mean action, ring sampled)")
+              title="is_success, 20k-step windows\n(final: star mean action, ring sampled)")
     ax_r.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -98,6 +98,8 @@ def test_the_numpy_forward_pass_is_torchs_action_and_follows_weight_updates(acti
         policy.action_net.bias.add_(0.3)  # in place, as an optimiser writes
     np.testing.assert_allclose(tp.action(obs), torch_action(), atol=1e-5)
     np.testing.assert_allclose(tp.action(obs[0]), torch_action()[0], atol=1e-5)
+    tp.numpy_inference = False  # torch itself, to the bit
+    np.testing.assert_array_equal(tp.action(obs), torch_action().astype(np.float32))
 
 
 def test_predict_names_a_bad_observation():

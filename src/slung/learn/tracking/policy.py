@@ -137,6 +137,9 @@ class TrackingPolicy:
         env_kwargs: keywords to make the env again (task, backend, action, EnvConfig fields).
         net: the network spec (:func:`check_net`) the policy was built from.
         card: model card fields (command, seed, data, hyperparameters, train_seconds, curves, metrics).
+        numpy_inference: True computes the deterministic action in numpy
+            (:mod:`~slung.learn.tracking.inference`; torch's per-call overhead is most of a
+            batch-1 call), False always through torch.
     """
 
     policy: ActorCriticPolicy
@@ -145,6 +148,7 @@ class TrackingPolicy:
     env_kwargs: dict[str, Any]
     net: dict[str, Any]
     card: dict[str, Any] = field(default_factory=dict)
+    numpy_inference: bool = True
     _forward: NumpyForward | None = field(default=None, init=False, repr=False, compare=False)
     _forward_key: tuple[Any, tuple[torch.Tensor, ...], tuple[int, ...]] | None = field(
         default=None, init=False, repr=False, compare=False)  # (the policy, its actor's tensors, their versions)
@@ -190,7 +194,7 @@ class TrackingPolicy:
             raise ValidationError("obs", f"needs shape ({self.obs_size},) or (B, {self.obs_size}), got {x.shape}")
         if not np.all(np.isfinite(x)):
             raise ValidationError("obs", "contains NaN or inf")
-        fast = self._numpy_forward() if deterministic else None
+        fast = self._numpy_forward() if deterministic and self.numpy_inference else None
         if fast is not None:
             actions = fast(x.reshape(-1, self.obs_size))
         else:
