@@ -115,17 +115,18 @@ def main() -> None:
                                     "us_per_step_median": 1e6 * float(np.median(replan)), "steps": len(replan),
                                     "replans": len(walls), "replan_wall_median_s": float(np.median(walls)),
                                     "replan_wall_mean_s": float(np.mean(walls))}
-    for name, numpy_inference in [(n, flag) for n in args.policy for flag in ((True, False) if args.torch_too else (True,))]:
+    for name in args.policy:
         policy = load(name)
-        policy.numpy_inference = numpy_inference
-        times = []
-        for r in rows:
-            times += student_steps(policy, sols.scenario(r), sols.plan(r), 1000 * int(sols.index[r]), options)
-        mean = 1e6 * float(np.mean(times))
-        out["controllers"][Path(name).stem + ("" if numpy_inference else " (torch inference)")] = {
-            "us_per_step_mean": mean, "us_per_step_median": 1e6 * harness.median(times),
-            "us_per_step_p99": 1e6 * harness.percentile(times, 99), "steps": len(times),
-            "replan_over_student": out["controllers"]["replan"]["us_per_step_mean"] / mean}
+        for numpy_inference in (True, False) if args.torch_too else (True,):
+            policy.numpy_inference = numpy_inference
+            times = []
+            for r in rows:
+                times += student_steps(policy, sols.scenario(r), sols.plan(r), 1000 * int(sols.index[r]), options)
+            mean = 1e6 * float(np.mean(times))
+            out["controllers"][Path(name).stem + ("" if numpy_inference else " (torch inference)")] = {
+                "us_per_step_mean": mean, "us_per_step_median": 1e6 * harness.median(times),
+                "us_per_step_p99": 1e6 * harness.percentile(times, 99), "steps": len(times),
+                "replan_over_student": out["controllers"]["replan"]["us_per_step_mean"] / mean}
     print("| controller | µs per step, mean | median | re-planner / this |")
     print("|---|---|---|---|")
     for name, c in out["controllers"].items():

@@ -158,12 +158,12 @@ def plot(result: dict, path: Path) -> None:
         steps, ret, succ = windows(run["curve"])
         line, = ax_r.plot(steps, ret, label=f"seed {run['seed']}")
         ax_s.plot(steps, succ, label=f"seed {run['seed']}", color=line.get_color())
-        if run.get("final"):  # the deterministic policy at the end: a star
+        if run.get("final") or run.get("final_stochastic"):
             end = run["curve"][-1]["steps"]
+        if run.get("final"):  # the deterministic policy at the end: a star
             ax_r.plot(end, run["final"]["return"], "*", ms=11, color=line.get_color())
             ax_s.plot(end, 100 * run["final"]["success"], "*", ms=11, color=line.get_color())
         if run.get("final_stochastic"):  # the sampled policy at the end: a ring
-            end = run["curve"][-1]["steps"]
             ax_s.plot(end, 100 * run["final_stochastic"]["success"], "o", ms=9, mfc="none", color=line.get_color())
     ax_r.set(xlabel="environment steps", ylabel="mean episode return", title=f"{result['env']} ({result['action']})")
     ax_s.set(xlabel="environment steps", ylabel="is_success (%)", ylim=(-2, 102),

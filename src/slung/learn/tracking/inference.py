@@ -30,17 +30,15 @@ CLAMP = 10.0
 @dataclass(frozen=True)
 class NumpyForward:
     """The deterministic action (B, act) of observations (B, obs), float32, unclipped: the
-    normaliser (``mean``, ``std``: (obs,); None for a plain flatten), then each layer (weight
-    transposed (in, out), bias (out,), activation or None)."""
+    normaliser (``mean``, ``std``: (obs,)), then each layer (weight transposed (in, out), bias
+    (out,), activation or None)."""
 
-    mean: np.ndarray | None
-    std: np.ndarray | None
+    mean: np.ndarray
+    std: np.ndarray
     layers: tuple[tuple[np.ndarray, np.ndarray, Callable[[np.ndarray], np.ndarray] | None], ...]
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        x = np.asarray(obs, np.float32)
-        if self.mean is not None and self.std is not None:
-            x = np.clip((x - self.mean) / self.std, -CLAMP, CLAMP)
+        x = np.clip((np.asarray(obs, np.float32) - self.mean) / self.std, -CLAMP, CLAMP)
         for weight, bias, activation in self.layers:
             x = x @ weight + bias
             if activation is not None:
@@ -61,16 +59,14 @@ def tensors_version(tensors: tuple[torch.Tensor, ...]) -> tuple[int, ...]:
     return tuple(t._version for t in tensors)
 
 
-def numpy_forward(policy: ActorCriticPolicy, normaliser: tuple[np.ndarray, np.ndarray] | None) -> NumpyForward | None:
-    """The numpy forward pass of ``policy``'s deterministic action after ``normaliser`` (the
-    observation's mean and std (obs,), standardised then clamped to +-:data:`CLAMP`; None: the
-    observation as it is), or None where the MLP is not the plain one this module knows."""
+def numpy_forward(policy: ActorCriticPolicy, mean: np.ndarray, std: np.ndarray) -> NumpyForward | None:
+    """The numpy forward pass of ``policy``'s deterministic action after its observation
+    normaliser (``mean`` and ``std`` (obs,): standardised, then clamped to +-:data:`CLAMP`), or
+    None where the MLP is not the plain one this module knows."""
     layers = _linear_layers([*policy.mlp_extractor.policy_net, policy.action_net])
     if layers is None:
         return None
-    mean, std = (None, None) if normaliser is None else (np.asarray(normaliser[0], np.float32),
-                                                         np.asarray(normaliser[1], np.float32))
-    return NumpyForward(mean, std, layers)
+    return NumpyForward(np.asarray(mean, np.float32), np.asarray(std, np.float32), layers)
 
 
 def _linear_layers(modules: list[torch.nn.Module]):

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from slung.errors import SlungError, ValidationError
 from slung.infra.atomic import atomic_write
@@ -210,10 +210,8 @@ class TrackingPolicy:
         key = self._forward_key
         if key is None or key[0] is not self.policy or tensors_version(key[1]) != key[2]:
             extractor = self.policy.pi_features_extractor
-            normaliser = ((extractor.mean.numpy(), extractor.std.numpy()) if isinstance(extractor, ObsNormaliser)
-                          else None)
-            self._forward = (numpy_forward(self.policy, normaliser)
-                             if normaliser is not None or isinstance(extractor, FlattenExtractor) else None)
+            self._forward = (numpy_forward(self.policy, extractor.mean.numpy(), extractor.std.numpy())
+                             if isinstance(extractor, ObsNormaliser) else None)
             tensors = actor_tensors(self.policy)
             self._forward_key = (self.policy, tensors, tensors_version(tensors))
         return self._forward
