@@ -35,6 +35,15 @@ def test_equal_gains_make_it_a_pd_on_the_uav_positions(env_kw):
     np.testing.assert_allclose(force, expected, atol=1e-12)
 
 
+def test_targets_are_the_plan_one_step_ahead_and_its_thrust_now(env_kw):
+    ref = gym.make("slung/Track-v0", **env_kw).unwrapped.episodes.reference
+    k = np.array([0, 7, ref.steps - 1, ref.steps, ref.steps + 5])
+    targets = ref.targets(k)
+    pos, vel = ref.uav(k + 1)
+    for got, want in zip(targets, (pos, vel, ref.payload_pos(k + 1), ref.payload_vel(k + 1), ref.uav_thrust(k))):
+        np.testing.assert_array_equal(got, want)
+
+
 def test_a_cable_error_moves_only_its_own_uav(env_kw):
     ref = gym.make("slung/Track-v0", **env_kw).unwrapped.episodes.reference
     k = np.array([10])

@@ -211,6 +211,24 @@ def test_sticky_slots_hold_the_nearest_set(scenario, rng):
         assert full.mean() > 0.5
 
 
+def test_sticky_slots_of_a_few_points_equal_the_batched_form(scenario, rng):
+    # few points go through a loop in Python numbers, many through array operations: the same
+    # walk through both gives the same assignment and values, boxes and moving obstacles included
+    from slung.model.geometry import Box
+
+    obstacles = (*scenario.obstacles, Box(center=(0.5, 1.0, 0.6), half_size=(0.3, 0.2, 0.6), velocity=(0.0, -0.4, 0.0)))
+    few, many = ObstacleSlots(3, obstacles, 3), ObstacleSlots(12, obstacles, 3)
+    start = rng.uniform([-2.5, -2, 0], [2.5, 2, 2], (3, 3))
+    for step in range(60):
+        points = (start + 0.05 * step * np.array([1.0, -0.5, 0.1])).astype(np.float32)
+        times = np.full(3, 0.1 * step)
+        got = few(points, times)
+        want = many(np.tile(points, (4, 1)), np.tile(times, 4))[:3]
+        np.testing.assert_array_equal(few.slot, many.slot[:3])
+        np.testing.assert_allclose(got, want, atol=1e-6)
+    assert (few.slot >= 0).all() and len(np.unique(few.slot[0])) == 3
+
+
 # ---- conventions ------------------------------------------------------------------------------
 def test_force_mode_zero_action_hovers(plan):
     env = gymnasium.make("slung/Reach-v0", plan=plan)

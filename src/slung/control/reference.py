@@ -10,12 +10,25 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
 from slung.errors import ValidationError
 from slung.infra._reduce import clip
 from slung.model.fast_model import FastModel
+
+
+class Targets(NamedTuple):
+    """What a tracker aims at over control steps k (B,): the plan at the end of the step (k + 1)
+    and its thrust over the step (k)."""
+
+    uav_pos: np.ndarray  #: (B, n, 3) m, planned UAV positions at k + 1
+    uav_vel: np.ndarray  #: (B, n, 3) m/s, at k + 1
+    payload: np.ndarray  #: (B, 3) m, planned payload position at k + 1
+    payload_vel: np.ndarray  #: (B, 3) m/s, at k + 1
+    thrust: np.ndarray | None  #: (B, n, 3) N, the plan's thrusts at k (None: a plan without controls)
 
 
 @dataclass(frozen=True)
@@ -84,6 +97,26 @@ class Reference:
         """Planned UAV positions and velocities, each (..., n, 3), at steps k (...)."""
         i = self.index(k)
         return self.uav_pos[i], self.uav_vel[i]
+
+    def targets(self, k: np.ndarray) -> Targets:
+        """:class:`Targets` of steps k (B,): one table lookup (a tracker's every step)."""
+        rows = self._target_table[self.index(k)]  # (B, width)
+        B, n = len(rows), self.uav_pos.shape[1]
+        m = 3 * n
+        return Targets(rows[:, :m].reshape(B, n, 3), rows[:, m:2 * m].reshape(B, n, 3), rows[:, 2 * m:2 * m + 3],
+                       rows[:, 2 * m + 3:2 * m + 6],
+                       None if self.thrust is None else rows[:, 2 * m + 6:].reshape(B, n, 3))
+
+    @cached_property
+    def _target_table(self) -> np.ndarray:
+        """(K+1, 6n + 6 [+ 3n]) rows of :meth:`targets`: the plan at k + 1 (held at K) and the thrust at k."""
+        nxt = self.index(np.arange(self.steps + 1) + 1)
+        nq, K1 = self.nq, self.steps + 1
+        parts = [self.uav_pos[nxt].reshape(K1, -1), self.uav_vel[nxt].reshape(K1, -1),
+                 self.states[nxt, :3], self.states[nxt, nq:nq + 3]]
+        if self.thrust is not None:
+            parts.append(self.thrust.reshape(K1, -1))
+        return np.concatenate(parts, axis=-1)
 
 
 def _thrusts(plan, times: np.ndarray) -> np.ndarray | None:

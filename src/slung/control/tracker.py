@@ -126,13 +126,14 @@ class PlanTracker:
         """Thrusts (B, n, 3) N at control steps k (B,) for the sensed UAV positions and
         velocities (B, n, 3) and payload position and velocity (B, 3); the targets are the
         plan's at the end of the step (k + 1), the feed-forward its thrust over the step (k)."""
-        ref, g = self.reference, self.gains
-        pos_ref, vel_ref = ref.uav(k + 1)
-        p_ref, v_ref = ref.payload_pos(k + 1), ref.payload_vel(k + 1)
+        g = self.gains
+        pos_ref, vel_ref, p_ref, v_ref, thrust = self.reference.targets(k)
+        if thrust is None:
+            raise ValidationError("plan", "has no controls to tabulate thrusts from")
         payload_push = g.kp_payload * (p_ref - payload) + g.kd_payload * (v_ref - payload_vel)  # (B, 3)
         cable_err = (pos_ref - p_ref[:, None]) - (uav_pos - payload[:, None])  # (B, n, 3)
         cable_rate_err = (vel_ref - v_ref[:, None]) - (uav_vel - payload_vel[:, None])
-        force = (ref.uav_thrust(k) + payload_push[:, None] + g.kp_cable * cable_err
+        force = (thrust + payload_push[:, None] + g.kp_cable * cable_err
                  + g.kd_cable * cable_rate_err)
         if self._radial:
             force = force + self._radial_force(pos_ref - p_ref[:, None], cable_err, cable_rate_err)

@@ -178,7 +178,7 @@ class TransportCore:
     def force_to_action(self, force: np.ndarray) -> np.ndarray:
         """Inverse of the force-action map, clipped to [-1, 1]: (B, n, 3) N -> (B, n, 3)."""
         d = force - self.u_zero
-        return np.clip(d / np.where(d >= 0.0, self.u_up, self.u_down), -1.0, 1.0)
+        return clip(d / np.where(d >= 0.0, self.u_up, self.u_down), -1.0, 1.0)
 
     def setpoint_to_action(self, pos_sp: np.ndarray, vel_sp: np.ndarray) -> np.ndarray:
         """Setpoints (B, n, 3) -> setpoint actions (B, n, 6), clipped to [-1, 1]."""

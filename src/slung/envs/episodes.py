@@ -106,6 +106,7 @@ class Episodes:
         # once per state of each copy (the step it was last updated at, -1 after a reset)
         self.integral: PayloadIntegral | None = None
         self._integral_step = np.full(num, -1, dtype=np.int64)
+        self._integral_version = -1  # the state version (_version) integral_now last saw
         if action == TRACKER_INTEGRAL or config.observe_integral:
             self.integral = PayloadIntegral(num, config.control_dt, config.integral_gain, config.integral_limit)
         # the plan's t_N in control steps (residual_in_hold=False: no residual from then on)
@@ -120,6 +121,8 @@ class Episodes:
         self.goal = np.asarray(scenario.goal.payload, dtype=float)
         self.weight = scenario.system.payload_mass * scenario.system.g
         self._uav_weight = (np.asarray(scenario.system.uav_mass) * scenario.system.g)[:, None]  # (n, 1) N
+        self._lookahead = np.asarray(config.lookahead, dtype=int)[None]  # (1, L) steps
+        self._track_cache: tuple[Reference, np.ndarray] | None = None  # (reference, _track_table)
         self.obstacles = scenario.obstacles
         self.ended = np.zeros(num, dtype=np.int64)  # termination code of each copy's last step
         # the delivery test's goal: the plan's end point (where the planner puts the goal) in track
@@ -299,18 +302,36 @@ class Episodes:
 
     # ---- observations -------------------------------------------------------------------------
     def _track_pieces(self) -> dict | None:
+        """The plan's part of the observation at each copy's step (arrays of :func:`observe.centralised`'s ``track``)."""
         if not self.track:
             return None
         assert self.reference is not None  # track: planned at construction
-        k = self.core.step_index
-        ahead = np.asarray(self.config.lookahead)
-        pos, vel = self.reference.uav(k + 1)
-        pieces = {"payload_ahead": self.reference.payload_pos(k[:, None] + ahead[None]), "uav_pos": pos, "uav_vel": vel}
+        rows = self._track_table()[self.reference.index(self.core.step_index)]  # (B, width)
+        B, n, L = self.num, self.n, self._lookahead.shape[1]
+        a, b = 3 * L, 3 * L + 3 * n
+        pieces = {"payload_ahead": rows[:, :a].reshape(B, L, 3), "uav_pos": rows[:, a:b].reshape(B, n, 3),
+                  "uav_vel": rows[:, b:b + 3 * n].reshape(B, n, 3)}
         if self.thrust_observed:
-            pieces["uav_thrust"] = self.reference.uav_thrust(k) / self._uav_weight
+            pieces["uav_thrust"] = rows[:, b + 3 * n:].reshape(B, n, 3)
         if self.config.observe_integral:
             pieces["payload_integral"] = self.integral_now() / self.weight
         return pieces
+
+    def _track_table(self) -> np.ndarray:
+        """(K+1, 3L + 6n [+ 3n]) the plan's observed part at each step k, made once per reference:
+        the planned payload at k + each look-ahead, the UAVs' positions and velocities at k + 1
+        and, if observed, the thrusts at k / (m_i g)."""
+        ref = self.reference
+        assert ref is not None  # track: planned at construction
+        if self._track_cache is None or self._track_cache[0] is not ref:
+            k = np.arange(ref.steps + 1)
+            pos, vel = ref.uav(k + 1)
+            parts = [ref.payload_pos(k[:, None] + self._lookahead).reshape(len(k), -1), pos.reshape(len(k), -1),
+                     vel.reshape(len(k), -1)]
+            if self.thrust_observed:
+                parts.append((ref.uav_thrust(k) / self._uav_weight).reshape(len(k), -1))
+            self._track_cache = (ref, np.concatenate(parts, axis=-1))
+        return self._track_cache[1]
 
     def integral_now(self) -> np.ndarray:
         """The integral term (B, 3) N in the state now: updated with the sensed payload's error
@@ -318,11 +339,14 @@ class Episodes:
         as the re-planner updates its own before it commands a step (a copy that did not step
         keeps its term)."""
         assert self.integral is not None and self.reference is not None  # made for the track task
+        if self._integral_version == self._version:  # asked again in the same state (observation, base, step)
+            return self.integral.value
         k = np.asarray(self.core.step_index)
         due = self._integral_step != k
         if due.any():
             self.integral.update(self.reference.payload_pos(k + 1) - self.core.observed.payload, where=due)
             self._integral_step[due] = k[due]
+        self._integral_version = self._version
         return self.integral.value
 
     def _elapsed(self) -> np.ndarray:

@@ -28,68 +28,109 @@ nothing but a tension spike on the step that ends an episode comes near it.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from slung.infra._reduce import clip
 from slung.model.geometry import Box, Cylinder
-from slung.sim.geometry_checks import cylinder_table, moving_columns, shift_back
+from slung.sim.geometry_checks import cylinder_table
 
 OBS_BOUND = 100.0  # every observation entry lies in [-OBS_BOUND, OBS_BOUND]
 SLOT_FADE = 0.5  # m: a sticky slot fades out over this much before its obstacle leaves the set
 
 
+class SurfaceVectors:
+    """Vectors from points to the closest surface point of each obstacle of a fixed set, its
+    tables (cylinders' axes and radii, boxes' corners, velocities) made once: the per-step
+    form of :func:`closest_points`.
+
+    Args:
+        obstacles: the scenario's obstacles (k).
+    """
+
+    def __init__(self, obstacles) -> None:
+        self.obstacles = tuple(obstacles)
+        self.cylinders = [j for j, o in enumerate(self.obstacles) if isinstance(o, Cylinder)]
+        self.boxes = [j for j, o in enumerate(self.obstacles) if isinstance(o, Box)]
+        if len(self.cylinders) + len(self.boxes) != len(self.obstacles):  # pragma: no cover - validation admits only the two kinds
+            raise TypeError(f"unknown obstacle in {self.obstacles!r}")
+        self.moving = any(o.moving for o in self.obstacles)
+        self._velocity = np.array([o.velocity for o in self.obstacles], dtype=float).reshape(-1, 3)
+        corners = [(np.subtract(o.center, o.half_size), np.add(o.center, o.half_size))
+                   for o in (self.obstacles[j] for j in self.boxes)]
+        self._box_lo = np.array([c[0] for c in corners], dtype=float).reshape(-1, 3)
+        self._box_hi = np.array([c[1] for c in corners], dtype=float).reshape(-1, 3)
+        self._cyl = tuple(self.obstacles[j] for j in self.cylinders)
+        self._only_cylinders = not self.boxes
+        self._tables: dict[str, tuple] = {}
+
+    def _table(self, dtype) -> tuple:
+        """(cylinders' table (5, kc) as in :func:`cylinder_table`, box lo (kb, 3), box hi, velocities (k, 3)) in ``dtype``."""
+        key = np.dtype(dtype).str
+        table = self._tables.get(key)
+        if table is None:
+            table = (cylinder_table(self._cyl, dtype) if self._cyl else None, self._box_lo.astype(dtype),
+                     self._box_hi.astype(dtype), self._velocity.astype(dtype))
+            self._tables[key] = table
+        return table
+
+    def __call__(self, points: np.ndarray, times=None) -> np.ndarray:
+        """Vectors (..., k, 3) from points (..., 3) to each obstacle's closest surface point (zero
+        inside one); ``times`` (s, broadcastable to ``points.shape[:-1]``): the obstacles where they
+        are then (None: at t = 0)."""
+        points = np.asarray(points)
+        cyl_table, lo, hi, velocity = self._table(points.dtype)
+        if times is not None and self.moving:  # a vector is unchanged by moving both ends: the point shifted back
+            t = np.asarray(times, dtype=points.dtype)[..., None, None]
+            at = points[..., None, :] - t * velocity  # (..., k, 3)
+        else:
+            at = points[..., None, :]  # (..., 1, 3): the same point for every obstacle
+        if self._only_cylinders:
+            return self._cylinder_vectors(at, cyl_table)
+        at = np.broadcast_to(at, np.broadcast_shapes(at.shape, (len(self.obstacles), 3)))
+        out = np.zeros(at.shape, dtype=points.dtype)
+        if self.cylinders:
+            out[..., self.cylinders, :] = self._cylinder_vectors(at[..., self.cylinders, :], cyl_table)
+        box_at = at[..., self.boxes, :]
+        out[..., self.boxes, :] = clip(box_at, lo, hi) - box_at
+        return out
+
+    @staticmethod
+    def _cylinder_vectors(at: np.ndarray, table: np.ndarray) -> np.ndarray:
+        """Vectors (..., kc, 3) to each cylinder's wall or caps from points ``at`` (..., kc or 1, 3)."""
+        d = at[..., :2] - table[:2].T  # (..., kc, 2)
+        shrink = np.minimum(1.0, table[2] / np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-12)) - 1.0  # onto the wall
+        vec = np.empty((*d.shape[:-1], 3), dtype=d.dtype)
+        vec[..., :2] = d * shrink[..., None]
+        vec[..., 2] = clip(at[..., 2], table[3], table[4]) - at[..., 2]
+        return vec
+
+
+_SURFACES: dict[tuple, SurfaceVectors] = {}
+_SURFACES_MAX = 64
+
+
 def closest_points(points: np.ndarray, obstacles, times=None) -> np.ndarray:
     """Vectors (..., k, 3) from points (..., 3) to the closest surface point of each obstacle
-    (zero inside one). Vertical cylinders are handled together (one array operation).
-    ``times`` (s, broadcastable to ``points.shape[:-1]``): the obstacles where they are then."""
-    points = np.asarray(points)
-    moving = moving_columns(obstacles, times)
-    if moving:  # a vector is unchanged by moving both ends: the point shifted back instead
-        out = np.zeros((*points.shape[:-1], len(obstacles), 3), dtype=points.dtype)
-        static = [j for j in range(len(obstacles)) if j not in moving]
-        if static:
-            out[..., static, :] = closest_points(points, [obstacles[j] for j in static])
-        times = np.broadcast_to(times, points.shape[:-1])
-        for j in moving:
-            out[..., j, :] = closest_points(points - shift_back(obstacles[j], times, points.dtype), [obstacles[j]])[..., 0, :]
-        return out
-    out = np.zeros((*points.shape[:-1], len(obstacles), 3), dtype=points.dtype)
-    cyl = [j for j, o in enumerate(obstacles) if isinstance(o, Cylinder)]
-    if cyl:
-        table = cylinder_table(tuple(obstacles[j] for j in cyl), points.dtype)  # (5, kc): cx, cy, r, base, top
-        d = points[..., None, :2] - table[:2].T  # (..., kc, 2)
-        r = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
-        shrink = np.minimum(1.0, table[2] / np.maximum(r, 1e-12)) - 1.0  # move onto the wall
-        vec = np.empty((*points.shape[:-1], len(cyl), 3), dtype=points.dtype)
-        vec[..., :2] = d * shrink[..., None]
-        vec[..., 2] = clip(points[..., None, 2], table[3], table[4]) - points[..., None, 2]
-        out[..., cyl, :] = vec
-    for j, obs in enumerate(obstacles):
-        if isinstance(obs, Box):
-            c, h = np.asarray(obs.center), np.asarray(obs.half_size)
-            out[..., j, :] = np.clip(points, c - h, c + h) - points
-        elif not isinstance(obs, Cylinder):  # pragma: no cover - validation admits only the two kinds
-            raise TypeError(f"unknown obstacle {obs!r}")
-    return out
+    (zero inside one); ``times`` (s, broadcastable to ``points.shape[:-1]``): the obstacles where
+    they are then. A :class:`SurfaceVectors` per obstacle set, cached."""
+    key = tuple(obstacles)
+    surfaces = _SURFACES.get(key)
+    if surfaces is None:
+        if len(_SURFACES) >= _SURFACES_MAX:  # bounded: callers may pass ever new (moved) obstacle sets
+            _SURFACES.clear()
+        surfaces = _SURFACES[key] = SurfaceVectors(key)
+    return surfaces(points, times)
 
 
 def nearest_obstacles(points: np.ndarray, obstacles, count: int, times=None) -> np.ndarray:
     """The ``count`` nearest obstacles of each point (..., 3) as (..., 4 count): vector to the
     closest surface point and a present flag, nearest first, zero-padded; ``times`` as for
     :func:`closest_points`."""
-    out = np.zeros((*points.shape[:-1], count, 4), dtype=np.float32)
-    if count and obstacles:
-        vec = closest_points(points, obstacles, times)
-        m = min(count, len(obstacles))
-        if len(obstacles) > 1:
-            order = np.argsort(np.einsum("...i,...i->...", vec, vec), axis=-1)[..., :m]
-            # a flat np.take: take_along_axis builds broadcast index arrays, ~10x slower here
-            k = len(obstacles)
-            rows = np.arange(order.size // m).reshape(order.shape[:-1] + (1,)) * k
-            vec = np.take(vec.reshape(-1, 3), (order + rows).ravel(), axis=0).reshape(*order.shape, 3)
-        out[..., :m, :3] = vec
-        out[..., :m, 3] = 1.0
-    return out.reshape(*points.shape[:-1], 4 * count)
+    if not count or not obstacles:
+        return np.zeros((*points.shape[:-1], 4 * count), dtype=np.float32)
+    return _nearest_of(closest_points(points, obstacles, times), count)
 
 
 class ObstacleSlots:
@@ -113,6 +154,7 @@ class ObstacleSlots:
 
     def __init__(self, points: int, obstacles, count: int, mode: str = "sticky") -> None:
         self.obstacles, self.count, self.mode = tuple(obstacles), count, mode
+        self.surfaces = SurfaceVectors(self.obstacles)
         self.slot = np.full((points, count), -1, dtype=np.int64)  # obstacle index, -1 = free
 
     def reset(self, rows: np.ndarray | None = None) -> None:
@@ -127,16 +169,46 @@ class ObstacleSlots:
         obstacle at t = 0): vector to the obstacle's closest surface point (3) and a present
         flag; updates the sticky assignment."""
         P, K = len(points), self.count
-        out = np.zeros((P, K, 4), dtype=np.float32)
         if not K or not self.obstacles:
-            return out.reshape(P, 4 * K)
+            return np.zeros((P, 4 * K), dtype=np.float32)
+        vec = self.surfaces(points, times)  # (P, k, 3)
         if self.mode == "nearest":
-            return nearest_obstacles(points, self.obstacles, K, times)
-        vec = closest_points(points, self.obstacles, times)  # (P, k, 3)
-        k = len(self.obstacles)
+            return _nearest_of(vec, K)
+        if P <= _FEW_POINTS:
+            return self._sticky_each(vec)
         dist = np.einsum("pki,pki->pk", vec, vec)
+        order = np.argsort(dist, axis=-1, kind="stable")[:, :min(K, len(self.obstacles))]  # the set, nearest first
+        self._assign_batched(order, dist)
+        return self._values(vec, dist, order)
+
+    def _sticky_each(self, vec: np.ndarray) -> np.ndarray:
+        """The sticky slot values (P, 4K) point by point, in Python numbers: for a few points a
+        loop over short lists costs less than the array operations of :meth:`_assign_batched` and
+        :meth:`_values`, and gives the same assignment and values (to float32 rounding)."""
+        K, k = self.count, vec.shape[1]
         m = min(K, k)
-        order = np.argsort(dist, axis=-1, kind="stable")[:, :m]  # the set, nearest first
+        values: list[float] = []
+        for row, slot in zip(vec.tolist(), self.slot):
+            dist = [x * x + y * y + z * z for x, y, z in row]
+            order = sorted(range(k), key=dist.__getitem__)  # stable, as the batched argsort
+            members = order[:m]
+            held = [o if o in members else -1 for o in slot.tolist()]
+            incoming = iter([o for o in members if o not in held])  # nearest first
+            held = [o if o >= 0 else next(incoming, -1) for o in held]  # free slots in order
+            slot[:] = held
+            outside = math.sqrt(dist[order[m]]) if m < k else None
+            for o in held:
+                if o < 0:
+                    values += (0.0, 0.0, 0.0, 0.0)
+                    continue
+                w = 1.0 if outside is None else min(1.0, max(0.0, (outside - math.sqrt(dist[o])) / SLOT_FADE))
+                x, y, z = row[o]
+                values += (x * w, y * w, z * w, w)
+        return np.array(values, dtype=np.float32).reshape(len(vec), 4 * K)
+
+    def _assign_batched(self, order: np.ndarray, dist: np.ndarray) -> None:
+        """The sticky assignment of every point in array operations."""
+        P, k = dist.shape
         rows = np.arange(P)[:, None]
         member = np.zeros((P, k), dtype=bool)
         member[rows, order] = True
@@ -150,24 +222,50 @@ class ObstacleSlots:
         new = member & ~taken  # as many per row as free slots can take
         if new.any():
             rank = np.where(new, dist, np.inf)
-            incoming = np.argsort(rank, axis=-1, kind="stable")[:, :K]  # (P, min(K, k))
+            incoming = np.argsort(rank, axis=-1, kind="stable")[:, :self.count]  # (P, min(K, k))
             count_new = new.sum(axis=-1)
             free = np.argsort(slot >= 0, axis=-1, kind="stable")  # free slots first, in order
             j = np.arange(incoming.shape[1])[None]
             fill = j < count_new[:, None]
             r = np.broadcast_to(rows, fill.shape)[fill]
             slot[r, free[:, :incoming.shape[1]][fill]] = incoming[fill]
-        present = slot >= 0
-        picked = vec[rows, np.maximum(slot, 0)]  # (P, K, 3)
+
+    def _values(self, vec: np.ndarray, dist: np.ndarray, order: np.ndarray) -> np.ndarray:
+        """Slot values (P, 4K) of the current assignment: weighted vectors and weights."""
+        P, k = dist.shape
+        K, m = self.count, order.shape[1]
+        present = self.slot >= 0
+        flat = (np.maximum(self.slot, 0) + k * np.arange(P)[:, None]).ravel()  # each slot's (point, obstacle)
         if m < k:  # the nearest obstacle outside the set bounds each slot's weight
-            outside = np.sqrt(np.min(np.where(member, np.inf, dist), axis=-1))  # (P,)
-            near = np.sqrt(dist[rows, np.maximum(slot, 0)])  # (P, K)
-            weight = np.clip((outside[:, None] - near) / SLOT_FADE, 0.0, 1.0) * present
+            outside = np.sqrt(np.sort(dist, axis=-1)[:, m])  # (P,): the set is the nearest m
+            near = np.sqrt(dist.take(flat)).reshape(P, K)
+            weight = clip((outside[:, None] - near) / SLOT_FADE, 0.0, 1.0) * present
         else:
-            weight = present.astype(np.float32)
-        out[..., :3] = picked * weight[..., None]
+            weight = present
+        out = np.empty((P, K, 4), dtype=np.float32)
+        out[..., :3] = vec.reshape(-1, 3).take(flat, axis=0).reshape(P, K, 3) * weight[..., None]
         out[..., 3] = weight
         return out.reshape(P, 4 * K)
+
+
+#: up to this many points the sticky slots are computed point by point (see ObstacleSlots._sticky_each)
+_FEW_POINTS = 8
+
+
+def _nearest_of(vec: np.ndarray, count: int) -> np.ndarray:
+    """The ``count`` nearest of the obstacle vectors ``vec`` (..., k, 3) as (..., 4 count):
+    vector and a present flag, nearest first, zero-padded."""
+    k = vec.shape[-2]
+    out = np.zeros((*vec.shape[:-2], count, 4), dtype=np.float32)
+    m = min(count, k)
+    if k > 1:
+        order = np.argsort(np.einsum("...i,...i->...", vec, vec), axis=-1)[..., :m]
+        # a flat np.take: take_along_axis builds broadcast index arrays, ~10x slower here
+        rows = np.arange(order.size // m).reshape(order.shape[:-1] + (1,)) * k
+        vec = np.take(vec.reshape(-1, 3), (order + rows).ravel(), axis=0).reshape(*order.shape, 3)
+    out[..., :m, :3] = vec
+    out[..., :m, 3] = 1.0
+    return out.reshape(*vec.shape[:-2], 4 * count)
 
 
 def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, elapsed: np.ndarray,
@@ -239,9 +337,10 @@ def per_agent(snap, goal: np.ndarray, weight: float, obstacles, count: int, elap
 
 def bounded(obs: np.ndarray) -> np.ndarray:
     """``obs`` with NaN as 0 and every entry clipped to [-OBS_BOUND, OBS_BOUND] (in place)."""
-    if not np.all(np.isfinite(obs)):
+    if not np.isfinite(obs).all():
         np.nan_to_num(obs, copy=False, nan=0.0)
-    return np.clip(obs, -OBS_BOUND, OBS_BOUND, out=obs)
+    np.maximum(obs, -OBS_BOUND, out=obs)  # two ufuncs: np.clip's dtype checks cost more on small arrays
+    return np.minimum(obs, OBS_BOUND, out=obs)
 
 
 def centralised_size(n: int, count: int, lookahead: int, track: bool, thrust: bool = False,

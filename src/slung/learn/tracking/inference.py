@@ -16,6 +16,8 @@ import numpy as np
 import torch
 from stable_baselines3.common.policies import ActorCriticPolicy
 
+from slung.infra._reduce import clip
+
 #: the activations a numpy forward pass knows, by torch module type
 _ACTIVATIONS: dict[type, Callable[[np.ndarray], np.ndarray]] = {
     torch.nn.Tanh: np.tanh,
@@ -38,7 +40,7 @@ class NumpyForward:
     layers: tuple[tuple[np.ndarray, np.ndarray, Callable[[np.ndarray], np.ndarray] | None], ...]
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        x = np.clip((np.asarray(obs, np.float32) - self.mean) / self.std, -CLAMP, CLAMP)
+        x = clip((np.asarray(obs, np.float32) - self.mean) / self.std, -CLAMP, CLAMP)
         for weight, bias, activation in self.layers:
             x = x @ weight + bias
             if activation is not None:

@@ -34,6 +34,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from slung.errors import SlungError, ValidationError
+from slung.infra._reduce import clip
 from slung.infra.atomic import atomic_write
 from slung.learn.torch_files import read_torch_file
 from slung.learn.tracking.inference import (
@@ -192,7 +193,7 @@ class TrackingPolicy:
         x = np.asarray(obs, dtype=np.float32)
         if x.ndim not in (1, 2) or x.shape[-1] != self.obs_size:
             raise ValidationError("obs", f"needs shape ({self.obs_size},) or (B, {self.obs_size}), got {x.shape}")
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             raise ValidationError("obs", "contains NaN or inf")
         fast = self._numpy_forward() if deterministic and self.numpy_inference else None
         if fast is not None:
@@ -201,7 +202,7 @@ class TrackingPolicy:
             with torch.no_grad():
                 actions = self.policy._predict(torch.as_tensor(x.reshape(-1, self.obs_size)),
                                                deterministic=deterministic).numpy()
-        out = np.clip(actions.astype(np.float32), -1.0, 1.0)
+        out = clip(actions.astype(np.float32, copy=False), -1.0, 1.0)
         return out[0] if x.ndim == 1 else out
 
     def _numpy_forward(self) -> NumpyForward | None:
