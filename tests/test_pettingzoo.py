@@ -87,3 +87,42 @@ def test_bad_joint_actions(plan):
         env2.step(zero)
     with pytest.raises(SlungError, match="reset"):
         env2.step(zero)
+
+
+def _per_agent_spelled_out(snap, goal, weight, near, elapsed, track):
+    """The per-agent layout of slung.envs.observe's docstring, agent by agent (float32)."""
+    B, n = snap.uav.shape[:2]
+    rows = []
+    for i in range(n):
+        others = [(i + j) % n for j in range(1, n)]
+        parts = [snap.uav[:, i] - snap.payload, snap.uav_vel[:, i], snap.payload - goal, snap.payload_vel,
+                 snap.tension[:, i:i + 1] / weight,
+                 (snap.uav[:, others] - snap.uav[:, i:i + 1]).reshape(B, -1), snap.uav_vel[:, others].reshape(B, -1),
+                 near[:, i], elapsed[:, None],
+                 track["uav_pos"][:, i] - snap.uav[:, i], track["uav_vel"][:, i],
+                 (track["payload_ahead"] - snap.payload[:, None]).reshape(B, -1), track["uav_thrust"][:, i],
+                 track["payload_integral"]]
+        rows.append(np.concatenate(parts, axis=-1))
+    return np.stack(rows, axis=1).astype(np.float32)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_per_agent_observations_follow_the_documented_layout(n):
+    from types import SimpleNamespace
+
+    from slung.envs.observe import agent_size, per_agent
+
+    rng = np.random.default_rng(n)
+    B, L, K = 2, 3, 2
+    snap = SimpleNamespace(uav=rng.normal(size=(B, n, 3)), uav_vel=rng.normal(size=(B, n, 3)),
+                           payload=rng.normal(size=(B, 3)), payload_vel=rng.normal(size=(B, 3)),
+                           tension=rng.uniform(1, 5, (B, n)))
+    track = {"payload_ahead": rng.normal(size=(B, L, 3)), "uav_pos": rng.normal(size=(B, n, 3)),
+             "uav_vel": rng.normal(size=(B, n, 3)), "uav_thrust": rng.normal(size=(B, n, 3)),
+             "payload_integral": rng.normal(size=(B, 3))}
+    near = rng.normal(size=(B, n, 4 * K)).astype(np.float32)
+    slots = lambda points, times: near.reshape(B * n, -1)  # noqa: E731 - stands for ObstacleSlots
+    goal, elapsed = rng.normal(size=3), rng.uniform(0, 1, B)
+    got = per_agent(snap, goal, 9.81, (), K, elapsed, track, slots)
+    assert got.shape == (B, n, agent_size(n, K, L, True, True, True)) and got.dtype == np.float32
+    np.testing.assert_array_equal(got, _per_agent_spelled_out(snap, goal, 9.81, near, elapsed, track))

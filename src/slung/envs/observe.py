@@ -317,22 +317,38 @@ def per_agent(snap, goal: np.ndarray, weight: float, obstacles, count: int, elap
         near = nearest_obstacles(uav32, obstacles, count, None if times is None else np.asarray(times)[:, None])
     else:
         near = slots(uav32.reshape(B * n, 3), None if times is None else np.repeat(times, n)).reshape(B, n, -1)
-    rows = []
-    for i in range(n):
-        others = [(i + j) % n for j in range(1, n)]
-        parts = [snap.uav[:, i] - snap.payload, snap.uav_vel[:, i], snap.payload - goal, snap.payload_vel,
-                 snap.tension[:, i:i + 1] / weight,
-                 (snap.uav[:, others] - snap.uav[:, i:i + 1]).reshape(B, -1), snap.uav_vel[:, others].reshape(B, -1),
-                 near[:, i], elapsed[:, None]]
-        if track is not None:
-            parts += [track["uav_pos"][:, i] - snap.uav[:, i], track["uav_vel"][:, i],
-                      (track["payload_ahead"] - snap.payload[:, None]).reshape(B, -1)]
-            if "uav_thrust" in track:
-                parts.append(track["uav_thrust"][:, i])
-            if "payload_integral" in track:
-                parts.append(track["payload_integral"])
-        rows.append(np.concatenate(parts, axis=-1))
-    return bounded(np.stack(rows, axis=1).astype(np.float32))
+    L = 0 if track is None else track["payload_ahead"].shape[1]
+    thrust = track is not None and "uav_thrust" in track
+    integral = track is not None and "payload_integral" in track
+    out = np.empty((B, n, agent_size(n, count, L, track is not None, thrust, integral)), dtype=np.float32)
+    others = _teammates(n)  # (n, n-1): i+1, i+2, ... cyclic
+    m = 3 * (n - 1)
+    out[..., 0:3], out[..., 3:6] = snap.uav - snap.payload[:, None], snap.uav_vel
+    out[..., 6:9], out[..., 9:12] = (snap.payload - goal)[:, None], snap.payload_vel[:, None]
+    out[..., 12] = snap.tension / weight
+    out[..., 13:13 + m] = (snap.uav[:, others] - snap.uav[:, :, None]).reshape(B, n, m)
+    out[..., 13 + m:13 + 2 * m] = snap.uav_vel[:, others].reshape(B, n, m)
+    k = 13 + 2 * m
+    out[..., k:k + 4 * count] = near
+    k += 4 * count
+    out[..., k] = elapsed[:, None]
+    k += 1
+    if track is not None:
+        out[..., k:k + 3], out[..., k + 3:k + 6] = track["uav_pos"] - snap.uav, track["uav_vel"]
+        k += 6
+        out[..., k:k + 3 * L] = (track["payload_ahead"] - snap.payload[:, None]).reshape(B, 1, 3 * L)
+        k += 3 * L
+        if thrust:
+            out[..., k:k + 3] = track["uav_thrust"]
+            k += 3
+        if integral:
+            out[..., k:k + 3] = track["payload_integral"][:, None]
+    return bounded(out)
+
+
+def _teammates(n: int) -> np.ndarray:
+    """(n, n-1) each UAV's teammates in the order i+1, i+2, ... (cyclic)."""
+    return (np.arange(n)[:, None] + np.arange(1, n)[None]) % n
 
 
 def bounded(obs: np.ndarray) -> np.ndarray:
