@@ -204,6 +204,8 @@ def main() -> None:
     parser.add_argument("--lr", type=float, default=None, help="PPO learning rate (default SB3's, 3e-4)")
     parser.add_argument("--log-std-init", type=float, default=None,
                         help="initial log std of the Gaussian policy (default SB3's, 0)")
+    parser.add_argument("--batch-size", type=int, default=None, help="PPO minibatch size (default SB3's, 64)")
+    parser.add_argument("--n-epochs", type=int, default=None, help="PPO epochs per rollout (default SB3's, 10)")
     parser.add_argument("--multiagent", action="store_true",
                         help="the PettingZoo env, one PPO policy shared by the agents (SuperSuit + SB3)")
     args = parser.parse_args()
@@ -211,7 +213,8 @@ def main() -> None:
         parts = [load(p) for p in args.merge]
         save({**parts[0], "runs": [run for part in parts for run in part["runs"]]}, args.out)
         return
-    ppo = {k: v for k, v in (("learning_rate", args.lr), ("log_std_init", args.log_std_init)) if v is not None}
+    ppo = {k: v for k, v in (("learning_rate", args.lr), ("log_std_init", args.log_std_init),
+                             ("batch_size", args.batch_size), ("n_epochs", args.n_epochs)) if v is not None}
     result = {"env": args.env + (" (PettingZoo, shared policy)" if args.multiagent else ""), "action": args.action,
               "ppo": ppo,
               "scenario": "paper-sim2", "steps": args.steps, "n_envs": args.n_envs, "n_steps": args.n_steps,
