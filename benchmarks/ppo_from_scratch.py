@@ -83,6 +83,9 @@ def train(env_id: str, action: str, seed: int, steps: int, n_envs: int, n_steps:
         venv = vec_env(env_id, n_envs=n_envs, seed=seed, scenario="paper-sim2", action=action)
     ppo = dict(ppo or {})
     policy_kwargs = {"log_std_init": ppo.pop("log_std_init")} if "log_std_init" in ppo else None
+    if ppo.pop("lr_schedule", "constant") == "linear":  # SB3 calls it with the progress left, 1 -> 0
+        start = ppo.get("learning_rate", 3e-4)
+        ppo["learning_rate"] = lambda progress_left: start * progress_left
     model = PPO("MlpPolicy", venv, n_steps=n_steps, seed=seed, verbose=0, device="cpu", policy_kwargs=policy_kwargs,
                 **ppo)
     curve = Curve()
@@ -204,6 +207,8 @@ def main() -> None:
     parser.add_argument("--lr", type=float, default=None, help="PPO learning rate (default SB3's, 3e-4)")
     parser.add_argument("--log-std-init", type=float, default=None,
                         help="initial log std of the Gaussian policy (default SB3's, 0)")
+    parser.add_argument("--lr-schedule", choices=["constant", "linear"], default="constant",
+                        help="linear: the learning rate falls to 0 over the budget")
     parser.add_argument("--batch-size", type=int, default=None, help="PPO minibatch size (default SB3's, 64)")
     parser.add_argument("--n-epochs", type=int, default=None, help="PPO epochs per rollout (default SB3's, 10)")
     parser.add_argument("--multiagent", action="store_true",
@@ -214,7 +219,9 @@ def main() -> None:
         save({**parts[0], "runs": [run for part in parts for run in part["runs"]]}, args.out)
         return
     ppo = {k: v for k, v in (("learning_rate", args.lr), ("log_std_init", args.log_std_init),
-                             ("batch_size", args.batch_size), ("n_epochs", args.n_epochs)) if v is not None}
+                             ("batch_size", args.batch_size), ("n_epochs", args.n_epochs),
+                             ("lr_schedule", None if args.lr_schedule == "constant" else args.lr_schedule))
+           if v is not None}
     result = {"env": args.env + (" (PettingZoo, shared policy)" if args.multiagent else ""), "action": args.action,
               "ppo": ppo,
               "scenario": "paper-sim2", "steps": args.steps, "n_envs": args.n_envs, "n_steps": args.n_steps,

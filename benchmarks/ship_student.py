@@ -31,6 +31,9 @@ def main() -> None:
     parser.add_argument("--note", default="", help="a sentence after the table")
     parser.add_argument("--card-from", type=Path, default=None,
                         help="the run's --out policy file: its card (the run) for an iteration's student")
+    parser.add_argument("--env", action="append", default=[], metavar="KEY=JSON",
+                        help="an env option the shipped student acts with instead of its training value (e.g. "
+                             "residual_scale=0.125: half the learned correction), repeatable; recorded in the card")
     parser.add_argument("--card-key", action="append", default=[], metavar="KEY=JSON",
                         help="a card entry to set (e.g. the DAgger run's data), repeatable")
     args = parser.parse_args()
@@ -52,6 +55,10 @@ def main() -> None:
     for item in args.card_key:
         key, value = item.split("=", 1)
         tp.card[key] = json.loads(value)
+    for item in args.env:
+        key, value = item.split("=", 1)
+        tp.card.setdefault("deployed_with", {})[key] = {"trained": tp.env_kwargs.get(key), "flown": json.loads(value)}
+        tp.env_kwargs[key] = json.loads(value)
     out = Path("policies") / f"{args.name}.pt"
     path = tp.save(out)
     print(f"wrote {path} and {write_tracking_card(tp, path)}")

@@ -77,6 +77,15 @@ def test_save_load_round_trip_gives_identical_predictions(tmp_path, sde):
     assert not list(tmp_path.glob("*.tmp"))  # atomic write left nothing behind
 
 
+def test_the_card_says_where_a_student_flies_unlike_its_training(tmp_path):
+    tp = _policy()
+    tp.card["deployed_with"] = {"residual_scale": {"trained": 0.25, "flown": 0.125}}
+    tp.env_kwargs["residual_scale"] = 0.125
+    text = write_tracking_card(tp, tp.save(tmp_path / "p.pt"), plot=False).read_text()
+    assert "flown with `residual_scale` = 0.125 where it was trained with 0.25" in text
+    assert '"residual_scale": 0.125' in text  # the env it acts in
+
+
 @pytest.mark.parametrize("activation", ["tanh", "relu", "elu"])
 def test_the_numpy_forward_pass_is_torchs_action_and_follows_weight_updates(activation):
     """The deterministic action runs in numpy (torch's overhead is most of a batch-1 call); it

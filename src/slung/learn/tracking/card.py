@@ -38,6 +38,8 @@ def write_tracking_card(tp, path: str | Path, plot: bool = True) -> Path:
              f"- make it: {_MAKE_ENV[bool(tp.multiagent)]}"]
     if c.get("train_env"):
         lines.append(f"- trained with env options: `{json.dumps(c['train_env'], sort_keys=True, default=str)}`")
+    for key, change in (c.get("deployed_with") or {}).items():
+        lines.append(f"- flown with `{key}` = {change['flown']} where it was trained with {change['trained']}")
     lines += ["", "## Data", _bullets(c.get("data", {})), "", "## Command", f"`{c.get('command', '')}`", "",
               "## Training (2-core machine, CPU torch, 1 thread)",
               f"- seed {c.get('seed', '?')}, train time {_seconds(c.get('train_seconds'))}"]
