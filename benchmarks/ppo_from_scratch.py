@@ -168,8 +168,9 @@ def plot(result: dict, path: Path) -> None:
             ax_s.plot(end, 100 * run["final"]["success"], "*", ms=11, color=line.get_color())
         if run.get("final_stochastic"):  # the sampled policy at the end: a ring
             ax_s.plot(end, 100 * run["final_stochastic"]["success"], "o", ms=9, mfc="none", color=line.get_color())
-    ax_r.set(xlabel="environment steps", ylabel="mean episode return", title=f"{result['env']} ({result['action']})")
-    ax_s.set(xlabel="environment steps", ylabel="is_success (%)", ylim=(-2, 102),
+    steps = "agent steps (one per UAV per env step)" if result.get("multiagent") else "environment steps"
+    ax_r.set(xlabel=steps, ylabel="mean episode return", title=f"{result['env']} ({result['action']})")
+    ax_s.set(xlabel=steps, ylabel="is_success (%)", ylim=(-2, 102),
               title="is_success, 20k-step windows\n(final: star mean action, ring sampled)")
     ax_r.legend()
     fig.tight_layout()
