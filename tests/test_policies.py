@@ -48,3 +48,35 @@ def test_subpackages_are_attributes_of_slung():
     assert slung.policies is policies and "wind_gust" in slung.envs.DISTURBANCES
     with pytest.raises(AttributeError, match="nothing_here"):
         slung.nothing_here  # noqa: B018
+
+
+def _shipped_tracking_policies() -> list[str]:
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parents[1] / "policies"
+    return sorted(p.stem for p in folder.glob("track-*.pt"))
+
+
+@pytest.mark.parametrize("name", _shipped_tracking_policies())
+def test_every_shipped_tracking_policy_acts_in_the_env_it_records(name, sim2_plan):
+    """Loaded by name, the policy makes its env (Gymnasium, or PettingZoo per UAV) and its actions
+    fit the action space for a few steps, in the analytic backend."""
+    import numpy as np
+    import torch
+
+    torch.set_num_threads(1)
+    policy = policies.load(name)
+    env = policy.make_env(scenario="paper-sim2", plan=sim2_plan, backend="analytic")
+    if policy.multiagent:
+        observations, _ = env.reset(seed=0)
+        for _ in range(3):
+            actions = policy.act(observations)
+            assert all(env.action_space(a).contains(actions[a]) for a in actions)
+            observations, *_ = env.step(actions)
+    else:
+        obs, _ = env.reset(seed=0)
+        for _ in range(3):
+            action = policy.action(obs)
+            assert env.action_space.contains(action) and np.all(np.isfinite(action))
+            obs, *_ = env.step(action)
+    env.close()
