@@ -56,9 +56,10 @@ def main() -> None:
         key, value = item.split("=", 1)
         tp.card[key] = json.loads(value)
     for item in args.env:
-        key, value = item.split("=", 1)
-        tp.card.setdefault("deployed_with", {})[key] = {"trained": tp.env_kwargs.get(key), "flown": json.loads(value)}
-        tp.env_kwargs[key] = json.loads(value)
+        key, text = item.split("=", 1)
+        value = json.loads(text)
+        tp.card.setdefault("deployed_with", {})[key] = {"trained": tp.env_kwargs.get(key), "flown": value}
+        tp.env_kwargs[key] = value
     out = Path("policies") / f"{args.name}.pt"
     path = tp.save(out)
     print(f"wrote {path} and {write_tracking_card(tp, path)}")

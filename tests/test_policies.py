@@ -50,14 +50,7 @@ def test_subpackages_are_attributes_of_slung():
         slung.nothing_here  # noqa: B018
 
 
-def _shipped_tracking_policies() -> list[str]:
-    from pathlib import Path
-
-    folder = Path(__file__).resolve().parents[1] / "policies"
-    return sorted(p.stem for p in folder.glob("track-*.pt"))
-
-
-@pytest.mark.parametrize("name", _shipped_tracking_policies())
+@pytest.mark.parametrize("name", [name for name in policies.available() if name.startswith("track-")])
 def test_every_shipped_tracking_policy_acts_in_the_env_it_records(name, sim2_plan):
     """Loaded by name, the policy makes its env (Gymnasium, or PettingZoo per UAV) and its actions
     fit the action space for a few steps, in the analytic backend."""

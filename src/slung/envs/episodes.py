@@ -325,10 +325,10 @@ class Episodes:
         assert ref is not None  # track: planned at construction
         if self._track_cache is None or self._track_cache[0] is not ref:
             k = np.arange(ref.steps + 1)
-            pos, vel = ref.uav(k + 1)
-            parts = [ref.payload_pos(k[:, None] + self._lookahead).reshape(len(k), -1), pos.reshape(len(k), -1),
-                     vel.reshape(len(k), -1)]
-            if self.thrust_observed:
+            targets = ref.targets(k)
+            parts = [ref.payload_pos(k[:, None] + self._lookahead).reshape(len(k), -1),
+                     targets.uav_pos.reshape(len(k), -1), targets.uav_vel.reshape(len(k), -1)]
+            if self.thrust_observed:  # (a plan without controls: uav_thrust says so)
                 parts.append((ref.uav_thrust(k) / self._uav_weight).reshape(len(k), -1))
             self._track_cache = (ref, np.concatenate(parts, axis=-1))
         return self._track_cache[1]

@@ -28,6 +28,7 @@ nothing but a tension spike on the step that ends an episode comes near it.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -62,7 +63,6 @@ class SurfaceVectors:
         self._box_lo = np.array([c[0] for c in corners], dtype=float).reshape(-1, 3)
         self._box_hi = np.array([c[1] for c in corners], dtype=float).reshape(-1, 3)
         self._cyl = tuple(self.obstacles[j] for j in self.cylinders)
-        self._only_cylinders = not self.boxes
         self._tables: dict[str, tuple] = {}
 
     def _table(self, dtype) -> tuple:
@@ -86,7 +86,7 @@ class SurfaceVectors:
             at = points[..., None, :] - t * velocity  # (..., k, 3)
         else:
             at = points[..., None, :]  # (..., 1, 3): the same point for every obstacle
-        if self._only_cylinders:
+        if not self.boxes:
             return self._cylinder_vectors(at, cyl_table)
         at = np.broadcast_to(at, np.broadcast_shapes(at.shape, (len(self.obstacles), 3)))
         out = np.zeros(at.shape, dtype=points.dtype)
@@ -107,21 +107,16 @@ class SurfaceVectors:
         return vec
 
 
-_SURFACES: dict[tuple, SurfaceVectors] = {}
-_SURFACES_MAX = 64
+@functools.lru_cache(maxsize=64)  # bounded: callers may pass ever new (moved) obstacle sets
+def _surface_vectors(obstacles: tuple) -> SurfaceVectors:
+    return SurfaceVectors(obstacles)
 
 
 def closest_points(points: np.ndarray, obstacles, times=None) -> np.ndarray:
     """Vectors (..., k, 3) from points (..., 3) to the closest surface point of each obstacle
     (zero inside one); ``times`` (s, broadcastable to ``points.shape[:-1]``): the obstacles where
     they are then. A :class:`SurfaceVectors` per obstacle set, cached."""
-    key = tuple(obstacles)
-    surfaces = _SURFACES.get(key)
-    if surfaces is None:
-        if len(_SURFACES) >= _SURFACES_MAX:  # bounded: callers may pass ever new (moved) obstacle sets
-            _SURFACES.clear()
-        surfaces = _SURFACES[key] = SurfaceVectors(key)
-    return surfaces(points, times)
+    return _surface_vectors(tuple(obstacles))(points, times)
 
 
 def nearest_obstacles(points: np.ndarray, obstacles, count: int, times=None) -> np.ndarray:
