@@ -130,16 +130,22 @@ class PlanTracker:
         pos_ref, vel_ref, p_ref, v_ref, thrust = self.reference.targets(k)
         if thrust is None:
             raise ValidationError("plan", "has no controls to tabulate thrusts from")
-        payload_push = g.kp_payload * (p_ref - payload) + g.kd_payload * (v_ref - payload_vel)  # (B, 3)
+        payload_err, payload_rate_err = p_ref - payload, v_ref - payload_vel  # (B, 3)
+        # the cable error (pos_ref - p_ref) - (uav_pos - payload) is (pos_ref - uav_pos) - payload_err,
+        # so payload PD + cable PD = a PD on each UAV's position plus the gains' difference on the payload's
+        common = (g.kp_payload - g.kp_cable) * payload_err + (g.kd_payload - g.kd_cable) * payload_rate_err
+        force = g.kp_cable * (pos_ref - uav_pos)
+        force += thrust
+        force += g.kd_cable * (vel_ref - uav_vel)
+        force += common[:, None]
+        if not (self._radial or self._across):
+            return force
         cable_err = (pos_ref - p_ref[:, None]) - (uav_pos - payload[:, None])  # (B, n, 3)
         cable_rate_err = (vel_ref - v_ref[:, None]) - (uav_vel - payload_vel[:, None])
-        force = (thrust + payload_push[:, None] + g.kp_cable * cable_err
-                 + g.kd_cable * cable_rate_err)
         if self._radial:
             force = force + self._radial_force(pos_ref - p_ref[:, None], cable_err, cable_rate_err)
         if self._across:
-            force = force + self._across_force(pos_ref, p_ref - payload, v_ref - payload_vel, cable_err,
-                                               cable_rate_err)
+            force = force + self._across_force(pos_ref, payload_err, payload_rate_err, cable_err, cable_rate_err)
         return force
 
     def _radial_force(self, cable_ref, cable_err, cable_rate_err) -> np.ndarray:

@@ -63,16 +63,15 @@ class SurfaceVectors:
         self._box_lo = np.array([c[0] for c in corners], dtype=float).reshape(-1, 3)
         self._box_hi = np.array([c[1] for c in corners], dtype=float).reshape(-1, 3)
         self._cyl = tuple(self.obstacles[j] for j in self.cylinders)
-        self._tables: dict[str, tuple] = {}
+        self._tables: dict[np.dtype, tuple] = {}
 
     def _table(self, dtype) -> tuple:
         """(cylinders' table (5, kc) as in :func:`cylinder_table`, box lo (kb, 3), box hi, velocities (k, 3)) in ``dtype``."""
-        key = np.dtype(dtype).str
-        table = self._tables.get(key)
+        table = self._tables.get(dtype)  # keyed by the dtype itself: hashing it costs less than its name
         if table is None:
             table = (cylinder_table(self._cyl, dtype) if self._cyl else None, self._box_lo.astype(dtype),
                      self._box_hi.astype(dtype), self._velocity.astype(dtype))
-            self._tables[key] = table
+            self._tables[np.dtype(dtype)] = table
         return table
 
     def __call__(self, points: np.ndarray, times=None) -> np.ndarray:

@@ -18,10 +18,10 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 
 from slung.infra._reduce import clip
 
-#: the activations a numpy forward pass knows, by torch module type
+#: the activations a numpy forward pass knows, by torch module type (they may overwrite their argument)
 _ACTIVATIONS: dict[type, Callable[[np.ndarray], np.ndarray]] = {
-    torch.nn.Tanh: np.tanh,
-    torch.nn.ReLU: lambda x: np.maximum(x, 0.0),
+    torch.nn.Tanh: lambda x: np.tanh(x, out=x),
+    torch.nn.ReLU: lambda x: np.maximum(x, 0.0, out=x),
     torch.nn.ELU: lambda x: np.where(x > 0.0, x, np.expm1(np.minimum(x, 0.0))),
 }
 
@@ -31,18 +31,23 @@ CLAMP = 10.0
 
 @dataclass(frozen=True)
 class NumpyForward:
-    """The deterministic action (B, act) of observations (B, obs), float32, unclipped: the
-    normaliser (``mean``, ``std``: (obs,)), then each layer (weight transposed (in, out), bias
-    (out,), activation or None)."""
+    """The deterministic action (B, act) of observations (B, obs), float32, unclipped: each
+    observation clipped to [``lo``, ``hi``] (obs,), then each layer (weight transposed (in,
+    out), bias (out,), activation or None).
 
-    mean: np.ndarray
-    std: np.ndarray
+    The normaliser is folded into the first layer (:func:`numpy_forward`): clamping the
+    standardised observation to +-:data:`CLAMP` is clipping the raw one to mean -+ CLAMP std,
+    and the standardisation is affine, so it joins the first layer's weights and bias."""
+
+    lo: np.ndarray
+    hi: np.ndarray
     layers: tuple[tuple[np.ndarray, np.ndarray, Callable[[np.ndarray], np.ndarray] | None], ...]
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        x = clip((np.asarray(obs, np.float32) - self.mean) / self.std, -CLAMP, CLAMP)
+        x = clip(np.asarray(obs, np.float32), self.lo, self.hi)
         for weight, bias, activation in self.layers:
-            x = x @ weight + bias
+            x = x @ weight
+            x += bias
             if activation is not None:
                 x = activation(x)
         return x
@@ -68,7 +73,11 @@ def numpy_forward(policy: ActorCriticPolicy, mean: np.ndarray, std: np.ndarray) 
     layers = _linear_layers([*policy.mlp_extractor.policy_net, policy.action_net])
     if layers is None:
         return None
-    return NumpyForward(np.asarray(mean, np.float32), np.asarray(std, np.float32), layers)
+    mean, std = np.asarray(mean, np.float64), np.asarray(std, np.float64)
+    (weight, bias, activation), rest = layers[0], layers[1:]
+    folded = ((weight / std[:, None]).astype(np.float32), (bias - (mean / std) @ weight).astype(np.float32), activation)
+    return NumpyForward((mean - CLAMP * std).astype(np.float32), (mean + CLAMP * std).astype(np.float32),
+                        (folded, *rest))
 
 
 def _linear_layers(modules: list[torch.nn.Module]):
@@ -78,7 +87,7 @@ def _linear_layers(modules: list[torch.nn.Module]):
     for module in modules:
         if isinstance(module, torch.nn.Linear):
             bias = module.bias.detach().cpu().numpy() if module.bias is not None else np.zeros(module.out_features)
-            layers.append([module.weight.detach().cpu().numpy().T.astype(np.float32).copy(),
+            layers.append([np.ascontiguousarray(module.weight.detach().cpu().numpy().T, dtype=np.float32),
                            bias.astype(np.float32), None])
         elif type(module) in _ACTIVATIONS and layers and layers[-1][2] is None:
             layers[-1][2] = _ACTIVATIONS[type(module)]
