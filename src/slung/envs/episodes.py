@@ -18,6 +18,7 @@ from slung.control import ExpertController, PayloadIntegral, PlanTracker, Refere
 from slung.envs import observe, task
 from slung.envs.config import ACTIONS, BACKENDS, TASKS, EnvConfig, check_choice
 from slung.envs.core import TransportCore
+from slung.envs.observe_affine import FEW_COPIES, AffineObservation
 from slung.envs.scenarios import plan_for
 from slung.envs.task import DeliveryWindow, reward_bound
 from slung.errors import ValidationError
@@ -133,6 +134,7 @@ class Episodes:
         self.window = DeliveryWindow(num, round(config.delivery_settle / config.control_dt))
         self._distance = np.zeros(num)  # payload to goal after the last step (m), for progress
         K = config.obstacles_observed
+        self._affine: dict[bool, AffineObservation] = {}  # per agent or not: the observation's affine map
         self.slots = observe.ObstacleSlots(num, self.obstacles, K, config.obstacle_slots)
         self.agent_slots = observe.ObstacleSlots(num * self.n, self.obstacles, K, config.obstacle_slots)
         self.reward_bound = reward_bound(scenario, config, self.track, self.limit_steps)
@@ -305,17 +307,15 @@ class Episodes:
         """The plan's part of the observation at each copy's step (arrays of :func:`observe.centralised`'s ``track``)."""
         if not self.track:
             return None
-        assert self.reference is not None  # track: planned at construction
-        rows = self._track_table()[self.reference.index(self.core.step_index)]  # (B, width)
-        B, n, L = self.num, self.n, self._lookahead.shape[1]
-        a, b = 3 * L, 3 * L + 3 * n
-        pieces = {"payload_ahead": rows[:, :a].reshape(B, L, 3), "uav_pos": rows[:, a:b].reshape(B, n, 3),
-                  "uav_vel": rows[:, b:b + 3 * n].reshape(B, n, 3)}
-        if self.thrust_observed:
-            pieces["uav_thrust"] = rows[:, b + 3 * n:].reshape(B, n, 3)
+        pieces = observe.track_pieces(self._track_rows(), self.n, self._lookahead.shape[1], self.thrust_observed)
         if self.config.observe_integral:
             pieces["payload_integral"] = self.integral_now() / self.weight
         return pieces
+
+    def _track_rows(self) -> np.ndarray:
+        """The plan's rows (B, width) of :meth:`_track_table` at each copy's step."""
+        assert self.reference is not None  # track: planned at construction
+        return self._track_table()[self.reference.index(self.core.step_index)]
 
     def _track_table(self) -> np.ndarray:
         """(K+1, 3L + 6n [+ 3n]) the plan's observed part at each step k, made once per reference:
@@ -354,15 +354,38 @@ class Episodes:
 
     def observation(self) -> np.ndarray:
         """Centralised observations (B, obs_size) float32, within +-:data:`~slung.envs.observe.OBS_BOUND`."""
-        return observe.centralised(self.core.observed, self.goal, self.weight, self.obstacles,
-                                   self.config.obstacles_observed, self._elapsed(), self._track_pieces(), self.slots,
-                                   self.core.obstacle_times())
+        snap, K, times = self.core.observed, self.config.obstacles_observed, self.core.obstacle_times()
+        z = self._affine_inputs(False)
+        if z is not None:
+            return self._affine[False](z, observe.payload_slot_values(snap, self.obstacles, K, self.slots, times))
+        return observe.centralised(snap, self.goal, self.weight, self.obstacles, K, self._elapsed(),
+                                   self._track_pieces(), self.slots, times)
 
     def agent_observations(self) -> np.ndarray:
         """Per-agent observations (B, n, agent_obs_size) float32, finite."""
-        return observe.per_agent(self.core.observed, self.goal, self.weight, self.obstacles,
-                                 self.config.obstacles_observed, self._elapsed(), self._track_pieces(), self.agent_slots,
-                                 self.core.obstacle_times())
+        snap, K, times = self.core.observed, self.config.obstacles_observed, self.core.obstacle_times()
+        z = self._affine_inputs(True)
+        if z is not None:
+            return self._affine[True](z, observe.uav_slot_values(snap, self.obstacles, K, self.agent_slots, times))
+        return observe.per_agent(snap, self.goal, self.weight, self.obstacles, K, self._elapsed(),
+                                 self._track_pieces(), self.agent_slots, times)
+
+    def _affine_inputs(self, agents: bool) -> np.ndarray | None:
+        """A few copies: the input rows of the observation's affine map (:mod:`~slung.envs.observe_affine`,
+        made on first use), or None where the state is not finite or the copies are many (the
+        assembly's slices then cost less)."""
+        if self.num > FEW_COPIES:
+            return None
+        layout = self._affine.get(agents)
+        if layout is None:
+            c = self.config
+            layout = self._affine[agents] = AffineObservation(agents, self.n, self.goal, c.obstacles_observed,
+                                                              len(c.lookahead), self.track, self.thrust_observed,
+                                                              c.observe_integral)
+        z = layout.inputs(self.core.observed, self.weight, self._elapsed(),
+                          self._track_rows() if self.track else None,
+                          self.integral_now() / self.weight if self.config.observe_integral else None)
+        return z if np.isfinite(z).all() else None
 
     # ---- expert -------------------------------------------------------------------------------
     def expert_action(self) -> np.ndarray:

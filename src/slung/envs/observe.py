@@ -263,8 +263,9 @@ def _nearest_of(vec: np.ndarray, count: int) -> np.ndarray:
 
 
 def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, elapsed: np.ndarray,
-                track: dict | None, slots: ObstacleSlots | None = None, times: np.ndarray | None = None) -> np.ndarray:
-    """Centralised observations (B, dim) float32 (layout in the module docstring).
+                track: dict | None, slots: ObstacleSlots | None = None, times: np.ndarray | None = None,
+                dtype=np.float32) -> np.ndarray:
+    """Centralised observations (B, dim) in ``dtype`` (layout in the module docstring).
 
     ``track`` holds the reference pieces: ``payload_ahead`` (B, L, 3), ``uav_pos`` and
     ``uav_vel`` (B, n, 3), optionally ``uav_thrust`` (B, n, 3). ``slots`` (B points) assigns
@@ -273,16 +274,13 @@ def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, el
     L = 0 if track is None else track["payload_ahead"].shape[1]
     thrust = track is not None and "uav_thrust" in track
     integral = track is not None and "payload_integral" in track
-    out = np.empty((B, centralised_size(n, count, L, track is not None, thrust, integral)), dtype=np.float32)
+    out = np.empty((B, centralised_size(n, count, L, track is not None, thrust, integral)), dtype=dtype)
     rel = snap.uav - snap.payload[:, None]
-    k = 6 + 6 * n
+    k = centralised_slots_at(n)
     out[:, 0:3], out[:, 3:6] = snap.payload - goal, snap.payload_vel  # one pass each, into float32
-    out[:, 6:6 + 3 * n], out[:, 6 + 3 * n:k] = rel.reshape(B, -1), snap.uav_vel.reshape(B, -1)
-    out[:, k:k + n] = snap.tension / weight
-    k += n
-    payload32 = snap.payload.astype(np.float32)
-    out[:, k:k + 4 * count] = (nearest_obstacles(payload32, obstacles, count, times) if slots is None
-                               else slots(payload32, times))
+    out[:, 6:6 + 3 * n], out[:, 6 + 3 * n:6 + 6 * n] = rel.reshape(B, -1), snap.uav_vel.reshape(B, -1)
+    out[:, 6 + 6 * n:k] = snap.tension / weight
+    out[:, k:k + 4 * count] = payload_slot_values(snap, obstacles, count, slots, times)
     k += 4 * count
     out[:, k] = elapsed
     k += 1
@@ -301,20 +299,16 @@ def centralised(snap, goal: np.ndarray, weight: float, obstacles, count: int, el
 
 
 def per_agent(snap, goal: np.ndarray, weight: float, obstacles, count: int, elapsed: np.ndarray,
-              track: dict | None, slots: ObstacleSlots | None = None, times: np.ndarray | None = None) -> np.ndarray:
-    """Per-agent observations (B, n, dim) float32 (layout in the module docstring); ``slots``
+              track: dict | None, slots: ObstacleSlots | None = None, times: np.ndarray | None = None,
+              dtype=np.float32) -> np.ndarray:
+    """Per-agent observations (B, n, dim) in ``dtype`` (layout in the module docstring); ``slots``
     (B n points, row b n + i for UAV i of copy b) assigns the obstacle slots; ``times`` (B,) s
     places moving obstacles."""
     B, n = snap.uav.shape[:2]
-    uav32 = snap.uav.astype(np.float32)
-    if slots is None:
-        near = nearest_obstacles(uav32, obstacles, count, None if times is None else np.asarray(times)[:, None])
-    else:
-        near = slots(uav32.reshape(B * n, 3), None if times is None else np.repeat(times, n)).reshape(B, n, -1)
     L = 0 if track is None else track["payload_ahead"].shape[1]
     thrust = track is not None and "uav_thrust" in track
     integral = track is not None and "payload_integral" in track
-    out = np.empty((B, n, agent_size(n, count, L, track is not None, thrust, integral)), dtype=np.float32)
+    out = np.empty((B, n, agent_size(n, count, L, track is not None, thrust, integral)), dtype=dtype)
     others = _teammates(n)  # (n, n-1): i+1, i+2, ... cyclic
     m = 3 * (n - 1)
     out[..., 0:3], out[..., 3:6] = snap.uav - snap.payload[:, None], snap.uav_vel
@@ -322,8 +316,8 @@ def per_agent(snap, goal: np.ndarray, weight: float, obstacles, count: int, elap
     out[..., 12] = snap.tension / weight
     out[..., 13:13 + m] = (snap.uav[:, others] - snap.uav[:, :, None]).reshape(B, n, m)
     out[..., 13 + m:13 + 2 * m] = snap.uav_vel[:, others].reshape(B, n, m)
-    k = 13 + 2 * m
-    out[..., k:k + 4 * count] = near
+    k = agent_slots_at(n)
+    out[..., k:k + 4 * count] = uav_slot_values(snap, obstacles, count, slots, times)
     k += 4 * count
     out[..., k] = elapsed[:, None]
     k += 1
@@ -338,6 +332,53 @@ def per_agent(snap, goal: np.ndarray, weight: float, obstacles, count: int, elap
         if integral:
             out[..., k:k + 3] = track["payload_integral"][:, None]
     return bounded(out)
+
+
+def payload_slot_values(snap, obstacles, count: int, slots: ObstacleSlots | None = None,
+                        times: np.ndarray | None = None) -> np.ndarray:
+    """The payload's obstacle slots (B, 4 count) float32 of a centralised observation (``slots``:
+    B points, sticky; None: nearest first); ``times`` (B,) s places moving obstacles."""
+    payload32 = snap.payload.astype(np.float32)
+    return nearest_obstacles(payload32, obstacles, count, times) if slots is None else slots(payload32, times)
+
+
+def uav_slot_values(snap, obstacles, count: int, slots: ObstacleSlots | None = None,
+                    times: np.ndarray | None = None) -> np.ndarray:
+    """Each UAV's obstacle slots (B, n, 4 count) float32 of the per-agent observations
+    (``slots``: B n points, row b n + i for UAV i of copy b; None: nearest first)."""
+    B, n = snap.uav.shape[:2]
+    uav32 = snap.uav.astype(np.float32)
+    if slots is None:
+        return nearest_obstacles(uav32, obstacles, count, None if times is None else np.asarray(times)[:, None])
+    return slots(uav32.reshape(B * n, 3), None if times is None else np.repeat(times, n)).reshape(B, n, -1)
+
+
+def track_row_size(n: int, lookahead: int, thrust: bool) -> int:
+    """The length of the plan's row of a step (:func:`track_pieces`)."""
+    return 3 * lookahead + 6 * n + (3 * n if thrust else 0)
+
+
+def track_pieces(rows: np.ndarray, n: int, lookahead: int, thrust: bool) -> dict:
+    """The plan's part of the observations from its rows (B, W) of the steps: the planned payload
+    at each look-ahead (3L), the UAVs' planned positions (3n) and velocities (3n) and, with
+    ``thrust``, the plan's thrusts / (m_i g) (3n); as the arrays ``track`` of :func:`centralised`."""
+    B, a = len(rows), 3 * lookahead
+    b = a + 3 * n
+    pieces = {"payload_ahead": rows[:, :a].reshape(B, lookahead, 3), "uav_pos": rows[:, a:b].reshape(B, n, 3),
+              "uav_vel": rows[:, b:b + 3 * n].reshape(B, n, 3)}
+    if thrust:
+        pieces["uav_thrust"] = rows[:, b + 3 * n:].reshape(B, n, 3)
+    return pieces
+
+
+def centralised_slots_at(n: int) -> int:
+    """Where a centralised observation's obstacle slots begin (after the state and the tensions)."""
+    return 6 + 7 * n
+
+
+def agent_slots_at(n: int) -> int:
+    """Where an agent's obstacle slots begin (after its own, the payload's and its teammates' states)."""
+    return 13 + 6 * (n - 1)
 
 
 def _teammates(n: int) -> np.ndarray:
