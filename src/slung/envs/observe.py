@@ -182,11 +182,12 @@ class ObstacleSlots:
         K, k = self.count, vec.shape[1]
         m = min(K, k)
         values: list[float] = []
-        for row, slot in zip(vec.tolist(), self.slot):
+        slots = self.slot.tolist()
+        for row, slot in zip(vec.tolist(), slots):
             dist = [x * x + y * y + z * z for x, y, z in row]
             order = sorted(range(k), key=dist.__getitem__)  # stable, as the batched argsort
             members = order[:m]
-            held = [o if o in members else -1 for o in slot.tolist()]
+            held = [o if o in members else -1 for o in slot]
             incoming = iter([o for o in members if o not in held])  # nearest first
             held = [o if o >= 0 else next(incoming, -1) for o in held]  # free slots in order
             slot[:] = held
@@ -198,6 +199,7 @@ class ObstacleSlots:
                 w = 1.0 if outside is None else min(1.0, max(0.0, (outside - math.sqrt(dist[o])) / SLOT_FADE))
                 x, y, z = row[o]
                 values += (x * w, y * w, z * w, w)
+        self.slot[:] = slots  # one write back for every point
         return np.array(values, dtype=np.float32).reshape(len(vec), 4 * K)
 
     def _assign_batched(self, order: np.ndarray, dist: np.ndarray) -> None:
