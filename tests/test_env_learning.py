@@ -212,8 +212,9 @@ def test_sticky_slots_hold_the_nearest_set(scenario, rng):
 
 
 def test_sticky_slots_of_a_few_points_equal_the_batched_form(scenario, rng):
-    # few points go through a loop in Python numbers, many through array operations: the same
-    # walk through both gives the same assignment and values, boxes and moving obstacles included
+    # few points go through a loop in Python numbers (float64), many through array operations (in
+    # the points' float32): the same walk through both gives the same assignment and values to
+    # float32 rounding (a weight's slope, 1 / SLOT_FADE, doubles it), boxes and moving obstacles included
     from slung.model.geometry import Box
 
     obstacles = (*scenario.obstacles, Box(center=(0.5, 1.0, 0.6), half_size=(0.3, 0.2, 0.6), velocity=(0.0, -0.4, 0.0)))
@@ -225,7 +226,7 @@ def test_sticky_slots_of_a_few_points_equal_the_batched_form(scenario, rng):
         got = few(points, times)
         want = many(np.tile(points, (4, 1)), np.tile(times, 4))[:3]
         np.testing.assert_array_equal(few.slot, many.slot[:3])
-        np.testing.assert_allclose(got, want, atol=1e-6)
+        np.testing.assert_allclose(got, want, atol=1e-5)
     assert (few.slot >= 0).all() and len(np.unique(few.slot[0])) == 3
 
 

@@ -64,6 +64,7 @@ class SurfaceVectors:
         self._box_hi = np.array([c[1] for c in corners], dtype=float).reshape(-1, 3)
         self._cyl = tuple(self.obstacles[j] for j in self.cylinders)
         self._tables: dict[np.dtype, tuple] = {}
+        self._rows = [_python_row(o) for o in self.obstacles]  # for :meth:`each`
 
     def _table(self, dtype) -> tuple:
         """(cylinders' table (5, kc) as in :func:`cylinder_table`, box lo (kb, 3), box hi, velocities (k, 3)) in ``dtype``."""
@@ -95,6 +96,33 @@ class SurfaceVectors:
         out[..., self.boxes, :] = clip(box_at, lo, hi) - box_at
         return out
 
+    def each(self, points: np.ndarray, times=None) -> list[list[tuple[float, float, float]]]:
+        """The vectors of :meth:`__call__` for a few points (P, 3) at ``times`` (P,) s, in Python
+        numbers (float64): per point, per obstacle. For a handful of points a loop over the
+        obstacles costs less than the array operations (it is the sticky slots' per-step path);
+        the values are the same to float32 rounding (``tests/test_env_learning.py``)."""
+        moving = self.moving and times is not None
+        stamps = np.broadcast_to(np.asarray(times if moving else 0.0, dtype=float), (len(points),)).tolist()
+        out = []
+        for (px, py, pz), t in zip(np.asarray(points, dtype=float).tolist(), stamps):
+            row = []
+            for cylinder, numbers, (vx, vy, vz) in self._rows:
+                x, y, z = (px - t * vx, py - t * vy, pz - t * vz) if moving else (px, py, pz)
+                # conditional expressions, not min / max: the same values without a call each
+                if cylinder:
+                    cx, cy, r, base, top = numbers
+                    dx, dy = x - cx, y - cy
+                    h = math.hypot(dx, dy)
+                    shrink = r / h - 1.0 if h > r else 0.0  # onto the wall
+                    row.append((dx * shrink, dy * shrink, base - z if z < base else top - z if z > top else 0.0))
+                else:
+                    lx, ly, lz, hx, hy, hz = numbers
+                    row.append((lx - x if x < lx else hx - x if x > hx else 0.0,
+                                ly - y if y < ly else hy - y if y > hy else 0.0,
+                                lz - z if z < lz else hz - z if z > hz else 0.0))
+            out.append(row)
+        return out
+
     @staticmethod
     def _cylinder_vectors(at: np.ndarray, table: np.ndarray) -> np.ndarray:
         """Vectors (..., kc, 3) to each cylinder's wall or caps from points ``at`` (..., kc or 1, 3)."""
@@ -104,6 +132,17 @@ class SurfaceVectors:
         vec[..., :2] = d * shrink[..., None]
         vec[..., 2] = clip(at[..., 2], table[3], table[4]) - at[..., 2]
         return vec
+
+
+def _python_row(obstacle) -> tuple[bool, tuple[float, ...], tuple[float, ...]]:
+    """(is a cylinder, its numbers: axis x, y, radius, base, top or a box's lo and hi corners,
+    its velocity) in Python floats."""
+    if isinstance(obstacle, Cylinder):
+        numbers = (obstacle.center[0], obstacle.center[1], obstacle.radius, obstacle.base,
+                   obstacle.base + obstacle.height)
+    else:
+        numbers = (*np.subtract(obstacle.center, obstacle.half_size), *np.add(obstacle.center, obstacle.half_size))
+    return isinstance(obstacle, Cylinder), tuple(map(float, numbers)), tuple(map(float, obstacle.velocity))
 
 
 @functools.lru_cache(maxsize=64)  # bounded: callers may pass ever new (moved) obstacle sets
@@ -165,25 +204,26 @@ class ObstacleSlots:
         P, K = len(points), self.count
         if not K or not self.obstacles:
             return np.zeros((P, 4 * K), dtype=np.float32)
+        if self.mode == "sticky" and P <= _FEW_POINTS:
+            return self._sticky_each(self.surfaces.each(points, times))
         vec = self.surfaces(points, times)  # (P, k, 3)
         if self.mode == "nearest":
             return _nearest_of(vec, K)
-        if P <= _FEW_POINTS:
-            return self._sticky_each(vec)
         dist = np.einsum("pki,pki->pk", vec, vec)
         order = np.argsort(dist, axis=-1, kind="stable")[:, :min(K, len(self.obstacles))]  # the set, nearest first
         self._assign_batched(order, dist)
         return self._values(vec, dist, order)
 
-    def _sticky_each(self, vec: np.ndarray) -> np.ndarray:
-        """The sticky slot values (P, 4K) point by point, in Python numbers: for a few points a
-        loop over short lists costs less than the array operations of :meth:`_assign_batched` and
-        :meth:`_values`, and gives the same assignment and values (to float32 rounding)."""
-        K, k = self.count, vec.shape[1]
+    def _sticky_each(self, vec: list[list[tuple[float, float, float]]]) -> np.ndarray:
+        """The sticky slot values (P, 4K) point by point from the vectors of
+        :meth:`SurfaceVectors.each`, in Python numbers: for a few points a loop over short lists
+        costs less than the array operations of :meth:`_assign_batched` and :meth:`_values`, and
+        gives the same assignment and values (to float32 rounding)."""
+        K, k = self.count, len(self.obstacles)
         m = min(K, k)
         values: list[float] = []
         slots = self.slot.tolist()
-        for row, slot in zip(vec.tolist(), slots):
+        for row, slot in zip(vec, slots):
             dist = [x * x + y * y + z * z for x, y, z in row]
             order = sorted(range(k), key=dist.__getitem__)  # stable, as the batched argsort
             members = order[:m]
@@ -196,7 +236,8 @@ class ObstacleSlots:
                 if o < 0:
                     values += (0.0, 0.0, 0.0, 0.0)
                     continue
-                w = 1.0 if outside is None else min(1.0, max(0.0, (outside - math.sqrt(dist[o])) / SLOT_FADE))
+                w = 1.0 if outside is None else (outside - math.sqrt(dist[o])) / SLOT_FADE
+                w = 1.0 if w > 1.0 else w if w > 0.0 else 0.0
                 x, y, z = row[o]
                 values += (x * w, y * w, z * w, w)
         self.slot[:] = slots  # one write back for every point
