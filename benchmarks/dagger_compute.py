@@ -17,7 +17,7 @@ re-planner's re-plans run in this process (IPOPT and MUMPS on one thread), so th
 counted in full.
 
     .venv/bin/python benchmarks/dagger_compute.py --policy track-dagger-forest-3uav --count 2 \\
-        --json benchmarks/results/dagger-compute-forest-3uav.json
+        --repeats 3 --json benchmarks/results/dagger-compute-forest-3uav.json
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ harness.single_threaded()
 
 import numpy as np  # noqa: E402
 
+from slung.envs import DISTURBANCES  # noqa: E402
 from slung.envs.episodes import RESIDUAL  # noqa: E402
 
 
@@ -84,11 +85,40 @@ def replan_steps(scenario, plan, seed: int, options: dict) -> tuple[list[float],
     return times, walls
 
 
+def measure(policies: list, names: list[str], sols, rows, options: dict, torch_too: bool) -> dict:
+    """One round: the re-planner, then each student, on the same episodes; per controller its
+    µs per step and (students) the re-planner's mean over its own."""
+    out: dict = {}
+    replan, walls = [], []
+    for r in rows:
+        t, w = replan_steps(sols.scenario(r), sols.plan(r), 1000 * int(sols.index[r]), DISTURBANCES)
+        replan += t
+        walls += w
+    out["replan"] = {"us_per_step_mean": 1e6 * float(np.mean(replan)),
+                     "us_per_step_median": 1e6 * float(np.median(replan)), "steps": len(replan),
+                     "replans": len(walls), "replan_wall_median_s": float(np.median(walls)),
+                     "replan_wall_mean_s": float(np.mean(walls))}
+    for name, policy in zip(names, policies):
+        for numpy_inference in (True, False) if torch_too else (True,):
+            policy.numpy_inference = numpy_inference
+            times = []
+            for r in rows:
+                times += student_steps(policy, sols.scenario(r), sols.plan(r), 1000 * int(sols.index[r]), options)
+            mean = 1e6 * float(np.mean(times))
+            out[Path(name).stem + ("" if numpy_inference else " (torch inference)")] = {
+                "us_per_step_mean": mean, "us_per_step_median": 1e6 * harness.median(times),
+                "us_per_step_p99": 1e6 * harness.percentile(times, 99), "steps": len(times),
+                "replan_over_student": out["replan"]["us_per_step_mean"] / mean}
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", action="append", required=True)
     parser.add_argument("--solutions", type=Path, default=Path("out/datasets/forest-3uav-test"))
     parser.add_argument("--count", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="rounds of the whole measurement; the table gives each ratio's median over them")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--torch-too", action="store_true",
                         help="also time each student with its inference through torch (numpy_inference=False)")
@@ -97,42 +127,30 @@ def main() -> None:
     import torch
 
     from slung.data import load_solutions
-    from slung.envs import DISTURBANCES
     from slung.learn.policy_files import load
 
     torch.set_num_threads(1)
     sols = load_solutions(args.solutions)
     rows = np.flatnonzero(sols.success)[:args.count]
     options = {**DISTURBANCES, "backend": "mujoco"}
+    policies = [load(name) for name in args.policy]
+    rounds = [measure(policies, args.policy, sols, rows, options, args.torch_too) for _ in range(args.repeats)]
     out: dict = {"command": "python benchmarks/dagger_compute.py " + " ".join(
-        f"--policy {p}" for p in args.policy) + f" --count {args.count}", "episodes": len(rows), "controllers": {}}
-    replan, walls = [], []
-    for r in rows:
-        t, w = replan_steps(sols.scenario(r), sols.plan(r), 1000 * int(sols.index[r]), DISTURBANCES)
-        replan += t
-        walls += w
-    out["controllers"]["replan"] = {"us_per_step_mean": 1e6 * float(np.mean(replan)),
-                                    "us_per_step_median": 1e6 * float(np.median(replan)), "steps": len(replan),
-                                    "replans": len(walls), "replan_wall_median_s": float(np.median(walls)),
-                                    "replan_wall_mean_s": float(np.mean(walls))}
-    for name in args.policy:
-        policy = load(name)
-        for numpy_inference in (True, False) if args.torch_too else (True,):
-            policy.numpy_inference = numpy_inference
-            times = []
-            for r in rows:
-                times += student_steps(policy, sols.scenario(r), sols.plan(r), 1000 * int(sols.index[r]), options)
-            mean = 1e6 * float(np.mean(times))
-            out["controllers"][Path(name).stem + ("" if numpy_inference else " (torch inference)")] = {
-                "us_per_step_mean": mean, "us_per_step_median": 1e6 * harness.median(times),
-                "us_per_step_p99": 1e6 * harness.percentile(times, 99), "steps": len(times),
-                "replan_over_student": out["controllers"]["replan"]["us_per_step_mean"] / mean}
-    print("| controller | µs per step, mean | median | re-planner / this |")
+        f"--policy {p}" for p in args.policy) + f" --count {args.count} --repeats {args.repeats}",
+        "episodes": len(rows), "rounds": rounds, "controllers": {}}
+    for name in rounds[0]:
+        per_round = [r[name] for r in rounds]
+        summary = {key: harness.median([c[key] for c in per_round]) for key in per_round[0]}
+        if "replan_over_student" in summary:
+            summary["replan_over_student_per_round"] = [c["replan_over_student"] for c in per_round]
+        out["controllers"][name] = summary
+    print(f"| controller | µs per step, mean | median | re-planner / this (median of {args.repeats}) |")
     print("|---|---|---|---|")
     for name, c in out["controllers"].items():
         ratio = c.get("replan_over_student")
+        spread = "" if ratio is None else " (" + ", ".join(f"{x:.0f}" for x in c["replan_over_student_per_round"]) + ")"
         print(f"| {name} | {c['us_per_step_mean']:.0f} | {c['us_per_step_median']:.0f} | "
-              f"{'-' if ratio is None else f'{ratio:.0f}x'} |")
+              f"{'-' if ratio is None else f'{ratio:.0f}x'}{spread} |")
     if args.json:
         harness.write_json(args.json, out, benchmark="dagger_compute", argv=sys.argv)
         print(f"wrote {args.json}")
