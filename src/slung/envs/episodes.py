@@ -354,21 +354,23 @@ class Episodes:
 
     def observation(self) -> np.ndarray:
         """Centralised observations (B, obs_size) float32, within +-:data:`~slung.envs.observe.OBS_BOUND`."""
-        snap, K, times = self.core.observed, self.config.obstacles_observed, self.core.obstacle_times()
-        z = self._affine_inputs(False)
-        if z is not None:
-            return self._affine[False](z, observe.payload_slot_values(snap, self.obstacles, K, self.slots, times))
-        return observe.centralised(snap, self.goal, self.weight, self.obstacles, K, self._elapsed(),
-                                   self._track_pieces(), self.slots, times)
+        return self._observe(agents=False)
 
     def agent_observations(self) -> np.ndarray:
         """Per-agent observations (B, n, agent_obs_size) float32, finite."""
+        return self._observe(agents=True)
+
+    def _observe(self, agents: bool) -> np.ndarray:
+        """The observations of one layout: a few copies through its affine map, else its assembly."""
         snap, K, times = self.core.observed, self.config.obstacles_observed, self.core.obstacle_times()
-        z = self._affine_inputs(True)
+        slots = self.agent_slots if agents else self.slots
+        z = self._affine_inputs(agents)
         if z is not None:
-            return self._affine[True](z, observe.uav_slot_values(snap, self.obstacles, K, self.agent_slots, times))
-        return observe.per_agent(snap, self.goal, self.weight, self.obstacles, K, self._elapsed(),
-                                 self._track_pieces(), self.agent_slots, times)
+            slot_values = observe.uav_slot_values if agents else observe.payload_slot_values
+            return self._affine[agents](z, slot_values(snap, self.obstacles, K, slots, times))
+        assemble = observe.per_agent if agents else observe.centralised
+        return assemble(snap, self.goal, self.weight, self.obstacles, K, self._elapsed(), self._track_pieces(), slots,
+                        times)
 
     def _affine_inputs(self, agents: bool) -> np.ndarray | None:
         """A few copies: the input rows of the observation's affine map (:mod:`~slung.envs.observe_affine`,
