@@ -104,4 +104,6 @@ def test_cli_flies_the_replanner_and_records_its_replans(solutions, tmp_path, ca
     assert [r["controller"] for r in data["rows"]] == ["replan"]
     (episode,) = data["meta"]["replans"]
     assert episode["scenario"] == "forest-3uav/test/0" and len(episode["t"]) >= 1
-    assert data["meta"]["replan_statistics"]["replans"] == len(episode["t"])
+    stats = data["meta"]["replan_statistics"]
+    assert stats["replans"] == len(episode["t"])
+    assert stats["cut_rate"] == sum(s == "time_limit" for s in episode["status"]) / len(episode["t"])

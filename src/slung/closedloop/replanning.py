@@ -473,16 +473,18 @@ def replan_record(replans: Sequence[Replan]) -> dict[str, list]:
 
 def replan_statistics(records: Sequence[dict[str, Any]]) -> dict[str, float]:
     """Over every re-plan of ``records`` (:func:`replan_record` columns, e.g. one per episode):
-    their count, the median and p95 of IPOPT iterations and wall time (s), and the share that
-    took effect."""
+    their count, the median and p95 of IPOPT iterations and wall time (s), the share that took
+    effect and the share that their time limit cut (status "time_limit")."""
     its = np.array([i for r in records for i in r["iterations"]], float)
     wall = np.array([w for r in records for w in r["wall_s"]], float)
     used = np.array([u for r in records for u in r["used"]], float)
+    cut = np.array([s == PlanStatus.TIME_LIMIT.value for r in records for s in r["status"]], float)
     if not its.size:
         return {"replans": 0}
     return {"replans": int(its.size), "iterations_median": float(np.median(its)),
             "iterations_p95": float(np.percentile(its, 95)), "wall_median_s": float(np.median(wall)),
-            "wall_p95_s": float(np.percentile(wall, 95)), "used_rate": float(used.mean())}
+            "wall_p95_s": float(np.percentile(wall, 95)), "used_rate": float(used.mean()),
+            "cut_rate": float(cut.mean())}
 
 
 def endpoint_tensions(scenario) -> np.ndarray:
