@@ -186,7 +186,35 @@ def time_limits_table() -> str:
     return "\n".join(lines) + f"\n\n{_source(meta, 'time_limits.json', how)}.\n"
 
 
-TABLES: dict[str, Callable[[], str]] = {"time-limits": time_limits_table, "warmstart": warmstart_table, "model": model_table, "model-full": model_full_table,
+#: the team sizes of the re-plan scaling table, each a forest-Nuav closed loop's JSON
+SCALING_TEAMS = (2, 3, 4, 6, 8)
+
+
+def replan_scaling_table() -> str:
+    """Re-plans in closed loop by team size: ``slung evaluate tracking --controller replan`` JSONs."""
+    from slung.closedloop.replanning import replan_statistics
+
+    lines = ["| team | episodes | delivered | contacts | tension lost | re-plans | IPOPT iterations median / p95 "
+             "| CPU median / p95 | cut by the time limit | took effect |", "|---|---|---|---|---|---|---|---|---|---|"]
+    commits = set()
+    for n in SCALING_TEAMS:
+        doc = harness.read_json(RESULTS / f"replan-scaling-forest-{n}uav.json")
+        meta, summary = doc["meta"], doc["summary"]["replan"]
+        stats = replan_statistics(meta["replans"])
+        commits.add(meta["machine"]["commit"])
+        lines.append(f"| forest-{n}uav | {summary['episodes']} | {_percent(summary['delivered_rate'])} | "
+                     f"{summary['contacts']} | {summary['tension_lost']} | {stats['replans']} | "
+                     f"{_g(stats['iterations_median'])} / {_g(stats['iterations_p95'])} | "
+                     f"{1e3 * stats['wall_median_s']:.0f} / {1e3 * stats['wall_p95_s']:.0f} ms | "
+                     f"{_percent(stats['cut_rate'])} | {_percent(stats['used_rate'])} |")
+    source = (f"`slung evaluate tracking --controller replan --no-expert --suite forest-Nuav --split test --count C "
+              f"--seeds 2 --backend mujoco --disturbances default --replan-option clock=cpu`, at "
+              f"{', '.join(sorted(commits))} (`benchmarks/results/replan-scaling-forest-Nuav.json`)")
+    return "\n".join(lines) + "\n\n" + textwrap.fill(source, width=99, break_long_words=False,
+                                                     break_on_hyphens=False) + ".\n"
+
+
+TABLES: dict[str, Callable[[], str]] = {"replan-scaling": replan_scaling_table, "time-limits": time_limits_table, "warmstart": warmstart_table, "model": model_table, "model-full": model_full_table,
                                         "planner": planner_table, "planner-full": planner_full_table,
                                         "env-speed": env_table}
 
