@@ -209,7 +209,8 @@ def replan_scaling_table() -> str:
                      f"{_percent(stats['cut_rate'])} | {_percent(stats['used_rate'])} |")
     source = (f"`slung evaluate tracking --controller replan --no-expert --suite forest-Nuav --split test --count C "
               f"--seeds 2 --backend mujoco --disturbances default --replan-option clock=cpu`, at "
-              f"{', '.join(sorted(commits))} (`benchmarks/results/replan-scaling-forest-Nuav.json`)")
+              f"{', '.join(sorted(commits))} (`benchmarks/results/replan-scaling-forest-2uav.json`, and the same for "
+              f"{', '.join(str(n) for n in SCALING_TEAMS[1:-1])} and {SCALING_TEAMS[-1]} UAVs)")
     return "\n".join(lines) + "\n\n" + textwrap.fill(source, width=99, break_long_words=False,
                                                      break_on_hyphens=False) + ".\n"
 
