@@ -222,7 +222,7 @@ def test_a_held_team_s_guess_rejoins_the_path_round_the_standing_obstacles(sim1_
     assert wait == 0.0
     np.testing.assert_allclose(guess["states"][0], start)
     np.testing.assert_allclose(guess["states"][-1, :nq], sim1_plan.states[-1, :nq])
-    assert guess["t_final"] == pytest.approx(1.0 + sim1_plan.t_final, abs=1e-9)  # 1 s from rest onto it
+    assert guess["t_final"] == pytest.approx(sim1_plan.t_final, abs=1e-9)
     fine = np.linspace(0.0, guess["t_final"], 200)
     q = np.stack([np.interp(fine, np.linspace(0.0, guess["t_final"], nodes + 1), guess["states"][:, i])
                   for i in range(nq)], axis=1)

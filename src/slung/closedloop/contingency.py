@@ -251,6 +251,8 @@ class SafetyGuard:
 
 #: m/s: the mean speed of a held team's way back onto the path it left (:func:`wait_then_go_guess`)
 REJOIN_SPEED = 0.4
+#: m: a team this near the path's nearest node is on it (no way back to fly)
+ON_PATH = 0.05
 #: m/s: an obstacle slower than this stands still for :func:`wait_then_go_guess` (an estimate's noise)
 MOVING_SPEED = 0.05
 
@@ -306,7 +308,7 @@ def wait_then_go_guess(scenario: Scenario, nodes: int, start: np.ndarray, cleara
     tau = np.linspace(0.0, total, nodes + 1)
     q, qd = at(np.clip(tau - wait, 0.0, t_go))
     qd = np.where((tau > wait)[:, None], qd, 0.0)
-    qd[0] = x0[nq:]
+    q[0], qd[0] = x0[:nq], x0[nq:]
     _, alpha, beta = system.unpack_q(q)
     controls = np.stack([system.hover_control(alpha[k], beta[k]) for k in range(nodes)])
     return {"t_final": total, "states": np.concatenate([q, qd], axis=1), "controls": controls}, wait
@@ -338,21 +340,24 @@ def _straight_way(scenario: Scenario, nodes: int, x0: np.ndarray):
 
 def _rejoin_way(x0: np.ndarray, times: np.ndarray, states: np.ndarray, nq: int):
     """(duration s, at) of the way from ``x0`` back onto a path (``times`` (K,) s, ``states``
-    (K, nx)): a smooth step at :data:`REJOIN_SPEED` on average (at least 1 s: a held team starts
-    at rest, the path at its own speed) to the path's node whose payload is nearest the team's,
-    then the path from that node to its end at its own pace; ``at`` as in :func:`_straight_way`."""
+    (K, nx)): a smooth step at :data:`REJOIN_SPEED` on average (at least 1 s; none from within
+    :data:`ON_PATH` of it) to the path's node whose payload is nearest the team's, then the path
+    from that node to its end at its own pace; ``at`` as in :func:`_straight_way`."""
     times, states = np.asarray(times, float), np.asarray(states, float)
-    j = int(np.argmin(np.linalg.norm(states[:, :3] - x0[None, :3], axis=1)))
+    distance = np.linalg.norm(states[:, :3] - x0[None, :3], axis=1)
+    j = int(np.argmin(distance))
     q0, q1 = x0[:nq], states[j, :nq]
-    t_join = max(1.0, float(np.linalg.norm(q1[:3] - q0[:3])) / REJOIN_SPEED)
+    t_join = 0.0 if distance[j] <= ON_PATH else max(1.0, float(distance[j]) / REJOIN_SPEED)
     rest_t, rest = times[j:] - times[j], states[j:]
 
     def at(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         tau = np.asarray(tau, float)
-        phase = np.clip(tau / t_join, 0.0, 1.0)
-        s, s_dot = 3 * phase**2 - 2 * phase**3, (6 * phase - 6 * phase**2) / t_join
-        q, qd = q0 + s[:, None] * (q1 - q0), s_dot[:, None] * (q1 - q0)
-        later = tau > t_join
+        q, qd = np.repeat(q1[None], len(tau), axis=0), np.zeros((len(tau), nq))
+        if t_join > 0:
+            phase = np.clip(tau / t_join, 0.0, 1.0)
+            s, s_dot = 3 * phase**2 - 2 * phase**3, (6 * phase - 6 * phase**2) / t_join
+            q, qd = q0 + s[:, None] * (q1 - q0), s_dot[:, None] * (q1 - q0)
+        later = tau > t_join if t_join > 0 else np.ones(len(tau), dtype=bool)
         if later.any() and len(rest_t) > 1:
             u = tau[later] - t_join
             q[later] = np.stack([np.interp(u, rest_t, rest[:, i]) for i in range(nq)], axis=1)
