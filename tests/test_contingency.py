@@ -197,38 +197,6 @@ def test_the_wait_then_go_guess_waits_for_a_crosser_to_pass(sim1_plan):
     np.testing.assert_allclose(gone["states"], straight["states"])
 
 
-def test_a_held_team_s_guess_rejoins_the_path_round_the_standing_obstacles(sim1_plan):
-    """Among the standing obstacles of paper-sim1 the straight line to the goal runs too close to
-    a cylinder, so the guess would wait its longest and then fly through it; given the plan's
-    path, the guess goes back onto it and along it instead, as clear of the cylinders as the plan
-    is, and waits only for the crosser."""
-    from slung.closedloop.clearance import BodyCheck, ObstacleTrack
-    from slung.closedloop.contingency import wait_then_go_guess
-
-    sc = sim1_plan.scenario
-    nq, nodes = sc.system.nq, sim1_plan.nodes
-    start = np.asarray(sim1_plan.states[0], float)
-    gone = _crossing_the_line(sim1_plan, 0.5, 0.5, -6.0).obstacles  # a crosser that has passed
-    world = sc.replace(obstacles=(*sc.obstacles, *gone))
-    standing = BodyCheck(sc.system, sc.body, sc.obstacles)
-    still = ObstacleTrack(sc.obstacles, np.zeros((len(sc.obstacles), 3)), known=True)
-    plan_clearance = standing(still, np.zeros(nodes + 1), sim1_plan.states[:, :nq]).min()
-
-    straight, wait = wait_then_go_guess(world, nodes, start, 0.3)
-    assert wait == 8.0  # no wait clears a standing cylinder
-    assert standing(still, np.zeros(nodes + 1), straight["states"][:, :nq]).min() < 0.3
-
-    guess, wait = wait_then_go_guess(world, nodes, start, 0.3, along=(sim1_plan.times, sim1_plan.states))
-    assert wait == 0.0
-    np.testing.assert_allclose(guess["states"][0], start)
-    np.testing.assert_allclose(guess["states"][-1, :nq], sim1_plan.states[-1, :nq])
-    assert guess["t_final"] == pytest.approx(sim1_plan.t_final, abs=1e-9)
-    fine = np.linspace(0.0, guess["t_final"], 200)
-    q = np.stack([np.interp(fine, np.linspace(0.0, guess["t_final"], nodes + 1), guess["states"][:, i])
-                  for i in range(nq)], axis=1)
-    assert standing(still, np.zeros(len(fine)), q).min() >= min(0.3, plan_clearance) - 0.05
-
-
 def _held_then_measured(replanner, contingency: Reference, since: float, t: float, state: np.ndarray) -> None:
     """The fallback flying ``contingency`` since ``since`` s, then one control step at ``t`` with
     the team measured at ``state`` (nx,), a re-plan due."""

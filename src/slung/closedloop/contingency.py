@@ -249,119 +249,43 @@ class SafetyGuard:
         return candidates[best][0], t, candidates[best][1]
 
 
-#: m/s: the mean speed of a held team's way back onto the path it left (:func:`wait_then_go_guess`)
-REJOIN_SPEED = 0.4
-#: m: a team this near the path's nearest node is on it (no way back to fly)
-ON_PATH = 0.05
-#: m/s: an obstacle slower than this stands still for :func:`wait_then_go_guess` (an estimate's noise)
-MOVING_SPEED = 0.05
-
-
 def wait_then_go_guess(scenario: Scenario, nodes: int, start: np.ndarray, clearance: float, step: float = 0.25,
-                       longest: float = 8.0, check_dt: float = 0.1,
-                       along: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[dict, float]:
+                       longest: float = 8.0, check_dt: float = 0.1) -> tuple[dict, float]:
     """A re-plan's guess from ``start`` (nx,) in ``scenario`` (its obstacles where they are now,
-    moving at their velocities): hold where the team is for a wait ``w``, then go to the goal.
+    moving at their velocities): hold where the team is for a wait ``w``, then the straight
+    line to the goal (:func:`slung.planner.guess.straight_line_guess`), ``w`` the first multiple
+    of ``step`` s up to ``longest`` whose path keeps ``clearance`` (m) from every obstacle as
+    it moves (checked every ``check_dt`` s). A guess behind a crosser rather than through it:
+    the shifted plan a held team would otherwise be warm-started from runs through it.
+    Returns (the guess dict, w)."""
+    from slung.planner.guess import straight_line_guess
 
-    Ways to go: the straight line (:func:`slung.planner.guess.straight_line_guess`) and, given
-    ``along`` (times (K,) s and states (K, nx) of a path clear of the standing obstacles, e.g.
-    the plan in force), back onto that path at its node nearest the team and along it to its end
-    (:func:`_rejoin_way`). A way is taken only if it keeps ``clearance`` (m) from the standing
-    obstacles, or as much as ``along`` keeps itself (a time-optimal path runs close by them); its
-    wait ``w`` is the first multiple of ``step`` s up to ``longest`` whose path keeps
-    ``clearance`` from every moving obstacle as it moves (checked every ``check_dt`` s). Of the
-    ways taken, the one that arrives first; none: the straight line after ``longest``. A guess
-    behind a crosser rather than through it, and round the trees as the path went: the shifted
-    plan a held team would otherwise be warm-started from runs through the crosser, and in a
-    forest the straight line runs through a tree. Returns (the guess dict, w)."""
     system = scenario.system
     nq = system.nq
     x0 = np.asarray(start, float).copy()
-    ways = [_straight_way(scenario, nodes, x0)] + ([_rejoin_way(x0, *along, nq)] if along is not None else [])
+    go = straight_line_guess(scenario, nodes, x0)
+    t_go = float(go["t_final"])
     velocities = np.array([o.velocity for o in scenario.obstacles], float).reshape(-1, 3)
-    moves = np.linalg.norm(velocities, axis=1) > MOVING_SPEED
-    checks: dict[bool, tuple[ObstacleTrack, BodyCheck] | None] = {}
-    for kind in (False, True):
-        kept = tuple(o for o, m in zip(scenario.obstacles, moves) if m == kind)
-        checks[kind] = (ObstacleTrack(kept, velocities[moves == kind], known=True),
-                        BodyCheck(system, scenario.body, kept, threshold=clearance)) if kept else None
-    standing, moving = checks[False], checks[True]
-    chosen = None
-    for k, (t_go, at) in enumerate(ways):
-        fine = np.linspace(0.0, t_go, max(int(math.ceil(t_go / check_dt)), 2) + 1)
-        q_go = np.concatenate([x0[None, :nq], at(fine)[0]])
-        if standing is not None:  # the standing obstacles: the same whenever the team goes
-            floor = clearance
-            if k > 0 and along is not None:
-                floor = min(clearance, _path_clearance(standing, np.asarray(along[1])[:, :nq]) - 0.01)
-            if _path_clearance(standing, q_go) < floor:
-                continue
-        for wait in np.arange(0.0, longest + 1e-9, step):
-            if moving is None or float(moving[1](moving[0], np.concatenate([[0.0], wait + fine]), q_go).min()) >= clearance:
-                if chosen is None or wait + t_go < chosen[0] + chosen[1]:
-                    chosen = (float(wait), t_go, at)
-                break
-    if chosen is None:
-        chosen = (float(longest), ways[0][0], ways[0][1])
-    wait, t_go, at = chosen
+    track = ObstacleTrack(scenario.obstacles, velocities, known=True)
+    check = BodyCheck(system, scenario.body, scenario.obstacles, threshold=clearance)
+    fine = np.linspace(0.0, 1.0, max(int(math.ceil(t_go / check_dt)), 2) + 1)
+    law = 3 * fine**2 - 2 * fine**3
+    q_go = x0[None, :nq] + law[:, None] * (scenario.goal.q() - x0[:nq])[None]
+    wait = 0.0
+    for wait in np.arange(0.0, longest + 1e-9, step):
+        q = np.concatenate([x0[None, :nq], q_go])
+        times = np.concatenate([[0.0], wait + fine * t_go])
+        if float(check(track, times, q).min()) >= clearance:
+            break
+    wait = float(wait)
     total = wait + t_go
     tau = np.linspace(0.0, total, nodes + 1)
-    q, qd = at(np.clip(tau - wait, 0.0, t_go))
-    qd = np.where((tau > wait)[:, None], qd, 0.0)
-    q[0], qd[0] = x0[:nq], x0[nq:]
+    phase = np.clip((tau - wait) / t_go, 0.0, 1.0)
+    s, s_dot = 3 * phase**2 - 2 * phase**3, (6 * phase - 6 * phase**2) / t_go
+    q0, q1 = x0[:nq], scenario.goal.q()
+    q = q0 + s[:, None] * (q1 - q0)
+    qd = s_dot[:, None] * (q1 - q0)
+    qd[0] = x0[nq:]
     _, alpha, beta = system.unpack_q(q)
     controls = np.stack([system.hover_control(alpha[k], beta[k]) for k in range(nodes)])
     return {"t_final": total, "states": np.concatenate([q, qd], axis=1), "controls": controls}, wait
-
-
-def _path_clearance(standing: tuple[ObstacleTrack, BodyCheck], q: np.ndarray) -> float:
-    """The least clearance (m) that coordinates ``q`` (K, nq) keep from standing obstacles."""
-    track, check = standing
-    return float(check(track, np.zeros(len(q)), q).min())
-
-
-def _straight_way(scenario: Scenario, nodes: int, x0: np.ndarray):
-    """(duration s, at): the straight line from ``x0`` to the goal at the pace of
-    :func:`slung.planner.guess.straight_line_guess`; ``at(tau)`` gives its coordinates and rates
-    (len(tau), nq) at times ``tau`` (s) into it (a smooth step, at rest at both ends)."""
-    from slung.planner.guess import straight_line_guess
-
-    nq = scenario.system.nq
-    t_go = float(straight_line_guess(scenario, nodes, x0)["t_final"])
-    q0, q1 = x0[:nq], scenario.goal.q()
-
-    def at(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        phase = np.clip(np.asarray(tau, float) / t_go, 0.0, 1.0)
-        s, s_dot = 3 * phase**2 - 2 * phase**3, (6 * phase - 6 * phase**2) / t_go
-        return q0 + s[:, None] * (q1 - q0), s_dot[:, None] * (q1 - q0)
-
-    return t_go, at
-
-
-def _rejoin_way(x0: np.ndarray, times: np.ndarray, states: np.ndarray, nq: int):
-    """(duration s, at) of the way from ``x0`` back onto a path (``times`` (K,) s, ``states``
-    (K, nx)): a smooth step at :data:`REJOIN_SPEED` on average (at least 1 s; none from within
-    :data:`ON_PATH` of it) to the path's node whose payload is nearest the team's, then the path
-    from that node to its end at its own pace; ``at`` as in :func:`_straight_way`."""
-    times, states = np.asarray(times, float), np.asarray(states, float)
-    distance = np.linalg.norm(states[:, :3] - x0[None, :3], axis=1)
-    j = int(np.argmin(distance))
-    q0, q1 = x0[:nq], states[j, :nq]
-    t_join = 0.0 if distance[j] <= ON_PATH else max(1.0, float(distance[j]) / REJOIN_SPEED)
-    rest_t, rest = times[j:] - times[j], states[j:]
-
-    def at(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        tau = np.asarray(tau, float)
-        q, qd = np.repeat(q1[None], len(tau), axis=0), np.zeros((len(tau), nq))
-        if t_join > 0:
-            phase = np.clip(tau / t_join, 0.0, 1.0)
-            s, s_dot = 3 * phase**2 - 2 * phase**3, (6 * phase - 6 * phase**2) / t_join
-            q, qd = q0 + s[:, None] * (q1 - q0), s_dot[:, None] * (q1 - q0)
-        later = tau > t_join if t_join > 0 else np.ones(len(tau), dtype=bool)
-        if later.any() and len(rest_t) > 1:
-            u = tau[later] - t_join
-            q[later] = np.stack([np.interp(u, rest_t, rest[:, i]) for i in range(nq)], axis=1)
-            qd[later] = np.stack([np.interp(u, rest_t, rest[:, nq + i]) for i in range(nq)], axis=1)
-        return q, qd
-
-    return t_join + float(rest_t[-1]), at

@@ -383,9 +383,8 @@ class Replanner:
             measured = ref.states[int(ref.index(int(round((t + lead - c_origin) / self.dt))))]
             world = world.at_time(lead)
         start = admissible_start(self.scenario, measured, self._planner_options)
-        if lead:  # the plan in force kept clear of the standing obstacles: a way back onto it
-            guess, _ = wait_then_go_guess(world, warm_from.nodes, start, WAIT_CLEARANCE,
-                                          along=(np.asarray(self.plan.times), np.asarray(self.plan.states)))
+        if lead:
+            guess, _ = wait_then_go_guess(world, warm_from.nodes, start, WAIT_CLEARANCE)
         problem = ReplanProblem(world, warm_from, t - origin, start, guess)
         try:
             with use_clock(clock):
