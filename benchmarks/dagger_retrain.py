@@ -20,6 +20,10 @@ import sys
 import time
 from pathlib import Path
 
+import harness
+
+harness.single_threaded()
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
