@@ -35,13 +35,14 @@ def main() -> None:
     args = parser.parse_args()
 
     from slung.learn.tracking.dagger import (
+        CONFIG,
         DaggerConfig,
         iteration_dir,
         read_iteration,
         train_student,
     )
 
-    config = DaggerConfig(**json.loads((args.run / "config.json").read_text()))
+    config = DaggerConfig(**json.loads((args.run / CONFIG).read_text()))
     net = {**config.net, "net_arch": [int(h) for h in args.net.split(",")]}
     if args.activation:
         net["activation"] = args.activation

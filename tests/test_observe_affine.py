@@ -55,11 +55,11 @@ def test_the_map_bounds_as_the_assembly_does():
     assert got[0, 0] == observe.OBS_BOUND and np.abs(got).max() <= observe.OBS_BOUND
 
 
-def _env(backend_copies: int, **options):
+def _env(copies: int, **options):
     from slung import Scenario
     from slung.envs.episodes import Episodes
 
-    return Episodes(Scenario.load("paper-sim2"), num=backend_copies, action="residual-tracker-integral", **options)
+    return Episodes(Scenario.load("paper-sim2"), num=copies, action="residual-tracker-integral", **options)
 
 
 def test_the_env_takes_the_map_for_a_few_copies_and_the_assembly_otherwise():

@@ -72,7 +72,7 @@ class SurfaceVectors:
         if table is None:
             table = (cylinder_table(self._cyl, dtype) if self._cyl else None, self._box_lo.astype(dtype),
                      self._box_hi.astype(dtype), self._velocity.astype(dtype))
-            self._tables[np.dtype(dtype)] = table
+            self._tables[dtype] = table
         return table
 
     def __call__(self, points: np.ndarray, times=None) -> np.ndarray:

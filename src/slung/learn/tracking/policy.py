@@ -34,6 +34,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from slung.errors import SlungError, ValidationError
+from slung.infra._reduce import clip
 from slung.infra.atomic import atomic_write
 from slung.learn.torch_files import read_torch_file
 from slung.learn.tracking.inference import (
@@ -201,8 +202,7 @@ class TrackingPolicy:
             with torch.no_grad():
                 actions = self.policy._predict(torch.as_tensor(x.reshape(-1, self.obs_size)),
                                                deterministic=deterministic).numpy()
-        out = actions.astype(np.float32, copy=False)  # a new array either way: clipped in place
-        np.minimum(np.maximum(out, -1.0, out=out), 1.0, out=out)
+        out = clip(actions.astype(np.float32, copy=False), -1.0, 1.0)
         return out[0] if x.ndim == 1 else out
 
     def _numpy_forward(self) -> NumpyForward | None:
