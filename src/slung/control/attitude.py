@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from slung.infra._reduce import clip
+
 
 def frame_inertia(mass: float, arm: float = 0.165, rotor_mass: float = 0.07,
                   body_size: tuple[float, float, float] = (0.10, 0.10, 0.06)) -> np.ndarray:
@@ -76,6 +78,6 @@ class AttitudeController:
         e_R = 0.5 * np.stack([E[:, 2, 1], E[:, 0, 2], E[:, 1, 0]], axis=-1)
         Jw = self.J * omega
         torque = -self.kR * e_R - self.kw * omega + np.cross(omega, Jw)
-        torque = np.clip(torque, -self.torque_max, self.torque_max)
+        torque = clip(torque, -self.torque_max, self.torque_max)
         thrust = np.einsum("ni,ni->n", force, R[:, :, 2])
         return np.maximum(thrust, 0.0), torque

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from slung.infra._reduce import clip
+
 #: N per (m s) of integrated payload error, on every UAV (:attr:`slung.ReplanOptions.integral_gain`)
 INTEGRAL_GAIN = 6.0
 #: bound (N) of the integral term per axis and UAV (:attr:`slung.ReplanOptions.integral_limit`)
@@ -46,7 +48,7 @@ class PayloadIntegral:
         """One control step with payload errors ``error`` (B, 3) m (planned minus measured), for
         the copies ``where`` (B,) bool is True (all if None; the others keep their terms);
         returns the new terms (B, 3) N (the array itself, not a copy)."""
-        stepped = np.clip(self.value + self.gain * np.asarray(error, float).reshape(self.value.shape) * self.dt,
-                          -self.limit, self.limit)
+        error = np.asarray(error, float).reshape(self.value.shape)
+        stepped = clip(self.value + self.gain * error * self.dt, -self.limit, self.limit)
         self.value = stepped if where is None else np.where(np.asarray(where, bool)[:, None], stepped, self.value)
         return self.value

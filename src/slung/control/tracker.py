@@ -23,6 +23,7 @@ teams fly exactly as before.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -127,6 +128,10 @@ class PlanTracker:
         velocities (B, n, 3) and payload position and velocity (B, 3); the targets are the
         plan's at the end of the step (k + 1), the feed-forward its thrust over the step (k)."""
         g = self.gains
+        if self.plain:  # the PD alone: the plan's part of it read from a table, the state's added
+            force = self.state_terms(uav_pos, uav_vel, payload, payload_vel)
+            force += self.plan_terms[self.reference.index(k)]
+            return force
         pos_ref, vel_ref, p_ref, v_ref, thrust = self.reference.targets(k)
         if thrust is None:
             raise ValidationError("plan", "has no controls to tabulate thrusts from")
@@ -147,6 +152,34 @@ class PlanTracker:
         if self._across:
             force = force + self._across_force(pos_ref, payload_err, payload_rate_err, cable_err, cable_rate_err)
         return force
+
+    @property
+    def plain(self) -> bool:
+        """Whether the thrusts are the PD of the four base gains alone (no ``*_radial`` or
+        ``*_across`` gains apply): then they are :attr:`plan_terms` at the step plus
+        :meth:`state_terms`, affine in the state."""
+        return not (self._radial or self._across)
+
+    def state_terms(self, uav_pos: np.ndarray, uav_vel: np.ndarray, payload: np.ndarray,
+                    payload_vel: np.ndarray) -> np.ndarray:
+        """The plain PD's terms (B, n, 3) N of the sensed state alone (linear in it; shapes as
+        for :meth:`__call__`)."""
+        g = self.gains
+        force = -g.kp_cable * uav_pos
+        force -= g.kd_cable * uav_vel
+        force -= ((g.kp_payload - g.kp_cable) * payload + (g.kd_payload - g.kd_cable) * payload_vel)[:, None]
+        return force
+
+    @cached_property
+    def plan_terms(self) -> np.ndarray:
+        """(K+1, n, 3) N the plain PD's terms of the plan alone at each step: its thrust plus the
+        gains times its targets."""
+        g = self.gains
+        pos_ref, vel_ref, p_ref, v_ref, thrust = self.reference.targets(np.arange(self.reference.steps + 1))
+        if thrust is None:
+            raise ValidationError("plan", "has no controls to tabulate thrusts from")
+        common = (g.kp_payload - g.kp_cable) * p_ref + (g.kd_payload - g.kd_cable) * v_ref
+        return thrust + g.kp_cable * pos_ref + g.kd_cable * vel_ref + common[:, None]
 
     def _radial_force(self, cable_ref, cable_err, cable_rate_err) -> np.ndarray:
         """The force (B, n, 3) that changes the cable gains to the ``*_radial`` ones for each

@@ -101,6 +101,7 @@ class TransportCore:
         self.u_zero = np.clip(self.hover, self.u_lo, self.u_hi) if hover_zero else 0.5 * (self.u_lo + self.u_hi)
         self.u_up = np.maximum(self.u_hi - self.u_zero, 1e-9)  # N per unit of positive action
         self.u_down = np.maximum(self.u_zero - self.u_lo, 1e-9)  # N per unit of negative action
+        self._one_scale = bool(np.array_equal(self.u_up, self.u_down))
         self.pid.reset(num, force_bias=np.broadcast_to(self.hover, (num, self.n, 3)))
         self.step_index = np.zeros(num, dtype=int)
         self.slack_time = np.zeros((num, self.n))
@@ -162,13 +163,13 @@ class TransportCore:
                 warnings.warn(f"{where}: values outside [-1, 1] are clipped (said once per environment)",
                               stacklevel=3)
                 self._warned_clip = True
-            a = np.clip(a, -1.0, 1.0)
+            a = clip(a, -1.0, 1.0)
         return a
 
     def forces(self, a: np.ndarray) -> np.ndarray:
         """Thrust vectors (B, n, 3) N from checked actions (B, n, per_uav); advances the PID."""
         if self.action == "force":
-            return self.u_zero + a * np.where(a >= 0.0, self.u_up, self.u_down)
+            return self.u_zero + a * (self.u_up if self._one_scale else np.where(a >= 0.0, self.u_up, self.u_down))
         s = self.observed  # the PID acts on what the sensors report
         assert s is not None, "measured at reset"
         pos_sp = s.uav + self.config.setpoint_pos_range * a[..., :3]
@@ -178,6 +179,8 @@ class TransportCore:
     def force_to_action(self, force: np.ndarray) -> np.ndarray:
         """Inverse of the force-action map, clipped to [-1, 1]: (B, n, 3) N -> (B, n, 3)."""
         d = force - self.u_zero
+        if self._one_scale:  # the bounds' midpoint at 0: one scale either side, no choice to make
+            return clip(d / self.u_up, -1.0, 1.0)
         return clip(d / np.where(d >= 0.0, self.u_up, self.u_down), -1.0, 1.0)
 
     def setpoint_to_action(self, pos_sp: np.ndarray, vel_sp: np.ndarray) -> np.ndarray:
@@ -185,7 +188,7 @@ class TransportCore:
         s, c = self.observed, self.config
         assert s is not None, "measured at reset"
         a = np.concatenate([(pos_sp - s.uav) / c.setpoint_pos_range, vel_sp / c.setpoint_vel_range], axis=-1)
-        return np.clip(a, -1.0, 1.0)
+        return clip(a, -1.0, 1.0)
 
     def step(self, a: np.ndarray, active: np.ndarray | None = None) -> Snapshot:
         """Advance every copy one control period with checked actions a (B, n, per_uav).

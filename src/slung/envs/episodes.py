@@ -18,10 +18,11 @@ from slung.control import ExpertController, PayloadIntegral, PlanTracker, Refere
 from slung.envs import observe, task
 from slung.envs.config import ACTIONS, BACKENDS, TASKS, EnvConfig, check_choice
 from slung.envs.core import TransportCore
-from slung.envs.observe_affine import FEW_COPIES, AffineObservation
+from slung.envs.observe_affine import FEW_COPIES, AffineObservation, AffineTrackerBase, moderate
 from slung.envs.scenarios import plan_for
 from slung.envs.task import DeliveryWindow, reward_bound
 from slung.errors import ValidationError
+from slung.infra._reduce import clip
 
 if TYPE_CHECKING:  # loaded with the planner, for expert "replan" only
     from slung.closedloop.replan_options import ReplanOptions
@@ -35,6 +36,8 @@ THRUST_OBSERVED = ("residual-force", "residual-tracker", "residual-tracker-integ
 # residual modes whose base is the plan tracker (+ the integral term: TRACKER_INTEGRAL)
 TRACKER_BASED = ("residual-tracker", "residual-tracker-integral")
 TRACKER_INTEGRAL = "residual-tracker-integral"
+#: the most steps a table of the steps' observed rows covers (beyond: put together every step)
+STEP_TABLE_MAX = 20_000
 
 
 class Episodes:
@@ -124,6 +127,7 @@ class Episodes:
         self._uav_weight = (np.asarray(scenario.system.uav_mass) * scenario.system.g)[:, None]  # (n, 1) N
         self._lookahead = np.asarray(config.lookahead, dtype=int)[None]  # (1, L) steps
         self._track_cache: tuple[Reference, np.ndarray] | None = None  # (reference, _track_table)
+        self._step_cache: tuple[Reference | None, np.ndarray | None] | None = None  # (reference, _step_table)
         self.obstacles = scenario.obstacles
         self.ended = np.zeros(num, dtype=np.int64)  # termination code of each copy's last step
         # the delivery test's goal: the plan's end point (where the planner puts the goal) in track
@@ -135,6 +139,8 @@ class Episodes:
         self._distance = np.zeros(num)  # payload to goal after the last step (m), for progress
         K = config.obstacles_observed
         self._affine: dict[bool, AffineObservation] = {}  # per agent or not: the observation's affine map
+        self._inputs: tuple[int, np.ndarray | None] | None = None  # (state version, the affine maps' input rows)
+        self._base_map: AffineTrackerBase | None = None  # the tracker's thrusts as an affine map (plain gains)
         self.slots = observe.ObstacleSlots(num, self.obstacles, K, config.obstacle_slots)
         self.agent_slots = observe.ObstacleSlots(num * self.n, self.obstacles, K, config.obstacle_slots)
         self.reward_bound = reward_bound(scenario, config, self.track, self.limit_steps)
@@ -225,7 +231,7 @@ class Episodes:
             base = self._residual_base()
             if not self.config.residual_in_hold:
                 a = np.where((self.core.step_index >= self._plan_steps)[:, None, None], 0.0, a)
-            flown = np.clip(base + self.config.residual_scale * a, -1.0, 1.0)
+            flown = clip(base + self.config.residual_scale * a, -1.0, 1.0)
         else:
             flown = a
         snap = self.core.step(flown, active)
@@ -243,7 +249,7 @@ class Episodes:
         terms = task.rewards(snap, self.scenario, cfg, a, ended, ref, success, progress,
                              self.limit_steps - self.core.step_index)
         costs = task.costs(snap, self.scenario)
-        reward = np.clip(sum(terms.values()), -self.reward_bound, self.reward_bound)
+        reward = clip(sum(terms.values()), -self.reward_bound, self.reward_bound)
         self.ended = ended
         info = {"reward_terms": terms, "costs": costs, "cost": sum(costs.values()), "termination_code": ended,
                 "is_success": success, "t": self.core.step_index * cfg.control_dt,
@@ -333,6 +339,30 @@ class Episodes:
             self._track_cache = (ref, np.concatenate(parts, axis=-1))
         return self._track_cache[1]
 
+    def _step_rows(self) -> np.ndarray:
+        """Each copy's elapsed fraction and, in track, the plan's row of its step (B, 1 [+ W]):
+        one lookup in a table made once per reference, or (for a time limit of more than
+        :data:`STEP_TABLE_MAX` steps) put together now."""
+        ref = self.reference if self.track else None
+        if self._step_cache is None or self._step_cache[0] is not ref:
+            self._step_cache = (ref, self._step_table(ref))
+        table = self._step_cache[1]
+        if table is None:
+            elapsed = self._elapsed()[:, None]
+            return np.concatenate([elapsed, self._track_rows()], axis=1) if ref is not None else elapsed
+        return table[clip(self.core.step_index, 0, len(table) - 1)]
+
+    def _step_table(self, ref: Reference | None) -> np.ndarray | None:
+        """(S+1, 1 [+ W]) the rows of :meth:`_step_rows` for steps 0..S, S the time limit or the
+        plan's last step, whichever is later (beyond S both parts are S's); None beyond
+        :data:`STEP_TABLE_MAX` steps."""
+        steps = max(self.limit_steps, ref.steps if ref is not None else 0)
+        if steps > STEP_TABLE_MAX:
+            return None
+        k = np.arange(steps + 1)
+        rows = np.minimum(k / self.limit_steps, 1.0)[:, None]
+        return rows if ref is None else np.concatenate([rows, self._track_table()[ref.index(k)]], axis=1)
+
     def integral_now(self) -> np.ndarray:
         """The integral term (B, 3) N in the state now: updated with the sensed payload's error
         from the plan one step ahead (:class:`~slung.control.PayloadIntegral`) once per state,
@@ -341,9 +371,12 @@ class Episodes:
         assert self.integral is not None and self.reference is not None  # made for the track task
         if self._integral_version == self._version:  # asked again in the same state (observation, base, step)
             return self.integral.value
-        k = np.asarray(self.core.step_index)
+        k = self.core.step_index  # (B,) int
         due = self._integral_step != k
-        if due.any():
+        if due.all():  # (the usual case: every copy stepped; one op less than masking)
+            self.integral.update(self.reference.payload_pos(k + 1) - self.core.observed.payload)
+            self._integral_step[:] = k
+        elif due.any():
             self.integral.update(self.reference.payload_pos(k + 1) - self.core.observed.payload, where=due)
             self._integral_step[due] = k[due]
         self._integral_version = self._version
@@ -367,27 +400,52 @@ class Episodes:
         z = self._affine_inputs(agents)
         if z is not None:
             slot_values = observe.uav_slot_values if agents else observe.payload_slot_values
-            return self._affine[agents](z, slot_values(snap, self.obstacles, K, slots, times))
+            return self._affine_layout(agents)(z, slot_values(snap, self.obstacles, K, slots, times))
         assemble = observe.per_agent if agents else observe.centralised
         return assemble(snap, self.goal, self.weight, self.obstacles, K, self._elapsed(), self._track_pieces(), slots,
                         times)
 
     def _affine_inputs(self, agents: bool) -> np.ndarray | None:
         """A few copies: the input rows of the observation's affine map (:mod:`~slung.envs.observe_affine`,
-        made on first use), or None where the state is not finite or the copies are many (the
-        assembly's slices then cost less)."""
+        made on first use), or None where the state is not finite (or absurdly large: see
+        :func:`~slung.envs.observe_affine.moderate`) or the copies are many (the assembly's slices
+        then cost less)."""
         if self.num > FEW_COPIES:
             return None
+        if self._inputs is not None and self._inputs[0] == self._version:  # both layouts read the same row
+            return self._inputs[1]
+        z = self._affine_layout(agents).inputs_of_steps(
+            self.core.observed, self.weight, self._step_rows(),
+            self.integral_now() / self.weight if self.config.observe_integral else None)
+        z = z if moderate(z) else None
+        self._inputs = (self._version, z)
+        return z
+
+    def _affine_layout(self, agents: bool) -> AffineObservation:
+        """The affine map of one observation layout, made on first use."""
         layout = self._affine.get(agents)
         if layout is None:
             c = self.config
             layout = self._affine[agents] = AffineObservation(agents, self.n, self.goal, c.obstacles_observed,
                                                               len(c.lookahead), self.track, self.thrust_observed,
                                                               c.observe_integral)
-        z = layout.inputs(self.core.observed, self.weight, self._elapsed(),
-                          self._track_rows() if self.track else None,
-                          self.integral_now() / self.weight if self.config.observe_integral else None)
-        return z if np.isfinite(z).all() else None
+        return layout
+
+    def _tracker_force(self) -> np.ndarray:
+        """The plan tracker's thrusts (B, n, 3) N for the sensed states, plus the integral term in
+        action residual-tracker-integral: for a few copies and the tracker's plain gains the
+        affine map of the observation's input rows (:class:`~slung.envs.observe_affine.AffineTrackerBase`)."""
+        s, k = self.core.observed, self.core.step_index
+        assert self.tracker is not None  # made for the tracker-based actions
+        integral = self.action == TRACKER_INTEGRAL
+        if self.tracker.plain and (self.config.observe_integral or not integral):
+            z = self._affine_inputs(agents=False)
+            if z is not None:
+                if self._base_map is None:
+                    self._base_map = AffineTrackerBase(self.tracker, self._affine_layout(False), self.weight, integral)
+                return self._base_map(k, z)
+        force = self.tracker(k, s.uav, s.uav_vel, s.payload, s.payload_vel)
+        return force + self.integral_now()[:, None] if integral else force
 
     # ---- expert -------------------------------------------------------------------------------
     def expert_action(self) -> np.ndarray:
@@ -404,11 +462,11 @@ class Episodes:
         if self.replanners is not None:
             a = self._replan_force_action()
             if self.action in RESIDUAL:
-                a = np.clip((a - self._residual_base()) / self.config.residual_scale, -1.0, 1.0)
+                a = clip((a - self._residual_base()) / self.config.residual_scale, -1.0, 1.0)
         elif self.action in ("residual", "residual-force"):
             a = np.zeros((self.num, self.n, self.action_size))
         elif self.action in TRACKER_BASED:
-            a = np.clip((self._expert_force_action() - self._residual_base()) / self.config.residual_scale, -1.0, 1.0)
+            a = clip((self._expert_force_action() - self._residual_base()) / self.config.residual_scale, -1.0, 1.0)
         elif self.core.action == "force":
             a = self._expert_force_action()
         else:
@@ -449,12 +507,7 @@ class Episodes:
         if self.action == "residual":
             base = self._expert_setpoint_action()
         elif self.action in TRACKER_BASED:
-            s, k = self.core.observed, self.core.step_index
-            assert self.tracker is not None  # made for this action
-            force = self.tracker(k, s.uav, s.uav_vel, s.payload, s.payload_vel)
-            if self.action == TRACKER_INTEGRAL:
-                force = force + self.integral_now()[:, None]
-            base = self.core.force_to_action(force)
+            base = self.core.force_to_action(self._tracker_force())
         else:
             base = self._expert_force_action()
         self._base = (self._version, base)

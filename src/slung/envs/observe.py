@@ -29,6 +29,7 @@ nothing but a tension spike on the step that ends an episode comes near it.
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 
 import numpy as np
@@ -96,16 +97,18 @@ class SurfaceVectors:
         out[..., self.boxes, :] = clip(box_at, lo, hi) - box_at
         return out
 
-    def each(self, points: np.ndarray, times=None) -> list[list[tuple[float, float, float]]]:
+    def each(self, points: np.ndarray, times=None) -> tuple[list[list[tuple[float, float, float]]], list[list[float]]]:
         """The vectors of :meth:`__call__` for a few points (P, 3) at ``times`` (P,) s, in Python
-        numbers (float64): per point, per obstacle. For a handful of points a loop over the
-        obstacles costs less than the array operations (it is the sticky slots' per-step path);
-        the values are the same to float32 rounding (``tests/test_env_learning.py``)."""
+        numbers (float64): per point, per obstacle; and their squared lengths, alike. For a
+        handful of points a loop over the obstacles costs less than the array operations (it is
+        the sticky slots' per-step path); the values are the same to float32 rounding
+        (``tests/test_env_learning.py``)."""
         moving = self.moving and times is not None
-        stamps = np.broadcast_to(np.asarray(times if moving else 0.0, dtype=float), (len(points),)).tolist()
-        out = []
-        for (px, py, pz), t in zip(np.asarray(points, dtype=float).tolist(), stamps):
-            row = []
+        stamps = np.broadcast_to(np.asarray(times, dtype=float), (len(points),)).tolist() if moving \
+            else itertools.repeat(0.0)
+        vectors, squares = [], []
+        for (px, py, pz), t in zip(np.asarray(points).tolist(), stamps):  # (tolist gives Python floats)
+            row, square = [], []
             for cylinder, numbers, (vx, vy, vz) in self._rows:
                 x, y, z = (px - t * vx, py - t * vy, pz - t * vz) if moving else (px, py, pz)
                 # conditional expressions, not min / max: the same values without a call each
@@ -114,14 +117,17 @@ class SurfaceVectors:
                     dx, dy = x - cx, y - cy
                     h = math.hypot(dx, dy)
                     shrink = r / h - 1.0 if h > r else 0.0  # onto the wall
-                    row.append((dx * shrink, dy * shrink, base - z if z < base else top - z if z > top else 0.0))
+                    ux, uy, uz = dx * shrink, dy * shrink, base - z if z < base else top - z if z > top else 0.0
                 else:
                     lx, ly, lz, hx, hy, hz = numbers
-                    row.append((lx - x if x < lx else hx - x if x > hx else 0.0,
-                                ly - y if y < ly else hy - y if y > hy else 0.0,
-                                lz - z if z < lz else hz - z if z > hz else 0.0))
-            out.append(row)
-        return out
+                    ux = lx - x if x < lx else hx - x if x > hx else 0.0
+                    uy = ly - y if y < ly else hy - y if y > hy else 0.0
+                    uz = lz - z if z < lz else hz - z if z > hz else 0.0
+                row.append((ux, uy, uz))
+                square.append(ux * ux + uy * uy + uz * uz)
+            vectors.append(row)
+            squares.append(square)
+        return vectors, squares
 
     @staticmethod
     def _cylinder_vectors(at: np.ndarray, table: np.ndarray) -> np.ndarray:
@@ -205,7 +211,7 @@ class ObstacleSlots:
         if not K or not self.obstacles:
             return np.zeros((P, 4 * K), dtype=np.float32)
         if self.mode == "sticky" and P <= _FEW_POINTS:
-            return self._sticky_each(self.surfaces.each(points, times))
+            return self._sticky_each(*self.surfaces.each(points, times))
         vec = self.surfaces(points, times)  # (P, k, 3)
         if self.mode == "nearest":
             return _nearest_of(vec, K)
@@ -214,8 +220,8 @@ class ObstacleSlots:
         self._assign_batched(order, dist)
         return self._values(vec, dist, order)
 
-    def _sticky_each(self, vec: list[list[tuple[float, float, float]]]) -> np.ndarray:
-        """The sticky slot values (P, 4K) point by point from the vectors of
+    def _sticky_each(self, vec: list[list[tuple[float, float, float]]], squares: list[list[float]]) -> np.ndarray:
+        """The sticky slot values (P, 4K) point by point from the vectors and squared distances of
         :meth:`SurfaceVectors.each`, in Python numbers: for a few points a loop over short lists
         costs less than the array operations of :meth:`_assign_batched` and :meth:`_values`, and
         gives the same assignment and values (to float32 rounding)."""
@@ -223,20 +229,24 @@ class ObstacleSlots:
         m = min(K, k)
         values: list[float] = []
         slots = self.slot.tolist()
-        for row, slot in zip(vec, slots):
-            dist = [x * x + y * y + z * z for x, y, z in row]
+        sqrt = math.sqrt
+        for row, dist, slot in zip(vec, squares, slots):
             order = sorted(range(k), key=dist.__getitem__)  # stable, as the batched argsort
             members = order[:m]
-            held = [o if o in members else -1 for o in slot]
-            incoming = iter([o for o in members if o not in held])  # nearest first
-            held = [o if o >= 0 else next(incoming, -1) for o in held]  # free slots in order
-            slot[:] = held
-            outside = math.sqrt(dist[order[m]]) if m < k else None
-            for o in held:
+            if sorted(slot) != sorted(members):  # the set changed or a slot is free (most steps: neither)
+                kept = [o if o in members else -1 for o in slot]
+                incoming = iter([o for o in members if o not in kept])  # nearest first
+                slot[:] = [o if o >= 0 else next(incoming, -1) for o in kept]  # free slots in order
+            if m == k:  # every obstacle is in the set: weight 1
+                for o in slot:
+                    values += (0.0, 0.0, 0.0, 0.0) if o < 0 else (*row[o], 1.0)
+                continue
+            outside = sqrt(dist[order[m]])
+            for o in slot:
                 if o < 0:
                     values += (0.0, 0.0, 0.0, 0.0)
                     continue
-                w = 1.0 if outside is None else (outside - math.sqrt(dist[o])) / SLOT_FADE
+                w = (outside - sqrt(dist[o])) / SLOT_FADE
                 w = 1.0 if w > 1.0 else w if w > 0.0 else 0.0
                 x, y, z = row[o]
                 values += (x * w, y * w, z * w, w)

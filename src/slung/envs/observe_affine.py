@@ -14,6 +14,11 @@ entry sums at most two inputs (a difference), so the product in float64 is the a
 arithmetic and the observation equals it to the bit (``tests/test_observe_affine.py``). A
 non-finite input would spread through the product's zero coefficients, so such a state is
 left to the assembly, which bounds it entry by entry.
+
+The residual modes on the plan tracker add its thrusts to the policy's correction; with the
+tracker's plain gains those are affine in the same input row too (:class:`AffineTrackerBase`):
+the plan's terms of the step from a table plus one product, instead of the tracker's dozen
+operations.
 """
 
 from __future__ import annotations
@@ -23,9 +28,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from slung.control.tracker import PlanTracker
 from slung.envs.observe import (
+    OBS_BOUND,
     agent_slots_at,
-    bounded,
     centralised,
     centralised_slots_at,
     per_agent,
@@ -35,6 +41,15 @@ from slung.envs.observe import (
 
 #: up to this many copies an observation is one product (more: the assembly's slices are cheaper)
 FEW_COPIES = 8
+#: input entries below this magnitude: no product or sum of them overflows float64 (no NaN can arise)
+MODERATE = 1e150
+
+
+def moderate(z: np.ndarray) -> bool:
+    """Whether every entry of the input rows z is finite and below :data:`MODERATE` in magnitude,
+    so that the maps' products are finite (an observation's float32 cast may still reach inf,
+    which its bound clips)."""
+    return bool(np.abs(z).max() < MODERATE)  # NaN compares False
 
 
 class AffineObservation:
@@ -63,16 +78,17 @@ class AffineObservation:
         self._assemble: Callable = per_agent if agents else centralised
         self._slots_at = agent_slots_at(n) if agents else centralised_slots_at(n)
         size = self.input_size
-        self.c = self._probe(np.zeros(size), goal)  # (dim or n dim,): the constant
-        zero = self._probe(np.zeros(size), np.zeros(3))
-        self.A = np.stack([self._probe(unit, np.zeros(3)) - zero for unit in np.eye(size)])  # (size, dim or n dim)
+        self.c = self._probe(np.zeros((1, size)), goal)[0]  # (dim or n dim,): the constant
+        zero_and_units = self._probe(np.vstack([np.zeros(size), np.eye(size)]), np.zeros(3))  # one batched assembly
+        self.A = zero_and_units[1:] - zero_and_units[0]  # (size, dim or n dim)
 
     @property
     def input_size(self) -> int:
         """The length of a copy's input row z."""
-        return sum(self._widths())
+        return sum(self.widths())
 
-    def _widths(self) -> list[int]:
+    def widths(self) -> list[int]:
+        """The lengths of the input row's parts, in order (see the class docstring)."""
         n = self.n
         widths = [3, 3, 3 * n, 3 * n, n, 1]
         if self.track:
@@ -87,33 +103,82 @@ class AffineObservation:
         ``weight`` m_p g (N), ``elapsed`` (B,), the plan's rows (B, W) and the integral term / (m_p g)
         (B, 3) where the layout has them."""
         B = len(snap.payload)
+        step_rows = elapsed.reshape(B, 1) if not self.track else np.concatenate([elapsed.reshape(B, 1), track_rows], 1)
+        return self.inputs_of_steps(snap, weight, step_rows, integral)
+
+    def inputs_of_steps(self, snap, weight: float, step_rows: np.ndarray, integral: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`inputs` with the elapsed fraction and the plan's row of each copy's step in one
+        array ``step_rows`` (B, 1 [+ W]) (an env tabulates them per step)."""
+        B = len(snap.payload)
         parts = [snap.payload, snap.payload_vel, snap.uav.reshape(B, -1), snap.uav_vel.reshape(B, -1),
-                 snap.tension / weight, elapsed.reshape(B, 1)]
-        if self.track:
-            parts.append(track_rows)
+                 snap.tension / weight, step_rows]
         if self.integral:
             parts.append(integral)
         return np.concatenate(parts, axis=1)
 
     def __call__(self, z: np.ndarray, slot_values: np.ndarray) -> np.ndarray:
-        """Observations (B, dim) (per agent (B, n, dim)) float32 of finite input rows z (B,
-        input_size) and the obstacle slots' values (B, 4K) (per agent (B, n, 4K)), bounded as the
-        assembly bounds them (a non-finite z is the assembly's to bound, entry by entry)."""
+        """Observations (B, dim) (per agent (B, n, dim)) float32 of :func:`moderate` input rows z
+        (B, input_size) and the obstacle slots' values (B, 4K) (per agent (B, n, 4K)), bounded as
+        the assembly bounds them (other rows are the assembly's to bound, entry by entry)."""
         out = (z @ self.A + self.c).astype(np.float32)
         if self.agents:
             out = out.reshape(len(z), self.n, -1)
         out[..., self._slots_at:self._slots_at + 4 * self.count] = slot_values
-        return bounded(out)
+        np.maximum(out, -OBS_BOUND, out=out)  # no NaN to replace: the rows are moderate (see `moderate`)
+        return np.minimum(out, OBS_BOUND, out=out)
 
     def _probe(self, z: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """The assembly's observation (flat) of one input row z in float64, with ``goal`` and empty slots."""
-        n = self.n
-        parts = np.split(z, np.cumsum(self._widths())[:-1])
-        snap = SimpleNamespace(payload=parts[0][None], payload_vel=parts[1][None], uav=parts[2].reshape(1, n, 3),
-                               uav_vel=parts[3].reshape(1, n, 3), tension=parts[4][None])
+        """The assembly's observations (R, dim or n dim) of input rows z (R, input_size) in
+        float64, with ``goal`` and empty slots."""
+        n, R = self.n, len(z)
+        parts = np.split(z, np.cumsum(self.widths())[:-1], axis=1)
+        snap = SimpleNamespace(payload=parts[0], payload_vel=parts[1], uav=parts[2].reshape(R, n, 3),
+                               uav_vel=parts[3].reshape(R, n, 3), tension=parts[4])
         track = None
         if self.track:
-            track = track_pieces(parts[6][None], n, self.lookahead, self.thrust)
+            track = track_pieces(parts[6], n, self.lookahead, self.thrust)
             if self.integral:
-                track["payload_integral"] = parts[7][None]
-        return self._assemble(snap, goal, 1.0, (), self.count, parts[5], track, None, None, np.float64).ravel()
+                track["payload_integral"] = parts[7]
+        return self._assemble(snap, goal, 1.0, (), self.count, parts[5][:, 0], track, None, None,
+                              np.float64).reshape(R, -1)
+
+
+class AffineTrackerBase:
+    """The plan tracker's thrusts (B, n, 3) N of a few copies, plus the integral term where the
+    input row has it, as ``T[k] + z @ G`` on the input rows z of an :class:`AffineObservation`.
+
+    T is the tracker's :attr:`~slung.control.tracker.PlanTracker.plan_terms` (the plan's part
+    at each step); G (input_size, 3n) is read from its
+    :meth:`~slung.control.tracker.PlanTracker.state_terms` at each unit input, and the integral's
+    inputs (the term / (m_p g)) carry ``weight`` on every UAV. The values equal the tracker's
+    (plus the term) to rounding (~1e-15 N). Made for a tracker of the plain gains only
+    (:attr:`~slung.control.tracker.PlanTracker.plain`).
+
+    Args:
+        tracker: a plain :class:`~slung.control.tracker.PlanTracker`.
+        layout: the observation layout whose input rows z this reads.
+        weight: m_p g (N), the integral inputs' scale.
+        integral: add the integral term (the layout must observe it).
+    """
+
+    def __init__(self, tracker: PlanTracker, layout: AffineObservation, weight: float, integral: bool) -> None:
+        if not tracker.plain:
+            raise ValueError("the tracker's radial or across gains are not affine in the state")
+        if integral and not layout.integral:
+            raise ValueError("the layout's input rows do not hold the integral term")
+        n, widths = layout.n, layout.widths()
+        self.n, self.reference = n, tracker.reference
+        self.table = tracker.plan_terms.reshape(len(tracker.plan_terms), 3 * n)  # (K+1, 3n)
+        units = np.eye(layout.input_size)  # every unit input at once (the terms are batched)
+        payload, payload_vel, uav, uav_vel = np.split(units, np.cumsum(widths)[:4], axis=1)[:4]
+        R = len(units)
+        self.G = tracker.state_terms(uav.reshape(R, n, 3), uav_vel.reshape(R, n, 3), payload,
+                                     payload_vel).reshape(R, 3 * n)  # (input_size, 3n)
+        if integral:  # the last three inputs: the term / (m_p g), on every UAV alike
+            self.G[-3:] = np.tile(weight * np.eye(3), n)
+
+    def __call__(self, k: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Thrusts (B, n, 3) N at control steps k (B,) of the copies' finite input rows z (B, input_size)."""
+        force = z @ self.G
+        force += self.table[self.reference.index(k)]
+        return force.reshape(len(z), self.n, 3)

@@ -56,7 +56,7 @@ import math
 
 import numpy as np
 
-from slung.infra._reduce import max_last, min_last
+from slung.infra._reduce import clip, max_last, min_last
 
 # termination codes: REASONS[code]; 0 = the episode goes on
 REASONS = ("", "divergence", "collision", "tension_lost", "swing", "separation", "cable_vertical", "success")
@@ -134,7 +134,7 @@ def swing_from_plan(snap, ref: dict) -> np.ndarray:
     planned = ref["uav"] - ref["payload"][:, None]
     cos = np.einsum("bni,bni->bn", flown, planned) / np.maximum(_norm(flown) * _norm(planned), 1e-12)
     # arccos falls monotonically: the largest angle is that of the smallest cosine
-    return np.arccos(np.clip(min_last(cos), -1.0, 1.0))
+    return np.arccos(clip(min_last(cos), -1.0, 1.0))
 
 
 def costs(snap, scenario) -> dict[str, np.ndarray]:
@@ -210,7 +210,7 @@ def rewards(snap, scenario, config, action: np.ndarray, ended: np.ndarray, ref: 
     if not legacy:
         path = path_length(scenario)
         cap = config.w_progress * config.divergence_speed * dt / path
-        terms["progress"] = np.clip(np.nan_to_num(config.w_progress * progress / path), -cap, cap)
+        terms["progress"] = clip(np.nan_to_num(config.w_progress * progress / path), -cap, cap)
     flat = action.reshape(B, -1)
     terms["action"] = -config.w_action * dt / flat.shape[1] * np.einsum("bi,bi->b", flat, flat)
     bonus = config.success_bonus

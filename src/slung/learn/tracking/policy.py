@@ -22,6 +22,7 @@ The file is one ``.pt`` (torch, ``weights_only`` loadable) written atomically, t
 from __future__ import annotations
 
 import io
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -190,18 +191,17 @@ class TrackingPolicy:
         """Actions for observations: (obs_size,) -> (act_size,), (B, obs_size) -> (B, act_size)
         (multiagent: B = n agents), float32 clipped to [-1, 1]. ``deterministic``: the mean
         action, else a sample of the Gaussian."""
-        x = np.asarray(obs, dtype=np.float32)
-        if x.ndim not in (1, 2) or x.shape[-1] != self.obs_size:
-            raise ValidationError("obs", f"needs shape ({self.obs_size},) or (B, {self.obs_size}), got {x.shape}")
-        if not np.isfinite(x).all():
+        x, size = np.asarray(obs, dtype=np.float32), self.obs_size
+        if x.ndim not in (1, 2) or x.shape[-1] != size:
+            raise ValidationError("obs", f"needs shape ({size},) or (B, {size}), got {x.shape}")
+        if not math.isfinite(x.sum()) and not np.isfinite(x).all():  # (a finite sum is one op; it may overflow)
             raise ValidationError("obs", "contains NaN or inf")
         fast = self._numpy_forward() if deterministic and self.numpy_inference else None
         if fast is not None:
-            actions = fast(x.reshape(-1, self.obs_size))
+            actions = fast(x.reshape(-1, size))
         else:
             with torch.no_grad():
-                actions = self.policy._predict(torch.as_tensor(x.reshape(-1, self.obs_size)),
-                                               deterministic=deterministic).numpy()
+                actions = self.policy._predict(torch.as_tensor(x.reshape(-1, size)), deterministic=deterministic).numpy()
         out = clip(actions.astype(np.float32, copy=False), -1.0, 1.0)
         return out[0] if x.ndim == 1 else out
 
