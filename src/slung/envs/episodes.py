@@ -414,10 +414,10 @@ class Episodes:
             return None
         if self._inputs is not None and self._inputs[0] == self._version:  # both layouts read the same row
             return self._inputs[1]
-        z = self._affine_layout(agents).inputs_of_steps(
+        rows = self._affine_layout(agents).inputs_of_steps(
             self.core.observed, self.weight, self._step_rows(),
             self.integral_now() / self.weight if self.config.observe_integral else None)
-        z = z if moderate(z) else None
+        z = rows if moderate(rows) else None
         self._inputs = (self._version, z)
         return z
 
