@@ -103,6 +103,8 @@ def test_the_numpy_forward_pass_is_torchs_action_and_follows_weight_updates(acti
 
     np.testing.assert_allclose(tp.action(obs), torch_action(), atol=1e-5)
     assert tp._forward is not None  # the numpy path was taken
+    for rows in (3, 7):  # batches padded by a row of zeros (a slow path of OpenBLAS otherwise)
+        np.testing.assert_allclose(tp.action(obs[:rows]), torch_action()[:rows], atol=1e-5)
     with torch.no_grad():
         policy.action_net.bias.add_(0.3)  # in place, as an optimiser writes
     np.testing.assert_allclose(tp.action(obs), torch_action(), atol=1e-5)

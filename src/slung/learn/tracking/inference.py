@@ -16,8 +16,6 @@ import numpy as np
 import torch
 from stable_baselines3.common.policies import ActorCriticPolicy
 
-from slung.infra._reduce import clip
-
 #: the activations a numpy forward pass knows, by torch module type (they may overwrite their argument)
 _ACTIVATIONS: dict[type, Callable[[np.ndarray], np.ndarray]] = {
     torch.nn.Tanh: lambda x: np.tanh(x, out=x),
@@ -44,13 +42,20 @@ class NumpyForward:
     layers: tuple[tuple[np.ndarray, np.ndarray, Callable[[np.ndarray], np.ndarray] | None], ...]
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        x = clip(np.asarray(obs, np.float32), self.lo, self.hi)
+        obs = np.asarray(obs, np.float32)
+        rows = len(obs)
+        # 3 (7, 11, ...) rows get a row of zeros: OpenBLAS's float32 product takes a slow path for a
+        # remainder of 3 rows (25 against 13 µs for 3 and 4 rows here; design-notes/dagger-students.md)
+        x = np.empty((rows + 1 if rows % 4 == 3 else rows, obs.shape[1]), np.float32)
+        np.maximum(obs, self.lo, out=x[:rows])
+        np.minimum(x[:rows], self.hi, out=x[:rows])
+        x[rows:] = 0.0
         for weight, bias, activation in self.layers:
             x = x @ weight
             x += bias
             if activation is not None:
                 x = activation(x)
-        return x
+        return x[:rows]
 
 
 def actor_tensors(policy: ActorCriticPolicy) -> tuple[torch.Tensor, ...]:
