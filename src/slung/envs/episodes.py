@@ -441,7 +441,7 @@ class Episodes:
         if self.tracker.plain and (self.config.observe_integral or not integral):
             z = self._affine_inputs(agents=False)
             if z is not None:
-                if self._base_map is None:
+                if self._base_map is None or self._base_map.tracker is not self.tracker:  # (made for this tracker)
                     self._base_map = AffineTrackerBase(self.tracker, self._affine_layout(False), self.weight, integral)
                 return self._base_map(k, z)
         force = self.tracker(k, s.uav, s.uav_vel, s.payload, s.payload_vel)

@@ -167,7 +167,7 @@ class AffineTrackerBase:
         if integral and not layout.integral:
             raise ValueError("the layout's input rows do not hold the integral term")
         n, widths = layout.n, layout.widths()
-        self.n, self.reference = n, tracker.reference
+        self.n, self.tracker, self.reference = n, tracker, tracker.reference
         self.table = tracker.plan_terms.reshape(len(tracker.plan_terms), 3 * n)  # (K+1, 3n)
         units = np.eye(layout.input_size)  # every unit input at once (the terms are batched)
         payload, payload_vel, uav, uav_vel = np.split(units, np.cumsum(widths)[:4], axis=1)[:4]
