@@ -194,14 +194,24 @@ class ObstacleSlots:
     def __init__(self, points: int, obstacles, count: int, mode: str = "sticky") -> None:
         self.obstacles, self.count, self.mode = tuple(obstacles), count, mode
         self.surfaces = SurfaceVectors(self.obstacles)
-        self.slot = np.full((points, count), -1, dtype=np.int64)  # obstacle index, -1 = free
+        self._slot = np.full((points, count), -1, dtype=np.int64)  # obstacle index, -1 = free
+        self._slot_lists: list[list[int]] | None = None  # the few-point path's copy, when newer than _slot
+
+    @property
+    def slot(self) -> np.ndarray:
+        """(P, K) the obstacle index each slot shows, -1 where it is free."""
+        if self._slot_lists is not None:  # the few-point path kept it in Python lists: write them back once
+            self._slot[:] = self._slot_lists
+            self._slot_lists = None
+        return self._slot
 
     def reset(self, rows: np.ndarray | None = None) -> None:
         """Free every slot of points ``rows`` (all if None)."""
+        slot = self.slot
         if rows is None:
-            self.slot[:] = -1
+            slot[:] = -1
         else:
-            self.slot[rows] = -1
+            slot[rows] = -1
 
     def __call__(self, points: np.ndarray, times=None) -> np.ndarray:
         """Slot values (P, 4K) float32 for points (P, 3) at ``times`` (P,) s (None: every
@@ -228,7 +238,7 @@ class ObstacleSlots:
         K, k = self.count, len(self.obstacles)
         m = min(K, k)
         values: list[float] = []
-        slots = self.slot.tolist()
+        slots = self._slot_lists if self._slot_lists is not None else self._slot.tolist()
         sqrt = math.sqrt
         for row, dist, slot in zip(vec, squares, slots):
             order = sorted(range(k), key=dist.__getitem__)  # stable, as the batched argsort
@@ -250,7 +260,7 @@ class ObstacleSlots:
                 w = 1.0 if w > 1.0 else w if w > 0.0 else 0.0
                 x, y, z = row[o]
                 values += (x * w, y * w, z * w, w)
-        self.slot[:] = slots  # one write back for every point
+        self._slot_lists = slots  # kept as lists until the array is asked for (the next few-point call reads them)
         return np.array(values, dtype=np.float32).reshape(len(vec), 4 * K)
 
     def _assign_batched(self, order: np.ndarray, dist: np.ndarray) -> None:
