@@ -122,3 +122,5 @@ def test_reference_holds_the_final_state():
     np.testing.assert_allclose(ref.payload_pos(100), ref.payload_pos(15))
     np.testing.assert_allclose(ref.payload_pos(np.array([0, 5]))[:, 1], [-1.5, -1.0])
     assert ref.uav(3)[0].shape == (3, 3)
+    k = np.array([0, 3, 14, 15, 40])
+    np.testing.assert_array_equal(ref.payload_next(k), ref.payload_pos(k + 1))  # the integral's table

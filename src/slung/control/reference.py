@@ -82,6 +82,15 @@ class Reference:
         """Planned payload positions (..., 3) m at steps k (...)."""
         return self.states[self.index(k), :3]
 
+    def payload_next(self, k: np.ndarray | int) -> np.ndarray:
+        """Planned payload positions (..., 3) m at the end of steps k (...): ``payload_pos(k + 1)``
+        from a table (the integral term's every step)."""
+        return self._payload_next[self.index(k)]
+
+    @cached_property
+    def _payload_next(self) -> np.ndarray:
+        return self.states[self.index(np.arange(self.steps + 1) + 1), :3]
+
     def payload_vel(self, k: np.ndarray | int) -> np.ndarray:
         """Planned payload velocities (..., 3) m/s at steps k (...)."""
         nq = self.nq

@@ -374,10 +374,10 @@ class Episodes:
         k = self.core.step_index  # (B,) int
         due = self._integral_step != k
         if due.all():  # (the usual case: every copy stepped; one op less than masking)
-            self.integral.update(self.reference.payload_pos(k + 1) - self.core.observed.payload)
+            self.integral.update(self.reference.payload_next(k) - self.core.observed.payload)
             self._integral_step[:] = k
         elif due.any():
-            self.integral.update(self.reference.payload_pos(k + 1) - self.core.observed.payload, where=due)
+            self.integral.update(self.reference.payload_next(k) - self.core.observed.payload, where=due)
             self._integral_step[due] = k[due]
         self._integral_version = self._version
         return self.integral.value

@@ -9,6 +9,7 @@ Covers what :func:`slung.learn.tracking.policy.build_policy` builds: the observa
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -68,7 +69,10 @@ def actor_tensors(policy: ActorCriticPolicy) -> tuple[torch.Tensor, ...]:
 def tensors_version(tensors: tuple[torch.Tensor, ...]) -> tuple[int, ...]:
     """A key that changes whenever one of ``tensors`` is written in place (an optimiser step,
     ``load_state_dict``): their version counters."""
-    return tuple(t._version for t in tensors)
+    return tuple(map(_VERSION, tensors))  # (a C loop: a generator costs ~3x as much per call)
+
+
+_VERSION = operator.attrgetter("_version")
 
 
 def numpy_forward(policy: ActorCriticPolicy, mean: np.ndarray, std: np.ndarray) -> NumpyForward | None:
