@@ -44,7 +44,7 @@ def student_steps(policy, scenario, plan, seed: int, options: dict) -> list[floa
     times = []
     env.reset(seed=seed)
     while True:
-        episodes._inputs = episodes._base = None  # the step's own observation made them: count them here
+        episodes.drop_state_caches()  # the step's own observation made them: count them here
         t0 = time.process_time()
         obs = episodes.agent_observations()[0] if policy.multiagent else episodes.observation()[0]
         if episodes.action in RESIDUAL:  # (the integral term, if any, was updated by the observation)

@@ -1,6 +1,8 @@
 """A few copies' observations as one affine map (:mod:`slung.envs.observe_affine`) equal the
 layout's own assembly to the bit, for both layouts and every optional part, and the env falls
-back to the assembly where the map does not apply (many copies, a non-finite state)."""
+back to the assembly where the map does not apply (many copies, a non-finite state); the
+tracker's thrusts as a map of the same rows (:mod:`slung.envs.tracker_affine`) equal the
+tracker's to rounding."""
 
 from __future__ import annotations
 
@@ -10,7 +12,8 @@ import numpy as np
 import pytest
 
 from slung.envs import observe
-from slung.envs.observe_affine import FEW_COPIES, AffineObservation, AffineTrackerBase
+from slung.envs.observe_affine import FEW_COPIES, AffineObservation
+from slung.envs.tracker_affine import AffineTrackerBase
 
 
 def _snap(rng, B: int, n: int) -> SimpleNamespace:

@@ -83,13 +83,11 @@ class Reference:
         return self.states[self.index(k), :3]
 
     def payload_next(self, k: np.ndarray | int) -> np.ndarray:
-        """Planned payload positions (..., 3) m at the end of steps k (...): ``payload_pos(k + 1)``
-        from a table (the integral term's every step)."""
-        return self._payload_next[self.index(k)]
-
-    @cached_property
-    def _payload_next(self) -> np.ndarray:
-        return self.states[self.index(np.arange(self.steps + 1) + 1), :3]
+        """Planned payload positions (..., 3) m at the end of steps k >= 0 (...), i.e.
+        ``payload_pos(k + 1)``, in one lookup (the integral term's every step): the targets'
+        payload column of :meth:`targets`' table."""
+        m = 6 * self.uav_pos.shape[1]
+        return self._target_table[self.index(k), m:m + 3]
 
     def payload_vel(self, k: np.ndarray | int) -> np.ndarray:
         """Planned payload velocities (..., 3) m/s at steps k (...)."""

@@ -113,6 +113,9 @@ class PlanTracker:
     Args:
         reference: the plan tabulated at the control rate.
         gains: :class:`TrackerGains`.
+
+    Both are fixed at construction (:attr:`plan_terms` is tabulated from them once): make a new
+    tracker for another plan or other gains.
     """
 
     def __init__(self, reference: Reference, gains: TrackerGains | None = None) -> None:
@@ -127,24 +130,12 @@ class PlanTracker:
         """Thrusts (B, n, 3) N at control steps k (B,) for the sensed UAV positions and
         velocities (B, n, 3) and payload position and velocity (B, 3); the targets are the
         plan's at the end of the step (k + 1), the feed-forward its thrust over the step (k)."""
-        g = self.gains
-        if self.plain:  # the PD alone: the plan's part of it read from a table, the state's added
-            force = self.state_terms(uav_pos, uav_vel, payload, payload_vel)
-            force += self.plan_terms[self.reference.index(k)]
+        # the base gains' PD: its plan terms from a table, plus its state terms
+        force = self.plan_terms[self.reference.index(k)] + self.state_terms(uav_pos, uav_vel, payload, payload_vel)
+        if self.plain:
             return force
-        pos_ref, vel_ref, p_ref, v_ref, thrust = self.reference.targets(k)
-        if thrust is None:
-            raise ValidationError("plan", "has no controls to tabulate thrusts from")
+        pos_ref, vel_ref, p_ref, v_ref, _ = self.reference.targets(k)
         payload_err, payload_rate_err = p_ref - payload, v_ref - payload_vel  # (B, 3)
-        # the cable error (pos_ref - p_ref) - (uav_pos - payload) is (pos_ref - uav_pos) - payload_err,
-        # so payload PD + cable PD = a PD on each UAV's position plus the gains' difference on the payload's
-        common = (g.kp_payload - g.kp_cable) * payload_err + (g.kd_payload - g.kd_cable) * payload_rate_err
-        force = g.kp_cable * (pos_ref - uav_pos)
-        force += thrust
-        force += g.kd_cable * (vel_ref - uav_vel)
-        force += common[:, None]
-        if not (self._radial or self._across):
-            return force
         cable_err = (pos_ref - p_ref[:, None]) - (uav_pos - payload[:, None])  # (B, n, 3)
         cable_rate_err = (vel_ref - v_ref[:, None]) - (uav_vel - payload_vel[:, None])
         if self._radial:
@@ -162,9 +153,10 @@ class PlanTracker:
 
     def state_terms(self, uav_pos: np.ndarray, uav_vel: np.ndarray, payload: np.ndarray,
                     payload_vel: np.ndarray) -> np.ndarray:
-        """The plain PD's terms (B, n, 3) N of the sensed state alone (linear in it; shapes as
-        for :meth:`__call__`)."""
+        """The base gains' PD terms (B, n, 3) N of the sensed state alone (linear in it; shapes as
+        for :meth:`__call__`; computed in float64)."""
         g = self.gains
+        uav_pos, uav_vel, payload, payload_vel = (np.asarray(a, float) for a in (uav_pos, uav_vel, payload, payload_vel))
         force = -g.kp_cable * uav_pos
         force -= g.kd_cable * uav_vel
         force -= ((g.kp_payload - g.kp_cable) * payload + (g.kd_payload - g.kd_cable) * payload_vel)[:, None]
@@ -172,8 +164,9 @@ class PlanTracker:
 
     @cached_property
     def plan_terms(self) -> np.ndarray:
-        """(K+1, n, 3) N the plain PD's terms of the plan alone at each step: its thrust plus the
-        gains times its targets."""
+        """(K+1, n, 3) N the base gains' PD terms of the plan alone at each step: its thrust plus
+        the gains times its targets (tabulated once: a tracker's reference and gains are fixed
+        at construction)."""
         g = self.gains
         pos_ref, vel_ref, p_ref, v_ref, thrust = self.reference.targets(np.arange(self.reference.steps + 1))
         if thrust is None:

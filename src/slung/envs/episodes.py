@@ -18,9 +18,10 @@ from slung.control import ExpertController, PayloadIntegral, PlanTracker, Refere
 from slung.envs import observe, task
 from slung.envs.config import ACTIONS, BACKENDS, TASKS, EnvConfig, check_choice
 from slung.envs.core import TransportCore
-from slung.envs.observe_affine import FEW_COPIES, AffineObservation, AffineTrackerBase, moderate
+from slung.envs.observe_affine import FEW_COPIES, AffineObservation, moderate
 from slung.envs.scenarios import plan_for
 from slung.envs.task import DeliveryWindow, reward_bound
+from slung.envs.tracker_affine import AffineTrackerBase
 from slung.errors import ValidationError
 from slung.infra._reduce import clip
 
@@ -101,7 +102,9 @@ class Episodes:
         self._check_integral(task)
         self._make_replanners()
         self._base: tuple[int, np.ndarray] | None = None  # (state version, residual base) of this step
-        self._version = 0  # counts steps and resets: the residual base is computed once per state
+        # counts steps and resets: what is computed from a state (the input rows, the integral's
+        # update, the residual base) is cached per version, so only step and reset may change it
+        self._version = 0
         self.tracker: PlanTracker | None = None
         if action in TRACKER_BASED:
             assert self.reference is not None  # a residual action has a plan (checked above)
@@ -127,7 +130,7 @@ class Episodes:
         self._uav_weight = (np.asarray(scenario.system.uav_mass) * scenario.system.g)[:, None]  # (n, 1) N
         self._lookahead = np.asarray(config.lookahead, dtype=int)[None]  # (1, L) steps
         self._track_cache: tuple[Reference, np.ndarray] | None = None  # (reference, _track_table)
-        self._step_cache: tuple[Reference | None, np.ndarray | None] | None = None  # (reference, _step_table)
+        self._step_cache: tuple[Reference | None, np.ndarray | None] | None = None  # (reference, _step_rows' table)
         self.obstacles = scenario.obstacles
         self.ended = np.zeros(num, dtype=np.int64)  # termination code of each copy's last step
         # the delivery test's goal: the plan's end point (where the planner puts the goal) in track
@@ -341,27 +344,29 @@ class Episodes:
 
     def _step_rows(self) -> np.ndarray:
         """Each copy's elapsed fraction and, in track, the plan's row of its step (B, 1 [+ W]):
-        one lookup in a table made once per reference, or (for a time limit of more than
-        :data:`STEP_TABLE_MAX` steps) put together now."""
+        one lookup in a table of :meth:`_rows_of_steps` made once per reference for steps 0..S
+        (S the time limit or the plan's last step, whichever is later; beyond S both parts are
+        S's), or for a time limit of more than :data:`STEP_TABLE_MAX` steps made now."""
         ref = self.reference if self.track else None
         if self._step_cache is None or self._step_cache[0] is not ref:
-            self._step_cache = (ref, self._step_table(ref))
+            steps = max(self.limit_steps, ref.steps if ref is not None else 0)
+            table = self._rows_of_steps(np.arange(steps + 1), ref) if steps <= STEP_TABLE_MAX else None
+            self._step_cache = (ref, table)
         table = self._step_cache[1]
         if table is None:
-            elapsed = self._elapsed()[:, None]
-            return np.concatenate([elapsed, self._track_rows()], axis=1) if ref is not None else elapsed
+            return self._rows_of_steps(self.core.step_index, ref)
         return table[clip(self.core.step_index, 0, len(table) - 1)]
 
-    def _step_table(self, ref: Reference | None) -> np.ndarray | None:
-        """(S+1, 1 [+ W]) the rows of :meth:`_step_rows` for steps 0..S, S the time limit or the
-        plan's last step, whichever is later (beyond S both parts are S's); None beyond
-        :data:`STEP_TABLE_MAX` steps."""
-        steps = max(self.limit_steps, ref.steps if ref is not None else 0)
-        if steps > STEP_TABLE_MAX:
-            return None
-        k = np.arange(steps + 1)
+    def _rows_of_steps(self, k: np.ndarray, ref: Reference | None) -> np.ndarray:
+        """The elapsed fraction and (with ``ref``) the plan's row of steps k (R,): (R, 1 [+ W])."""
         rows = np.minimum(k / self.limit_steps, 1.0)[:, None]
         return rows if ref is None else np.concatenate([rows, self._track_table()[ref.index(k)]], axis=1)
+
+    def drop_state_caches(self) -> None:
+        """Forget what was computed for the current state (input rows, residual base), so that
+        the next call computes it again (``benchmarks/dagger_compute.py`` times a step's work
+        from scratch); the integral term, updated once per state, is kept."""
+        self._inputs = self._base = None
 
     def integral_now(self) -> np.ndarray:
         """The integral term (B, 3) N in the state now: updated with the sensed payload's error
@@ -434,7 +439,7 @@ class Episodes:
     def _tracker_force(self) -> np.ndarray:
         """The plan tracker's thrusts (B, n, 3) N for the sensed states, plus the integral term in
         action residual-tracker-integral: for a few copies and the tracker's plain gains the
-        affine map of the observation's input rows (:class:`~slung.envs.observe_affine.AffineTrackerBase`)."""
+        affine map of the observation's input rows (:class:`~slung.envs.tracker_affine.AffineTrackerBase`)."""
         s, k = self.core.observed, self.core.step_index
         assert self.tracker is not None  # made for the tracker-based actions
         integral = self.action == TRACKER_INTEGRAL

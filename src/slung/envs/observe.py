@@ -199,7 +199,8 @@ class ObstacleSlots:
 
     @property
     def slot(self) -> np.ndarray:
-        """(P, K) the obstacle index each slot shows, -1 where it is free."""
+        """(P, K) the obstacle index each slot shows, -1 where it is free (an array taken before
+        a few-point call is not updated by it: ask for it again)."""
         if self._slot_lists is not None:  # the few-point path kept it in Python lists: write them back once
             self._slot[:] = self._slot_lists
             self._slot_lists = None
@@ -449,9 +450,10 @@ def _teammates(n: int) -> np.ndarray:
     return (np.arange(n)[:, None] + np.arange(1, n)[None]) % n
 
 
-def bounded(obs: np.ndarray) -> np.ndarray:
-    """``obs`` with NaN as 0 and every entry clipped to [-OBS_BOUND, OBS_BOUND] (in place)."""
-    if not np.isfinite(obs).all():
+def bounded(obs: np.ndarray, nan_free: bool = False) -> np.ndarray:
+    """``obs`` with NaN as 0 and every entry clipped to [-OBS_BOUND, OBS_BOUND] (in place);
+    ``nan_free``: the caller knows there is no NaN (the pass for one is skipped)."""
+    if not nan_free and not np.isfinite(obs).all():
         np.nan_to_num(obs, copy=False, nan=0.0)
     np.maximum(obs, -OBS_BOUND, out=obs)  # two ufuncs: np.clip's dtype checks cost more on small arrays
     return np.minimum(obs, OBS_BOUND, out=obs)

@@ -26,6 +26,8 @@ _ACTIVATIONS: dict[type, Callable[[np.ndarray], np.ndarray]] = {
 
 #: the observation normaliser's clamp of the standardised observation (ObsNormaliser's too)
 CLAMP = 10.0
+#: a tensor's version counter (bumped by every in-place write)
+_VERSION = operator.attrgetter("_version")
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,7 @@ class NumpyForward:
     layers: tuple[tuple[np.ndarray, np.ndarray, Callable[[np.ndarray], np.ndarray] | None], ...]
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (B, act) float32 of observations (B, obs) (a view of the product's rows)."""
         obs = np.asarray(obs, np.float32)
         rows = len(obs)
         # 3 (7, 11, ...) rows get a row of zeros: OpenBLAS's float32 product takes a slow path for a
@@ -70,9 +73,6 @@ def tensors_version(tensors: tuple[torch.Tensor, ...]) -> tuple[int, ...]:
     """A key that changes whenever one of ``tensors`` is written in place (an optimiser step,
     ``load_state_dict``): their version counters."""
     return tuple(map(_VERSION, tensors))  # (a C loop: a generator costs ~3x as much per call)
-
-
-_VERSION = operator.attrgetter("_version")
 
 
 def numpy_forward(policy: ActorCriticPolicy, mean: np.ndarray, std: np.ndarray) -> NumpyForward | None:

@@ -194,7 +194,7 @@ class TrackingPolicy:
         x, size = np.asarray(obs, dtype=np.float32), self.obs_size
         if x.ndim not in (1, 2) or x.shape[-1] != size:
             raise ValidationError("obs", f"needs shape ({size},) or (B, {size}), got {x.shape}")
-        if not math.isfinite(x.sum()) and not np.isfinite(x).all():  # (a finite sum is one op; it may overflow)
+        if not math.isfinite(x.sum(dtype=np.float64)):  # one op; a float32 array's float64 sum cannot overflow
             raise ValidationError("obs", "contains NaN or inf")
         fast = self._numpy_forward() if deterministic and self.numpy_inference else None
         if fast is not None:
