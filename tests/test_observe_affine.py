@@ -16,6 +16,11 @@ from slung.envs.observe_affine import FEW_COPIES, AffineObservation
 from slung.envs.tracker_affine import AffineTrackerBase
 
 
+def _step_rows(elapsed: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
+    """The elapsed fractions (B,) and the plan's rows (B, W) (None: no track task) as one input block."""
+    return elapsed[:, None] if rows is None else np.concatenate([elapsed[:, None], rows], axis=1)
+
+
 def _snap(rng, B: int, n: int) -> SimpleNamespace:
     return SimpleNamespace(payload=rng.normal(size=(B, 3)), payload_vel=rng.normal(size=(B, 3)),
                            uav=rng.normal(size=(B, n, 3)), uav_vel=rng.normal(size=(B, n, 3)),
@@ -44,7 +49,7 @@ def test_the_affine_map_is_the_assembly_to_the_bit(agents, n, track, thrust, int
         slots = lambda points, times, v=slot_values: v.reshape(len(points), -1)  # noqa: E731 - stands for ObstacleSlots
         assemble = observe.per_agent if agents else observe.centralised
         want = assemble(snap, goal, weight, (), K, elapsed, pieces, slots)
-        got = layout(layout.inputs(snap, weight, elapsed, rows, integral_term), slot_values)
+        got = layout(layout.inputs(snap, weight, _step_rows(elapsed, rows), integral_term), slot_values)
         assert got.dtype == np.float32 and got.shape == want.shape
         np.testing.assert_array_equal(got, want)
 
@@ -54,7 +59,7 @@ def test_the_map_bounds_as_the_assembly_does():
     layout = AffineObservation(False, 3, np.zeros(3), 1, 1, False)
     snap = _snap(rng, 1, 3)
     snap.payload[0, 0] = 1e6
-    got = layout(layout.inputs(snap, 1.0, np.zeros(1)), np.zeros((1, 4), np.float32))
+    got = layout(layout.inputs(snap, 1.0, _step_rows(np.zeros(1), None)), np.zeros((1, 4), np.float32))
     assert got[0, 0] == observe.OBS_BOUND and np.abs(got).max() <= observe.OBS_BOUND
 
 
@@ -105,7 +110,7 @@ def test_the_tracker_base_as_a_map_is_the_tracker_to_rounding(integral):
         snap, k = _snap(rng, 3, n), rng.integers(-2, tracker.reference.steps + 5, 3)
         term = rng.normal(size=(3, 3))
         rows = rng.normal(size=(3, observe.track_row_size(n, 3, False)))
-        z = layout.inputs(snap, weight, rng.uniform(0, 1, 3), rows, term / weight if integral else None)
+        z = layout.inputs(snap, weight, _step_rows(rng.uniform(0, 1, 3), rows), term / weight if integral else None)
         want = tracker(k, snap.uav, snap.uav_vel, snap.payload, snap.payload_vel)
         if integral:
             want = want + term[:, None]

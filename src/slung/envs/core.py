@@ -169,7 +169,7 @@ class TransportCore:
     def forces(self, a: np.ndarray) -> np.ndarray:
         """Thrust vectors (B, n, 3) N from checked actions (B, n, per_uav); advances the PID."""
         if self.action == "force":
-            return self.u_zero + a * (self.u_up if self._one_scale else np.where(a >= 0.0, self.u_up, self.u_down))
+            return self.u_zero + a * self._scale(a)
         s = self.observed  # the PID acts on what the sensors report
         assert s is not None, "measured at reset"
         pos_sp = s.uav + self.config.setpoint_pos_range * a[..., :3]
@@ -179,9 +179,12 @@ class TransportCore:
     def force_to_action(self, force: np.ndarray) -> np.ndarray:
         """Inverse of the force-action map, clipped to [-1, 1]: (B, n, 3) N -> (B, n, 3)."""
         d = force - self.u_zero
-        if self._one_scale:  # the bounds' midpoint at 0: one scale either side, no choice to make
-            return clip(d / self.u_up, -1.0, 1.0)
-        return clip(d / np.where(d >= 0.0, self.u_up, self.u_down), -1.0, 1.0)
+        return clip(d / self._scale(d), -1.0, 1.0)
+
+    def _scale(self, x: np.ndarray) -> np.ndarray:
+        """N per unit of action on the side of 0 each entry of ``x`` (B, n, 3) is on (one scale
+        either side when 0 is the bounds' midpoint: no choice to make)."""
+        return self.u_up if self._one_scale else np.where(x >= 0.0, self.u_up, self.u_down)
 
     def setpoint_to_action(self, pos_sp: np.ndarray, vel_sp: np.ndarray) -> np.ndarray:
         """Setpoints (B, n, 3) -> setpoint actions (B, n, 6), clipped to [-1, 1]."""

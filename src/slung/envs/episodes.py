@@ -321,10 +321,10 @@ class Episodes:
             pieces["payload_integral"] = self.integral_now() / self.weight
         return pieces
 
-    def _track_rows(self) -> np.ndarray:
-        """The plan's rows (B, width) of :meth:`_track_table` at each copy's step."""
+    def _track_rows(self, k: np.ndarray | None = None) -> np.ndarray:
+        """The plan's rows (R, width) of :meth:`_track_table` at steps k (R,) (default each copy's)."""
         assert self.reference is not None  # track: planned at construction
-        return self._track_table()[self.reference.index(self.core.step_index)]
+        return self._track_table()[self.reference.index(self.core.step_index if k is None else k)]
 
     def _track_table(self) -> np.ndarray:
         """(K+1, 3L + 6n [+ 3n]) the plan's observed part at each step k, made once per reference:
@@ -359,8 +359,8 @@ class Episodes:
 
     def _rows_of_steps(self, k: np.ndarray, ref: Reference | None) -> np.ndarray:
         """The elapsed fraction and (with ``ref``) the plan's row of steps k (R,): (R, 1 [+ W])."""
-        rows = np.minimum(k / self.limit_steps, 1.0)[:, None]
-        return rows if ref is None else np.concatenate([rows, self._track_table()[ref.index(k)]], axis=1)
+        rows = self._elapsed(k)[:, None]
+        return rows if ref is None else np.concatenate([rows, self._track_rows(k)], axis=1)
 
     def drop_state_caches(self) -> None:
         """Forget what was computed for the current state (input rows, residual base), so that
@@ -378,17 +378,17 @@ class Episodes:
             return self.integral.value
         k = self.core.step_index  # (B,) int
         due = self._integral_step != k
-        if due.all():  # (the usual case: every copy stepped; one op less than masking)
-            self.integral.update(self.reference.payload_next(k) - self.core.observed.payload)
-            self._integral_step[:] = k
-        elif due.any():
-            self.integral.update(self.reference.payload_next(k) - self.core.observed.payload, where=due)
-            self._integral_step[due] = k[due]
+        if due.any():
+            every = bool(due.all())  # the usual case: no mask to apply
+            self.integral.update(self.reference.payload_next(k) - self.core.observed.payload,
+                                 where=None if every else due)
+            self._integral_step[:] = k if every else np.where(due, k, self._integral_step)
         self._integral_version = self._version
         return self.integral.value
 
-    def _elapsed(self) -> np.ndarray:
-        return np.minimum(self.core.step_index / self.limit_steps, 1.0)
+    def _elapsed(self, k: np.ndarray | None = None) -> np.ndarray:
+        """The elapsed fraction of the time limit (R,) at steps k (R,) (default each copy's)."""
+        return np.minimum((self.core.step_index if k is None else k) / self.limit_steps, 1.0)
 
     def observation(self) -> np.ndarray:
         """Centralised observations (B, obs_size) float32, within +-:data:`~slung.envs.observe.OBS_BOUND`."""
@@ -419,7 +419,7 @@ class Episodes:
             return None
         if self._inputs is not None and self._inputs[0] == self._version:  # both layouts read the same row
             return self._inputs[1]
-        rows = self._affine_layout(agents).inputs_of_steps(
+        rows = self._affine_layout(agents).inputs(
             self.core.observed, self.weight, self._step_rows(),
             self.integral_now() / self.weight if self.config.observe_integral else None)
         z = rows if moderate(rows) else None

@@ -248,16 +248,12 @@ class ObstacleSlots:
                 kept = [o if o in members else -1 for o in slot]
                 incoming = iter([o for o in members if o not in kept])  # nearest first
                 slot[:] = [o if o >= 0 else next(incoming, -1) for o in kept]  # free slots in order
-            if m == k:  # every obstacle is in the set: weight 1
-                for o in slot:
-                    values += (0.0, 0.0, 0.0, 0.0) if o < 0 else (*row[o], 1.0)
-                continue
-            outside = sqrt(dist[order[m]])
+            outside = sqrt(dist[order[m]]) if m < k else None  # None: every obstacle is in the set
             for o in slot:
                 if o < 0:
                     values += (0.0, 0.0, 0.0, 0.0)
                     continue
-                w = (outside - sqrt(dist[o])) / SLOT_FADE
+                w = 1.0 if outside is None else (outside - sqrt(dist[o])) / SLOT_FADE
                 w = 1.0 if w > 1.0 else w if w > 0.0 else 0.0
                 x, y, z = row[o]
                 values += (x * w, y * w, z * w, w)

@@ -94,18 +94,11 @@ class AffineObservation:
             widths.append(3)
         return widths
 
-    def inputs(self, snap, weight: float, elapsed: np.ndarray, track_rows: np.ndarray | None = None,
-               integral: np.ndarray | None = None) -> np.ndarray:
+    def inputs(self, snap, weight: float, step_rows: np.ndarray, integral: np.ndarray | None = None) -> np.ndarray:
         """The input rows z (B, input_size) of the copies of ``snap`` (:class:`~slung.envs.core.Snapshot`):
-        ``weight`` m_p g (N), ``elapsed`` (B,), the plan's rows (B, W) and the integral term / (m_p g)
-        (B, 3) where the layout has them."""
-        B = len(snap.payload)
-        step_rows = elapsed.reshape(B, 1) if not self.track else np.concatenate([elapsed.reshape(B, 1), track_rows], 1)
-        return self.inputs_of_steps(snap, weight, step_rows, integral)
-
-    def inputs_of_steps(self, snap, weight: float, step_rows: np.ndarray, integral: np.ndarray | None = None) -> np.ndarray:
-        """:meth:`inputs` with the elapsed fraction and the plan's row of each copy's step in one
-        array ``step_rows`` (B, 1 [+ W]) (an env tabulates them per step)."""
+        ``weight`` m_p g (N), ``step_rows`` (B, 1 [+ W]) each copy's elapsed fraction and, in the
+        track task, the plan's row of its step, and the integral term / (m_p g) (B, 3) where the
+        layout has it."""
         B = len(snap.payload)
         parts = [snap.payload, snap.payload_vel, snap.uav.reshape(B, -1), snap.uav_vel.reshape(B, -1),
                  snap.tension / weight, step_rows]
