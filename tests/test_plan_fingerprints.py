@@ -10,8 +10,13 @@ the file again, with one command:
     SLUNG_COMPILE=0 PYTHONHASHSEED=0 .venv/bin/python tests/test_plan_fingerprints.py --record
 
 IPOPT's path depends on CasADi's release (its IPOPT and MUMPS builds), and the last digits on
-the machine's BLAS, so the file names the release and machine it was recorded on and the test
-is skipped, saying so, on another release.
+the BLAS kernels the CPU gets (OpenBLAS picks them by instruction set: on a second machine of
+the same packages every case moved at 1e-9, and IPOPT's iterations with it), so the file names
+the release it was recorded on (the test is skipped, saying so, on another release) and keeps a
+record per CPU (:func:`cpu_key`); ``cases`` is the one for a CPU without its own. Another CPU,
+with no change to the planner, adds its own record:
+
+    SLUNG_COMPILE=0 PYTHONHASHSEED=0 .venv/bin/python tests/test_plan_fingerprints.py --add-cpu
 
 The scenarios are planned once per session (:func:`plans`): the cases that share a problem
 shape build it once (the planner cache), so the five solves cost about what five plans cost.
@@ -67,6 +72,26 @@ def fingerprint(case: dict) -> dict:
             **{name: digest(vectors[name]) for name in ("x", "lam_g", "lam_x")}}
 
 
+def cpu_key() -> str:
+    """The machine and a hash of the flags its CPU reports (``x86_64-<12 hex>``; the machine
+    alone where they cannot be read): the instruction sets decide the BLAS kernels, and so the
+    last digits. A finer key than needed; a CPU that reports other flags falls back to the
+    default record."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return platform.machine()
+    flags = next((line.split(":", 1)[1].split() for line in lines if line.startswith("flags")), None)
+    if not flags:
+        return platform.machine()
+    return f"{platform.machine()}-{hashlib.sha256(' '.join(sorted(flags)).encode()).hexdigest()[:12]}"
+
+
+def expected_cases() -> dict:
+    """The recorded cases of this CPU, else the default record."""
+    return RECORDED.get("cpus", {}).get(cpu_key(), RECORDED["cases"])
+
+
 def recorded() -> dict:
     return json.loads(FINGERPRINTS.read_text()) if FINGERPRINTS.exists() else {"casadi": None, "cases": {}}
 
@@ -79,7 +104,7 @@ RECORDED = recorded()
 @pytest.mark.parametrize("case", CASES, ids=case_id)
 def test_plans_keep_their_fingerprints(case):
     assert os.environ.get("SLUNG_COMPILE") == "0", "fingerprints are recorded on CasADi's VM"
-    expected = RECORDED["cases"][case_id(case)]
+    expected = expected_cases()[case_id(case)]
     got = fingerprint(case)
     # t_N and iterations first: the most telling message when a plan moved
     assert (got["status"], got["iterations"], got["t_final"]) == (
@@ -87,21 +112,28 @@ def test_plans_keep_their_fingerprints(case):
     assert got == expected
 
 
-def record() -> None:
-    """Plan every case again and write the file (temporary file, then rename)."""
+def record(add_cpu: bool = False) -> None:
+    """Plan every case again and write the file (temporary file, then rename): the default
+    record and this CPU's, every other CPU's dropped (a deliberate change moved them all); with
+    ``add_cpu`` only this CPU's record, beside the others."""
     from slung.infra.atomic import atomic_write_text
 
     cases = {}
     for case in CASES:
         cases[case_id(case)] = fingerprint(case)
         print(case_id(case), cases[case_id(case)], flush=True)
-    atomic_write_text(FINGERPRINTS, json.dumps({"casadi": casadi.__version__, "numpy": np.__version__,
-                                                "machine": platform.machine(), "cases": cases}, indent=1) + "\n")
+    old = recorded()
+    if add_cpu and old["casadi"] != casadi.__version__:
+        sys.exit(f"recorded with CasADi {old['casadi']}: record all again (--record), not --add-cpu")
+    doc = old if add_cpu else {"casadi": casadi.__version__, "numpy": np.__version__,
+                                "machine": platform.machine(), "cases": cases}
+    doc["cpus"] = {**(old.get("cpus", {}) if add_cpu else {}), cpu_key(): cases}
+    atomic_write_text(FINGERPRINTS, json.dumps(doc, indent=1) + "\n")
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] != ["--record"]:
-        sys.exit(f"usage: {sys.argv[0]} --record   (plans every case again and rewrites {FINGERPRINTS.name})")
+    if sys.argv[1:] not in (["--record"], ["--add-cpu"]):
+        sys.exit(f"usage: {sys.argv[0]} --record | --add-cpu   (plans every case again and rewrites {FINGERPRINTS.name})")
     if os.environ.get("SLUNG_COMPILE") != "0":
         sys.exit("record on CasADi's VM, as the tests run: SLUNG_COMPILE=0")
-    record()
+    record(add_cpu=sys.argv[1] == "--add-cpu")
