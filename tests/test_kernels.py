@@ -16,7 +16,8 @@ SHAPES = [ProblemShape(2, 2, 10, 4, "dual", "rk4"), ProblemShape(3, 1, 8, 3, "du
           ProblemShape(3, 2, 3, 4, "distance", "rk4"), ProblemShape(2, 0, 10, 3, "dual", "rk4"),
           ProblemShape(2, 1, 10, 3, "dual", "rk4", interior_points=0, angle_rate_rows=True),
           ProblemShape(4, 1, 3, 3, "distance", "euler", steps=2, cable_samples=2, interior_points=1),
-          ProblemShape(2, 1, 10, 1, "dual", "euler")]  # N = 1: no interior node
+          ProblemShape(2, 1, 10, 1, "dual", "euler"),  # N = 1: no interior node
+          ProblemShape(2, 1, 10, 3, "dual", "rk4", moving=True, soft_ranges=True)]  # the range slacks in both kernels
 
 
 def _values(f: ca.Function, *args) -> list[np.ndarray]:
@@ -37,7 +38,7 @@ def _assert_same_derivatives(planner: Planner, derivatives: dict[str, ca.Functio
             np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-10 * max(1.0, np.abs(b).max()), err_msg=name)
 
 
-@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: f"{s.collision}-{s.integrator}-n{s.n}-obs{s.n_obstacles}-N{s.nodes}"
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: f"{s.collision}-{s.integrator}-n{s.n}-obs{s.n_obstacles}-N{s.nodes}{'-soft' if s.soft_ranges else ''}"
                          f"-ip{s.interior_points}{'-rates' if s.angle_rate_rows else ''}")
 def test_kernel_derivatives_equal_casadis_own_for_the_whole_nlp(shape, rng):
     """Uncompiled kernels, so no compiler is needed: the assembly (gather, map, scatter-add of

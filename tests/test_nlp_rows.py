@@ -24,11 +24,14 @@ SHAPES = [ProblemShape(n, 2, 10, 4, collision, integrator, steps=steps, interior
           for n, collision, moving in itertools.product((2, 3, 4), ("dual", "distance"), (False, True))
           for integrator, steps, points, rates in [("rk4", 1, 3, False) if (n + moving) % 2 else ("euler", 2, 1, True)]]
 SHAPES += [ProblemShape(3, 0, 10, 4, collision, "rk4") for collision in ("dual", "distance")]
+# soft swing ranges: the node rows and the slacks between the nodes
+SHAPES += [ProblemShape(2, 2, 10, 4, "dual", "rk4", moving=True, soft_ranges=True),
+           ProblemShape(3, 1, 10, 4, "distance", "euler", steps=2, interior_points=1, soft_ranges=True)]
 
 
 def shape_id(s: ProblemShape) -> str:
     return (f"n{s.n}-K{s.n_obstacles}-{s.collision}-{'moving' if s.moving else 'static'}-{s.integrator}"
-            f"{s.steps}-h{s.interior_points}{'-rates' if s.angle_rate_rows else ''}")
+            f"{s.steps}-h{s.interior_points}{'-rates' if s.angle_rate_rows else ''}{'-soft' if s.soft_ranges else ''}")
 
 
 class _Symbolic(Planner):

@@ -222,7 +222,7 @@ def verify(plan, *, substeps: int = 20, tolerances: dict[str, float] | None = No
     tensions = model.tension(q, qd, controls)
     checks += _safety_checks(sc, times, clearance, separation, pairs, tensions, tol)
     checks.append(_floor_check(sc, times, q, tol))
-    checks += _state_checks(sc, times, q, qd, tol)
+    checks += _state_checks(sc, times, q, qd, tol, _range_slack(plan, times))
     checks += _control_checks(sc, plan_controls, tol)
     return Report(checks=tuple(checks), times=times, states=states, plan=plan,
                   open_loop=open_loop, clearance=clearance, separation=separation, tensions=tensions,
@@ -305,19 +305,35 @@ def _floor_check(sc, times, q, tol) -> Check:
                  tol["distance_m"], f"cable body {i}, t={times[t]:.2f} s")
 
 
-def _state_checks(sc, times, q, qd, tol) -> list[Check]:
+def _range_slack(plan, times: np.ndarray) -> np.ndarray:
+    """How far past its swing ranges (rad, column 0) and payload velocity limit (m/s, column 1)
+    a plan made with soft ranges may be at ``times`` (M, 2): its nodes' slacks, linear between
+    the nodes (zeros for a plan of hard ranges)."""
+    slack = getattr(plan, "multipliers", {}).get("range_slack")
+    if slack is None:
+        return np.zeros((len(times), 2))
+    slack = np.asarray(slack, float).reshape(len(plan.times), 2)
+    node_times = np.asarray(plan.times, float)
+    return np.stack([np.interp(times, node_times, slack[:, c]) for c in range(2)], axis=1)
+
+
+def _state_checks(sc, times, q, qd, tol, allowance: np.ndarray) -> list[Check]:
+    """The swing ranges and the payload velocity limit, each widened by the plan's soft-range
+    ``allowance`` (M, 2: rad, m/s)."""
     lim = sc.limits
     lo, hi = sc.angle_bounds()
     angles = q[:, 3:]
-    outside = np.maximum(lo - angles, angles - hi)  # > 0 outside the range
+    outside = np.maximum(lo - angles, angles - hi) - allowance[:, :1]  # > 0 outside the range (and its slack)
     t, j = np.unravel_index(np.argmax(outside), outside.shape)
     name = f"{'alpha' if j % 2 == 0 else 'beta'}_{j // 2}"
+    soft = ", past the plan's soft-range slack" if np.any(allowance > 0) else ""
     out = [Check("swing_range_excess", float(outside[t, j]), 0.0, "<=", "rad", tol["angle_rad"],
-                 f"{name}, t={times[t]:.2f} s")]
-    ratio = np.abs(qd[:, :3]) / np.asarray(lim.payload_velocity_max)
+                 f"{name}, t={times[t]:.2f} s{soft}")]
+    speed = np.abs(qd[:, :3]) - allowance[:, 1:]  # the velocity slack taken off
+    ratio = speed / np.asarray(lim.payload_velocity_max)
     t, a = np.unravel_index(np.argmax(ratio), ratio.shape)
-    out.append(Check("payload_speed_max", float(abs(qd[t, a])), float(lim.payload_velocity_max[a]), "<=",
-                     "m/s", tol["velocity_mps"], f"axis {'xyz'[a]}, t={times[t]:.2f} s"))
+    out.append(Check("payload_speed_max", float(speed[t, a]), float(lim.payload_velocity_max[a]), "<=",
+                     "m/s", tol["velocity_mps"], f"axis {'xyz'[a]}, t={times[t]:.2f} s{soft}"))
     return out
 
 

@@ -19,7 +19,7 @@ from slung.planner import collision as col
 from slung.planner.floor import payload_floor
 from slung.planner.guess import WARM_START_OPTIONS, start_state, time_lower_bound
 from slung.planner.layout import scalar_values, velocity_size
-from slung.planner.problem import Planner
+from slung.planner.problem import RANGE_SLACK_ROOM, Planner
 from slung.planner.transcription import stage_accelerations
 
 
@@ -64,7 +64,10 @@ def bounds(planner: Planner, scenario, opts: dict[str, Any],
     """Variable bounds ``(lbw, ubw)`` (nw,): t_N between the straight-line lower bound and
     ``t_final_max_factor`` times it, node 0 fixed at ``start`` (nx,; default the scenario's
     start at rest), the goal at rest, the state ranges between, thrusts in weights, OBCA
-    multipliers >= 0."""
+    multipliers >= 0; with soft ranges the interior nodes' angles and payload velocity are left
+    to the end-range rows within the ranges widened by the start's excess plus
+    :data:`RANGE_SLACK_ROOM`, and the slacks lie between 0 and that (the goal's 0: it lies
+    within the ranges)."""
     sys, N, nq, w = scenario.system, planner.shape.nodes, planner.nq, planner.layout.w
     lbw, ubw = np.full(planner.nw, -np.inf), np.full(planner.nw, np.inf)
     t_lb = time_lower_bound(scenario, start)
@@ -74,6 +77,14 @@ def bounds(planner: Planner, scenario, opts: dict[str, Any],
     X_lo, X_hi = np.tile(x_lo, (N + 1, 1)), np.tile(x_hi, (N + 1, 1))
     X_lo[0] = X_hi[0] = start_state(scenario, start)
     X_lo[N] = X_hi[N] = np.concatenate([scenario.goal.q(), np.zeros(nq)])
+    if planner.shape.soft_ranges:  # the end-range rows hold the nodes; the bounds only keep them sane
+        cap = range_excess(scenario, X_lo[:1], opts)[0] + RANGE_SLACK_ROOM  # (2,): rad, m/s
+        widen = np.concatenate([np.full(nq - 3, cap[0]), np.full(3, cap[1])])
+        X_lo[1:N, 3: 3 + nq] -= widen
+        X_hi[1:N, 3: 3 + nq] += widen
+        w.range_slack.view(lbw)[:] = 0.0
+        w.range_slack.view(ubw)[:] = cap
+        w.range_slack.view(ubw)[-1] = 0.0
     w.states.view(lbw)[:], w.states.view(ubw)[:] = X_lo, X_hi
     weight = control_weight(sys)
     u_lo, u_hi = (b / weight for b in scenario.thrust_bounds())
@@ -96,9 +107,22 @@ def initial_point(planner: Planner, scenario, kept: list[int], guess: dict[str, 
     w.controls.view(w0)[:] = np.asarray(guess["controls"], float) / weight
     w.stage_accelerations.view(w0)[:] = guess_accelerations(planner, scenario, guess)
     w.end_accelerations.view(w0)[:] = end_accelerations(scenario, guess)
+    if s.soft_ranges:
+        w.range_slack.view(w0)[:] = range_excess(scenario, states, opts)
     if s.collision == "dual" and s.n_obstacles and opts["multiplier_guess"] == "face":
         w.multipliers.view(w0)[:] = face_multipliers(planner, scenario, kept, states, opts, float(guess["t_final"]))
     return w0
+
+
+def range_excess(scenario, states: np.ndarray, opts: dict[str, Any]) -> np.ndarray:
+    """How far each state (M, nx) lies past its ranges (M, 2): its farthest swing angle (rad)
+    and payload velocity component (m/s), 0 within them: the slacks that make ``states`` meet
+    the soft ranges."""
+    nq = scenario.system.nq
+    lo, hi = state_bounds(scenario, opts)
+    x = np.asarray(states, float)
+    out = np.maximum(lo[3: 3 + nq] - x[:, 3: 3 + nq], x[:, 3: 3 + nq] - hi[3: 3 + nq])
+    return np.maximum(np.stack([out[:, : nq - 3].max(axis=1), out[:, nq - 3:].max(axis=1)], axis=1), 0.0)
 
 
 def face_multipliers(planner: Planner, scenario, kept: list[int], states: np.ndarray,

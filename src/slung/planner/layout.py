@@ -8,7 +8,10 @@ Decision vector, in order (N intervals, nq = 3 + 2n, nx = 2 nq, nu = 3n, :mod:`s
 
     t_final (1) | states (N+1, nx) | controls (N, nu), in units of each UAV's weight m_i g |
     stage_accelerations (N, stages, nq) | end_accelerations (N, nq) |
-    multipliers (N-1, K, n, rows + 6): the dual model's [lambda, mu] per (node, obstacle, cuboid)
+    multipliers (N-1, K, n, rows + 6): the dual model's [lambda, mu] per (node, obstacle, cuboid) |
+    range_slack (N+1, 2): with soft ranges, how far each node's swing angles (rad, column 0) and
+        payload velocity (m/s, column 1) may lie past their ranges, at a cost in the objective
+        (an exact penalty; empty otherwise)
 
 Parameter vector, in order::
 
@@ -23,9 +26,15 @@ the N intervals' rows, one interval after another, then the N-1 interior nodes' 
     interval k: stage_residuals (stages nq, = 0) | continuity (nx, = 0) | end_residual (nq, = 0) |
         end_tension (n) | per sub-step j: substep<j>.tension (n), and for j > 0 the path point
         substep<j>.{range_lo, range_hi, separation} | per Hermite point j:
-        hermite<j>.{range_lo, range_hi, separation} | tilt (n)
+        hermite<j>.{range_lo, range_hi, separation} | tilt (n) | with soft ranges:
+        end_range_lo, end_range_hi (nq)
     node k:     separation (n(n-1)/2) | clearance: dual (K, n) x [distance, certificate (3, = 0),
         norm]; distance (K,) x [distance (1 + n (cable_samples + 1))]
+
+With soft ranges (``ProblemShape.soft_ranges``) each interval also has ``end_range_lo`` and
+``end_range_hi`` (nq - 3 + 3): node k+1's swing angles and payload velocity within their ranges
+widened by that node's slacks (they hold the nodes in place of variable bounds), and the rows
+between the nodes are widened by the slacks interpolated between the interval's two nodes.
 
 Rows are ``>= 0`` unless declared otherwise. The build supplies each block's expression by name
 (:meth:`RowCollector.add`) and is checked against this declaration, so adding a parameter, a
@@ -221,6 +230,8 @@ def interval_rows(shape, stages: int) -> list[Row]:
     for j, _ in enumerate(interior_taus(shape.interior_points, shape.steps) if shape.interior_points else []):
         rows += _path_point(f"hermite{j}", bounded, pairs)
     rows.append(Row("tilt", n))  # tan^2(tilt) u_z^2 - |u_xy|^2 >= 0
+    if shape.soft_ranges:  # node k+1: x - (lo - slack) >= 0, (hi + slack) - x >= 0
+        rows += [Row("end_range_lo", nq), Row("end_range_hi", nq)]
     return rows
 
 
@@ -348,7 +359,8 @@ class NlpLayout:
         from slung.planner.transcription import stages_per_interval
 
         stages = stages_per_interval(shape.integrator, shape.steps)
-        layout = cls.of(shape.n, shape.nodes, shape.n_obstacles, shape.rows, shape.collision, stages, shape.moving)
+        layout = cls.of(shape.n, shape.nodes, shape.n_obstacles, shape.rows, shape.collision, stages, shape.moving,
+                        shape.soft_ranges)
         return dataclasses.replace(layout, g=NlpRows(shape, stages))
 
     @property
@@ -365,10 +377,11 @@ class NlpLayout:
 
     @classmethod
     def of(cls, n: int, nodes: int, n_obstacles: int, rows: int, collision: str, stages: int,
-           moving: bool = False) -> NlpLayout:
+           moving: bool = False, soft_ranges: bool = False) -> NlpLayout:
         """The layout for ``n`` UAVs, ``nodes`` intervals, ``n_obstacles`` obstacles in the NLP
         (``rows`` half-spaces each, dual model; with their velocities when ``moving``),
-        ``stages`` acceleration sets per interval."""
+        ``stages`` acceleration sets per interval (with the nodes' range slacks when
+        ``soft_ranges``)."""
         nq, nx, nu, N = coordinate_size(n), state_size(n), control_size(n), nodes
         per_triple = rows + 6
         triples = (N - 1, n_obstacles, n, per_triple) if collision == "dual" else (0,)
@@ -376,7 +389,7 @@ class NlpLayout:
         per_obstacle = obstacle.size
         w = Blocks(("t_final", (1,)), ("states", (N + 1, nx)), ("controls", (N, nu)),
                    ("stage_accelerations", (N, stages, nq)), ("end_accelerations", (N, nq)),
-                   ("multipliers", triples))
+                   ("multipliers", triples), ("range_slack", (N + 1 if soft_ranges else 0, 2)))
         p = Blocks(("theta", (parameter_blocks(n).size,)), ("scalars", (len(SCALARS),)),
                    ("obstacles", (n_obstacles, per_obstacle)), ("x_lo", (nx - 3,)), ("x_hi", (nx - 3,)))
         return cls(n, nodes, n_obstacles, stages, per_triple, per_obstacle, w, p, obstacle)

@@ -38,6 +38,7 @@ class PlannerOptions(TypedDict, total=False):
     angle_margin: float
     interior_points: int
     angle_rate_rows: bool
+    soft_ranges: bool
     verify: bool
     verify_substeps: int
     ipopt: dict[str, Any]
@@ -64,6 +65,7 @@ DEFAULT_OPTIONS: PlannerOptions = {
     "verify_substeps": 20,    # RK4 steps per interval of the verify every converged plan passes (slung.verify's substeps)
     "interior_points": 3,     # Hermite points per interval with angle/velocity/separation limits
     "angle_rate_rows": False,  # True: the never-active angle-rate rows of older NLPs (ProblemShape)
+    "soft_ranges": False,     # True: swing ranges as soft constraints (a plan from a state past them: the least-violating one)
     "ipopt": {},
 }
 
@@ -105,7 +107,7 @@ def check_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
     for key, allowed in (("multiplier_guess", MULTIPLIER_GUESSES), ("floor", FLOOR_MODES)):
         if opts[key] not in allowed:
             raise ValidationError(f"options.{key}", f"must be one of {', '.join(allowed)}, got {opts[key]!r}")
-    for key in ("angle_rate_rows", "verify"):
+    for key in ("angle_rate_rows", "soft_ranges", "verify"):
         if not isinstance(opts[key], (bool, np.bool_)):
             raise ValidationError(f"options.{key}", f"must be True or False, got {opts[key]!r}")
     from slung.planner.ipopt_options import check_ipopt

@@ -90,6 +90,18 @@ class ProblemShape:
     angle_rate_rows: bool = False
     # Obstacles moving at constant velocity: node k's clearance rows see them at t_k = k t_N / N
     moving: bool = False
+    # Swing ranges and the payload velocity limit as soft constraints: two slacks per node (rad,
+    # m/s) past them at RANGE_SLACK_WEIGHT in the objective (a re-plan from a disturbed state;
+    # docs/design-notes/soft-ranges.md)
+    soft_ranges: bool = False
+
+
+#: seconds of t_N one radian (or m/s) of slack past a range costs, per node (an exact penalty:
+#: far above what widening a range by that much could save, so a plan takes only what it needs)
+RANGE_SLACK_WEIGHT = 10.0
+#: rad (m/s) a node's slack may exceed the start's own excess past the ranges (room for a swing
+#: that carries on outwards; unbounded slacks let IPOPT wander to angles where the model is NaN)
+RANGE_SLACK_ROOM = 0.2
 
 
 def hermite_state(x0, x1, a0, a1, h, tau: float):
@@ -276,7 +288,8 @@ class Planner:
             self._parameter_symbols(ca.SX.sym("p", self.np)), w=w, t_final=b.t_final.item(w),
             Us=[b.controls.at(w, k) for k in range(N)], X=[b.states.at(w, k) for k in range(N + 1)],
             acc=[[b.stage_accelerations.at(w, k, j) for j in range(self.stages)] for k in range(N)],
-            acc_end=[b.end_accelerations.at(w, k) for k in range(N)])
+            acc_end=[b.end_accelerations.at(w, k) for k in range(N)],
+            slack=[b.range_slack.at(w, k) for k in range(N + 1)] if self.shape.soft_ranges else None)
 
     def _parameter_symbols(self, p: ca.SX) -> SimpleNamespace:
         """Named slices of the parameter vector ``p`` (np,), every scalar by its declared name
@@ -305,18 +318,22 @@ class Planner:
         Returns ``(rows, columns)``: ``rows(y (ny,), p (np,)) -> (ni,)`` are exactly the rows
         ``k ni .. (k+1) ni - 1`` of ``g`` when ``y = w[columns[:, k]]``; ``columns`` (ny, N)
         holds the indices in ``w`` of ``[t_N, x_k, x_{k+1}, u_k, stage accelerations, end
-        acceleration]`` for each interval k."""
+        acceleration]`` (with soft ranges also the slacks (2,) of nodes k and k+1) for each interval k."""
         N, nx, nu, nq, st, b = self.shape.nodes, self.nx, self.nu, self.nq, self.stages, self.layout.w
         t_final, x0, x1 = ca.SX.sym("t_final"), ca.SX.sym("x0", nx), ca.SX.sym("x1", nx)
         u, acc, acc_end = ca.SX.sym("u", nu), ca.SX.sym("acc", st * nq), ca.SX.sym("acc_end", nq)
+        soft = self.shape.soft_ranges
+        slack = ca.SX.sym("slack", 4 if soft else 0)
         sy = self._with_variables(self._parameter_symbols(ca.SX.sym("p", self.np)), t_final=t_final, X=[x0, x1],
-                                  Us=[u], acc=[[acc[j * nq: (j + 1) * nq] for j in range(st)]], acc_end=[acc_end])
+                                  Us=[u], acc=[[acc[j * nq: (j + 1) * nq] for j in range(st)]], acc_end=[acc_end],
+                                  slack=[slack[0:2], slack[2:4]] if soft else None)
         rows = RowCollector(self.rows.interval)
         self._interval(rows.add, sy, 0)
-        y = ca.vertcat(t_final, x0, x1, u, acc, acc_end)
+        y = ca.vertcat(t_final, x0, x1, u, acc, acc_end, slack)
+        slack_of = (lambda k: b.range_slack.indices()[2 * k: 2 * k + 4]) if soft else (lambda k: np.zeros(0, int))
         columns = np.stack([np.concatenate([b.t_final.indices(), b.states.indices(k), b.states.indices(k + 1),
                                             b.controls.indices(k), b.stage_accelerations.indices(k),
-                                            b.end_accelerations.indices(k)])
+                                            b.end_accelerations.indices(k), slack_of(k)])
                             for k in range(N)], axis=1)
         return ca.Function("slung_interval", [y, sy.p], [rows.rows()]), columns
 
@@ -366,16 +383,29 @@ class Planner:
         for j, (xs, _, tension_s) in enumerate(substeps):
             add(f"substep{j}.tension", tension_s - sy.t_min)
             if j > 0:  # between the nodes, where no variable bound applies
-                self._path_point(add, f"substep{j}", sy, xs)
+                self._path_point(add, f"substep{j}", sy, xs, self._slack_between(sy, k, j / s.steps))
         if s.interior_points:
             a0 = substeps[0][1]
             for j, tau in enumerate(interior_taus(s.interior_points, s.steps)):
-                self._path_point(add, f"hermite{j}", sy, hermite_state(X[k], X[k + 1], a0, sy.acc_end[k], sy.dt, tau))
+                self._path_point(add, f"hermite{j}", sy, hermite_state(X[k], X[k + 1], a0, sy.acc_end[k], sy.dt, tau),
+                                 self._slack_between(sy, k, tau))
         tilt = []
         for i in range(s.n):
             ux, uy, uz = sy.Us[k][3 * i], sy.Us[k][3 * i + 1], sy.Us[k][3 * i + 2]
             tilt.append(sy.tan2_tilt * uz * uz - ux * ux - uy * uy)  # |u_xy| <= tan(tilt) u_z (u_z >= 0 by bounds)
         add("tilt", ca.vertcat(*tilt))
+        if s.soft_ranges:  # node k+1 within its ranges widened by its slacks
+            end = X[k + 1][3: 3 + self.nq]  # swing angles, payload velocity
+            widen = self._widening(sy.slack[k + 1], self.nq)
+            add("end_range_lo", end - sy.x_lo[: self.nq] + widen)
+            add("end_range_hi", sy.x_hi[: self.nq] - end + widen)
+
+    def _widening(self, slack, bounded: int):
+        """What soft ranges add to the range rows of ``x[3: 3 + bounded]``: the angle slack
+        (rad) on every swing angle, the velocity slack (m/s) on the payload velocity, none on
+        the angle rates."""
+        angles, rest = self.nq - 3, bounded - self.nq
+        return ca.vertcat(ca.repmat(slack[0], angles, 1), ca.repmat(slack[1], 3, 1), ca.SX.zeros(rest))
 
     def _node(self, add, sy: SimpleNamespace, k: int, q, w, t_k) -> None:
         """Interior node k's rows (:func:`slung.planner.layout.node_rows`) at configuration
@@ -385,17 +415,31 @@ class Planner:
         self._collision(add, k, q, sy.lengths, sy.half_width, sy.end_margin, sy.obs, w, sy.d_s, t_k)
 
     def _objective(self, sy: SimpleNamespace):
-        """t_N plus the thrust-smoothing term ``reg sum_k |u_{k+1} - u_k|^2 / N``."""
+        """t_N plus the thrust-smoothing term ``reg sum_k |u_{k+1} - u_k|^2 / N``, and with soft
+        ranges :data:`RANGE_SLACK_WEIGHT` times the nodes' slacks."""
         N = self.shape.nodes
-        if N < 2:
-            return sy.t_final
-        return sy.t_final + sy.regularization * sum(ca.sumsqr(sy.Us[k + 1] - sy.Us[k]) for k in range(N - 1)) / N
+        f = sy.t_final
+        if N >= 2:
+            f = f + sy.regularization * sum(ca.sumsqr(sy.Us[k + 1] - sy.Us[k]) for k in range(N - 1)) / N
+        if sy.slack is not None:
+            f = f + RANGE_SLACK_WEIGHT * ca.sum1(ca.vertcat(*sy.slack))  # rad and m/s alike
+        return f
 
-    def _path_point(self, add, prefix: str, sy: SimpleNamespace, xs) -> None:
-        """Swing-angle and velocity ranges and UAV separation at a point between the nodes."""
+    @staticmethod
+    def _slack_between(sy: SimpleNamespace, k: int, tau: float):
+        """The range slacks (2,) at the fraction ``tau`` of interval k (linear between its
+        nodes'), or None without soft ranges."""
+        if sy.slack is None:
+            return None
+        return (1.0 - tau) * sy.slack[k] + tau * sy.slack[k + 1]
+
+    def _path_point(self, add, prefix: str, sy: SimpleNamespace, xs, slack=None) -> None:
+        """Swing-angle and velocity ranges and UAV separation at a point between the nodes; with
+        soft ranges the ranges widened by ``slack`` (2,: rad, m/s)."""
         bounded = self.rows.interval[f"{prefix}.range_lo"].row.size  # angles and payload velocity
-        add(f"{prefix}.range_lo", xs[3: 3 + bounded] - sy.x_lo[:bounded])
-        add(f"{prefix}.range_hi", sy.x_hi[:bounded] - xs[3: 3 + bounded])
+        widen = 0.0 if slack is None else self._widening(slack, bounded)
+        add(f"{prefix}.range_lo", xs[3: 3 + bounded] - sy.x_lo[:bounded] + widen)
+        add(f"{prefix}.range_hi", sy.x_hi[:bounded] - xs[3: 3 + bounded] + widen)
         add(f"{prefix}.separation", self._separation(sy.model, xs[: self.nq], sy.theta, sy.d_u))
 
     def _separation(self, sm, q, theta, d_u):

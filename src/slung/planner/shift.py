@@ -100,6 +100,8 @@ def shift_primal(planner: Planner, w: np.ndarray, t_final: float | None, interva
     if blocks.multipliers.size:
         # node k = 1..N-1 is row k - 1 of the block
         blocks.multipliers.view(out)[:] = along(blocks.multipliers.view(w), node_index[1:-1] - 1.0)
+    if blocks.range_slack.size:
+        blocks.range_slack.view(out)[:] = along(blocks.range_slack.view(w), node_index)
     return out
 
 

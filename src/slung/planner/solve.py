@@ -123,7 +123,7 @@ def plan(scenario: Scenario, *, collision: Collision = DEFAULT_COLLISION,
               **{k: v for k, v in opts.items() if k != "ipopt"}, "ipopt": dict(opts["ipopt"])}
     if start is not None:
         record["initial_state"] = start.tolist()
-    problem = precheck(scenario, start)
+    problem = precheck(scenario, start, soft_ranges=bool(opts["soft_ranges"]))
     if problem:
         return failed_plan(scenario, PlanStatus.INFEASIBLE, problem, nodes, record)
     # the clock runs from the call's start (precheck, guess and the checks after the solve
@@ -239,7 +239,8 @@ def problem_shape(scenario, kept_count: int, nodes: int, collision: str, integra
     under the planner options ``opts`` (as :func:`check_options` returns them)."""
     return ProblemShape(scenario.system.n, int(kept_count), col.obstacle_rows(scenario.obstacles, opts["sides"]),
                         int(nodes), collision, integrator, int(opts["steps"]), int(opts["cable_samples"]),
-                        int(opts["interior_points"]), bool(opts["angle_rate_rows"]), bool(scenario.moving))
+                        int(opts["interior_points"]), bool(opts["angle_rate_rows"]), bool(scenario.moving),
+                        bool(opts["soft_ranges"]))
 
 
 def build_fits(budget: TimeBudget) -> bool:
@@ -256,11 +257,13 @@ def get_planner(shape: ProblemShape) -> Planner:
     return _CACHE[shape]
 
 
-def precheck(scenario, start: np.ndarray | None = None) -> str:
+def precheck(scenario, start: np.ndarray | None = None, soft_ranges: bool = False) -> str:
     """A readable reason why no plan can exist (the team cannot lift itself, or the state
     planned from (``start`` (nx,), else the scenario's start) or the goal violates a limit), or
-    ``""``. A scenario of the wrong sizes or types (made by ``replace()``, which skips
-    validation) raises :class:`ValidationError` naming the field."""
+    ``""``; with ``soft_ranges`` a ``start`` may lie past the swing ranges and the payload
+    velocity limit. A scenario of the
+    wrong sizes or types (made by ``replace()``, which skips validation) raises
+    :class:`ValidationError` naming the field."""
     scenario.check_structure()
     lim, sys = scenario.limits, scenario.system
     reason = lift_shortfall(sys, lim)
@@ -272,28 +275,30 @@ def precheck(scenario, start: np.ndarray | None = None) -> str:
                 f"limit, beyond any flight ({MAX_FLIGHT_S:g} s)")
     x0 = start_state(scenario, start)
     which_start = "start" if start is None else "initial_state"
-    if start is not None and np.any(np.abs(x0[sys.nq: sys.nq + 3]) > np.asarray(lim.payload_velocity_max) + START_VELOCITY_SLACK_MPS):
+    too_fast = np.any(np.abs(x0[sys.nq: sys.nq + 3]) > np.asarray(lim.payload_velocity_max) + START_VELOCITY_SLACK_MPS)
+    if start is not None and too_fast and not soft_ranges:
         return "initial_state: the payload's velocity exceeds limits.payload_velocity_max"
     payload0, alpha0, beta0 = sys.unpack_q(x0[: sys.nq])
-    ends = ((which_start, payload0, alpha0, beta0, False),
+    ends = ((which_start, payload0, alpha0, beta0, False, soft_ranges and start is not None),
             ("goal", np.asarray(scenario.goal.payload), np.asarray(scenario.goal.alpha), np.asarray(scenario.goal.beta),
-             True))
-    for which, payload, alpha, beta, at_goal in ends:
-        problem = _end_problem(scenario, which, payload, alpha, beta, at_goal)
+             True, False))
+    for which, payload, alpha, beta, at_goal, outside_ranges in ends:
+        problem = _end_problem(scenario, which, payload, alpha, beta, at_goal, outside_ranges)
         if problem:
             return problem
     return ""
 
 
 def _end_problem(scenario, which: str, payload: np.ndarray, alpha: np.ndarray, beta: np.ndarray,
-                 at_goal: bool) -> str:
+                 at_goal: bool, outside_ranges: bool = False) -> str:
     """Why the configuration (payload (3,), angles (n,)) an end of the plan is held at breaks a
-    limit (swing ranges, UAV separation, clearance), or ``""``. At the goal the obstacles that
-    move are left to the plan's own check (where they are at t_N depends on t_N)."""
+    limit (swing ranges unless ``outside_ranges`` may be, UAV separation, clearance), or ``""``.
+    At the goal the obstacles that move are left to the plan's own check (where they are at t_N
+    depends on t_N)."""
     lim, sys = scenario.limits, scenario.system
     lo, hi = scenario.angle_bounds()
     angles = np.stack([alpha, beta], axis=1).reshape(-1)
-    if np.any(angles < lo - 1e-9) or np.any(angles > hi + 1e-9):
+    if not outside_ranges and (np.any(angles < lo - 1e-9) or np.any(angles > hi + 1e-9)):
         return f"{which} cable angles lie outside the swing ranges around the start angles"
     uav = uav_positions(np.asarray(payload, float), alpha, beta, np.asarray(sys.cable_length))
     for i in range(sys.n):
@@ -454,6 +459,8 @@ def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, 
     }
     multipliers = {"x": w, "lam_g": solved.out["lam_g"], "lam_x": solved.out["lam_x"],
                    "kept_obstacles": np.asarray(kept, int)}
+    if planner.shape.soft_ranges:
+        multipliers["range_slack"] = planner.layout.w.range_slack.view(w).copy()  # (N+1, 2): rad, m/s
     if planner.shape.collision == "dual" and planner.shape.n_obstacles:
         z = triples_of(planner, w)
         multipliers["obca_lambda"], multipliers["obca_mu"] = z[..., : planner.shape.rows], z[..., planner.shape.rows:]
