@@ -17,6 +17,8 @@ from slung.infra.untrusted import check_number
 from slung.planner.options import check_options
 
 ObstaclePrediction = Literal["known", "constant-velocity"]
+SoftRanges = Literal["never", "outside", "always"]
+SOFT_RANGES = ("never", "outside", "always")
 
 
 @dataclass(frozen=True)
@@ -37,6 +39,11 @@ class ReplanOptions:
         integral_limit: bound (N) of the integral term per axis and UAV.
         ipopt: IPOPT options of the re-plans, over the planner's (see :data:`~slung.closedloop.replanning.REPLAN_IPOPT`).
         planner_options: other :func:`slung.plan` options of the re-plans.
+        soft_ranges: when a re-plan makes the swing ranges and the payload velocity limit soft
+            (the planner option ``soft_ranges``: the least-violating plan from the state as
+            measured): ``"never"`` (the measured state is brought 1 mm / mrad inside them
+            first), ``"outside"`` (only a re-plan from a measured state past them) or
+            ``"always"``.
         replan: False flies the first plan with the tracker and its integral term and never
             re-plans: the ablation that tells what the re-plans add.
         trigger: None re-plans every period; a distance (m) re-plans only when the measured
@@ -88,6 +95,7 @@ class ReplanOptions:
     integral_limit: float = INTEGRAL_LIMIT
     ipopt: dict[str, Any] = field(default_factory=dict)
     planner_options: dict[str, Any] = field(default_factory=dict)
+    soft_ranges: SoftRanges = "never"
     replan: bool = True
     trigger: float | None = None
     observer: bool = True
@@ -105,6 +113,8 @@ class ReplanOptions:
     def __post_init__(self) -> None:
         if self.clock not in ("wall", "cpu"):
             raise ValidationError("clock", f"must be 'wall' or 'cpu', got {self.clock!r}")
+        if self.soft_ranges not in SOFT_RANGES:
+            raise ValidationError("soft_ranges", f"must be one of {', '.join(SOFT_RANGES)}, got {self.soft_ranges!r}")
         for name in ("fallback", "fly_iterates", "fresh_guess", "observer", "resume", "replan"):
             if not isinstance(getattr(self, name), bool):
                 raise ValidationError(name, f"must be True or False, got {getattr(self, name)!r}")
@@ -173,6 +183,9 @@ def check_solver_options(options: ReplanOptions) -> None:
                               f"{type(options.planner_options).__name__}")
     if "ipopt" in options.planner_options:
         raise ValidationError("planner_options.ipopt", "the re-plans' IPOPT options are ReplanOptions.ipopt")
+    if "soft_ranges" in options.planner_options:
+        raise ValidationError("planner_options.soft_ranges", "the re-plans' soft ranges are ReplanOptions.soft_ranges "
+                              "('never', 'outside' or 'always')")
     try:
         check_options(options.planner_options)
     except ValidationError as exc:

@@ -46,7 +46,7 @@ from slung.control.reference import Reference
 from slung.control.tracker import PlanTracker, TrackerGains
 from slung.model.geometry import reference_point
 from slung.model.kinematics import state_from_positions
-from slung.planner.inputs import state_bounds
+from slung.planner.inputs import range_excess, state_bounds
 from slung.planner.options import check_options
 from slung.planner.problem import use_clock
 from slung.planner.result import PlanStatus
@@ -158,10 +158,12 @@ class Replanner:
         self.scenario, self.dt, self.hold = scenario, dt, hold
         self.options = options
         self.gains = gains
-        self._planner_options = {**REPLAN_PLANNER_OPTIONS, **self.options.planner_options}
+        self._planner_options = {**REPLAN_PLANNER_OPTIONS, **self.options.planner_options,
+                                 "soft_ranges": self.options.soft_ranges == "always"}
         if "tension_margin" not in self.options.planner_options:
             self._planner_options["tension_margin"] = feasible_tension_margin(scenario, REPLAN_PLANNER_OPTIONS["tension_margin"])
         self._ipopt = {**REPLAN_IPOPT, **self.options.ipopt}
+        self._checked_options: dict[str, Any] | None = None  # the planner options as check_options gives them
         self._nq = scenario.system.nq
         self._observer = (StateObserver(scenario.system, self.dt, ObserverNoise(**self.options.observer_noise))
                           if self.options.observer and self.options.replan else None)
@@ -382,13 +384,14 @@ class Replanner:
             still = rest <= t + lead + 1e-9
             measured = ref.states[int(ref.index(int(round((t + lead - c_origin) / self.dt))))]
             world = world.at_time(lead)
-        start = admissible_start(self.scenario, measured, self._planner_options)
+        options = self._options_from(measured)
+        start = admissible_start(self.scenario, measured, options)
         if lead:
             guess, _ = wait_then_go_guess(world, warm_from.nodes, start, WAIT_CLEARANCE)
         problem = ReplanProblem(world, warm_from, t - origin, start, guess)
         try:
             with use_clock(clock):
-                new = solve_replan(problem, self._planner_options, self._ipopt, limit / slowdown)
+                new = solve_replan(problem, options, self._ipopt, limit / slowdown)
         except Exception as exc:  # noqa: BLE001 - a solver that crashes leaves the plan in force, logged
             wall = (clock() - t0) * slowdown
             _LOG.warning("re-plan at t = %.3f s raised %s: %s; the plan in force is kept", t, type(exc).__name__, exc)
@@ -413,6 +416,16 @@ class Replanner:
                                float(new.t_final), effective if flown else math.nan, new, problem))
         if flown:
             self._pending = (new, origin_new, effective)
+
+    def _options_from(self, measured: np.ndarray) -> dict[str, Any]:
+        """The planner options of a re-plan from ``measured`` (nx,): with ``soft_ranges =
+        "outside"`` soft ranges when it lies past the swing ranges or the velocity limit."""
+        if self.options.soft_ranges != "outside":
+            return self._planner_options
+        if self._checked_options is None:
+            self._checked_options = check_options(self._planner_options)
+        outside = range_excess(self.scenario, np.asarray(measured, float)[None], self._checked_options)
+        return {**self._planner_options, "soft_ranges": bool(np.any(outside > 0.0))}
 
     def _iterate_ok(self, new, t: float) -> bool:
         """Whether the last iterate ``new`` of a re-plan measured at ``t`` that did not succeed
@@ -525,12 +538,17 @@ def admissible_start(scenario, measured: np.ndarray, planner_options: dict[str, 
     """A measured state (nx,) brought 1 mm (or mrad, mm/s) inside the bounds every later state
     of a plan must keep (swing ranges, payload velocity limit; :func:`slung.planner.inputs.state_bounds`):
     the time-optimal plan rides its velocity limit, and sensor noise on top of it would make
-    the re-plan infeasible. The payload's position is kept as measured."""
-    lo, hi = state_bounds(scenario, check_options(planner_options))
+    the re-plan infeasible. The payload's position is kept as measured; with the planner option
+    ``soft_ranges`` the whole state is (the plan regains the ranges itself)."""
+    opts = check_options(planner_options)
+    measured = np.asarray(measured, float)
+    if opts["soft_ranges"]:
+        return measured.copy()
+    lo, hi = state_bounds(scenario, opts)
     lo, hi = lo.copy(), hi.copy()
     lo[3:] += 1e-3 * np.isfinite(lo[3:])
     hi[3:] -= 1e-3 * np.isfinite(hi[3:])
-    start = np.clip(np.asarray(measured, float), lo, hi)
+    start = np.clip(measured, lo, hi)
     start[:3] = measured[:3]
     return start
 
