@@ -216,7 +216,8 @@ def test_a_held_team_replans_from_where_the_contingency_puts_it(sim1_plan, fresh
     """While the fallback flies, re-plans go on after the plan in force's clock has run out
     (min_remaining counts a plan that is flown); with ``fresh_guess`` each starts from the
     wait-then-go guess out of the contingency's state one delay ahead, and its plan's clock
-    starts there, taking effect no earlier."""
+    starts there, taking effect no earlier; without it, from the plan in force shifted to where
+    along it the team is held."""
     from slung.closedloop.replanning import WAIT_CLEARANCE
     from slung.families import believed_world
 
@@ -232,8 +233,11 @@ def test_a_held_team_replans_from_where_the_contingency_puts_it(sim1_plan, fresh
     _held_then_measured(replanner, brake, t - 0.5, t, state)
     assert len(replanner.log) == 1
     problem = replanner.log[0].problem
-    if not fresh:
+    if not fresh:  # the shifted plan, from where along it the team is held (not t - its origin)
+        from slung.closedloop.replanning import nearest_time
+
         assert problem.guess is None
+        assert problem.shift == nearest_time(problem.warm_from, problem.start[:3]) < 0.5 * first.t_final
         return
     ahead = brake.states[brake.index(int(round((t + 0.3 - (t - 0.5)) / 0.02)))]
     np.testing.assert_allclose(problem.start[:3], ahead[:3], atol=1e-9)

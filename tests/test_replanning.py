@@ -264,3 +264,23 @@ def test_a_replan_from_a_state_past_its_limits_flies_from_the_nearest_admissible
     new = solve_replan(ReplanProblem(sc, sim2_plan, t, start), dict(REPLAN_PLANNER_OPTIONS), dict(REPLAN_IPOPT))
     assert new.success, new.message
     np.testing.assert_allclose(new.states[0], start, atol=1e-6)
+
+
+def test_a_held_teams_replan_is_warm_started_from_where_it_is_held(sim2_plan):
+    """A team the fallback stopped is where the plan was when it braked, not where the plan's
+    clock says: shifted to the nearest point along the plan, the warm start takes far fewer
+    IPOPT iterations than shifted by the time the team has been held (3 s here)."""
+    from slung.closedloop.replanning import REPLAN_PLANNER_OPTIONS, ReplanProblem, nearest_time, solve_replan
+
+    sc = sim2_plan.scenario
+    nq = sc.system.nq
+    t_braked = 0.3 * sim2_plan.t_final
+    held = sim2_plan.sample(np.array([t_braked]))[0].copy()
+    held[nq:] = 0.0  # at rest where the plan was at t_braked
+    assert nearest_time(sim2_plan, held[:3]) == pytest.approx(t_braked, abs=sim2_plan.t_final / 199)
+    options = dict(REPLAN_PLANNER_OPTIONS)
+    near = solve_replan(ReplanProblem(sc, sim2_plan, nearest_time(sim2_plan, held[:3]), held), options,
+                        dict(REPLAN_IPOPT))
+    clock = solve_replan(ReplanProblem(sc, sim2_plan, t_braked + 3.0, held), options, dict(REPLAN_IPOPT))
+    assert near.success, near.message
+    assert near.stats["iterations"] * 2 < clock.stats["iterations"]

@@ -388,7 +388,10 @@ class Replanner:
         start = admissible_start(self.scenario, measured, options)
         if lead:
             guess, _ = wait_then_go_guess(world, warm_from.nodes, start, WAIT_CLEARANCE)
-        problem = ReplanProblem(world, warm_from, t - origin, start, guess)
+        shift = t - origin
+        if held and guess is None:  # the team held where it braked, not flown on along warm_from
+            shift = nearest_time(warm_from, start[:3])
+        problem = ReplanProblem(world, warm_from, shift, start, guess)
         try:
             with use_clock(clock):
                 new = solve_replan(problem, options, self._ipopt, limit / slowdown)
@@ -532,6 +535,15 @@ def resting_from(reference: Reference, origin: float) -> float:
     nq = reference.states.shape[1] // 2
     moving = np.flatnonzero(np.abs(reference.states[:, nq:]).max(axis=1) > 1e-9)
     return float(origin) if not len(moving) else float(origin + (moving[-1] + 1) * reference.dt)
+
+
+def nearest_time(plan, payload: np.ndarray, samples: int = 200) -> float:
+    """The time (s) along ``plan`` whose payload position is nearest ``payload`` (3,; m),
+    among ``samples`` times over its flight: where a team that stopped flying it (held by
+    the fallback) lies along it, which a re-plan's warm start is shifted to."""
+    times = np.linspace(0.0, float(plan.t_final), samples)
+    positions = np.asarray(plan.sample(times), float)[:, :3]
+    return float(times[int(np.argmin(np.linalg.norm(positions - np.asarray(payload, float), axis=1)))])
 
 
 def admissible_start(scenario, measured: np.ndarray, planner_options: dict[str, Any] | None = None) -> np.ndarray:
