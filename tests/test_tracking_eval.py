@@ -107,3 +107,17 @@ def test_cli_flies_the_replanner_and_records_its_replans(solutions, tmp_path, ca
     stats = data["meta"]["replan_statistics"]
     assert stats["replans"] == len(episode["t"])
     assert stats["cut_rate"] == sum(s == "time_limit" for s in episode["status"]) / len(episode["t"])
+    assert data["meta"]["safety"]["replan"]["held_to_the_end"] == 0
+
+
+def test_the_safety_totals_count_the_episodes_held_to_the_end():
+    """An episode whose last fallback never ended (no re-plan took the team on) is counted."""
+    from slung.closedloop.contingency import Engagement
+
+    def episode(*engagements):
+        return {"safety": {"fallback_engagements": len(engagements)}, "engagements": list(engagements)}
+
+    ended, held = Engagement(1.0, 0.0, "brake", until=2.0), Engagement(3.0, 0.0, "brake")
+    controller = te.Controller("replan", lambda *a: None, lambda *a: None,
+                               meta={"replans": [episode(), episode(ended), episode(ended, held)]})
+    assert te.safety_totals(controller) == {"fallback_engagements": 3, "held_to_the_end": 1}

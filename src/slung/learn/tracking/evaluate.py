@@ -178,11 +178,18 @@ def safety_totals(controller: Controller) -> dict[str, int]:
     """The safety guard's counts (:attr:`slung.closedloop.contingency.SafetyGuard.counts`) summed over
     every episode a :func:`replan_controller` (or its ablation) flew: ``unsafe_plan_steps``
     (control steps flown on a plan whose next ``GuardOptions.horizon`` s meet the estimated
-    world), fallback engagements and steps, cut re-plans' iterates flown."""
+    world), fallback engagements and steps, cut re-plans' iterates flown; and
+    ``held_to_the_end``: episodes that ended with the fallback still flying (no re-plan took
+    the team on again)."""
     totals: dict[str, int] = {}
+    held = 0
     for episode in controller.meta.get("replans", []):
         for key, value in episode.get("safety", {}).items():
             totals[key] = totals.get(key, 0) + int(value)
+        engagements = episode.get("engagements", [])
+        held += bool(engagements) and math.isnan(engagements[-1].until)
+    if controller.meta.get("replans"):
+        totals["held_to_the_end"] = held
     return totals
 
 
