@@ -82,12 +82,14 @@ def test_state_from_positions_inverts_the_kinematics(sim2_plan):
 
 def test_replanner_delivers_in_closed_loop_and_logs_its_replans(sim2_plan):
     """The analytic simulator flies the re-planner's thrusts from a displaced start (a fixed
-    compute delay keeps it reproducible): it re-plans, uses its plans and delivers."""
+    compute delay and a time limit no re-plan reaches keep it reproducible on a slow machine:
+    with the 0.2 s default, 6 of 16 re-plans took effect on one): it re-plans, uses its plans
+    and delivers."""
     from slung.sim.analytic import AnalyticSim
 
     plan, dt = sim2_plan, 0.02
     sys = plan.scenario.system
-    replanner = slung.Replanner(plan.scenario, plan, dt, slung.ReplanOptions(delay=0.05, period=0.2))
+    replanner = slung.Replanner(plan.scenario, plan, dt, slung.ReplanOptions(delay=0.05, period=0.2, time_limit=5.0))
     sim = AnalyticSim(sys, 1, dt=dt / 4, substeps=4)
     x0 = plan.states[0].copy()
     x0[:3] += [0.05, -0.05, 0.03]
