@@ -156,6 +156,19 @@ def results_of(doc: Any) -> Any:
     return doc
 
 
+def tasks(scenarios: Sequence[str], suites: Sequence[str], split: str, count: int) -> list[tuple[str, Any]]:
+    """``(label, Scenario)`` of each named (or TOML) scenario, then of the first ``count``
+    scenarios of each suite's ``split`` (labelled ``"<suite> <split> <i>"``)."""
+    from slung.families import Suite
+    from slung.scenario import Scenario
+
+    named = [(name, Scenario.load(name)) for name in scenarios]
+    for suite in suites:
+        family = Suite.load(suite)
+        named += [(f"{suite} {split} {i}", family.scenario(split, i)) for i in range(count)]
+    return named
+
+
 def _jsonable(value: Any) -> Any:
     if hasattr(value, "tolist"):  # numpy scalars and arrays
         return value.tolist()

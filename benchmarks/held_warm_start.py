@@ -31,7 +31,6 @@ from slung.closedloop.replanning import (  # noqa: E402
     nearest_time,
     solve_replan,
 )
-from slung.families import Suite  # noqa: E402
 
 
 def replan_row(scenario: slung.Scenario, plan: slung.Plan, start: np.ndarray, shift: float) -> dict:
@@ -69,12 +68,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--held", type=float, action="append", default=None, help="seconds held (default 1 and 3)")
     ap.add_argument("--json", required=True)
     args = ap.parse_args(argv)
-    tasks = [(name, slung.Scenario.load(name)) for name in args.scenario]
-    for suite in args.suite:
-        family = Suite.load(suite)
-        tasks += [(f"{suite} {args.split} {i}", family.scenario(args.split, i)) for i in range(args.count)]
     rows = []
-    for name, scenario in tasks:
+    for name, scenario in harness.tasks(args.scenario, args.suite, args.split, args.count):
         rows += task_rows(name, scenario, args.fraction or [0.3, 0.5], args.held or [1.0, 3.0])
     harness.write_json(args.json, rows, benchmark="held_warm_start", argv=sys.argv)
 

@@ -192,8 +192,6 @@ def swing_mode(scenario, config: dict[str, float], mass_factor: float = 1.0, swi
 def main(argv: list[str] | None = None) -> int:
     from slung.envs import DISTURBANCES
     from slung.envs.task import DELIVERY_TOLERANCE
-    from slung.families import Suite
-    from slung.scenario import Scenario
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", action="append", default=[], help="a two-UAV scenario (name or TOML)")
@@ -204,10 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path)
     args = parser.parse_args(argv)
 
-    tasks = [(name, Scenario.load(name)) for name in args.scenario]
-    if args.suite:
-        suite = Suite.load(args.suite)
-        tasks += [(f"{args.suite} {args.split} {i}", suite.scenario(args.split, i)) for i in range(args.count)]
+    tasks = harness.tasks(args.scenario, [args.suite] if args.suite else [], args.split, args.count)
     config = {**DISTURBANCES, "wind_tau": 1.0}
     rows = []
     for name, scenario in tasks:

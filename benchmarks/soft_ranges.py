@@ -26,7 +26,6 @@ harness.single_threaded()
 import numpy as np  # noqa: E402
 
 import slung  # noqa: E402
-from slung.families import Suite  # noqa: E402
 from slung.planner.inputs import range_excess, state_bounds  # noqa: E402
 from slung.planner.options import check_options  # noqa: E402
 from slung.planner.shift import shifted_guess  # noqa: E402
@@ -80,14 +79,6 @@ def task_rows(name: str, scenario: slung.Scenario, fractions: list[float], pasts
     return rows
 
 
-def tasks(args) -> list[tuple[str, slung.Scenario]]:
-    named = [(name, slung.Scenario.load(name)) for name in args.scenario]
-    for suite in args.suite:
-        family = Suite.load(suite)
-        named += [(f"{suite} {args.split} {i}", family.scenario(args.split, i)) for i in range(args.count)]
-    return named
-
-
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", action="append", default=[])
@@ -100,7 +91,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--json", required=True)
     args = ap.parse_args(argv)
     rows = []
-    for name, scenario in tasks(args):
+    for name, scenario in harness.tasks(args.scenario, args.suite, args.split, args.count):
         rows += task_rows(name, scenario, args.fraction or [0.4, 0.7], args.past or [0.02, 0.05],
                           args.rate or [0.0, 0.5])
     harness.write_json(args.json, rows, benchmark="soft_ranges", argv=sys.argv)
