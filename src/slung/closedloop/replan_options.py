@@ -8,7 +8,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from slung.closedloop.estimation import ObserverNoise
 from slung.control.integral import INTEGRAL_GAIN, INTEGRAL_LIMIT
@@ -18,7 +18,7 @@ from slung.planner.options import check_options
 
 ObstaclePrediction = Literal["known", "constant-velocity"]
 SoftRanges = Literal["never", "outside", "always"]
-SOFT_RANGES = ("never", "outside", "always")
+SOFT_RANGES: tuple[str, ...] = get_args(SoftRanges)
 
 
 @dataclass(frozen=True)
@@ -185,7 +185,7 @@ def check_solver_options(options: ReplanOptions) -> None:
         raise ValidationError("planner_options.ipopt", "the re-plans' IPOPT options are ReplanOptions.ipopt")
     if "soft_ranges" in options.planner_options:
         raise ValidationError("planner_options.soft_ranges", "the re-plans' soft ranges are ReplanOptions.soft_ranges "
-                              "('never', 'outside' or 'always')")
+                              f"(one of {', '.join(SOFT_RANGES)})")
     try:
         check_options(options.planner_options)
     except ValidationError as exc:

@@ -163,7 +163,7 @@ class Replanner:
         if "tension_margin" not in self.options.planner_options:
             self._planner_options["tension_margin"] = feasible_tension_margin(scenario, REPLAN_PLANNER_OPTIONS["tension_margin"])
         self._ipopt = {**REPLAN_IPOPT, **self.options.ipopt}
-        self._checked_options: dict[str, Any] | None = None  # the planner options as check_options gives them
+        self._checked_options = check_options(self._planner_options)  # as the planner reads them (state bounds)
         self._nq = scenario.system.nq
         self._observer = (StateObserver(scenario.system, self.dt, ObserverNoise(**self.options.observer_noise))
                           if self.options.observer and self.options.replan else None)
@@ -425,8 +425,6 @@ class Replanner:
         "outside"`` soft ranges when it lies past the swing ranges or the velocity limit."""
         if self.options.soft_ranges != "outside":
             return self._planner_options
-        if self._checked_options is None:
-            self._checked_options = check_options(self._planner_options)
         outside = range_excess(self.scenario, np.asarray(measured, float)[None], self._checked_options)
         return {**self._planner_options, "soft_ranges": bool(np.any(outside > 0.0))}
 
