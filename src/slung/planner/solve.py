@@ -261,9 +261,8 @@ def precheck(scenario, start: np.ndarray | None = None, soft_ranges: bool = Fals
     """A readable reason why no plan can exist (the team cannot lift itself, or the state
     planned from (``start`` (nx,), else the scenario's start) or the goal violates a limit), or
     ``""``; with ``soft_ranges`` a ``start`` may lie past the swing ranges and the payload
-    velocity limit. A scenario of the
-    wrong sizes or types (made by ``replace()``, which skips validation) raises
-    :class:`ValidationError` naming the field."""
+    velocity limit. A scenario of the wrong sizes or types (made by ``replace()``, which skips
+    validation) raises :class:`ValidationError` naming the field."""
     scenario.check_structure()
     lim, sys = scenario.limits, scenario.system
     reason = lift_shortfall(sys, lim)
