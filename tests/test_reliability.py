@@ -399,12 +399,14 @@ def test_a_bad_plan_cache_entry_is_refused_and_replaced(plan_cache, sim2_plan, s
 def _fly(plan, fault=None, options=None, steps_after=3.0):
     """Fly paper-sim2 in the analytic simulator with the re-planner from a displaced start;
     ``fault(k, measurement)`` may change step k's measurement. Returns (replanner, final
-    payload distance to the goal)."""
+    payload distance to the goal). A fixed delay and a time limit no re-plan reaches keep it
+    reproducible on a slow machine (under the 0.2 s default no re-plan took effect on one)."""
     from slung.sim.analytic import AnalyticSim
 
     dt = 0.02
     sys = plan.scenario.system
-    replanner = slung.Replanner(plan.scenario, plan, dt, options or slung.ReplanOptions(delay=0.05, period=0.2))
+    options = options or slung.ReplanOptions(delay=0.05, period=0.2, time_limit=5.0)
+    replanner = slung.Replanner(plan.scenario, plan, dt, options)
     sim = AnalyticSim(sys, 1, dt=dt / 4, substeps=4)
     x0 = plan.states[0].copy()
     x0[:3] += [0.05, -0.05, 0.03]
