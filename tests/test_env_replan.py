@@ -17,7 +17,9 @@ from slung.closedloop.replanning import Replanner
 from slung.envs.episodes import Episodes
 from slung.envs.replan_expert import ReplanExpert
 
-FIXED = {"delay": 0.05}  # a fixed compute delay: the run does not depend on the machine's speed
+# a fixed compute delay and a time limit no re-plan reaches: the run does not depend on the
+# machine's speed (with the 0.2 s default, 3 of 32 re-plans took effect on a slow one)
+FIXED = {"delay": 0.05, "time_limit": 5.0}
 
 
 @pytest.fixture(scope="module")
