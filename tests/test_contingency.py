@@ -197,6 +197,47 @@ def test_the_wait_then_go_guess_waits_for_a_crosser_to_pass(sim1_plan):
     np.testing.assert_allclose(gone["states"], straight["states"])
 
 
+def test_the_wait_then_follow_guess_joins_the_plan_and_ends_on_it(sim1_plan):
+    """With a plan to follow the guess holds, then flies the rest of that plan from its point
+    nearest the team, the team's offset blended out: it starts at the start, ends at the plan's
+    end, lies on the plan once the blend is over, and waits for a crosser on the plan's path."""
+    from slung.closedloop.contingency import JOIN_SHARE, wait_then_go_guess
+    from slung.planner.shift import nearest_time
+
+    sc, nodes = sim1_plan.scenario, sim1_plan.nodes
+    nq = sc.system.nq
+    held = sim1_plan.sample(np.array([0.3 * sim1_plan.t_final]))[0]
+    held[:2] += 0.4  # evaded off the plan's path
+    held[nq:] = 0.0
+    t0 = nearest_time(sim1_plan, held[:3])
+    rest = sim1_plan.t_final - t0
+    guess, wait = wait_then_go_guess(sc, nodes, held, 0.3, along=sim1_plan)
+    assert wait == 0.0 and guess["t_final"] == pytest.approx(rest)
+    np.testing.assert_allclose(guess["states"][0], held)
+    np.testing.assert_allclose(guess["states"][-1, :nq], sim1_plan.states[-1, :nq], atol=1e-9)
+    tau = np.linspace(0.0, guess["t_final"], nodes + 1)
+    joined = tau > JOIN_SHARE * rest + 1e-9
+    on_plan = np.asarray(sim1_plan.sample(t0 + tau[joined]))
+    np.testing.assert_allclose(guess["states"][joined], on_plan, atol=1e-9)
+    # a crosser on the plan's path where the team would meet it: the guess waits for it
+    p = sim1_plan.sample(np.array([t0 + 0.5 * rest]))[0]
+    v = p[nq:nq + 2] / np.linalg.norm(p[nq:nq + 2])
+    across = np.array([-v[1], v[0]])
+    centre = p[:2] - across * 0.5 * 0.5 * rest
+    crosser = Cylinder((float(centre[0]), float(centre[1])), 0.15, 8.0,
+                       velocity=(float(across[0] * 0.5), float(across[1] * 0.5), 0.0))
+    crossed = sc.replace(obstacles=sc.obstacles + (crosser,))
+    guess, wait = wait_then_go_guess(crossed, nodes, held, 0.3, along=sim1_plan)
+    assert wait > 0.0 and guess["t_final"] == pytest.approx(wait + rest)
+    assert np.allclose(guess["states"][_in_wait(guess, wait), nq:], 0.0)
+
+
+def _in_wait(guess, wait: float) -> np.ndarray:
+    """The nodes of ``guess`` that lie in its wait."""
+    tau = np.linspace(0.0, guess["t_final"], len(guess["states"]))
+    return tau < wait
+
+
 def _held_then_measured(replanner, contingency: Reference, since: float, t: float, state: np.ndarray) -> None:
     """The fallback flying ``contingency`` since ``since`` s, then one control step at ``t`` with
     the team measured at ``state`` (nx,), a re-plan due."""
@@ -273,6 +314,33 @@ def test_a_held_team_at_rest_takes_its_plan_as_soon_as_it_is_solved(sim1_plan):
         _, origin, effective = replanner._pending
         assert origin == effective == pytest.approx(t + max(record.wall_s, options.time_limit))
         assert effective < t + options.fallback_time_limit or record.wall_s >= options.fallback_time_limit
+
+
+def test_a_held_replan_goes_on_from_the_last_cut_one(sim1_plan):
+    """A team held still whose re-plan was cut: the next held re-plan is warm-started from that
+    re-plan's last iterate (no fresh guess), shifted by the time passed, no further than its
+    wait; with ``resume=False`` it starts from a fresh guess again."""
+    from slung.closedloop.replanning import departure_time
+
+    world = _crossing_the_line(sim1_plan, 0.5, 0.5, 3.0)
+    first = slung.plan(slung.families.believed_world(world, 0.0), search="straight")
+    for resume in (True, False):
+        options = slung.ReplanOptions(fallback_time_limit=1e-3, obstacles="known", fly_iterates=False,
+                                      delay=0.2, resume=resume)
+        replanner = slung.Replanner(world, first, 0.02, options)
+        state = first.sample(np.array([0.5]))[0]
+        brake = contingency_reference(world.system, state, 0.02, 1.5, None, 3.0)
+        _held_then_measured(replanner, brake, -0.5, 2.0, state)
+        cut = replanner.log[0]
+        assert cut.status == "time_limit" and replanner._pending is None
+        _held_then_measured(replanner, brake, -0.5, 3.0, state)
+        again = replanner.log[1].problem
+        if not resume:
+            assert again.guess is not None
+            continue
+        assert again.guess is None and again.warm_from is cut.plan
+        np.testing.assert_allclose(again.start, cut.problem.start)
+        assert again.shift == pytest.approx(min(1.0, departure_time(cut.plan, again.start[:3])))
 
 
 def test_the_replans_tension_margin_stays_under_the_hover_tensions():

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,6 +41,7 @@ from slung.closedloop.clearance import BodyCheck, ObstacleTrack, reference_clear
 from slung.control.reference import Reference
 from slung.infra.untrusted import check_number
 from slung.model.fast_model import FastModel
+from slung.planner.shift import nearest_time
 from slung.verification import TOLERANCES
 
 if TYPE_CHECKING:
@@ -250,42 +251,95 @@ class SafetyGuard:
 
 
 def wait_then_go_guess(scenario: Scenario, nodes: int, start: np.ndarray, clearance: float, step: float = 0.25,
-                       longest: float = 8.0, check_dt: float = 0.1) -> tuple[dict, float]:
+                       longest: float = 8.0, check_dt: float = 0.1, along=None) -> tuple[dict, float]:
     """A re-plan's guess from ``start`` (nx,) in ``scenario`` (its obstacles where they are now,
-    moving at their velocities): hold where the team is for a wait ``w``, then the straight
-    line to the goal (:func:`slung.planner.guess.straight_line_guess`), ``w`` the first multiple
-    of ``step`` s up to ``longest`` whose path keeps ``clearance`` (m) from every obstacle as
-    it moves (checked every ``check_dt`` s). A guess behind a crosser rather than through it:
-    the shifted plan a held team would otherwise be warm-started from runs through it.
-    Returns (the guess dict, w)."""
-    from slung.planner.guess import straight_line_guess
-
+    moving at their velocities): hold where the team is for a wait ``w``, then go to the goal,
+    ``w`` the first multiple of ``step`` s up to ``longest`` whose path keeps ``clearance`` (m)
+    from every obstacle as it moves (checked every ``check_dt`` s). A guess behind a crosser
+    rather than through it: the shifted plan a held team would otherwise be warm-started from
+    runs through it. The way to the goal: the straight line
+    (:func:`slung.planner.guess.straight_line_guess`), or with ``along`` (a plan that avoids the
+    standing obstacles, e.g. the first plan) the rest of that plan from its point nearest the
+    team, the team's offset from it blended out over the first :data:`JOIN_SHARE` of the way
+    (a held re-plan from it took 22-28 IPOPT iterations where the straight line through the
+    standing obstacles took 49-116: docs/design-notes/replanning-safety.md).
+    Returns (the guess dict on ``nodes`` intervals, w)."""
     system = scenario.system
     nq = system.nq
     x0 = np.asarray(start, float).copy()
-    go = straight_line_guess(scenario, nodes, x0)
-    t_go = float(go["t_final"])
-    velocities = np.array([o.velocity for o in scenario.obstacles], float).reshape(-1, 3)
-    track = ObstacleTrack(scenario.obstacles, velocities, known=True)
-    check = BodyCheck(system, scenario.body, scenario.obstacles, threshold=clearance)
-    fine = np.linspace(0.0, 1.0, max(int(math.ceil(t_go / check_dt)), 2) + 1)
-    law = 3 * fine**2 - 2 * fine**3
-    q_go = x0[None, :nq] + law[:, None] * (scenario.goal.q() - x0[:nq])[None]
-    wait = 0.0
-    for wait in np.arange(0.0, longest + 1e-9, step):
-        q = np.concatenate([x0[None, :nq], q_go])
-        times = np.concatenate([[0.0], wait + fine * t_go])
-        if float(check(track, times, q).min()) >= clearance:
-            break
-    wait = float(wait)
-    total = wait + t_go
+    go = _way_to_goal(scenario, nodes, x0, along)
+    fine = np.linspace(0.0, 1.0, max(int(math.ceil(go.duration / check_dt)), 2) + 1)
+    wait = _first_clear_wait(scenario, x0[:nq], go.positions(fine), go.duration * fine, clearance, step, longest)
+    total = wait + go.duration
     tau = np.linspace(0.0, total, nodes + 1)
-    phase = np.clip((tau - wait) / t_go, 0.0, 1.0)
-    s, s_dot = 3 * phase**2 - 2 * phase**3, (6 * phase - 6 * phase**2) / t_go
-    q0, q1 = x0[:nq], scenario.goal.q()
-    q = q0 + s[:, None] * (q1 - q0)
-    qd = s_dot[:, None] * (q1 - q0)
+    q, qd = go.states(np.clip((tau - wait) / go.duration, 0.0, 1.0))
+    q[0], qd[0] = x0[:nq], x0[nq:]
+    qd[tau < wait] = 0.0
     qd[0] = x0[nq:]
     _, alpha, beta = system.unpack_q(q)
     controls = np.stack([system.hover_control(alpha[k], beta[k]) for k in range(nodes)])
     return {"t_final": total, "states": np.concatenate([q, qd], axis=1), "controls": controls}, wait
+
+
+#: the share of a followed plan's way over which a held team's offset from it is blended out
+JOIN_SHARE = 0.3
+
+
+@dataclass(frozen=True)
+class _Way:
+    """A way from the team to the goal in ``duration`` s: the straight line (smoothstep in time)
+    or the rest of a plan from ``t0`` with the team's ``offset`` (nq,) blended out."""
+
+    duration: float
+    q0: np.ndarray
+    q1: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    plan: Any = None
+    t0: float = 0.0
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def positions(self, phase: np.ndarray) -> np.ndarray:
+        """Generalised positions (len(phase), nq) at the fractions ``phase`` of the way."""
+        return self.states(phase)[0]
+
+    def states(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qd): positions and rates (len(phase), nq) at the fractions ``phase`` of the way."""
+        if self.plan is None:
+            s, s_dot = 3 * phase**2 - 2 * phase**3, (6 * phase - 6 * phase**2) / self.duration
+            return self.q0 + s[:, None] * (self.q1 - self.q0), s_dot[:, None] * (self.q1 - self.q0)
+        nq = len(self.q0)
+        sampled = np.asarray(self.plan.sample(self.t0 + phase * self.duration), float)
+        b = np.clip(phase / JOIN_SHARE, 0.0, 1.0)
+        fade, fade_dot = 1 - (3 * b**2 - 2 * b**3), -(6 * b - 6 * b**2) / (JOIN_SHARE * self.duration)
+        q = sampled[:, :nq] + fade[:, None] * self.offset[None]
+        qd = sampled[:, nq:] + np.where(phase < JOIN_SHARE, fade_dot, 0.0)[:, None] * self.offset[None]
+        return q, qd
+
+
+def _way_to_goal(scenario: Scenario, nodes: int, x0: np.ndarray, along) -> _Way:
+    """The way a held team's guess goes once its wait is over (see :func:`wait_then_go_guess`)."""
+    nq = scenario.system.nq
+    if along is None:
+        from slung.planner.guess import straight_line_guess
+
+        go = straight_line_guess(scenario, nodes, x0)
+        return _Way(float(go["t_final"]), x0[:nq], scenario.goal.q())
+    t0 = nearest_time(along, x0[:3])
+    rest = max(float(along.t_final) - t0, 1e-3)
+    joined = np.asarray(along.sample(np.array([t0])), float)[0, :nq]
+    return _Way(rest, x0[:nq], plan=along, t0=t0, offset=x0[:nq] - joined)
+
+
+def _first_clear_wait(scenario: Scenario, q_start: np.ndarray, q_go: np.ndarray, times_go: np.ndarray,
+                      clearance: float, step: float, longest: float) -> float:
+    """The first multiple of ``step`` (s) up to ``longest`` that a team holding at ``q_start``
+    (nq,) may wait before it flies ``q_go`` (k, nq) at ``times_go`` (k,) s after the wait,
+    keeping ``clearance`` (m) from every obstacle as it moves; ``longest`` if none does."""
+    velocities = np.array([o.velocity for o in scenario.obstacles], float).reshape(-1, 3)
+    track = ObstacleTrack(scenario.obstacles, velocities, known=True)
+    check = BodyCheck(scenario.system, scenario.body, scenario.obstacles, threshold=clearance)
+    q = np.concatenate([q_start[None], q_go])
+    wait = 0.0
+    for wait in np.arange(0.0, longest + 1e-9, step):
+        if float(check(track, np.concatenate([[0.0], wait + times_go]), q).min()) >= clearance:
+            break
+    return float(wait)

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from slung.closedloop.contingency import wait_then_go_guess
 from slung.closedloop.estimation import MeasurementGuard, ObserverNoise, StateObserver
 from slung.closedloop.replan_options import ReplanOptions, check_replanner
 from slung.control.integral import PayloadIntegral
@@ -50,7 +51,7 @@ from slung.planner.inputs import range_excess, state_bounds
 from slung.planner.options import check_options
 from slung.planner.problem import use_clock
 from slung.planner.result import PlanStatus
-from slung.planner.shift import shifted_guess
+from slung.planner.shift import departure_time, nearest_time, shifted_guess
 from slung.planner.solve import plan as plan_task
 
 _LOG = logging.getLogger(__name__)
@@ -245,6 +246,7 @@ class Replanner:
         self._use(self._first, 0.0)
         self._pending: tuple[Any, float, float] | None = None  # (plan, origin, effective at)
         self._unfinished: tuple[Any, float] | None = None  # (iterate of a cut re-plan, its measurement time)
+        self._held_cut: tuple[Any, float] | None = None  # (iterate of a cut held re-plan, the time its t = 0 stands for)
         self._next_replan = self.options.period
         self._held_wall = self.options.time_limit  # s: the last held re-plan's compute (the next one's lead)
         self._integral = PayloadIntegral(1, self.dt, self.options.integral_gain, self.options.integral_limit)
@@ -371,8 +373,6 @@ class Replanner:
             # crosser it was braked for; start again from where the team is, behind the crosser,
             # and from where the contingency puts it once this re-plan can take effect, not from
             # where it was measured (a plan that leaves before it takes effect starts with a jump)
-            from slung.closedloop.contingency import wait_then_go_guess
-
             ref, c_origin, _ = self._guard.contingency
             rest = resting_from(ref, c_origin)
             if self.options.delay != "measured":
@@ -386,10 +386,15 @@ class Replanner:
             world = world.at_time(lead)
         options = self._options_from(measured)
         start = admissible_start(self.scenario, measured, options)
-        if lead:
-            guess, _ = wait_then_go_guess(world, warm_from.nodes, start, WAIT_CLEARANCE)
         shift = t - origin
-        if held and guess is None:  # the team held where it braked, not flown on along warm_from
+        held_cut = self._held_cut if still else None
+        continued = held_cut is not None
+        if held_cut is not None:  # the last held re-plan was cut: go on from its iterate, its wait spent
+            warm_from, began = held_cut
+            shift = min(max(t + lead - began, 0.0), departure_time(warm_from, start[:3]))
+        elif lead:
+            guess, _ = wait_then_go_guess(world, warm_from.nodes, start, WAIT_CLEARANCE, along=self._first)
+        if held and guess is None and not continued:  # the team held where it braked, not flown on along warm_from
             shift = nearest_time(warm_from, start[:3])
         problem = ReplanProblem(world, warm_from, shift, start, guess)
         try:
@@ -406,6 +411,7 @@ class Replanner:
         flown = new.success or self._iterate_ok(new, t)
         wall = (clock() - t0) * slowdown
         self._unfinished = (new, t) if cut and self.options.resume else None
+        self._held_cut = (new, t + lead) if cut and still and self.options.resume else None
         delay = wall if self.options.delay == "measured" else float(self.options.delay)
         # a held team's plan starts where the contingency puts it at t + lead: not before; when
         # the team holds still there, a re-plan that took longer starts as it is done
@@ -533,15 +539,6 @@ def resting_from(reference: Reference, origin: float) -> float:
     nq = reference.states.shape[1] // 2
     moving = np.flatnonzero(np.abs(reference.states[:, nq:]).max(axis=1) > 1e-9)
     return float(origin) if not len(moving) else float(origin + (moving[-1] + 1) * reference.dt)
-
-
-def nearest_time(plan, payload: np.ndarray, samples: int = 200) -> float:
-    """The time (s) along ``plan`` whose payload position is nearest ``payload`` (3,; m),
-    among ``samples`` times over its flight: where a team that stopped flying it (held by
-    the fallback) lies along it, which a re-plan's warm start is shifted to."""
-    times = np.linspace(0.0, float(plan.t_final), samples)
-    positions = np.asarray(plan.sample(times), float)[:, :3]
-    return float(times[int(np.argmin(np.linalg.norm(positions - np.asarray(payload, float), axis=1)))])
 
 
 def admissible_start(scenario, measured: np.ndarray, planner_options: dict[str, Any] | None = None) -> np.ndarray:

@@ -144,3 +144,21 @@ def along(values: np.ndarray, index: np.ndarray) -> np.ndarray:
     hi = np.minimum(lo + 1, len(values) - 1)
     frac = (index - lo).reshape(-1, *([1] * (values.ndim - 1)))
     return (1.0 - frac) * values[lo] + frac * values[hi]
+
+
+def nearest_time(plan, payload: np.ndarray, samples: int = 200) -> float:
+    """The time (s) along ``plan`` whose payload position is nearest ``payload`` (3,; m),
+    among ``samples`` times over its flight: where a team that stopped flying it (held by
+    the fallback) lies along it, which a re-plan's warm start is shifted to."""
+    times = np.linspace(0.0, float(plan.t_final), samples)
+    positions = np.asarray(plan.sample(times), float)[:, :3]
+    return float(times[int(np.argmin(np.linalg.norm(positions - np.asarray(payload, float), axis=1)))])
+
+
+def departure_time(plan, payload: np.ndarray, tolerance: float = 0.02, samples: int = 200) -> float:
+    """How long (s) ``plan`` keeps its payload within ``tolerance`` (m) of ``payload`` (3,; m)
+    from its start (sampled at ``samples`` times): the wait a held team's plan begins with, which
+    the next held re-plan may spend without moving its start."""
+    times = np.linspace(0.0, float(plan.t_final), samples)
+    away = np.linalg.norm(np.asarray(plan.sample(times), float)[:, :3] - np.asarray(payload, float), axis=1) > tolerance
+    return float(times[max(int(np.argmax(away)) - 1, 0)]) if away.any() else float(plan.t_final)
