@@ -3,7 +3,7 @@ shifted by the plan's clock (the time the team has been held on top).
 
 For each task and braking point (a fraction of the plan's flight), the team at rest where the
 plan was then; one re-plan (the re-planner's options, no time limit) warm-started from the plan
-shifted to :func:`slung.closedloop.replanning.nearest_time` (what a held re-plan now uses) and
+shifted to :func:`slung.planner.shift.nearest_time` (what a held re-plan now uses) and
 from the plan shifted by the braking time plus each ``--held`` time (what it used before):
 status and IPOPT iterations.
 
@@ -28,9 +28,9 @@ from slung.closedloop.replanning import (  # noqa: E402
     REPLAN_PLANNER_OPTIONS,
     ReplanProblem,
     admissible_start,
-    nearest_time,
     solve_replan,
 )
+from slung.planner.shift import nearest_time  # noqa: E402
 
 
 def replan_row(scenario: slung.Scenario, plan: slung.Plan, start: np.ndarray, shift: float) -> dict:

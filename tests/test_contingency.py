@@ -74,6 +74,26 @@ def test_the_brake_stops_the_payload(sim1_plan):
     assert np.all(np.isfinite(ref.thrust))
 
 
+def test_an_evasion_comes_to_rest_at_its_target(sim1_plan):
+    """An evasion 1.5 m sideways from the team in full flight ends at its target, at rest
+    (exactly: a held team's re-plan starts where and when it holds still), well before the
+    contingency's 6 s are out, and stays there."""
+    from slung.closedloop.replanning import resting_from
+
+    sys = sim1_plan.scenario.system
+    state = sim1_plan.sample(np.array([0.5 * sim1_plan.t_final]))[0]
+    v = state[sys.nq: sys.nq + 3]
+    assert np.linalg.norm(v) > 0.3
+    across = np.array([-v[1], v[0], 0.0]) / np.linalg.norm(v[:2])
+    target = state[:3] + 1.5 * across
+    ref = contingency_reference(sys, state, 0.02, 1.5, target, 6.0)
+    rest = resting_from(ref, 0.0)
+    assert rest < 4.0
+    still = ref.states[int(round(rest / 0.02)):]
+    np.testing.assert_allclose(still[:, :3], np.broadcast_to(target, (len(still), 3)), atol=1e-12)
+    assert np.all(still[:, sys.nq:] == 0.0)
+
+
 def test_a_cut_replan_yields_a_flyable_command(sim1_plan):
     """A re-plan its time limit cuts leaves a finite command every step (the plan in force, its
     iterate when it is nearly feasible and clear, or a contingency), and hands its iterate on."""
@@ -275,7 +295,7 @@ def test_a_held_team_replans_from_where_the_contingency_puts_it(sim1_plan, fresh
     assert len(replanner.log) == 1
     problem = replanner.log[0].problem
     if not fresh:  # the shifted plan, from where along it the team is held (not t - its origin)
-        from slung.closedloop.replanning import nearest_time
+        from slung.planner.shift import nearest_time
 
         assert problem.guess is None
         assert problem.shift == nearest_time(problem.warm_from, problem.start[:3]) < 0.5 * first.t_final
@@ -320,7 +340,7 @@ def test_a_held_replan_goes_on_from_the_last_cut_one(sim1_plan):
     """A team held still whose re-plan was cut: the next held re-plan is warm-started from that
     re-plan's last iterate (no fresh guess), shifted by the time passed, no further than its
     wait; with ``resume=False`` it starts from a fresh guess again."""
-    from slung.closedloop.replanning import departure_time
+    from slung.planner.shift import departure_time
 
     world = _crossing_the_line(sim1_plan, 0.5, 0.5, 3.0)
     first = slung.plan(slung.families.believed_world(world, 0.0), search="straight")
@@ -388,6 +408,34 @@ def test_a_crosser_from_behind_is_evaded_across_its_path_not_along_it(sim1_plan)
         angle = np.radians(float(kind.split()[1]))
         along = float(np.dot([np.cos(angle), np.sin(angle)], heading))
         assert along < 0.9, kind  # not the heading straight along the crosser's
+
+
+@pytest.mark.parametrize("brake_clearance", [0.1, None])
+def test_the_brake_is_flown_when_it_keeps_room_enough(sim1_plan, brake_clearance):
+    """A crosser closing in slowly from the side: braking keeps well over the margin from it,
+    an evasion away from it more. By default the brake is flown (an evasion costs the way out
+    and back); with ``brake_clearance=None`` the clearest contingency, an evasion."""
+    sc = sim1_plan.scenario
+    t = 0.5 * sim1_plan.t_final
+    state = sim1_plan.sample(np.array([t]))[0]
+    nq = sc.system.nq
+    heading = state[nq: nq + 2] / np.linalg.norm(state[nq: nq + 2])
+    side = np.array([-heading[1], heading[0]])
+    centre = state[:2] + 3.0 * side
+    crosser = Cylinder((float(centre[0]), float(centre[1])), 0.15, 8.0,
+                       velocity=(float(-0.1 * side[0]), float(-0.1 * side[1]), 0.0))
+    world = sc.replace(obstacles=(crosser,))
+    guard = SafetyGuard(world, 0.02, GuardOptions(brake_clearance=brake_clearance), known=True)
+    guard.track.observe(t, world.obstacles_at(t))
+    reference, origin, kind = guard.best_contingency(t, state)
+    horizon = GuardOptions().contingency_horizon
+    brake = contingency_reference(sc.system, state, 0.02, GuardOptions().decel, None, horizon)
+    assert guard.clearance(brake, t, t, horizon) >= guard.margin + 0.1
+    if brake_clearance is None:
+        assert kind.startswith("evade")
+        assert guard.clearance(reference, origin, t, horizon) > guard.clearance(brake, t, t, horizon) + 0.05
+    else:
+        assert kind == "brake"
 
 
 def test_a_plan_verify_passes_never_trips_the_guard_by_default():

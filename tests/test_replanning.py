@@ -272,12 +272,8 @@ def test_a_held_teams_replan_is_warm_started_from_where_it_is_held(sim2_plan):
     """A team the fallback stopped is where the plan was when it braked, not where the plan's
     clock says: shifted to the nearest point along the plan, the warm start takes far fewer
     IPOPT iterations than shifted by the time the team has been held (3 s here)."""
-    from slung.closedloop.replanning import (
-        REPLAN_PLANNER_OPTIONS,
-        ReplanProblem,
-        nearest_time,
-        solve_replan,
-    )
+    from slung.closedloop.replanning import REPLAN_PLANNER_OPTIONS, ReplanProblem, solve_replan
+    from slung.planner.shift import nearest_time
 
     sc = sim2_plan.scenario
     nq = sc.system.nq

@@ -67,6 +67,11 @@ class GuardOptions:
         decel: the contingency's payload acceleration bound.
         evade_distance: how far an evading contingency goes.
         headings: evasion directions (evenly spread in the horizontal plane; 0: brake only).
+        brake_clearance: the brake is flown whenever it keeps ``margin`` plus this (m) from
+            the estimated world over ``contingency_horizon``, however much clearer an evasion
+            would be: an evasion costs the seconds to go, stop and come back (ambush-3uav on a
+            slow machine: 28 of 40 delivered against 15; docs/design-notes/replanning-safety.md).
+            None: the clearest contingency.
     """
 
     horizon: float = 2.0
@@ -76,12 +81,20 @@ class GuardOptions:
     decel: float = 1.5
     evade_distance: float = 1.5
     headings: int = 8
+    brake_clearance: float | None = 0.1
 
     def __post_init__(self) -> None:
         for name in ("horizon", "check_dt", "contingency_horizon", "decel", "evade_distance"):
             check_number(f"guard.{name}", getattr(self, name), low=0.0, low_open=True)
         check_number("guard.margin", self.margin, allow_none=True, what="a finite distance in m or None")
         check_number("guard.headings", self.headings, low=0, integer=True)
+        check_number("guard.brake_clearance", self.brake_clearance, low=0.0, allow_none=True,
+                     what="None or a distance >= 0 in m")
+
+
+#: m: how near its target an evasion stops there outright (the bang-bang law would otherwise
+#: chatter about it at ~0.02 m/s to the end of the contingency: never at rest)
+ARRIVED = 0.005
 
 
 def contingency_reference(system, state: np.ndarray, dt: float, decel: float, target: np.ndarray | None,
@@ -104,6 +117,10 @@ def contingency_reference(system, state: np.ndarray, dt: float, decel: float, ta
         else:
             to = target - p
             dist = float(np.linalg.norm(to))
+            if dist < ARRIVED and float(np.linalg.norm(v)) < 2 * decel * dt:  # there: stop, not chatter about it
+                p, v = target.copy(), np.zeros(3)
+                pos[k], vel[k] = p, v
+                continue
             speed = math.sqrt(2.0 * decel * dist) if dist > 1e-6 else 0.0
             want = (to / max(dist, 1e-9)) * min(speed, 0.8) - v
         step = decel * dt
@@ -232,8 +249,9 @@ class SafetyGuard:
         return ref, origin
 
     def best_contingency(self, t: float, state: np.ndarray) -> tuple[Reference, float, str]:
-        """The brake and every evasion from ``state`` at ``t``; the one of largest clearance
-        over ``contingency_horizon`` s (the brake unless an evasion is clearer by 5 cm)."""
+        """The brake and every evasion from ``state`` at ``t``: the brake when its clearance
+        over ``contingency_horizon`` s is at least ``margin + brake_clearance``, else the one of
+        largest clearance (the brake unless an evasion is clearer by 5 cm)."""
         o, system = self.options, self.scenario.system
         duration = o.contingency_horizon
         candidates = [(contingency_reference(system, state, self.dt, o.decel, None, duration), "brake")]
@@ -245,7 +263,8 @@ class SafetyGuard:
                                f"evade {math.degrees(angle):.0f} deg"))
         scores = [self.clearance(ref, t, t, duration) for ref, _ in candidates]
         best = int(np.argmax(scores))
-        if scores[best] < scores[0] + 0.05:
+        roomy = o.brake_clearance is not None and scores[0] >= self.margin + o.brake_clearance
+        if roomy or scores[best] < scores[0] + 0.05:
             best = 0
         return candidates[best][0], t, candidates[best][1]
 

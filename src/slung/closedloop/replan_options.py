@@ -74,11 +74,13 @@ class ReplanOptions:
             team braked or evading, safe for now: the re-plan may take longer to find the way
             on); None: ``time_limit``.
         fresh_guess: True warm-starts a re-plan made while the fallback flies (in a world with
-            moving obstacles) not from the plan in force shifted, nor from a cut re-plan's last
-            iterate, but from the held state: hold until the straight line to the goal is clear
-            of the obstacles as predicted, then fly it
-            (:func:`slung.closedloop.contingency.wait_then_go_guess`). False: the shifted plan,
-            as every other re-plan.
+            moving obstacles) not from the plan in force shifted but from the held state: hold
+            until the rest of the first plan, from its point nearest the team, is clear of the
+            obstacles as predicted, then fly it
+            (:func:`slung.closedloop.contingency.wait_then_go_guess` with ``along``); with
+            ``resume``, the held re-plan after one its time limit cut (the team held still)
+            goes on from that one's last iterate instead, shifted by the time passed but no
+            further than the wait it begins with. False: the shifted plan, as every other re-plan.
         guard: :class:`~slung.closedloop.contingency.GuardOptions` fields over its defaults.
         clock: what a re-plan's measured delay and its time limit count: ``"wall"`` (the wall
             clock: on a machine busy with other work the re-plans get less done and take

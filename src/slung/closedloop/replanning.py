@@ -379,8 +379,8 @@ class Replanner:
                 lead = float(self.options.delay)
             elif rest - t <= limit:  # held still by then: the plan may start when it is solved
                 lead = min(limit, max(rest - t, self._held_wall))
-            else:
-                lead = limit
+            else:  # still moving when this re-plan is done: planned from where it comes to rest
+                lead = rest - t
             still = rest <= t + lead + 1e-9
             measured = ref.states[int(ref.index(int(round((t + lead - c_origin) / self.dt))))]
             world = world.at_time(lead)
@@ -419,8 +419,8 @@ class Replanner:
         if lead:
             self._held_wall = wall
         origin_new = effective if still else t + lead
-        # one solver: the next re-plan starts once this one is done
-        self._next_replan = max(self._next_replan, effective)
+        # one solver: the next re-plan starts once this one is done (or its plan takes effect)
+        self._next_replan = max(self._next_replan, effective if flown else t + delay)
         self.log.append(Replan(t, new.status.value, int(new.stats.get("iterations", 0)), wall,
                                float(new.t_final), effective if flown else math.nan, new, problem))
         if flown:
