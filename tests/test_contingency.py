@@ -336,6 +336,32 @@ def test_a_held_team_at_rest_takes_its_plan_as_soon_as_it_is_solved(sim1_plan):
         assert effective < t + options.fallback_time_limit or record.wall_s >= options.fallback_time_limit
 
 
+def test_a_held_team_still_moving_is_planned_from_where_it_comes_to_rest(sim1_plan):
+    """An evasion that comes to rest later than the held re-plan's time limit: the re-plan starts
+    from the state the evasion rests in, and its plan (if any) starts when the team rests there."""
+    from slung.closedloop.replanning import resting_from
+
+    world = _crossing_the_line(sim1_plan, 0.5, 0.5, 3.0)
+    first = slung.plan(slung.families.believed_world(world, 0.0), search="straight")
+    options = slung.ReplanOptions(fallback_time_limit=1.0, obstacles="known")  # delay: measured
+    replanner = slung.Replanner(world, first, 0.02, options)
+    sys = world.system
+    t = 2.0
+    state = first.sample(np.array([0.5]))[0]
+    v = state[sys.nq: sys.nq + 3]
+    target = state[:3] + 1.5 * np.array([-v[1], v[0], 0.0]) / np.linalg.norm(v[:2])
+    evade = contingency_reference(sys, state, 0.02, 1.5, target, 6.0)
+    rest = resting_from(evade, t - 0.1)
+    assert rest > t + options.fallback_time_limit
+    _held_then_measured(replanner, evade, t - 0.1, t, state)
+    record = replanner.log[0]
+    np.testing.assert_allclose(record.problem.start[:3], target, atol=1e-9)
+    assert replanner._next_replan == pytest.approx(t + record.wall_s) or replanner._pending is not None
+    if replanner._pending is not None:
+        _, origin, effective = replanner._pending
+        assert origin == effective == pytest.approx(rest)
+
+
 def test_a_held_replan_goes_on_from_the_last_cut_one(sim1_plan):
     """A team held still whose re-plan was cut: the next held re-plan is warm-started from that
     re-plan's last iterate (no fresh guess), shifted by the time passed, no further than its
