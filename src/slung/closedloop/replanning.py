@@ -367,36 +367,20 @@ class Replanner:
         if held and self.options.fallback_time_limit is not None:
             limit = self.options.fallback_time_limit
         world = self._world_at(t, obstacles)
-        guess, lead, still = None, 0.0, False
+        lead, still = 0.0, False
         if held and self.options.fresh_guess and self.scenario.moving and self._guard.contingency is not None:
             # a held team: the plan in force (and the iterates resumed from it) runs through the
             # crosser it was braked for; start again from where the team is, behind the crosser,
             # and from where the contingency puts it once this re-plan can take effect, not from
             # where it was measured (a plan that leaves before it takes effect starts with a jump)
-            ref, c_origin, _ = self._guard.contingency
-            rest = resting_from(ref, c_origin)
-            if self.options.delay != "measured":
-                lead = float(self.options.delay)
-            elif rest - t <= limit:  # held still by then: the plan may start when it is solved
-                lead = min(limit, max(rest - t, self._held_wall))
-            else:  # still moving when this re-plan is done: planned from where it comes to rest
-                lead = rest - t
-            still = rest <= t + lead + 1e-9
-            measured = ref.states[int(ref.index(int(round((t + lead - c_origin) / self.dt))))]
+            measured, lead, still = self._held_start(t, limit)
             world = world.at_time(lead)
         options = self._options_from(measured)
         start = admissible_start(self.scenario, measured, options)
-        shift = t - origin
-        held_cut = self._held_cut if still else None
-        continued = held_cut is not None
-        if held_cut is not None:  # the last held re-plan was cut: go on from its iterate, its wait spent
-            warm_from, began = held_cut
-            shift = min(max(t + lead - began, 0.0), departure_time(warm_from, start[:3]))
-        elif lead:
-            guess, _ = wait_then_go_guess(world, warm_from.nodes, start, WAIT_CLEARANCE, along=self._first)
-        if held and guess is None and not continued:  # the team held where it braked, not flown on along warm_from
-            shift = nearest_time(warm_from, start[:3])
-        problem = ReplanProblem(world, warm_from, shift, start, guess)
+        if held:
+            problem = self._held_problem(t, lead, still, world, start, warm_from, origin)
+        else:
+            problem = ReplanProblem(world, warm_from, t - origin, start)
         try:
             with use_clock(clock):
                 new = solve_replan(problem, options, self._ipopt, limit / slowdown)
@@ -425,6 +409,38 @@ class Replanner:
                                float(new.t_final), effective if flown else math.nan, new, problem))
         if flown:
             self._pending = (new, origin_new, effective)
+
+    def _held_start(self, t: float, limit: float) -> tuple[np.ndarray, float, bool]:
+        """Where a held team's re-plan at ``t`` (time limit ``limit``, s) starts: (the
+        contingency's state (nx,) at ``t + lead``, lead (s), whether the team holds still then).
+        A team held still by the time the re-plan is done is planned one re-plan's compute
+        ahead (the last held one's); one still moving then, from where it comes to rest."""
+        ref, c_origin, _ = self._guard.contingency
+        rest = resting_from(ref, c_origin)
+        if self.options.delay != "measured":
+            lead = float(self.options.delay)
+        elif rest - t <= limit:
+            lead = min(limit, max(rest - t, self._held_wall))
+        else:
+            lead = rest - t
+        state = ref.states[int(ref.index(int(round((t + lead - c_origin) / self.dt))))]
+        return state, lead, rest <= t + lead + 1e-9
+
+    def _held_problem(self, t: float, lead: float, still: bool, world, start: np.ndarray, warm_from,
+                      origin: float) -> ReplanProblem:
+        """A held team's re-plan from ``start`` at ``t`` in ``world``: on from the last held
+        re-plan's iterate when that one was cut and the team holds still (its wait spent); else
+        from the wait-then-follow guess when its start lies ``lead`` s ahead on the contingency;
+        else ``warm_from`` (clock started at ``origin``) shifted to where along it the team is
+        held, not by its clock."""
+        if still and self._held_cut is not None:
+            iterate, began = self._held_cut
+            shift = min(max(t + lead - began, 0.0), departure_time(iterate, start[:3]))
+            return ReplanProblem(world, iterate, shift, start)
+        if lead:
+            guess, _ = wait_then_go_guess(world, warm_from.nodes, start, WAIT_CLEARANCE, along=self._first)
+            return ReplanProblem(world, warm_from, t - origin, start, guess)
+        return ReplanProblem(world, warm_from, nearest_time(warm_from, start[:3]), start)
 
     def _options_from(self, measured: np.ndarray) -> dict[str, Any]:
         """The planner options of a re-plan from ``measured`` (nx,): with ``soft_ranges =
