@@ -254,17 +254,20 @@ class SafetyGuard:
         largest clearance (the brake unless an evasion is clearer by 5 cm)."""
         o, system = self.options, self.scenario.system
         duration = o.contingency_horizon
-        candidates = [(contingency_reference(system, state, self.dt, o.decel, None, duration), "brake")]
+        brake = contingency_reference(system, state, self.dt, o.decel, None, duration)
+        braked = self.clearance(brake, t, t, duration)
+        if o.brake_clearance is not None and braked >= self.margin + o.brake_clearance:
+            return brake, t, "brake"
+        candidates = [(brake, "brake")]
         p = np.asarray(state[:3], float)
         for h in range(o.headings):
             angle = 2.0 * math.pi * h / o.headings
             target = p + o.evade_distance * np.array([math.cos(angle), math.sin(angle), 0.0])
             candidates.append((contingency_reference(system, state, self.dt, o.decel, target, duration),
                                f"evade {math.degrees(angle):.0f} deg"))
-        scores = [self.clearance(ref, t, t, duration) for ref, _ in candidates]
+        scores = [braked] + [self.clearance(ref, t, t, duration) for ref, _ in candidates[1:]]
         best = int(np.argmax(scores))
-        roomy = o.brake_clearance is not None and scores[0] >= self.margin + o.brake_clearance
-        if roomy or scores[best] < scores[0] + 0.05:
+        if scores[best] < scores[0] + 0.05:
             best = 0
         return candidates[best][0], t, candidates[best][1]
 
@@ -292,7 +295,7 @@ def wait_then_go_guess(scenario: Scenario, nodes: int, start: np.ndarray, cleara
     total = wait + go.duration
     tau = np.linspace(0.0, total, nodes + 1)
     q, qd = go.states(np.clip((tau - wait) / go.duration, 0.0, 1.0))
-    q[0], qd[0] = x0[:nq], x0[nq:]
+    q[0] = x0[:nq]
     qd[tau < wait] = 0.0
     qd[0] = x0[nq:]
     _, alpha, beta = system.unpack_q(q)
