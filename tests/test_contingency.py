@@ -186,6 +186,18 @@ def _crossing_the_line(plan, speed: float, fraction: float, when: float):
     return sc.replace(obstacles=(crosser,))
 
 
+@pytest.fixture(scope="module")
+def ambushed(sim1_plan):
+    """(world, first plan): paper-sim1 with a crosser over the straight line at half way at 3 s,
+    and the plan made in the world that believes it standing."""
+    from slung.families import believed_world
+
+    world = _crossing_the_line(sim1_plan, 0.5, 0.5, 3.0)
+    first = slung.plan(believed_world(world, 0.0), search="straight")
+    assert first.success
+    return world, first
+
+
 def test_the_wait_then_go_guess_waits_for_a_crosser_to_pass(sim1_plan):
     """From a held state the guess holds until the straight line is clear of the crosser as it
     moves, then flies it: its first node is the start, its path keeps the clearance asked
@@ -273,18 +285,15 @@ def _held_then_measured(replanner, contingency: Reference, since: float, t: floa
 
 
 @pytest.mark.parametrize("fresh", [True, False])
-def test_a_held_team_replans_from_where_the_contingency_puts_it(sim1_plan, fresh):
+def test_a_held_team_replans_from_where_the_contingency_puts_it(ambushed, fresh):
     """While the fallback flies, re-plans go on after the plan in force's clock has run out
     (min_remaining counts a plan that is flown); with ``fresh_guess`` each starts from the
     wait-then-go guess out of the contingency's state one delay ahead, and its plan's clock
     starts there, taking effect no earlier; without it, from the plan in force shifted to where
     along it the team is held."""
     from slung.closedloop.replanning import WAIT_CLEARANCE
-    from slung.families import believed_world
 
-    world = _crossing_the_line(sim1_plan, 0.5, 0.5, 3.0)
-    first = slung.plan(believed_world(world, 0.0), search="straight")  # the crosser believed standing
-    assert first.success
+    world, first = ambushed
     options = slung.ReplanOptions(delay=0.3, fallback_time_limit=0.3, fresh_guess=fresh, obstacles="known")
     replanner = slung.Replanner(world, first, 0.02, options)
     sys = world.system
@@ -310,19 +319,23 @@ def test_a_held_team_replans_from_where_the_contingency_puts_it(sim1_plan, fresh
         assert origin == pytest.approx(t + 0.3) and effective >= origin - 1e-9
 
 
-def test_a_held_team_at_rest_takes_its_plan_as_soon_as_it_is_solved(sim1_plan):
+def _held_at_half_a_second(ambushed):
+    """(a re-planner of the ambushed world with 1 s held re-plans and measured delays, its
+    options, the first plan's state at 0.5 s): a team about to be held there."""
+    world, first = ambushed
+    options = slung.ReplanOptions(fallback_time_limit=1.0, obstacles="known")  # delay: measured
+    return slung.Replanner(world, first, 0.02, options), options, first.sample(np.array([0.5]))[0]
+
+
+def test_a_held_team_at_rest_takes_its_plan_as_soon_as_it_is_solved(ambushed):
     """A team the fallback holds still does not wait out the fallback's time limit: its re-plan
     starts from the held state, one re-plan's compute ahead (the last one's, at first the time
     limit), and its plan's clock starts when it takes effect, the team still at rest there."""
     from slung.closedloop.replanning import resting_from
 
-    world = _crossing_the_line(sim1_plan, 0.5, 0.5, 3.0)
-    first = slung.plan(slung.families.believed_world(world, 0.0), search="straight")
-    options = slung.ReplanOptions(fallback_time_limit=1.0, obstacles="known")  # delay: measured
-    replanner = slung.Replanner(world, first, 0.02, options)
-    sys = world.system
+    replanner, options, state = _held_at_half_a_second(ambushed)
+    sys = replanner.scenario.system
     t = 2.0
-    state = first.sample(np.array([0.5]))[0]
     brake = contingency_reference(sys, state, 0.02, 1.5, None, 3.0)
     rest = resting_from(brake, t - 2.5)
     assert t - 2.5 < rest < t  # braked to a stop before t
@@ -336,18 +349,14 @@ def test_a_held_team_at_rest_takes_its_plan_as_soon_as_it_is_solved(sim1_plan):
         assert effective < t + options.fallback_time_limit or record.wall_s >= options.fallback_time_limit
 
 
-def test_a_held_team_still_moving_is_planned_from_where_it_comes_to_rest(sim1_plan):
+def test_a_held_team_still_moving_is_planned_from_where_it_comes_to_rest(ambushed):
     """An evasion that comes to rest later than the held re-plan's time limit: the re-plan starts
     from the state the evasion rests in, and its plan (if any) starts when the team rests there."""
     from slung.closedloop.replanning import resting_from
 
-    world = _crossing_the_line(sim1_plan, 0.5, 0.5, 3.0)
-    first = slung.plan(slung.families.believed_world(world, 0.0), search="straight")
-    options = slung.ReplanOptions(fallback_time_limit=1.0, obstacles="known")  # delay: measured
-    replanner = slung.Replanner(world, first, 0.02, options)
-    sys = world.system
+    replanner, options, state = _held_at_half_a_second(ambushed)
+    sys = replanner.scenario.system
     t = 2.0
-    state = first.sample(np.array([0.5]))[0]
     v = state[sys.nq: sys.nq + 3]
     target = state[:3] + 1.5 * np.array([-v[1], v[0], 0.0]) / np.linalg.norm(v[:2])
     evade = contingency_reference(sys, state, 0.02, 1.5, target, 6.0)
@@ -362,14 +371,13 @@ def test_a_held_team_still_moving_is_planned_from_where_it_comes_to_rest(sim1_pl
         assert origin == effective == pytest.approx(rest)
 
 
-def test_a_held_replan_goes_on_from_the_last_cut_one(sim1_plan):
+def test_a_held_replan_goes_on_from_the_last_cut_one(ambushed):
     """A team held still whose re-plan was cut: the next held re-plan is warm-started from that
     re-plan's last iterate (no fresh guess), shifted by the time passed, no further than its
     wait; with ``resume=False`` it starts from a fresh guess again."""
     from slung.planner.shift import departure_time
 
-    world = _crossing_the_line(sim1_plan, 0.5, 0.5, 3.0)
-    first = slung.plan(slung.families.believed_world(world, 0.0), search="straight")
+    world, first = ambushed
     for resume in (True, False):
         options = slung.ReplanOptions(fallback_time_limit=1e-3, obstacles="known", fly_iterates=False,
                                       delay=0.2, resume=resume)
