@@ -76,7 +76,7 @@ def _rest_measurement(plan):
 # ---- the re-planner -------------------------------------------------------------------------
 @pytest.mark.parametrize(("kwargs", "field"), [
     ({"dt": "a"}, "dt"), ({"dt": None}, "dt"), ({"dt": 1e9}, "dt"), ({"dt": 0.0}, "dt"),
-    ({"dt": float("nan")}, "dt"), ({"dt": True}, "dt"),
+    ({"dt": float("nan")}, "dt"), ({"dt": True}, "dt"), ({"dt": 2.2e-309}, "dt"), ({"dt": 1e-9}, "dt"),
     ({"plan": None}, "plan"), ({"plan": "x.npz"}, "plan"), ({"scenario": None}, "scenario"),
     ({"hold": -1.0}, "hold"), ({"hold": float("inf")}, "hold"), ({"gains": 5}, "gains"),
     ({"options": 5}, "options"), ({"options": {"bogus": 1}}, "options.bogus"),
@@ -85,6 +85,13 @@ def _rest_measurement(plan):
 def test_replanner_arguments_are_checked(sim2_plan, kwargs, field):
     args = {"scenario": SIM2, "plan": sim2_plan, "dt": 0.02, **kwargs}
     _refused(lambda: slung.Replanner(**args), field)
+
+
+@pytest.mark.parametrize(("dt", "hold", "field"), [(2.2e-309, 5.0, "dt"), (1e-9, 5.0, "dt"), (0.02, float("inf"), "hold")])
+def test_a_reference_of_endless_steps_is_refused(sim2_plan, dt, hold, field):
+    """A subnormal period (or an endless hold) would tabulate infinitely many steps."""
+    from slung.control.reference import Reference
+    _refused(lambda: Reference.from_plan(sim2_plan, dt, hold), field)
 
 
 def test_replanner_takes_its_options_as_a_dict(sim2_plan):

@@ -198,6 +198,9 @@ def check_solver_options(options: ReplanOptions) -> None:
 #: s: the longest control period a re-planner accepts (its observer's gains iterate a model
 #: step of this length; 10^9 s made its Riccati recursion overflow)
 MAX_DT = 1.0
+#: s: the shortest (10 kHz; a shorter one tabulates the plan in millions of steps, and a
+#: subnormal one in infinitely many)
+MIN_DT = 1e-4
 MAX_HOLD = 3600.0
 
 
@@ -205,7 +208,7 @@ def check_replanner(scenario: Any, plan: Any, dt: Any, options: Any, gains: Any,
     """The arguments of :class:`slung.Replanner`, checked before anything is built: ``(dt,
     options, hold)``. ``scenario`` a :class:`slung.Scenario`, ``plan`` a successful
     :class:`slung.Plan` for the same team (its system), ``dt`` a control period in s
-    (0, :data:`MAX_DT`], ``options`` None, a :class:`ReplanOptions` or a dict of its fields,
+    [:data:`MIN_DT`, :data:`MAX_DT`], ``options`` None, a :class:`ReplanOptions` or a dict of its fields,
     ``gains`` None or :class:`~slung.control.TrackerGains`, ``hold`` s in [0, :data:`MAX_HOLD`].
 
     Raises:
@@ -227,7 +230,7 @@ def check_replanner(scenario: Any, plan: Any, dt: Any, options: Any, gains: Any,
         what = (f"{theirs.n} UAVs, the scenario's team {mine.n}" if theirs.n != mine.n
                 else "another team (masses, cables) than the scenario's")
         raise ValidationError("plan", f"is a plan for {what} ({plan.scenario.name!r} for {scenario.name!r})")
-    dt = check_number("dt", dt, low=0.0, high=MAX_DT, low_open=True, what=f"a control period in s in (0, {MAX_DT:g}]")
+    dt = check_number("dt", dt, low=MIN_DT, high=MAX_DT, what=f"a control period in s in [{MIN_DT:g}, {MAX_DT:g}]")
     hold = check_number("hold", hold, low=0.0, high=MAX_HOLD)
     if gains is not None and not isinstance(gains, TrackerGains):
         raise ValidationError("gains", f"must be None or a slung.control.TrackerGains, got {type(gains).__name__}")

@@ -31,6 +31,10 @@ class Targets(NamedTuple):
     thrust: np.ndarray | None  #: (B, n, 3) N, the plan's thrusts at k (None: a plan without controls)
 
 
+#: the longest table a reference makes (10^6 steps: ~28 h at 100 Hz, a few hundred MB of states)
+MAX_STEPS = 1_000_000
+
+
 @dataclass(frozen=True)
 class Reference:
     """Plan states and UAV setpoints at the control steps ``t_k = k dt``, k = 0..K.
@@ -56,9 +60,13 @@ class Reference:
         """Tabulate ``plan`` (a :class:`slung.Plan`) every ``dt`` s until ``t_N + hold``."""
         if not dt > 0:
             raise ValidationError("dt", f"must be > 0, got {dt!r}")
-        if not hold >= 0:
-            raise ValidationError("hold", f"must be >= 0, got {hold!r}")
-        steps = int(math.ceil((plan.t_final + hold) / dt - 1e-9))
+        if not 0 <= hold < math.inf:
+            raise ValidationError("hold", f"must be finite and >= 0, got {hold!r}")
+        steps = (plan.t_final + hold) / dt
+        if not steps <= MAX_STEPS:
+            raise ValidationError("dt", f"{dt!r} s tabulates t_N + hold = {plan.t_final + hold:g} s in "
+                                  f"{steps:g} steps, more than {MAX_STEPS}")
+        steps = int(math.ceil(steps - 1e-9))
         times = np.minimum(np.arange(steps + 1) * dt, plan.t_final)
         states = np.asarray(plan.sample(times), dtype=float)
         model = FastModel(plan.scenario.system)
