@@ -485,3 +485,24 @@ def test_a_plan_verify_passes_never_trips_the_guard_by_default():
     reference = Reference.from_plan(plan, 0.02, 1.0)
     clear = guard.clearance(reference, 0.0, 0.0, horizon=plan.t_final)
     assert guard.margin <= clear < guard.margin + 0.2  # it passes, and it is the plan's tight spot
+
+
+def test_the_replans_hold_every_obstacle_a_detour_may_reach(ambushed):
+    """In a moving world the first plan is made again with the standing obstacles within
+    REPLAN_REACH of its path in its NLP (a re-plan that meets one later would wait for a new
+    problem shape to be built in flight), but not those beyond."""
+    from slung.closedloop.replanning import REPLAN_REACH
+
+    world, first = ambushed
+    a, b = np.asarray(world.start.payload[:2]), np.asarray(world.goal.payload[:2])
+    along = (b - a) / np.linalg.norm(b - a)
+    across = np.array([-along[1], along[0]])
+    # 1.7 m from the first plan's cable cuboids (its path bends towards +across), and 5.7 m
+    beside, far = a + 0.5 * (b - a) + 4.0 * across, a + 0.5 * (b - a) + (REPLAN_REACH + 5.5) * across
+    standing = tuple(Cylinder((float(p[0]), float(p[1])), 0.15, 8.0) for p in (beside, far))
+    world2, believed = world.replace(obstacles=world.obstacles + standing), first.scenario
+    first2 = slung.plan(believed.replace(obstacles=believed.obstacles + standing), search="straight")
+    assert first2.success and 1 not in set(np.atleast_1d(first2.multipliers["kept_obstacles"]))  # pruned
+    replanner = slung.Replanner(world2, first2, 0.02, slung.ReplanOptions(obstacles="known"))
+    kept = {int(k) for k in np.atleast_1d(replanner.plan.multipliers["kept_obstacles"])}
+    assert kept == {0, 1}

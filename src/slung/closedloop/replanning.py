@@ -47,6 +47,7 @@ from slung.control.reference import Reference
 from slung.control.tracker import PlanTracker, TrackerGains
 from slung.model.geometry import reference_point
 from slung.model.kinematics import state_from_positions
+from slung.planner.collision import reachable_obstacles
 from slung.planner.inputs import range_excess, state_bounds
 from slung.planner.options import check_options
 from slung.planner.problem import use_clock
@@ -84,6 +85,10 @@ WAIT_CLEARANCE = 0.3
 #: the goal (:func:`feasible_tension_margin`)
 TENSION_SLACK = 0.02
 
+
+#: m: an obstacle this near the first plan's cable cuboids is in every re-plan's NLP in a world
+#: with moving obstacles (the planner's prune margin, 1 m, and an evasion's 1.5 m aside)
+REPLAN_REACH = 2.5
 
 #: the largest constraint violation (IPOPT's, scaled: m, N, rad) of a re-plan's last iterate
 #: that ``fly_iterates`` flies
@@ -182,13 +187,14 @@ class Replanner:
         instance built. The given plan if it was made so already, or if that fails."""
         margins = {k: v for k, v in self._planner_options.items() if k.endswith("_margin")}
         kept = plan.multipliers.get("kept_obstacles")
-        movers = {k for k, o in enumerate(self.scenario.obstacles) if o.moving}
-        if kept is not None and not movers <= {int(k) for k in np.atleast_1d(kept)}:
-            # a first plan that left a mover out (believed standing far away): again from its
-            # trajectory alone with the movers in, so that the re-plans, which keep their warm
-            # start's obstacles, keep them (and their problem shape is built before flight)
+        wanted = self._replan_obstacles(plan)
+        if kept is not None and not wanted <= {int(k) for k in np.atleast_1d(kept)}:
+            # a first plan that left out an obstacle the re-plans may meet (a mover believed
+            # standing far away, one beside the path that a detour reaches): again from its
+            # trajectory alone with them in, so that the re-plans, which keep their warm start's
+            # obstacles, keep them (and their problem shape is built before flight, not in it)
             guess = {"t_final": plan.t_final, "states": plan.states, "controls": plan.controls,
-                     "kept_obstacles": np.array(sorted(movers | {int(k) for k in np.atleast_1d(kept)}), int)}
+                     "kept_obstacles": np.array(sorted(wanted | {int(k) for k in np.atleast_1d(kept)}), int)}
             again = plan_task(plan.scenario, nodes=plan.nodes, initial_guess=guess, search="straight",
                               options={**self._planner_options, "ipopt": self._ipopt})
             return again if again.success else plan
@@ -198,6 +204,17 @@ class Replanner:
         again = plan_task(plan.scenario, nodes=plan.nodes, initial_guess=plan, search="straight",
                           options={**self._planner_options, "ipopt": self._ipopt})
         return again if again.success else plan
+
+    def _replan_obstacles(self, plan) -> set[int]:
+        """The obstacles every re-plan's NLP holds in a world with moving obstacles: the movers
+        and those within :data:`REPLAN_REACH` of the first plan's cable cuboids (where a
+        detour or an evasion may take the team), so that no re-plan in flight adds one and
+        waits for a new problem shape to be built. In a static world, none beyond the plan's."""
+        if not self.scenario.moving:
+            return set()
+        movers = {k for k, o in enumerate(self.scenario.obstacles) if o.moving}
+        payload, alpha, beta = self.scenario.system.unpack_q(np.asarray(plan.states)[:, :self._nq])
+        return movers | set(reachable_obstacles(plan.scenario, payload, alpha, beta, REPLAN_REACH))
 
     def _warm_moving_shape(self) -> None:
         """With moving obstacles that the first plan believed standing (an ambush), one solve
