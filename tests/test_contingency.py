@@ -487,11 +487,15 @@ def test_a_plan_verify_passes_never_trips_the_guard_by_default():
     assert guard.margin <= clear < guard.margin + 0.2  # it passes, and it is the plan's tight spot
 
 
-def test_the_replans_hold_every_obstacle_a_detour_may_reach(ambushed):
+@pytest.mark.parametrize("most", [4, 0])
+def test_the_replans_hold_every_obstacle_a_detour_may_reach(ambushed, monkeypatch, most):
     """In a moving world the first plan is made again with the standing obstacles within
     REPLAN_REACH of its path in its NLP (a re-plan that meets one later would wait for a new
-    problem shape to be built in flight), but not those beyond."""
+    problem shape to be built in flight), but not those beyond, nor more than REPLAN_REACH_MAX."""
+    import slung.closedloop.replanning as replanning
     from slung.closedloop.replanning import REPLAN_REACH
+
+    monkeypatch.setattr(replanning, "REPLAN_REACH_MAX", most)
 
     world, first = ambushed
     a, b = np.asarray(world.start.payload[:2]), np.asarray(world.goal.payload[:2])
@@ -505,4 +509,4 @@ def test_the_replans_hold_every_obstacle_a_detour_may_reach(ambushed):
     assert first2.success and 1 not in set(np.atleast_1d(first2.multipliers["kept_obstacles"]))  # pruned
     replanner = slung.Replanner(world2, first2, 0.02, slung.ReplanOptions(obstacles="known"))
     kept = {int(k) for k in np.atleast_1d(replanner.plan.multipliers["kept_obstacles"])}
-    assert kept == {0, 1}
+    assert kept == ({0, 1} if most else {0})

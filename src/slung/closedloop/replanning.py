@@ -47,7 +47,7 @@ from slung.control.reference import Reference
 from slung.control.tracker import PlanTracker, TrackerGains
 from slung.model.geometry import reference_point
 from slung.model.kinematics import state_from_positions
-from slung.planner.collision import reachable_obstacles
+from slung.planner.collision import cuboid_distances
 from slung.planner.inputs import range_excess, state_bounds
 from slung.planner.options import check_options
 from slung.planner.problem import use_clock
@@ -87,8 +87,11 @@ TENSION_SLACK = 0.02
 
 
 #: m: an obstacle this near the first plan's cable cuboids is in every re-plan's NLP in a world
-#: with moving obstacles (the planner's prune margin, 1 m, and an evasion's 1.5 m aside)
+#: with moving obstacles (the planner's prune margin, 1 m, and an evasion's 1.5 m aside) ...
 REPLAN_REACH = 2.5
+#: ... the nearest this many beyond those the first plan holds (each costs its OBCA multipliers
+#: at every node: a dense forest would make every re-plan several times larger)
+REPLAN_REACH_MAX = 4
 
 #: the largest constraint violation (IPOPT's, scaled: m, N, rad) of a re-plan's last iterate
 #: that ``fly_iterates`` flies
@@ -206,15 +209,20 @@ class Replanner:
         return again if again.success else plan
 
     def _replan_obstacles(self, plan) -> set[int]:
-        """The obstacles every re-plan's NLP holds in a world with moving obstacles: the movers
-        and those within :data:`REPLAN_REACH` of the first plan's cable cuboids (where a
-        detour or an evasion may take the team), so that no re-plan in flight adds one and
-        waits for a new problem shape to be built. In a static world, none beyond the plan's."""
+        """The obstacles every re-plan's NLP holds in a world with moving obstacles: the movers,
+        the plan's own, and the nearest :data:`REPLAN_REACH_MAX` others within
+        :data:`REPLAN_REACH` of its cable cuboids (where a detour or an evasion may take the
+        team), so that no re-plan in flight adds one and waits for a new problem shape to be
+        built. In a static world, none beyond the plan's."""
         if not self.scenario.moving:
             return set()
-        movers = {k for k, o in enumerate(self.scenario.obstacles) if o.moving}
+        kept = plan.multipliers.get("kept_obstacles")
+        held = set(range(len(self.scenario.obstacles))) if kept is None else {int(k) for k in np.atleast_1d(kept)}
+        held |= {k for k, o in enumerate(self.scenario.obstacles) if o.moving}
         payload, alpha, beta = self.scenario.system.unpack_q(np.asarray(plan.states)[:, :self._nq])
-        return movers | set(reachable_obstacles(plan.scenario, payload, alpha, beta, REPLAN_REACH))
+        distance = cuboid_distances(plan.scenario, payload, alpha, beta, distmax=REPLAN_REACH + 1.0).min(axis=(0, 1))
+        near = [k for k in np.argsort(distance, kind="stable") if distance[k] < REPLAN_REACH and k not in held]
+        return held | {int(k) for k in near[:REPLAN_REACH_MAX]}
 
     def _warm_moving_shape(self) -> None:
         """With moving obstacles that the first plan believed standing (an ambush), one solve
