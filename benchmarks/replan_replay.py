@@ -41,6 +41,8 @@ def variants() -> dict[str, dict]:
         "no-mumps-options": {k: v for k, v in REPLAN_IPOPT.items() if k not in mumps},
         "stop-on-objective-change": {k: v for k, v in REPLAN_IPOPT.items() if k != "acceptable_obj_change_tol"},
         "mu_init-1e-4": {**REPLAN_IPOPT, "mu_init": 1e-4},
+        # the other sparse symmetric indefinite solver inside CasADi's IPOPT wheel (no HSL there)
+        "spral": {**{k: v for k, v in REPLAN_IPOPT.items() if k not in mumps}, "linear_solver": "spral"},
     }
 
 
