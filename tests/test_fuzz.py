@@ -34,6 +34,9 @@ from slung.scenario import Scenario, scenario_dirs
 COUNTS: dict[str, Counter] = defaultdict(Counter)
 COMMON = {"deadline": None, "database": None, "derandomize": False,
           "suppress_health_check": [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much]}
+# the default run draws the same examples every time (a CI run is reproducible, and a new find
+# does not fail an unrelated change); the slow runs (-m slow) explore with fresh draws
+FIXED = {**COMMON, "derandomize": True}
 FAKE = "slung.data.testing:fake_expert"
 
 
@@ -195,7 +198,7 @@ def scenario_case(case) -> None:
         assert Scenario.from_toml(scenario.to_toml()) == scenario.validate()
 
 
-test_fuzz_scenario_files = settings(max_examples=40, **COMMON)(given(SCENARIO_CASES)(scenario_case))
+test_fuzz_scenario_files = settings(max_examples=40, **FIXED)(given(SCENARIO_CASES)(scenario_case))
 test_fuzz_scenario_files_slow = pytest.mark.slow(
     settings(max_examples=2000, **COMMON)(given(SCENARIO_CASES)(scenario_case)))
 
@@ -221,7 +224,7 @@ def suite_case(case) -> None:
             outcome("suite files: first scenario", lambda: suite.scenario(split, 0), seconds=60.0)
 
 
-test_fuzz_suite_files = settings(max_examples=25, **COMMON)(given(SUITE_CASES)(suite_case))
+test_fuzz_suite_files = settings(max_examples=25, **FIXED)(given(SUITE_CASES)(suite_case))
 test_fuzz_suite_files_slow = pytest.mark.slow(settings(max_examples=600, **COMMON)(given(SUITE_CASES)(suite_case)))
 
 
@@ -341,7 +344,7 @@ def plan_case(case) -> None:
         _no_half_files(Path(folder))
 
 
-test_fuzz_plan_files = settings(max_examples=60, **COMMON)(given(PLAN_CASES)(plan_case))
+test_fuzz_plan_files = settings(max_examples=60, **FIXED)(given(PLAN_CASES)(plan_case))
 test_fuzz_plan_files_slow = pytest.mark.slow(settings(max_examples=1500, **COMMON)(given(PLAN_CASES)(plan_case)))
 
 
@@ -383,13 +386,13 @@ def manifest_case(folder: Path, base_text: str, case) -> None:
         assert err.getvalue().startswith("error: ") and err.getvalue().count("\n") == 1, err.getvalue()
 
 
-def _manifest_test(examples: int):
+def _manifest_test(examples: int, explore: bool = False):
     def test(dataset, tmp_path_factory):
         folder = tmp_path_factory.mktemp("fuzz-manifest") / "d"
         shutil.copytree(dataset, folder)
         base_text = (folder / "manifest.json").read_text()
 
-        @settings(max_examples=examples, **COMMON)
+        @settings(max_examples=examples, **(COMMON if explore else FIXED))
         @given(_manifest_cases(base_text))
         def run(case):
             manifest_case(folder, base_text, case)
@@ -398,7 +401,7 @@ def _manifest_test(examples: int):
 
 
 test_fuzz_manifests = _manifest_test(30)
-test_fuzz_manifests_slow = pytest.mark.slow(_manifest_test(600))
+test_fuzz_manifests_slow = pytest.mark.slow(_manifest_test(600, explore=True))
 
 
 # ---- command lines ---------------------------------------------------------------------------------
@@ -484,9 +487,9 @@ def command_case(dataset: Path, argv: list[str]) -> None:
         assert set(before) <= {p.name for p in root.iterdir()}
 
 
-def _command_test(examples: int):
+def _command_test(examples: int, explore: bool = False):
     def test(dataset):
-        @settings(max_examples=examples, **COMMON)
+        @settings(max_examples=examples, **(COMMON if explore else FIXED))
         @given(command_lines())
         def run(argv):
             command_case(dataset, argv)
@@ -495,4 +498,4 @@ def _command_test(examples: int):
 
 
 test_fuzz_command_lines = _command_test(20)
-test_fuzz_command_lines_slow = pytest.mark.slow(_command_test(400))
+test_fuzz_command_lines_slow = pytest.mark.slow(_command_test(400, explore=True))

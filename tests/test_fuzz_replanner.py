@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 import slung
 import slung.planner.solve as solve_module
 from slung.scenario import Scenario
-from test_fuzz import COMMON, COUNTS, _report, outcome  # noqa: F401 - _report: the module's JSON counts
+from test_fuzz import COMMON, COUNTS, FIXED, _report, outcome  # noqa: F401 - _report: the module's JSON counts
 
 SIM2 = Scenario.load("paper-sim2")
 NX, N = SIM2.system.nx, SIM2.system.n
@@ -72,7 +72,7 @@ def options_case(fields):
     outcome("ReplanOptions as a dict", lambda: check_replan_options(fields), 10)
 
 
-test_fuzz_replan_options = settings(max_examples=60, **COMMON)(given(OPTIONS)(options_case))
+test_fuzz_replan_options = settings(max_examples=60, **FIXED)(given(OPTIONS)(options_case))
 test_fuzz_replan_options_slow = pytest.mark.slow(settings(max_examples=1500, **COMMON)(given(OPTIONS)(options_case)))
 
 
@@ -102,7 +102,7 @@ def replanner_case(first_plan, args):
 
 
 def test_fuzz_replanner(first_plan):
-    settings(max_examples=40, **COMMON)(given(REPLANNER)(lambda args: replanner_case(first_plan, args)))()
+    settings(max_examples=40, **FIXED)(given(REPLANNER)(lambda args: replanner_case(first_plan, args)))()
 
 
 @pytest.mark.slow
@@ -128,8 +128,8 @@ def thrust_case(first_plan, args, replan: bool):
 
 
 def test_fuzz_thrust(first_plan):
-    settings(max_examples=60, **COMMON)(given(THRUST)(lambda args: thrust_case(first_plan, args, False)))()
-    settings(max_examples=10, **COMMON)(given(THRUST)(lambda args: thrust_case(first_plan, args, True)))()
+    settings(max_examples=60, **FIXED)(given(THRUST)(lambda args: thrust_case(first_plan, args, False)))()
+    settings(max_examples=10, **FIXED)(given(THRUST)(lambda args: thrust_case(first_plan, args, True)))()
 
 
 @pytest.mark.slow
@@ -169,7 +169,7 @@ def no_solve(monkeypatch):
 
 
 def test_fuzz_plan_arguments(no_solve):
-    settings(max_examples=80, **COMMON)(given(PLAN_ARGS)(plan_case))()
+    settings(max_examples=80, **FIXED)(given(PLAN_ARGS)(plan_case))()
 
 
 @pytest.mark.slow

@@ -94,6 +94,20 @@ def test_a_reference_of_endless_steps_is_refused(sim2_plan, dt, hold, field):
     _refused(lambda: Reference.from_plan(sim2_plan, dt, hold), field)
 
 
+def test_a_time_far_past_the_plan_holds_its_end(sim2_plan):
+    """Step indices beyond int64 (or unsigned ones past 2^63) are the table's last, not an
+    overflow or a wrapped negative index; a thrust so far past the plan is finite."""
+    from slung.control.reference import Reference
+
+    ref = Reference.from_plan(sim2_plan, 0.02, 1.0)
+    for k in (2**64, np.array([2**63], dtype=np.uint64), np.array([2**63]), 1e300):
+        assert np.all(ref.index(k) == ref.steps)
+    assert ref.index(-5) == 0 and ref.index(np.array([3])) == 3
+    replanner = slung.Replanner(SIM2, sim2_plan, 0.02, slung.ReplanOptions(replan=False))
+    zeros = np.zeros((sim2_plan.scenario.system.n, 3))
+    assert np.all(np.isfinite(replanner.thrust(368_934_881_474_191_009, np.zeros(3), np.zeros(3), zeros, zeros)))
+
+
 def test_replanner_takes_its_options_as_a_dict(sim2_plan):
     replanner = slung.Replanner(SIM2, sim2_plan, 0.02, options={"period": 0.1, "replan": False})
     assert replanner.options.period == 0.1 and replanner.options.replan is False

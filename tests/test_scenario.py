@@ -168,7 +168,7 @@ JUNK = st.one_of(
 )
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True, database=None)
 @given(path=st.sampled_from(PATHS), value=JUNK, delete=st.booleans())
 def test_any_corrupted_field_gives_a_slung_error_or_a_valid_scenario(path, value, delete):
     data = copy.deepcopy(_data())
@@ -188,7 +188,7 @@ def test_any_corrupted_field_gives_a_slung_error_or_a_valid_scenario(path, value
         assert Scenario.from_toml(scenario.to_toml()) == scenario
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=100, deadline=None, derandomize=True, database=None)
 @given(text=st.text(max_size=200))
 def test_arbitrary_text_never_raises_anything_but_slung_errors(text):
     try:

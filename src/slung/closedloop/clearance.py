@@ -165,5 +165,5 @@ def reference_clearance(check: BodyCheck, track: ObstacleTrack, reference: Refer
     """The least clearance (m) of ``reference`` (its clock started at episode time ``origin``)
     over episode times [t, t + horizon] every ``check_dt`` (the plan's end held after t_N)."""
     times = t + np.arange(0.0, horizon + 1e-9, check_dt)
-    k = reference.index(np.round((times - origin) / reference.dt).astype(int))
+    k = reference.index(np.round((times - origin) / reference.dt))
     return float(check(track, times, reference.states[k, : check.system.nq]).min())

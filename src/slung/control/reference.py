@@ -84,7 +84,10 @@ class Reference:
 
     def index(self, k: np.ndarray | int) -> np.ndarray:
         """Step indices clipped to [0, K] (the final state is held beyond the table)."""
-        return clip(np.asarray(k, dtype=int), 0, self.steps)
+        k = np.asarray(k)
+        if k.dtype.kind != "i":  # unsigned, float or beyond int64 (a time far past the table): clipped first
+            k = clip(k.astype(float), 0, self.steps)
+        return clip(k.astype(np.int64, copy=False), 0, self.steps)
 
     def payload_pos(self, k: np.ndarray | int) -> np.ndarray:
         """Planned payload positions (..., 3) m at steps k (...)."""
