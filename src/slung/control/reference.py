@@ -84,10 +84,10 @@ class Reference:
 
     def index(self, k: np.ndarray | int) -> np.ndarray:
         """Step indices clipped to [0, K] (the final state is held beyond the table)."""
-        k = np.asarray(k)
-        if k.dtype.kind != "i":  # unsigned, float or beyond int64 (a time far past the table): clipped first
-            k = clip(k.astype(float), 0, self.steps)
-        return clip(k.astype(np.int64, copy=False), 0, self.steps)
+        steps = np.asarray(k)
+        if steps.dtype.kind != "i":  # unsigned, float or beyond int64 (a time far past the table): clipped first
+            steps = np.asarray(clip(steps.astype(float), 0, self.steps))
+        return clip(steps.astype(np.int64, copy=False), 0, self.steps)
 
     def payload_pos(self, k: np.ndarray | int) -> np.ndarray:
         """Planned payload positions (..., 3) m at steps k (...)."""
