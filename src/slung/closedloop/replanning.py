@@ -190,14 +190,14 @@ class Replanner:
         instance built. The given plan if it was made so already, or if that fails."""
         margins = {k: v for k, v in self._planner_options.items() if k.endswith("_margin")}
         kept = plan.multipliers.get("kept_obstacles")
-        wanted = self._replan_obstacles(plan)
+        wanted = self._replan_obstacles(plan)  # the plan's own among them
         if kept is not None and not wanted <= {int(k) for k in np.atleast_1d(kept)}:
             # a first plan that left out an obstacle the re-plans may meet (a mover believed
             # standing far away, one beside the path that a detour reaches): again from its
             # trajectory alone with them in, so that the re-plans, which keep their warm start's
             # obstacles, keep them (and their problem shape is built before flight, not in it)
             guess = {"t_final": plan.t_final, "states": plan.states, "controls": plan.controls,
-                     "kept_obstacles": np.array(sorted(wanted | {int(k) for k in np.atleast_1d(kept)}), int)}
+                     "kept_obstacles": np.array(sorted(wanted), int)}
             again = plan_task(plan.scenario, nodes=plan.nodes, initial_guess=guess, search="straight",
                               options={**self._planner_options, "ipopt": self._ipopt})
             return again if again.success else plan
