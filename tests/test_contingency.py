@@ -3,6 +3,9 @@ re-plan's flyable command, compute_slowdown and the push disturbance."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 
@@ -134,8 +137,9 @@ def test_compute_slowdown_multiplies_the_measured_delay(sim1_plan):
     v, ad, bd = sys.unpack_q(x[sys.nq:])
     walls = {}
     for factor in (1.0, 1.0, 50.0):  # the first builds what the others find built
+        # a limit that leaves the slowed re-plan (50 s / 50 = 1 s) the same work as the others
         replanner = slung.Replanner(sim1_plan.scenario, sim1_plan, 0.02,
-                                    slung.ReplanOptions(compute_slowdown=factor, time_limit=5.0, clock="cpu"))
+                                    slung.ReplanOptions(compute_slowdown=factor, time_limit=50.0, clock="cpu"))
         replanner.thrust(0.1, p, v, uav_positions(p, a, b, lengths), uav_velocities(v, a, b, ad, bd, lengths))
         r = replanner.log[0]
         walls[factor] = r.wall_s
@@ -285,14 +289,20 @@ def _held_then_measured(replanner, contingency: Reference, since: float, t: floa
 
 
 @pytest.mark.parametrize("fresh", [True, False])
-def test_a_held_team_replans_from_where_the_contingency_puts_it(ambushed, fresh):
+def test_a_held_team_replans_from_where_the_contingency_puts_it(ambushed, fresh, monkeypatch):
     """While the fallback flies, re-plans go on after the plan in force's clock has run out
     (min_remaining counts a plan that is flown); with ``fresh_guess`` each starts from the
     wait-then-go guess out of the contingency's state one delay ahead, and its plan's clock
-    starts there, taking effect no earlier; without it, from the plan in force shifted to where
-    along it the team is held."""
-    from slung.closedloop.replanning import WAIT_CLEARANCE
+    starts there, taking effect no earlier, its barrier from FRESH_GUESS_IPOPT's start; without
+    it, from the plan in force shifted to where along it the team is held, the re-plans' IPOPT
+    options unchanged."""
+    from slung.closedloop import replanning
+    from slung.closedloop.replanning import FRESH_GUESS_IPOPT, REPLAN_IPOPT, WAIT_CLEARANCE
 
+    solved_with = []
+    solve = replanning.solve_replan
+    monkeypatch.setattr(replanning, "solve_replan",
+                        lambda problem, options, ipopt, *a: solved_with.append(ipopt) or solve(problem, options, ipopt, *a))
     world, first = ambushed
     options = slung.ReplanOptions(delay=0.3, fallback_time_limit=0.3, fresh_guess=fresh, obstacles="known")
     replanner = slung.Replanner(world, first, 0.02, options)
@@ -303,6 +313,8 @@ def test_a_held_team_replans_from_where_the_contingency_puts_it(ambushed, fresh)
     _held_then_measured(replanner, brake, t - 0.5, t, state)
     assert len(replanner.log) == 1
     problem = replanner.log[0].problem
+    assert solved_with[-1]["mu_init"] == (FRESH_GUESS_IPOPT if fresh else REPLAN_IPOPT)["mu_init"]
+    assert FRESH_GUESS_IPOPT["mu_init"] != REPLAN_IPOPT["mu_init"]
     if not fresh:  # the shifted plan, from where along it the team is held (not t - its origin)
         from slung.planner.shift import nearest_time
 
@@ -371,12 +383,18 @@ def test_a_held_team_still_moving_is_planned_from_where_it_comes_to_rest(ambushe
         assert origin == effective == pytest.approx(rest)
 
 
-def test_a_held_replan_goes_on_from_the_last_cut_one(ambushed):
+def test_a_held_replan_goes_on_from_the_last_cut_one(ambushed, monkeypatch):
     """A team held still whose re-plan was cut: the next held re-plan is warm-started from that
     re-plan's last iterate (no fresh guess), shifted by the time passed, no further than its
-    wait; with ``resume=False`` it starts from a fresh guess again."""
+    wait, and from the barrier parameter the cut one stopped at (never below the re-plans'
+    own start); with ``resume=False`` it starts from a fresh guess again."""
+    from slung.closedloop import replanning
     from slung.planner.shift import departure_time
 
+    solved_with = []
+    solve = replanning.solve_replan
+    monkeypatch.setattr(replanning, "solve_replan",
+                        lambda problem, options, ipopt, *a: solved_with.append(ipopt) or solve(problem, options, ipopt, *a))
     world, first = ambushed
     for resume in (True, False):
         options = slung.ReplanOptions(fallback_time_limit=1e-3, obstacles="known", fly_iterates=False,
@@ -395,6 +413,16 @@ def test_a_held_replan_goes_on_from_the_last_cut_one(ambushed):
         assert again.guess is None and again.warm_from is cut.plan
         np.testing.assert_allclose(again.start, cut.problem.start)
         assert again.shift == pytest.approx(min(1.0, departure_time(cut.plan, again.start[:3])))
+        # cut before IPOPT started: no barrier recorded, the re-plans' own start
+        assert math.isnan(cut.plan.stats["barrier"])
+        assert solved_with[-1]["mu_init"] == replanning.REPLAN_IPOPT["mu_init"]
+        # a cut one's barrier is where the next starts, never below the re-plans' own start
+        for barrier, expected in ((3e-4, 3e-4), (1e-8, replanning.REPLAN_IPOPT["mu_init"])):
+            cut.plan.stats["barrier"] = barrier
+            assert replanner._ipopt_for(again)["mu_init"] == pytest.approx(expected)
+        assert replanner._ipopt_for(dataclasses.replace(again, warm_from=first))["mu_init"] == \
+            replanning.REPLAN_IPOPT["mu_init"]  # a solved plan: nothing to go on with
+        assert math.isfinite(first.stats["barrier"]) and first.stats["barrier"] > 0
 
 
 def test_the_replans_tension_margin_stays_under_the_hover_tensions():

@@ -287,3 +287,35 @@ def test_a_held_teams_replan_is_warm_started_from_where_it_is_held(sim2_plan):
     clock = solve_replan(ReplanProblem(sc, sim2_plan, t_braked + 3.0, held), options, dict(REPLAN_IPOPT))
     assert near.success, near.message
     assert near.stats["iterations"] * 2 < clock.stats["iterations"]
+
+
+def test_a_shifted_plan_without_solver_vectors_keeps_its_obstacles(sim2_plan):
+    """A plan without (or with mismatched) solver vectors is shifted as a trajectory only, and
+    still names the obstacles its NLP held: a re-plan from it keeps that NLP shape instead of
+    pruning again (which built a new one in flight, 1-1.5 s)."""
+    import dataclasses
+
+    bare = dataclasses.replace(sim2_plan, multipliers={"kept_obstacles": np.array([1])})
+    guess = shifted_guess(bare, 0.5)
+    assert "x" not in guess and list(guess["kept_obstacles"]) == [1]
+
+
+def test_a_time_limited_plan_builds_no_nlp_past_its_limit_when_told_not_to(sim2_plan, monkeypatch):
+    """With ``refine_past_limit`` off a refinement that needs a new NLP shape (here one more RK4
+    sub-step, after a verify that fails on accuracy) when the time left would not cover its
+    build ends the call ``time_limit``, that shape not built."""
+    from types import SimpleNamespace
+
+    from slung.planner import refine, solve
+    from slung.planner.result import PlanStatus
+
+    failed = SimpleNamespace(name="payload_node_error", value=0.1, unit="m", sense="<=", limit=0.05, where="node 3",
+                             margin=-0.05)
+    monkeypatch.setattr(refine, "verify", lambda plan, substeps: SimpleNamespace(ok=False, failed=[failed]))
+    monkeypatch.setattr(solve, "build_fits", lambda budget: False)
+    shapes = set(solve._CACHE)
+    result = slung.plan(sim2_plan.scenario, initial_guess=shifted_guess(sim2_plan, 0.0), search="straight",
+                        time_limit=60.0, options={"ipopt": REPLAN_IPOPT, "refine_past_limit": False})
+    assert result.status == PlanStatus.TIME_LIMIT, result.message
+    assert "would not cover building" in result.message
+    assert set(solve._CACHE) == shapes  # nothing built

@@ -72,8 +72,17 @@ REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "acceptable_obj_change_tol
 #: per interval instead of 20 (124 re-plans of forest-3uav test 0-2: the same verdict as the full
 #: verify on every one, and the re-plan's wall median 131 ms instead of 172 ms), and 0.3 N of
 #: tension kept in hand, so that a plan made from a disturbed state does not brake on slack
-#: cables (forest-3uav closed loop: 100 % delivered, no contact, against 92 % and 2 contacts)
-REPLAN_PLANNER_OPTIONS: dict[str, Any] = {"verify_substeps": 5, "tension_margin": 0.3}
+#: cables (forest-3uav closed loop: 100 % delivered, no contact, against 92 % and 2 contacts);
+#: and no NLP built past the time limit for a refinement (a new shape, one more RK4 sub-step, takes
+#: 1-1.5 s to build: a stall in flight; the re-plan ends ``time_limit`` and the next goes on)
+REPLAN_PLANNER_OPTIONS: dict[str, Any] = {"verify_substeps": 5, "tension_margin": 0.3, "refine_past_limit": False}
+
+#: what a re-plan from a fresh guess (a held team's wait-then-go: primal only, far from its
+#: optimum) changes in :data:`REPLAN_IPOPT`: its barrier starts at 1e-3, not 1e-5 (the held
+#: re-plans of seven ambush-3uav episodes: 57 IPOPT iterations median against 163; see
+#: docs/design-notes/replanning-safety.md); the re-plan that goes on from its iterate, if it was
+#: cut, starts from the barrier it stopped at. ``ReplanOptions.ipopt`` overrides both.
+FRESH_GUESS_IPOPT: dict[str, Any] = {"mu_init": 1e-3}
 
 
 #: m: the clearance from the obstacles (as predicted to move) that the path of a held team's
@@ -172,6 +181,7 @@ class Replanner:
         if "tension_margin" not in self.options.planner_options:
             self._planner_options["tension_margin"] = feasible_tension_margin(scenario, REPLAN_PLANNER_OPTIONS["tension_margin"])
         self._ipopt = {**REPLAN_IPOPT, **self.options.ipopt}
+        self._fresh_ipopt = {**REPLAN_IPOPT, **FRESH_GUESS_IPOPT, **self.options.ipopt}
         self._checked_options = check_options(self._planner_options)  # as the planner reads them (state bounds)
         self._nq = scenario.system.nq
         self._observer = (StateObserver(scenario.system, self.dt, ObserverNoise(**self.options.observer_noise))
@@ -408,7 +418,7 @@ class Replanner:
             problem = ReplanProblem(world, warm_from, t - origin, start)
         try:
             with use_clock(clock):
-                new = solve_replan(problem, options, self._ipopt, limit / slowdown)
+                new = solve_replan(problem, options, self._ipopt_for(problem), limit / slowdown)
         except Exception as exc:  # noqa: BLE001 - a solver that crashes leaves the plan in force, logged
             wall = (clock() - t0) * slowdown
             _LOG.warning("re-plan at t = %.3f s raised %s: %s; the plan in force is kept", t, type(exc).__name__, exc)
@@ -434,6 +444,18 @@ class Replanner:
                                float(new.t_final), effective if flown else math.nan, new, problem))
         if flown:
             self._pending = (new, origin_new, effective)
+
+    def _ipopt_for(self, problem: ReplanProblem) -> dict[str, Any]:
+        """The IPOPT options of ``problem``: :data:`FRESH_GUESS_IPOPT`'s barrier for a fresh
+        guess; going on from a cut re-plan's iterate, the barrier where that one stopped (never
+        below the re-plans' own start), so that its work is continued, not started again."""
+        if problem.guess is not None:
+            return self._fresh_ipopt
+        warm = problem.warm_from
+        barrier = warm.stats.get("barrier", math.nan) if warm.status == PlanStatus.TIME_LIMIT else math.nan
+        if not math.isfinite(barrier) or "mu_init" in self.options.ipopt:
+            return self._ipopt
+        return {**self._ipopt, "mu_init": max(float(barrier), float(self._ipopt["mu_init"]))}
 
     def _held_start(self, t: float, limit: float) -> tuple[np.ndarray, float, bool]:
         """Where a held team's re-plan at ``t`` (time limit ``limit``, s) starts: (the

@@ -41,6 +41,7 @@ class PlannerOptions(TypedDict, total=False):
     soft_ranges: bool
     verify: bool
     verify_substeps: int
+    refine_past_limit: bool
     ipopt: dict[str, Any]
 
 
@@ -66,6 +67,7 @@ DEFAULT_OPTIONS: PlannerOptions = {
     "interior_points": 3,     # Hermite points per interval with angle/velocity/separation limits
     "angle_rate_rows": False,  # True: the never-active angle-rate rows of older NLPs (ProblemShape)
     "soft_ranges": False,     # True: swing ranges as soft constraints (a plan from a state past them: the least-violating one)
+    "refine_past_limit": True,  # a time-limited call builds the NLP a refinement needs even past its limit
     "ipopt": {},
 }
 
@@ -107,7 +109,7 @@ def check_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
     for key, allowed in (("multiplier_guess", MULTIPLIER_GUESSES), ("floor", FLOOR_MODES)):
         if opts[key] not in allowed:
             raise ValidationError(f"options.{key}", f"must be one of {', '.join(allowed)}, got {opts[key]!r}")
-    for key in ("angle_rate_rows", "soft_ranges", "verify"):
+    for key in ("angle_rate_rows", "soft_ranges", "verify", "refine_past_limit"):
         if not isinstance(opts[key], (bool, np.bool_)):
             raise ValidationError(f"options.{key}", f"must be True or False, got {opts[key]!r}")
     from slung.planner.ipopt_options import check_ipopt

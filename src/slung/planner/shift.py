@@ -48,6 +48,8 @@ def shifted_guess(plan, t: float, start: np.ndarray | None = None, planner: Plan
     controls = overlap_weights(np.asarray(plan.times, float), node_times) @ np.asarray(plan.controls, float)
     guess: dict[str, Any] = {"t_final": remaining, "states": states, "controls": controls}
     vectors = plan.multipliers
+    if "kept_obstacles" in vectors:  # the same obstacles, so the same NLP shape, whatever else is shifted
+        guess["kept_obstacles"] = vectors["kept_obstacles"]
     if vectors.get("x") is None or vectors.get("lam_g") is None:
         return guess
     planner = planner or planner_of(plan)
@@ -68,8 +70,6 @@ def shifted_guess(plan, t: float, start: np.ndarray | None = None, planner: Plan
     lam_x[bound_rates] *= ratio
     guess.update({"x": x, "lam_x": lam_x,
                   "lam_g": shift_rows(planner, np.asarray(vectors["lam_g"], float), intervals, node_index, ratio)})
-    if "kept_obstacles" in vectors:
-        guess["kept_obstacles"] = vectors["kept_obstacles"]
     return guess
 
 

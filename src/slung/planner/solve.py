@@ -173,7 +173,8 @@ def plan_from(scenario, guess: dict[str, Any], opts: dict[str, Any], record: dic
         return result
 
     def solve_again(kept_now: list[int], start: dict[str, Any], opts_now: dict[str, Any]) -> Plan:
-        again = solve_kept(scenario, kept_now, start, opts_now, record, budget, 0.0, required=True)
+        again = solve_kept(scenario, kept_now, start, opts_now, record, budget, 0.0,
+                           required=bool(opts["refine_past_limit"]))
         return put_back_left_out(scenario, again, kept_now, opts_now, record, budget)
 
     kept_now = [int(k) for k in result.multipliers.get("kept_obstacles", kept)]
@@ -206,8 +207,9 @@ def solve_kept(scenario, kept: list[int], guess: dict[str, Any], opts: dict[str,
                budget: TimeBudget, prepare: float, required: bool = False) -> Plan:
     """Build (cached) the NLP with the obstacles ``kept`` and solve it from ``guess``. An NLP
     not built yet is built once a limited call has started solving only when it is
-    ``required`` (an obstacle the plan meets put back, a refinement) or the time left covers
-    the build (another guess of a search is not worth overrunning the limit)."""
+    ``required`` (an obstacle the plan meets put back; a refinement, unless the planner option
+    ``refine_past_limit`` is off) or the time left covers the build (another guess of a search
+    is not worth overrunning the limit)."""
     shape = problem_shape(scenario, len(kept), record["nodes"], record["collision"], record["integrator"], opts)
     if shape not in _CACHE and budget.solving and not required and not build_fits(budget):
         return failed_plan(scenario, PlanStatus.TIME_LIMIT, "time limit: the time left would not cover building "
@@ -412,6 +414,13 @@ def _vertical_overlap(obstacle, z_lo: float, z_hi: float) -> bool:
 
 
 # ---- solve and wrap ---------------------------------------------------------------------------
+def last_barrier(stats: Mapping[str, Any]) -> float:
+    """IPOPT's barrier parameter at its last iterate (NaN when it recorded none): where a
+    solve that was cut stopped, and so where one going on from its iterate starts."""
+    mu = stats.get("iterations", {}).get("mu") or []
+    return float(mu[-1]) if len(mu) else float("nan")
+
+
 def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, Any],
                   opts: dict[str, Any], record: dict[str, Any], budget: TimeBudget,
                   prepare_time: float = 0.0) -> Plan:
@@ -449,6 +458,7 @@ def planner_solve(planner: Planner, scenario, kept: list[int], guess: dict[str, 
         "objective": float(solved.out["f"][0]),
         "constraint_violation": violation,
         "return_status": stats.get("return_status", "unknown"),
+        "barrier": last_barrier(stats),
         "warm_start": bool(warm),
         "derivatives": "compiled" if planner.compiled else "virtual machine",
         "n_variables": planner.nw,
