@@ -15,7 +15,9 @@ Per episode (:class:`EpisodeResult`, SI units, angles in degrees):
   one sample. The test is :func:`slung.envs.task.delivered`, the one behind the environments'
   ``info["is_success"]``;
 * ``success``: delivered, no contact, no lost tension (no other termination);
-* ``rmse``: root mean square of the payload's distance to its planned place over the episode;
+* ``rmse``: root mean square of the payload's distance to its planned place over the episode
+  (the plan the episode was given: for the re-planner, whose re-plans replace it, how far they
+  took the team from it, not how well it tracks its own);
 * ``peak_swing``: the largest angle between a flown cable and its planned direction;
   ``residual_swing``: the same over the hold after the plan's t_N (what is left on arrival);
   ``flight_swing``: the same up to t_N; ``peak_swing_at``: when the peak came, relative to t_N
