@@ -288,21 +288,28 @@ def _held_then_measured(replanner, contingency: Reference, since: float, t: floa
                      replanner.scenario.obstacles_at(t))
 
 
+@pytest.fixture
+def solved_with(monkeypatch) -> list[dict]:
+    """The IPOPT options of every re-plan solved while the test runs, in order."""
+    from slung.closedloop import replanning
+
+    seen: list[dict] = []
+    solve = replanning.solve_replan
+    monkeypatch.setattr(replanning, "solve_replan",
+                        lambda problem, options, ipopt, *a: seen.append(ipopt) or solve(problem, options, ipopt, *a))
+    return seen
+
+
 @pytest.mark.parametrize("fresh", [True, False])
-def test_a_held_team_replans_from_where_the_contingency_puts_it(ambushed, fresh, monkeypatch):
+def test_a_held_team_replans_from_where_the_contingency_puts_it(ambushed, fresh, solved_with):
     """While the fallback flies, re-plans go on after the plan in force's clock has run out
     (min_remaining counts a plan that is flown); with ``fresh_guess`` each starts from the
     wait-then-go guess out of the contingency's state one delay ahead, and its plan's clock
     starts there, taking effect no earlier, its barrier from FRESH_GUESS_IPOPT's start; without
     it, from the plan in force shifted to where along it the team is held, the re-plans' IPOPT
     options unchanged."""
-    from slung.closedloop import replanning
     from slung.closedloop.replanning import FRESH_GUESS_IPOPT, REPLAN_IPOPT, WAIT_CLEARANCE
 
-    solved_with = []
-    solve = replanning.solve_replan
-    monkeypatch.setattr(replanning, "solve_replan",
-                        lambda problem, options, ipopt, *a: solved_with.append(ipopt) or solve(problem, options, ipopt, *a))
     world, first = ambushed
     options = slung.ReplanOptions(delay=0.3, fallback_time_limit=0.3, fresh_guess=fresh, obstacles="known")
     replanner = slung.Replanner(world, first, 0.02, options)
@@ -383,7 +390,7 @@ def test_a_held_team_still_moving_is_planned_from_where_it_comes_to_rest(ambushe
         assert origin == effective == pytest.approx(rest)
 
 
-def test_a_held_replan_goes_on_from_the_last_cut_one(ambushed, monkeypatch):
+def test_a_held_replan_goes_on_from_the_last_cut_one(ambushed, solved_with):
     """A team held still whose re-plan was cut: the next held re-plan is warm-started from that
     re-plan's last iterate (no fresh guess), shifted by the time passed, no further than its
     wait, and from the barrier parameter the cut one stopped at (never below the re-plans'
@@ -391,10 +398,6 @@ def test_a_held_replan_goes_on_from_the_last_cut_one(ambushed, monkeypatch):
     from slung.closedloop import replanning
     from slung.planner.shift import departure_time
 
-    solved_with = []
-    solve = replanning.solve_replan
-    monkeypatch.setattr(replanning, "solve_replan",
-                        lambda problem, options, ipopt, *a: solved_with.append(ipopt) or solve(problem, options, ipopt, *a))
     world, first = ambushed
     for resume in (True, False):
         options = slung.ReplanOptions(fallback_time_limit=1e-3, obstacles="known", fly_iterates=False,

@@ -78,9 +78,9 @@ REPLAN_IPOPT: dict[str, Any] = {"acceptable_iter": 1, "acceptable_obj_change_tol
 REPLAN_PLANNER_OPTIONS: dict[str, Any] = {"verify_substeps": 5, "tension_margin": 0.3, "refine_past_limit": False}
 
 #: what a re-plan from a fresh guess (a held team's wait-then-go: primal only, far from its
-#: optimum) changes in :data:`REPLAN_IPOPT`: its barrier starts at 1e-3, not 1e-5 (the held
-#: re-plans of seven ambush-3uav episodes: 57 IPOPT iterations median against 163; see
-#: docs/design-notes/replanning-safety.md); the re-plan that goes on from its iterate, if it was
+#: optimum) changes in :data:`REPLAN_IPOPT`: its barrier starts at 1e-3, not 1e-5 (13 held
+#: re-plans of ambush-3uav test 0-15, ``benchmarks/held_barrier.py``: 56 IPOPT iterations median
+#: against 140; see docs/design-notes/replanning-safety.md); the re-plan that goes on from its iterate, if it was
 #: cut, starts from the barrier it stopped at. ``ReplanOptions.ipopt`` overrides both.
 FRESH_GUESS_IPOPT: dict[str, Any] = {"mu_init": 1e-3}
 

@@ -174,7 +174,7 @@ def plan_from(scenario, guess: dict[str, Any], opts: dict[str, Any], record: dic
 
     def solve_again(kept_now: list[int], start: dict[str, Any], opts_now: dict[str, Any]) -> Plan:
         again = solve_kept(scenario, kept_now, start, opts_now, record, budget, 0.0,
-                           required=bool(opts["refine_past_limit"]))
+                           required=bool(opts_now["refine_past_limit"]))
         return put_back_left_out(scenario, again, kept_now, opts_now, record, budget)
 
     kept_now = [int(k) for k in result.multipliers.get("kept_obstacles", kept)]
